@@ -1,0 +1,296 @@
+"""TOML case files to validated :class:`~hertzode.params.Case` objects.
+
+A case file (every section but ``[grains]`` and ``[initial]`` optional)::
+
+    title = "Mono-dispersed steel chain on a steel wall"
+    [grains]
+    count = 20
+    diameter = 5.0e-3            # m
+    material = "steel"           # or density, youngs_modulus, poisson_ratio
+    [[impurity]]                 # optional, repeatable
+    position = 5                 # 1 = the grain at the wall
+    mass_ratio = 0.5             # or mass = 2.585e-4 (kg)
+    [wall]
+    material = "steel"           # or stiffness = 7.2e9 (N/m^1.5), or rigid = true,
+                                 # or youngs_modulus + poisson_ratio (Pa, 1)
+    [initial]
+    velocity = 0.1               # m/s toward the wall, or one value per grain
+    gap = 0.0                    # m between neighbours (or a list of N - 1)
+    wall_gap = 0.0               # m between the wall and grain 1
+    # overlap = 1e-7             # precompression, m: only when asked for
+    [forces]
+    gravity = 0.0                # m/s^2 toward the wall
+    [time]
+    end = 1.0e-3                 # s; default: the end of the collision
+    [reference]
+    rtol = 1e-12
+    [output]
+    samples = 2000               # or interval = 1e-7, or times = [...]
+    event_states = false
+
+Unknown keys and wrong types are rejected with the list of known keys.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from .params import (
+    Case,
+    Chain,
+    Grain,
+    InitialState,
+    Material,
+    OutputOptions,
+    ReferenceOptions,
+    Wall,
+    material_preset,
+)
+
+__all__ = ["CaseError", "case_from_dict", "case_from_text", "load_case"]
+
+
+class CaseError(ValueError):
+    """A case file that cannot be read or does not validate."""
+
+
+_NUM = (int, float)
+_NUMS = (int, float, list)
+_SCHEMA: dict[str, dict[str, tuple]] = {
+    "": {"title": (str,)},
+    "grains": {
+        "count": (int,),
+        "diameter": _NUM,
+        "material": (str,),
+        "density": _NUM,
+        "youngs_modulus": _NUM,
+        "poisson_ratio": _NUM,
+    },
+    "impurity": {
+        "position": (int,),
+        "mass_ratio": _NUM,
+        "mass": _NUM,
+        "diameter": _NUM,
+        "youngs_modulus": _NUM,
+        "poisson_ratio": _NUM,
+    },
+    "wall": {
+        "material": (str,),
+        "stiffness": _NUM,
+        "rigid": (bool,),
+        "youngs_modulus": _NUM,
+        "poisson_ratio": _NUM,
+    },
+    "initial": {
+        "velocity": _NUMS,
+        "gap": _NUMS,
+        "wall_gap": _NUM,
+        "overlap": _NUMS,
+        "wall_overlap": _NUM,
+    },
+    "forces": {"gravity": _NUM},
+    "time": {"end": _NUM},
+    "reference": {
+        "rtol": _NUM,
+        "atol_overlap": _NUM,
+        "atol_velocity": _NUM,
+        "method": (str,),
+        "max_events": (int,),
+    },
+    "output": {
+        "samples": (int,),
+        "interval": _NUM,
+        "times": (list,),
+        "event_states": (bool,),
+    },
+}
+_SECTIONS = [s for s in _SCHEMA if s]
+
+
+def _type_name(types: tuple) -> str:
+    names = {int: "integer", float: "number", str: "string", bool: "boolean", list: "list"}
+    if types == _NUM:
+        return "number"
+    if types == _NUMS:
+        return "number or list of numbers"
+    return " or ".join(names[t] for t in types)
+
+
+def _check_table(table: dict, section: str, where: str) -> dict:
+    known = _SCHEMA[section]
+    for key, value in table.items():
+        if section == "" and key in _SECTIONS:
+            continue
+        if key not in known:
+            raise CaseError(
+                f"unknown key `{key}` in {where}; known keys: {', '.join(sorted(known))}"
+                + (f"; sections: {', '.join(_SECTIONS)}" if section == "" else "")
+            )
+        types = known[key]
+        ok = isinstance(value, types) and not (isinstance(value, bool) and bool not in types)
+        if ok and isinstance(value, list):
+            ok = all(isinstance(v, _NUM) and not isinstance(v, bool) for v in value)
+        if not ok:
+            raise CaseError(
+                f"`{key}` in {where} must be a {_type_name(types)}, "
+                f"got {value!r} ({type(value).__name__})"
+            )
+    return table
+
+
+def _section(data: dict, name: str, required: bool = False) -> dict:
+    if name not in data:
+        if required:
+            raise CaseError(f"the case has no [{name}] section, which is required")
+        return {}
+    table = data[name]
+    if not isinstance(table, dict):
+        raise CaseError(f"[{name}] must be a table, got {table!r}")
+    return _check_table(table, name, f"[{name}]")
+
+
+def _material(table: dict, where: str, need_density: bool) -> Material:
+    props = [k for k in ("density", "youngs_modulus", "poisson_ratio") if k in table]
+    if "material" in table:
+        if props:
+            raise CaseError(f"{where}: give `material` or {props}, not both")
+        return material_preset(table["material"])
+    needed = ["youngs_modulus", "poisson_ratio"] + (["density"] if need_density else [])
+    missing = [k for k in needed if k not in table]
+    if missing:
+        raise CaseError(f"{where}: give `material` or all of {needed}; missing {missing}")
+    return Material(
+        density=table.get("density", 1.0),
+        youngs_modulus=table["youngs_modulus"],
+        poisson_ratio=table["poisson_ratio"],
+    )
+
+
+def _scalar_or_tuple(value):
+    return tuple(float(v) for v in value) if isinstance(value, list) else value
+
+
+def case_from_dict(data: dict[str, Any], source_text: str = "") -> Case:
+    """Build a :class:`Case` from the parsed TOML mapping.
+
+    Raises
+    ------
+    CaseError
+        For unknown keys, wrong types and every rule of :mod:`hertzode.params`.
+    """
+    try:
+        _check_table(data, "", "the case file")
+        grains = _section(data, "grains", required=True)
+        if "count" not in grains or "diameter" not in grains:
+            raise CaseError("[grains] needs `count` and `diameter`")
+        material = _material(grains, "[grains]", need_density=True)
+        count = grains["count"]
+        if count < 1:
+            raise CaseError(f"`count` in [grains] must be >= 1, got {count}")
+        chain = Chain((Grain.sphere(grains["diameter"], material),) * count)
+        impurities = data.get("impurity", [])
+        if isinstance(impurities, dict):
+            impurities = [impurities]
+        if not isinstance(impurities, list):
+            raise CaseError("[[impurity]] must be an array of tables")
+        seen: set[int] = set()
+        for k, imp in enumerate(impurities, 1):
+            if not isinstance(imp, dict):
+                raise CaseError(f"[[impurity]] number {k} must be a table")
+            _check_table(imp, "impurity", f"[[impurity]] number {k}")
+            if "position" not in imp:
+                raise CaseError(f"[[impurity]] number {k} needs `position`")
+            if imp["position"] in seen:
+                raise CaseError(
+                    f"[[impurity]] number {k}: position {imp['position']} is given twice"
+                )
+            seen.add(imp["position"])
+            radius = imp["diameter"] / 2 if "diameter" in imp else None
+            chain = chain.with_impurity(
+                imp["position"],
+                mass=imp.get("mass"),
+                mass_ratio=imp.get("mass_ratio"),
+                radius=radius,
+                youngs_modulus=imp.get("youngs_modulus"),
+                poisson_ratio=imp.get("poisson_ratio"),
+            )
+        wall_t = _section(data, "wall")
+        wall_ways = [k for k in ("material", "stiffness", "rigid") if k in wall_t]
+        if "youngs_modulus" in wall_t or "poisson_ratio" in wall_t:
+            wall_ways.append("youngs_modulus/poisson_ratio")
+        if wall_t.get("rigid") is False:
+            wall_ways.remove("rigid")
+        if len(wall_ways) > 1:
+            raise CaseError(
+                f"the wall is given {len(wall_ways)} ways ({', '.join(wall_ways)}); give one"
+            )
+        if not wall_ways:
+            raise CaseError(
+                "[wall] must give the wall one way: `material`, `stiffness`, `rigid = true` "
+                "or `youngs_modulus` and `poisson_ratio`"
+            )
+        if "stiffness" in wall_t:
+            wall = Wall(stiffness=wall_t["stiffness"])
+        elif wall_t.get("rigid"):
+            wall = Wall(rigid=True)
+        else:
+            wall = Wall(material=_material(wall_t, "[wall]", need_density=False))
+        init = _section(data, "initial", required=True)
+        if "velocity" not in init:
+            raise CaseError("[initial] needs `velocity` (m/s toward the wall)")
+        initial = InitialState(
+            velocity=_scalar_or_tuple(init["velocity"]),
+            gap=_scalar_or_tuple(init.get("gap", 0.0)),
+            wall_gap=init.get("wall_gap", 0.0),
+            overlap=_scalar_or_tuple(init["overlap"]) if "overlap" in init else None,
+            wall_overlap=init.get("wall_overlap", 0.0),
+        )
+        ref = _section(data, "reference")
+        out = _section(data, "output")
+        if "times" in out:
+            out = {**out, "times": tuple(out["times"])}
+        return Case(
+            chain=chain,
+            wall=wall,
+            initial=initial,
+            gravity=_section(data, "forces").get("gravity", 0.0),
+            end_time=_section(data, "time").get("end"),
+            reference=ReferenceOptions(**ref),
+            output=OutputOptions(**out),
+            title=data.get("title", "hertzode case"),
+            source_text=source_text,
+        )
+    except CaseError:
+        raise
+    except (ValueError, TypeError) as err:
+        raise CaseError(str(err)) from err
+
+
+def case_from_text(text: str) -> Case:
+    """Parse TOML text into a :class:`Case`."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise CaseError(f"not valid TOML: {err}") from err
+    return case_from_dict(data, source_text=text)
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate a case file.
+
+    Raises
+    ------
+    CaseError
+        If the file cannot be read or does not validate; the message names the file.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise CaseError(f"cannot read case file {path}: {err.strerror}") from err
+    try:
+        return case_from_text(text)
+    except CaseError as err:
+        raise CaseError(f"{path}: {err}") from err

@@ -1,0 +1,80 @@
+"""The one Hertz contact law and the paper's pair stiffness, shared by every integrator.
+
+Both the CVODE reference and the velocity-Verlet kernel call :func:`hertz_force`, so a
+difference between them measures the integrators, not two physics.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+__all__ = [
+    "hertz_energy",
+    "hertz_force",
+    "pair_stiffness",
+    "rigid_wall_stiffness",
+    "wall_stiffness",
+]
+
+
+@numba.njit(cache=True, inline="always")
+def hertz_force(k: float, z: float) -> float:
+    """Hertz normal force F = k z^(3/2) for z > 0, else 0.
+
+    Parameters
+    ----------
+    k : float
+        Contact stiffness, N/m^1.5.
+    z : float
+        Overlap, m (positive = compressed).
+
+    Returns
+    -------
+    float
+        Repulsive force, N (>= 0).
+    """
+    if z > 0.0:
+        return k * z * math.sqrt(z)
+    return 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def hertz_energy(k: float, z: float) -> float:
+    """Elastic energy (2/5) k z^(5/2) of a contact with overlap ``z`` (J), 0 if z <= 0."""
+    if z > 0.0:
+        return 0.4 * k * z * z * math.sqrt(z)
+    return 0.0
+
+
+def pair_stiffness(y1: float, y2: float, r1: float, r2: float) -> float:
+    """The paper's pair stiffness k = (4/3) Y1 Y2/(Y1+Y2) sqrt(R1 R2/(R1+R2)).
+
+    Parameters
+    ----------
+    y1, y2 : float
+        Plane moduli Y = E / (1 - nu^2) of the two grains, Pa.
+    r1, r2 : float
+        Radii, m.
+
+    Returns
+    -------
+    float
+        k in F = k z^(3/2), N/m^1.5.
+    """
+    return (4.0 / 3.0) * (y1 * y2 / (y1 + y2)) * math.sqrt(r1 * r2 / (r1 + r2))
+
+
+def wall_stiffness(y_grain: float, y_wall: float, r_grain: float) -> float:
+    """Stiffness of a flat wall of plane modulus ``y_wall`` against a grain.
+
+    A flat wall is a sphere of infinite radius, so sqrt(R*) -> sqrt(R_1):
+    k_0 = (4/3) Y1 Yw/(Y1+Yw) sqrt(R1).  N/m^1.5.
+    """
+    return (4.0 / 3.0) * (y_grain * y_wall / (y_grain + y_wall)) * math.sqrt(r_grain)
+
+
+def rigid_wall_stiffness(y_grain: float, r_grain: float) -> float:
+    """The limit Y_wall -> infinity of :func:`wall_stiffness`: (4/3) Y1 sqrt(R1), N/m^1.5."""
+    return (4.0 / 3.0) * y_grain * math.sqrt(r_grain)

@@ -1,0 +1,127 @@
+"""Contact events: the crossing scan, event kinds, and root location.
+
+The reference driver steps CVODE one internal step at a time and, after each step,
+scans every contact for a change (:func:`scan_step`).  Candidates are located to
+machine precision on CVODE's own interpolant (:func:`locate_root`).  Doing this here
+rather than in CVODE's root finder gives full control over the two traps of this
+problem (see :mod:`hertzode.reference`): event functions that are exactly zero for a
+while, and sign flips of round-off size ahead of the wave.
+
+Thresholds
+----------
+* A *closed* contact opens when its overlap falls below ``-eps_open`` (hysteresis);
+  the opening time is then located where the overlap crosses zero.  ``eps_open`` is
+  the overlap's absolute tolerance: below it the overlap is noise by definition.
+* An *open* contact closes where its overlap crosses zero upward.
+* A force maximum of a closed contact is where its closing speed goes from positive
+  to non-positive; it is reported only if the overlap exceeds ``eps_track``
+  (100 times the overlap tolerance), so that the precursor ahead of the wave, whose
+  overlaps are far below the tolerance, yields no maxima.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numba
+import numpy as np
+
+__all__ = ["CLOSE", "FORCE_MAXIMUM", "KIND_MEANINGS", "OPEN", "locate_root", "scan_step"]
+
+#: Event kinds, stored as integer flags (CF ``flag_values``/``flag_meanings``).
+CLOSE = 1
+OPEN = 2
+FORCE_MAXIMUM = 3
+KIND_MEANINGS = {CLOSE: "close", OPEN: "open", FORCE_MAXIMUM: "force_maximum"}
+
+#: What a located root is a root of: the overlap, overlap + eps_open, or closing speed.
+ROOT_OVERLAP = 0
+ROOT_OVERLAP_SHIFTED = 1
+ROOT_SPEED = 2
+
+
+@numba.njit(cache=True)
+def scan_step(z0, s0, z1, s1, closed, eps_open, eps_track, out_contact, out_kind, out_root):
+    """Find the contacts that changed during one step.
+
+    Parameters
+    ----------
+    z0, s0 : ndarray, shape (N,)
+        Overlaps (m) and closing speeds (m/s) at the start of the step.
+    z1, s1 : ndarray, shape (N,)
+        The same at the end of the step.
+    closed : ndarray of int8, shape (N,)
+        Contact modes during the step.
+    eps_open, eps_track : float
+        Thresholds, m (module docstring).
+    out_contact, out_kind, out_root : ndarray of int64, shape (2 N,)
+        Output: contact index, event kind and root function of each candidate.
+
+    Returns
+    -------
+    int
+        Number of candidates written.
+    """
+    n = z0.size
+    c = 0
+    for j in range(n):
+        if closed[j]:
+            if z1[j] <= -eps_open and z0[j] > -eps_open:
+                out_contact[c] = j
+                out_kind[c] = OPEN
+                out_root[c] = ROOT_OVERLAP if z0[j] > 0.0 else ROOT_OVERLAP_SHIFTED
+                c += 1
+            if s0[j] > 0.0 and s1[j] <= 0.0 and max(z0[j], z1[j]) > eps_track:
+                out_contact[c] = j
+                out_kind[c] = FORCE_MAXIMUM
+                out_root[c] = ROOT_SPEED
+                c += 1
+        elif z0[j] < 0.0 and z1[j] >= 0.0:
+            out_contact[c] = j
+            out_kind[c] = CLOSE
+            out_root[c] = ROOT_OVERLAP
+            c += 1
+    return c
+
+
+def locate_root(
+    f: Callable[[float], float], a: float, fa: float, b: float, fb: float, max_iter: int = 200
+) -> float:
+    """Locate a sign change of ``f`` in [a, b] to machine precision (Illinois method).
+
+    Parameters
+    ----------
+    f : callable
+        Scalar function of time.
+    a, b : float
+        Bracket, a < b, s.
+    fa, fb : float
+        ``f(a)`` and ``f(b)``, of opposite signs (``fb`` may be 0).
+
+    Returns
+    -------
+    float
+        A time ``t`` in (a, b] with ``f(t)`` of the sign of ``fb`` (or zero), within a few
+        ulps of the crossing: the first point *after* the crossing.
+    """
+    side = 0
+    for _ in range(max_iter):
+        if b - a <= 4.0 * np.spacing(max(abs(a), abs(b))):
+            break
+        t = (a * fb - b * fa) / (fb - fa)
+        if not (a < t < b):
+            t = 0.5 * (a + b)
+        ft = f(t)
+        if ft == 0.0 or (ft > 0.0) == (fb > 0.0):
+            b, fb = t, ft
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        else:
+            a, fa = t, ft
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        if fb == 0.0:
+            break
+    return b

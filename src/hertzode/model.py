@@ -1,0 +1,298 @@
+"""The chain as a first-order ODE: state layout, right-hand side, invariants.
+
+No solver is imported here.  Every integrator builds on :class:`System` and on the
+kernels below, which all call the one contact law of :mod:`hertzode.contact`.
+
+State layout
+------------
+The state vector ``y`` has ``2 N + 1`` entries, interleaved per contact so that the
+Jacobian is tridiagonal (``lband = uband = 1``)::
+
+    y[0]        J      wall impulse, N s (the time integral of the wall force)
+    y[1 + 2 j]  z_j    overlap of contact j, m (j = 0: wall and grain 1)
+    y[2 + 2 j]  u_j    velocity of grain j+1 relative to free flight, m/s
+
+Overlaps are state variables, not differences of positions: ahead of the wave they
+fall super-exponentially (1e-20, 1e-200 m, ...) and keep their full relative
+precision this way, whereas x_{i+1} - x_i near 0.1 m carries only ~1e-17 m.
+For the same reason velocities are stored relative to free flight,
+``v_j(t) = v_j(0) - g t + u_j``: ahead of the wave ``u_j`` is tiny and exact, so the
+closing speed ``u_{j-1} - u_j`` is exact too.  ``v`` is positive away from the wall.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .contact import (
+    hertz_energy,
+    hertz_force,
+    pair_stiffness,
+    rigid_wall_stiffness,
+    wall_stiffness,
+)
+from .params import Case
+
+__all__ = [
+    "System",
+    "build_system",
+    "contact_forces",
+    "energy",
+    "from_state",
+    "initial_state",
+    "momentum",
+    "rhs",
+]
+
+#: The exact constant of tau_0: sqrt(pi) Gamma(7/5) / Gamma(9/10).
+TAU0_CONSTANT = math.sqrt(math.pi) * math.gamma(1.4) / math.gamma(0.9)
+
+
+@dataclass(frozen=True, eq=False)
+class System:
+    """Resolved arrays of a chain collision, SI units.
+
+    Attributes
+    ----------
+    mass : ndarray, shape (N,)
+        Grain masses, kg.
+    radius : ndarray, shape (N,)
+        Grain radii, m.
+    stiffness : ndarray, shape (N,)
+        Contact stiffness, N/m^1.5; index 0 is the wall contact (k_0), index i the
+        contact of grains i and i+1.
+    velocity0 : ndarray, shape (N,)
+        Initial velocities, m/s, positive away from the wall.
+    overlap0 : ndarray, shape (N,)
+        Initial overlaps, m (negative = gap).
+    gravity : float
+        Acceleration toward the wall, m/s^2.
+    k_grain : float
+        Reference grain-grain stiffness k_g, N/m^1.5 (median of the inner contacts;
+        for N = 1 the pair stiffness of grain 1 with its own kind).
+    m_ref, v_ref : float
+        Reference mass (median, kg) and speed (largest initial speed, m/s).
+    """
+
+    mass: np.ndarray
+    radius: np.ndarray
+    stiffness: np.ndarray
+    velocity0: np.ndarray
+    overlap0: np.ndarray
+    gravity: float
+    k_grain: float
+    m_ref: float
+    v_ref: float
+
+    @property
+    def n(self) -> int:
+        """Number of grains N (= number of contacts, the wall one included)."""
+        return int(self.mass.size)
+
+    @property
+    def n_state(self) -> int:
+        """Length of the state vector, 2 N + 1."""
+        return 2 * self.n + 1
+
+    @property
+    def length_scale(self) -> float:
+        """L = (5 m v0^2 / (4 k_g))^(2/5), m: the overlap scale of the chain."""
+        return (5.0 * self.m_ref * self.v_ref**2 / (4.0 * self.k_grain)) ** 0.4
+
+    @property
+    def wall_length_scale(self) -> float:
+        """delta_max of grain 1 alone on the wall, (5 m_1 v^2 / (4 k_0))^(2/5), m."""
+        return (5.0 * self.mass[0] * self.v_ref**2 / (4.0 * self.stiffness[0])) ** 0.4
+
+    @property
+    def time_scale(self) -> float:
+        """T = L / v0, s."""
+        return self.length_scale / self.v_ref
+
+    @property
+    def force_scale(self) -> float:
+        """F* = k_g L^(3/2), N."""
+        return self.k_grain * self.length_scale**1.5
+
+
+def build_system(case: Case) -> System:
+    """Resolve a :class:`~hertzode.params.Case` into the arrays the kernels use."""
+    grains = case.chain.grains
+    n = len(grains)
+    mass = np.array([g.mass for g in grains], dtype=np.float64)
+    radius = np.array([g.radius for g in grains], dtype=np.float64)
+    ymod = np.array([g.plane_modulus for g in grains], dtype=np.float64)
+    k = np.empty(n, dtype=np.float64)
+    wall = case.wall
+    if wall.kind == "stiffness":
+        k[0] = wall.stiffness
+    elif wall.kind == "material":
+        k[0] = wall_stiffness(ymod[0], wall.material.plane_modulus, radius[0])
+    else:
+        k[0] = rigid_wall_stiffness(ymod[0], radius[0])
+    for i in range(1, n):
+        k[i] = pair_stiffness(ymod[i - 1], ymod[i], radius[i - 1], radius[i])
+    k_grain = (
+        float(np.median(k[1:])) if n > 1 else pair_stiffness(ymod[0], ymod[0], radius[0], radius[0])
+    )
+    speeds = np.array(case.initial.speeds(n), dtype=np.float64)
+    return System(
+        mass=mass,
+        radius=radius,
+        stiffness=k,
+        velocity0=-speeds,
+        overlap0=np.array(case.initial.contact_overlaps(n), dtype=np.float64),
+        gravity=float(case.gravity),
+        k_grain=k_grain,
+        m_ref=float(np.median(mass)),
+        v_ref=float(speeds.max()),
+    )
+
+
+def initial_state(system: System) -> np.ndarray:
+    """The state vector at t = 0, shape (2 N + 1,)."""
+    y = np.zeros(system.n_state)
+    y[1::2] = system.overlap0
+    return y
+
+
+def initial_closed(system: System) -> np.ndarray:
+    """Contact modes at t = 0 (1 = closed), shape (N,), int8.
+
+    A contact that starts touching (overlap exactly 0) is closed: in exact arithmetic
+    it is loaded the moment the motion starts.  A gap starts open.
+    """
+    return (system.overlap0 >= 0.0).astype(np.int8)
+
+
+@numba.njit(cache=True)
+def rhs(t, y, yp, mass, stiffness, closed, velocity0, gravity):
+    """Right-hand side dy/dt of the chain ODE (fills ``yp`` in place).
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    y : ndarray, shape (2 N + 1,)
+        State (see the module docstring).
+    yp : ndarray, shape (2 N + 1,)
+        Output: dy/dt.
+    mass, stiffness, velocity0 : ndarray, shape (N,)
+        As in :class:`System`.
+    closed : ndarray of int8, shape (N,)
+        Contact modes; an open contact carries no force even if its overlap has
+        crept above zero before its closing event is located.
+    gravity : float
+        Acceleration toward the wall, m/s^2.
+    """
+    n = mass.size
+    f = hertz_force(stiffness[0], y[1]) if closed[0] else 0.0
+    yp[0] = f
+    yp[1] = -(velocity0[0] - gravity * t + y[2])
+    for j in range(n):
+        if j > 0:
+            yp[1 + 2 * j] = (velocity0[j - 1] - velocity0[j]) + (y[2 * j] - y[2 + 2 * j])
+        if j + 1 < n:
+            f_next = hertz_force(stiffness[j + 1], y[3 + 2 * j]) if closed[j + 1] else 0.0
+        else:
+            f_next = 0.0
+        yp[2 + 2 * j] = (f - f_next) / mass[j]
+        f = f_next
+
+
+@numba.njit(cache=True)
+def closing_speeds(t, y, velocity0, gravity, out):
+    """Closing speed dz_j/dt of every contact, m/s, into ``out`` (shape (N,))."""
+    n = velocity0.size
+    out[0] = -(velocity0[0] - gravity * t + y[2])
+    for j in range(1, n):
+        out[j] = (velocity0[j - 1] - velocity0[j]) + (y[2 * j] - y[2 + 2 * j])
+
+
+@numba.njit(cache=True)
+def contact_forces(stiffness, overlap):
+    """Hertz forces of overlaps, N.
+
+    Parameters
+    ----------
+    stiffness : ndarray, shape (N,)
+    overlap : ndarray, shape (..., N)
+
+    Returns
+    -------
+    ndarray, shape (..., N)
+    """
+    z = overlap.reshape(-1, stiffness.size)
+    out = np.empty_like(z)
+    for i in range(z.shape[0]):
+        for j in range(z.shape[1]):
+            out[i, j] = hertz_force(stiffness[j], z[i, j])
+    return out.reshape(overlap.shape)
+
+
+@numba.njit(cache=True)
+def contact_energies(stiffness, overlap):
+    """Elastic energy of each contact, J; shapes as :func:`contact_forces`."""
+    z = overlap.reshape(-1, stiffness.size)
+    out = np.empty_like(z)
+    for i in range(z.shape[0]):
+        for j in range(z.shape[1]):
+            out[i, j] = hertz_energy(stiffness[j], z[i, j])
+    return out.reshape(overlap.shape)
+
+
+def from_state(system: System, t, y) -> dict[str, np.ndarray]:
+    """Physical quantities from states.
+
+    Parameters
+    ----------
+    system : System
+    t : array_like, shape (n_times,)
+        Times, s.
+    y : array_like, shape (n_times, 2 N + 1)
+        States.
+
+    Returns
+    -------
+    dict
+        ``position`` (n_times, N) m, centre of each grain measured from the wall;
+        ``velocity`` (n_times, N) m/s, positive away from the wall; ``overlap``
+        (n_times, N) m; ``force`` (n_times, N) N; ``wall_impulse`` (n_times,) N s.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64).reshape(t.size, system.n_state)
+    z = np.ascontiguousarray(y[:, 1::2])
+    u = y[:, 2::2]
+    v = system.velocity0[None, :] - system.gravity * t[:, None] + u
+    r = system.radius
+    # x_1 = R_1 - z_0;  x_{j+1} = x_j + R_j + R_{j+1} - z_j
+    spacing = np.empty_like(z)
+    spacing[:, 0] = r[0] - z[:, 0]
+    spacing[:, 1:] = (r[:-1] + r[1:])[None, :] - z[:, 1:]
+    return {
+        "position": np.cumsum(spacing, axis=1),
+        "velocity": v,
+        "overlap": z,
+        "force": contact_forces(system.stiffness, z),
+        "wall_impulse": y[:, 0].copy(),
+    }
+
+
+def energy(system: System, velocity, overlap, position) -> np.ndarray:
+    """Total energy, J: kinetic + Hertz elastic + gravitational (m g x).
+
+    Shapes: velocity, overlap, position (n_times, N); returns (n_times,).
+    """
+    kinetic = 0.5 * (system.mass * np.asarray(velocity) ** 2).sum(axis=-1)
+    elastic = contact_energies(system.stiffness, np.ascontiguousarray(overlap)).sum(axis=-1)
+    potential = system.gravity * (system.mass * np.asarray(position)).sum(axis=-1)
+    return kinetic + elastic + potential
+
+
+def momentum(system: System, velocity) -> np.ndarray:
+    """Total momentum sum(m_i v_i), N s, positive away from the wall; shape (n_times,)."""
+    return (system.mass * np.asarray(velocity)).sum(axis=-1)

@@ -1,0 +1,469 @@
+"""The CVODE reference integrator with located contact events.
+
+How it works
+------------
+CVODE (scikit-sundae, Adams by default, banded Newton with a difference-quotient
+Jacobian of bandwidth 1) takes one internal step at a time.  After each step
+:func:`hertzode.events.scan_step` compares every contact's overlap and closing speed
+with their values at the start of the step.  A candidate is located on CVODE's own
+interpolant (``CV_NORMAL`` output inside the last step) to a few ulps in time:
+
+* a contact *opening* or *closing* ends the segment: the state at the located time
+  becomes the initial state of a fresh CVODE problem (``CVodeReInit``) with that
+  contact's mode switched, so no step ever straddles the z^(3/2) singularity of the
+  force law and the method keeps its order;
+* a *force maximum* (the closing speed changes sign from + to -; for contact 0 this is
+  grain 1's velocity changing sign) is recorded without a restart.
+
+Samples are interpolated the same way, so the sample times never change the step
+sequence: a run gives the same numbers whatever is sampled.
+
+The run ends at the user's end time, or by itself when the collision is over: every
+contact open, grain 1 moving away from the wall and velocities non-decreasing away
+from it (then no pair can ever meet again and the motion is free flight).
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+
+import numpy as np
+from sksundae.cvode import CVODE
+
+from . import events as ev
+from .contact import hertz_force
+from .model import System, closing_speeds, initial_closed, initial_state, rhs
+from .params import Case, ReferenceOptions
+from .trajectory import RawRun, build_dataset
+
+__all__ = [
+    "CVODE_SAFETY",
+    "ReferenceSolverError",
+    "integrate_reference",
+    "solve_reference",
+    "tolerances",
+]
+
+
+class ReferenceSolverError(RuntimeError):
+    """CVODE failed; the message names the time, the contact states and the counters."""
+
+
+#: hertzode's tolerances are targets for the *global* error; CVODE's are local and are
+#: measured in a weighted RMS norm.  On these chains the global error of CVODE's Adams
+#: method is measured at 200-1500 times its local ``rtol`` (README, "Accuracy"), so
+#: CVODE is handed hertzode's tolerances times this factor.
+CVODE_SAFETY = 1e-2
+
+
+def tolerances(system: System, options: ReferenceOptions) -> tuple[float, float, float, float]:
+    """The tolerances handed to CVODE for ``options``.
+
+    Returns
+    -------
+    rtol, atol_overlap, atol_velocity, atol_impulse : float
+        CVODE's relative tolerance and absolute tolerances (m, m/s, N s): hertzode's
+        values times :data:`CVODE_SAFETY`.  hertzode's default absolute tolerances are
+        ``rtol`` times the smaller of the grain and wall overlap scales, ``rtol`` times
+        the largest initial speed, and ``rtol`` times m_ref v_ref.
+    """
+    rtol = options.rtol
+    atol_z = options.atol_overlap
+    if atol_z is None:
+        atol_z = rtol * min(system.length_scale, system.wall_length_scale)
+    atol_v = options.atol_velocity
+    if atol_v is None:
+        atol_v = rtol * system.v_ref
+    atol_j = rtol * system.m_ref * system.v_ref
+    s = CVODE_SAFETY
+    return s * rtol, s * float(atol_z), s * float(atol_v), s * float(atol_j)
+
+
+class _EventLog:
+    def __init__(self, keep_states: bool) -> None:
+        self.time: list[float] = []
+        self.contact: list[int] = []
+        self.kind: list[int] = []
+        self.force: list[float] = []
+        self.states: list[np.ndarray] | None = [] if keep_states else None
+
+    def add(self, t: float, contact: int, kind: int, force: float, y: np.ndarray) -> None:
+        self.time.append(t)
+        self.contact.append(contact)
+        self.kind.append(kind)
+        self.force.append(force)
+        if self.states is not None:
+            self.states.append(y.copy())
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+
+class _Samples:
+    """Sample times: a fixed array, or an endless grid k * interval."""
+
+    def __init__(self, times: np.ndarray | None, interval: float | None) -> None:
+        self._times = times
+        self._interval = interval
+        self._k = 0
+        self.t: list[float] = []
+        self.y: list[np.ndarray] = []
+
+    def next_time(self) -> float:
+        if self._times is not None:
+            return float(self._times[self._k]) if self._k < self._times.size else math.inf
+        if self._interval is not None:
+            return self._k * self._interval
+        return math.inf
+
+    def take(self, t: float, y: np.ndarray) -> None:
+        self.t.append(t)
+        self.y.append(np.array(y, dtype=np.float64))
+        self._k += 1
+
+
+def integrate_reference(
+    system: System,
+    options: ReferenceOptions,
+    *,
+    end_time: float | None,
+    sample_times: np.ndarray | None = None,
+    sample_interval: float | None = None,
+    event_states: bool = False,
+    progress: Callable[[float, int, float | None], None] | None = None,
+) -> RawRun:
+    """Integrate a chain collision with CVODE and located contact events.
+
+    Parameters
+    ----------
+    system : System
+        The resolved chain (:func:`hertzode.model.build_system`).
+    options : ReferenceOptions
+        Tolerances and method.
+    end_time : float or None
+        End of the run, s; None: the end of the collision.
+    sample_times : ndarray, optional
+        Increasing sample times, s (>= 0).
+    sample_interval : float, optional
+        Or: sample every ``sample_interval`` s from t = 0 until the end.
+    event_states : bool
+        Keep the full state at every event.
+    progress : callable, optional
+        Called as ``progress(t, n_events, end_time)`` now and then.
+
+    Returns
+    -------
+    RawRun
+
+    Raises
+    ------
+    ReferenceSolverError
+        If CVODE fails, with the time, contact modes and counters in the message.
+    """
+    if system.gravity > 0 and end_time is None:
+        raise ValueError("a run under gravity needs an end time")
+    n = system.n
+    cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, options)
+    atol = np.empty(system.n_state)
+    atol[0] = atol_j
+    atol[1::2] = atol_z
+    atol[2::2] = atol_v
+    eps_open = atol_z
+    eps_track = 100.0 * atol_z
+
+    mass, stiffness, v0, g = system.mass, system.stiffness, system.velocity0, system.gravity
+    closed = initial_closed(system)
+    counters = {"steps": 0, "rhs_calls": 0, "restarts": 0, "interpolations": 0}
+
+    def rhsfn(t, y, yp):
+        counters["rhs_calls"] += 1
+        rhs(t, y, yp, mass, stiffness, closed, v0, g)
+
+    solver = CVODE(
+        rhsfn,
+        method=options.method,
+        rtol=cvode_rtol,
+        atol=atol,
+        linsolver="band",
+        lband=1,
+        uband=1,
+        max_num_steps=100_000,
+    )
+
+    # A run without a natural end must stop somewhere: far beyond any collision.
+    t_cap = end_time
+    if t_cap is None:
+        gaps = -np.minimum(system.overlap0, 0.0).sum()
+        slowest = np.abs(v0).min()
+        t_cap = 1e4 * (n + 10) * max(system.time_scale, system.wall_length_scale / system.v_ref)
+        t_cap += 100.0 * gaps / slowest
+
+    samples = _Samples(sample_times, sample_interval)
+    log = _EventLog(event_states)
+
+    def status_text(t: float) -> str:
+        modes = "".join("C" if c else "o" for c in closed)
+        if len(modes) > 60:
+            modes = f"{modes[:60]}... ({int(closed.sum())} of {n} closed)"
+        return (
+            f"t = {t!r} s; contact modes (C closed, o open, from the wall): {modes}; "
+            f"counters: {counters}, events: {len(log)}"
+        )
+
+    def cvode_step(t_out: float, method: str, tstop: float | None = None):
+        try:
+            r = solver.step(t_out, method=method, tstop=tstop)
+        except RuntimeError as err:
+            raise ReferenceSolverError(f"CVODE failed: {err}; {status_text(t_now)}") from err
+        if r.status < 0:
+            raise ReferenceSolverError(
+                f"CVODE failed with status {r.status} ({r.message}); {status_text(t_now)}"
+            )
+        return r
+
+    def interp(t: float) -> np.ndarray:
+        counters["interpolations"] += 1
+        r = cvode_step(t, "normal")
+        return r.y
+
+    wall_clock = _time.perf_counter()
+    y = initial_state(system)
+    t_now = 0.0
+    solver.init_step(0.0, y)
+    zbuf = np.empty((2, n))
+    sbuf = np.empty((2, n))
+    zbuf[0] = y[1::2]
+    closing_speeds(0.0, y, v0, g, sbuf[0])
+    cand_contact = np.empty(2 * n, dtype=np.int64)
+    cand_kind = np.empty(2 * n, dtype=np.int64)
+    cand_root = np.empty(2 * n, dtype=np.int64)
+    s_tmp = np.empty(n)
+
+    def component(t: float, yy: np.ndarray, j: int, which: int) -> float:
+        if which == ev.ROOT_SPEED:
+            closing_speeds(t, yy, v0, g, s_tmp)
+            return s_tmp[j]
+        z = yy[1 + 2 * j]
+        return z + eps_open if which == ev.ROOT_OVERLAP_SHIFTED else z
+
+    def emit_samples_until(t_stop: float, state_at: Callable[[float], np.ndarray]) -> None:
+        ts = samples.next_time()
+        while ts <= t_stop:
+            samples.take(ts, state_at(ts))
+            ts = samples.next_time()
+
+    def collision_over(yy: np.ndarray, t: float) -> bool:
+        if g > 0 or closed.any():
+            return False
+        v = v0 - g * t + yy[2::2]
+        return bool(v[0] >= 0.0 and np.all(np.diff(v) >= 0.0))
+
+    if samples.next_time() == 0.0:
+        samples.take(0.0, y)
+    last_progress = wall_clock
+    ended = False
+    t_step_start = 0.0
+    while True:
+        r = cvode_step(t_cap, "onestep", tstop=end_time)
+        if r.t <= t_step_start:
+            continue  # CVODE hands back tn once more after an interpolation
+        counters["steps"] += 1
+        t_now = float(r.t)
+        y_new = r.y
+        zbuf[1] = y_new[1::2]
+        closing_speeds(t_now, y_new, v0, g, sbuf[1])
+        nc = ev.scan_step(
+            zbuf[0],
+            sbuf[0],
+            zbuf[1],
+            sbuf[1],
+            closed,
+            eps_open,
+            eps_track,
+            cand_contact,
+            cand_kind,
+            cand_root,
+        )
+        if nc:
+            roots = []
+            for c in range(nc):
+                j, kind, which = int(cand_contact[c]), int(cand_kind[c]), int(cand_root[c])
+                # values at the ends of the step, from the stored buffers
+                if which == ev.ROOT_SPEED:
+                    fa, fb = sbuf[0, j], sbuf[1, j]
+                else:
+                    shift = eps_open if which == ev.ROOT_OVERLAP_SHIFTED else 0.0
+                    fa, fb = zbuf[0, j] + shift, zbuf[1, j] + shift
+                tr = ev.locate_root(
+                    lambda t, j=j, which=which: component(t, interp(t), j, which),
+                    t_step_start,
+                    fa,
+                    t_now,
+                    fb,
+                )
+                roots.append((tr, kind, j))
+            roots.sort()
+            terminal = [rt for rt in roots if rt[1] != ev.FORCE_MAXIMUM]
+            t_switch = terminal[0][0] if terminal else math.inf
+            tol = 8.0 * np.spacing(max(t_switch, 1e-300)) if terminal else 0.0
+            for tr, kind, j in roots:
+                if kind == ev.FORCE_MAXIMUM and tr <= t_switch:
+                    ye = interp(tr)
+                    log.add(tr, j, kind, hertz_force(stiffness[j], ye[1 + 2 * j]), ye)
+            if terminal:
+                emit_samples_until(t_switch, interp)
+                y_sw = interp(t_switch)
+                for tr, kind, j in terminal:
+                    if tr <= t_switch + tol:
+                        closed[j] = 1 if kind == ev.CLOSE else 0
+                        log.add(tr, j, kind, 0.0, y_sw)
+                t_now = t_switch
+                if collision_over(y_sw, t_switch):
+                    ended = True
+                    y_end = y_sw
+                    break
+                solver.init_step(t_switch, y_sw)
+                counters["restarts"] += 1
+                zbuf[0] = y_sw[1::2]
+                closing_speeds(t_switch, y_sw, v0, g, sbuf[0])
+                t_step_start = t_switch
+                if len(log) > options.max_events:
+                    raise ReferenceSolverError(
+                        f"more than max_events = {options.max_events} events; " + status_text(t_now)
+                    )
+                continue
+        emit_samples_until(t_now, interp)
+        if end_time is not None and t_now >= end_time:
+            y_end = interp(end_time) if t_now > end_time else y_new
+            t_now = end_time
+            break
+        if t_now >= t_cap:
+            raise ReferenceSolverError(
+                f"the collision did not end by t = {t_cap!r} s (no end time was given); "
+                "give `[time] end`. " + status_text(t_now)
+            )
+        zbuf[0], sbuf[0] = zbuf[1], sbuf[1]
+        t_step_start = t_now
+        if progress is not None:
+            now = _time.perf_counter()
+            if now - last_progress > 0.5:
+                progress(t_now, len(log), end_time)
+                last_progress = now
+
+    t_end = t_now
+    t_after = end_time
+    if ended and end_time is None and sample_times is not None and sample_times.size:
+        t_after = float(sample_times[-1])
+    if ended and t_after is not None and t_after > t_end:
+        # free flight after the collision is exact: extrapolate to the end time
+        s_end = np.empty(n)
+        closing_speeds(t_end, y_end, v0, g, s_end)
+
+        y_last, t_last = y_end.copy(), t_end
+
+        def flight(t: float) -> np.ndarray:
+            yy = y_last.copy()
+            yy[1::2] += s_end * (t - t_last)
+            return yy
+
+        emit_samples_until(t_after, flight)
+        if end_time is not None:
+            y_end = flight(end_time)
+            t_end = end_time
+    solve_seconds = _time.perf_counter() - wall_clock
+    if progress is not None:
+        progress(t_end, len(log), end_time)
+
+    counters["events"] = len(log)
+    nsamp = len(samples.t)
+    return RawRun(
+        t=np.array(samples.t, dtype=np.float64),
+        y=np.array(samples.y, dtype=np.float64).reshape(nsamp, system.n_state),
+        event_time=np.array(log.time, dtype=np.float64),
+        event_contact=np.array(log.contact, dtype=np.int64),
+        event_kind=np.array(log.kind, dtype=np.int8),
+        event_force=np.array(log.force, dtype=np.float64),
+        event_y=None
+        if log.states is None
+        else np.array(log.states).reshape(len(log), system.n_state),
+        t_end=float(t_end),
+        y_end=np.array(y_end, dtype=np.float64),
+        collision_ended=ended,
+        counters=counters,
+        solve_seconds=solve_seconds,
+    )
+
+
+def solve_reference(
+    case: Case,
+    *,
+    progress: Callable[[float, int, float | None], None] | None = None,
+):
+    """Solve a case with the CVODE reference integrator.
+
+    Parameters
+    ----------
+    case : Case
+        The validated problem.
+    progress : callable, optional
+        ``progress(t, n_events, end_time)``, called about twice a second.
+
+    Returns
+    -------
+    xarray.Dataset
+        The standard result layout (:mod:`hertzode.trajectory`), ``method =
+        "reference"``, with the solver settings and counters as attributes.
+
+    Notes
+    -----
+    ``[output] samples = n`` spreads ``n`` samples over the whole run.  Without an end
+    time the end of the collision is not known in advance, so the run is made twice:
+    once to find the end, once to sample (the two are identical step for step, because
+    samples are interpolated and never change the steps).  ``interval`` or ``times``
+    need one pass.
+    """
+    from .model import build_system
+
+    system = build_system(case)
+    out = case.output
+    end = case.end_time
+    times = None
+    interval = out.interval
+    passes = 1
+    if out.times is not None:
+        times = np.asarray(out.times, dtype=np.float64)
+    elif out.samples is not None:
+        if end is None:
+            first = integrate_reference(system, case.reference, end_time=None, progress=progress)
+            end_found = first.t_end
+            passes = 2
+        else:
+            end_found = end
+        times = np.linspace(0.0, end_found, out.samples)
+    raw = integrate_reference(
+        system,
+        case.reference,
+        end_time=end,
+        sample_times=times,
+        sample_interval=interval,
+        event_states=out.event_states,
+        progress=progress,
+    )
+    if passes == 2:
+        raw.solve_seconds += first.solve_seconds
+    cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, case.reference)
+    attrs = {
+        "rtol": case.reference.rtol,
+        "cvode_method": case.reference.method,
+        "cvode_rtol": cvode_rtol,
+        "cvode_atol_overlap": atol_z,
+        "cvode_atol_velocity": atol_v,
+        "cvode_atol_impulse": atol_j,
+        "cvode_linear_solver": "band (lband = uband = 1), difference-quotient Jacobian",
+        "event_open_threshold": atol_z,
+        "event_force_maximum_threshold": 100.0 * atol_z,
+        "passes": passes,
+    }
+    return build_dataset(system, raw, method="reference", title=case.title, solver_attrs=attrs)

@@ -1,0 +1,253 @@
+"""The one result type: a labelled :class:`xarray.Dataset`.
+
+Every integrator returns a :class:`hertzode.reference.RawRun`; :func:`build_dataset`
+turns it into the standard layout, which analysis, comparison and archives take:
+
+========================  =====================  ======================================
+variable                  dims                   meaning
+========================  =====================  ======================================
+``position``              (time, grain)          centre of each grain from the wall, m
+``velocity``              (time, grain)          m/s, positive away from the wall
+``overlap``               (time, contact)        m (contact 0 = wall and grain 1)
+``force``                 (time, contact)        N
+``wall_force``            (time,)                N
+``wall_impulse``          (time,)                integral of the wall force, N s
+``energy``                (time,)                kinetic + elastic + gravitational, J
+``momentum``              (time,)                sum m v, N s
+``final_velocity``        (grain,)               velocity at the end of the run, m/s
+``final_position``        (grain,)               m
+``mass``                  (grain,)               kg
+``radius``                (grain,)               m
+``stiffness``             (contact,)             N/m^1.5
+``event_time``            (event,)               s
+``event_contact``         (event,)               contact index
+``event_kind``            (event,)               flags: 1 close, 2 open, 3 force_maximum
+``event_force``           (event,)               that contact's force at the event, N
+========================  =====================  ======================================
+
+With ``event_states`` also ``event_position``, ``event_velocity`` (event, grain) and
+``event_overlap`` (event, contact).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import xarray as xr
+
+from . import __version__
+from .events import KIND_MEANINGS
+from .model import System, energy, from_state, initial_state, momentum
+
+__all__ = ["RawRun", "build_dataset", "check_layout"]
+
+
+@dataclass
+class RawRun:
+    """What an integrator hands to :func:`hertzode.trajectory.build_dataset`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n_samples,)
+        Sample times, s.
+    y : ndarray, shape (n_samples, 2 N + 1)
+        States at the sample times.
+    event_time, event_contact, event_kind, event_force : ndarray, shape (n_events,)
+        The event table (s, index, :mod:`hertzode.events` kind, N).
+    event_y : ndarray, shape (n_events, 2 N + 1) or None
+        States at the events, if asked for.
+    t_end : float
+        End of the run, s.
+    y_end : ndarray, shape (2 N + 1,)
+        State at ``t_end``.
+    collision_ended : bool
+        True if the run ended because the collision was over.
+    counters : dict
+        Integer counters of the run.
+    solve_seconds : float
+        Wall-clock time of the integration alone.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    event_time: np.ndarray
+    event_contact: np.ndarray
+    event_kind: np.ndarray
+    event_force: np.ndarray
+    event_y: np.ndarray | None
+    t_end: float
+    y_end: np.ndarray
+    collision_ended: bool
+    counters: dict = field(default_factory=dict)
+    solve_seconds: float = 0.0
+
+
+_VAR_ATTRS = {
+    "time": ("s", "time since the first contact of the run"),
+    "grain": ("1", "grain index, 1 = next to the wall"),
+    "contact": ("1", "contact index, 0 = wall and grain 1, i = grains i and i+1"),
+    "event": ("1", "event index, in time order"),
+    "position": ("m", "grain centre position measured from the wall"),
+    "velocity": ("m s-1", "grain velocity, positive away from the wall"),
+    "overlap": ("m", "contact overlap, positive when compressed"),
+    "force": ("N", "Hertz contact force"),
+    "wall_force": ("N", "force of grain 1 on the wall"),
+    "wall_impulse": ("N s", "time integral of the wall force"),
+    "energy": ("J", "total energy: kinetic + Hertz elastic + gravitational"),
+    "momentum": ("N s", "total momentum, positive away from the wall"),
+    "final_velocity": ("m s-1", "grain velocity at the end of the run"),
+    "final_position": ("m", "grain position at the end of the run"),
+    "mass": ("kg", "grain mass"),
+    "radius": ("m", "grain radius"),
+    "stiffness": ("N m-1.5", "Hertz stiffness k of each contact, F = k z^(3/2)"),
+    "event_time": ("s", "time of the event"),
+    "event_contact": ("1", "contact of the event"),
+    "event_kind": ("1", "kind of event"),
+    "event_force": ("N", "force of the event's contact at the event"),
+    "event_position": ("m", "grain positions at the event"),
+    "event_velocity": ("m s-1", "grain velocities at the event"),
+    "event_overlap": ("m", "contact overlaps at the event"),
+}
+
+REQUIRED = ("velocity", "wall_force", "final_velocity", "event_time", "event_kind")
+
+
+def _attrs(name: str) -> dict:
+    units, long_name = _VAR_ATTRS[name]
+    return {"units": units, "long_name": long_name}
+
+
+def build_dataset(
+    system: System,
+    raw: RawRun,
+    *,
+    method: str,
+    title: str = "hertzode run",
+    solver_attrs: dict | None = None,
+) -> xr.Dataset:
+    """Assemble the standard result Dataset.
+
+    Parameters
+    ----------
+    system : System
+        The resolved chain the run integrated.
+    raw : RawRun
+        Samples, events, end state and counters from an integrator.
+    method : str
+        ``"reference"``, ``"verlet"``, ... (recorded as the ``method`` attribute).
+    title : str
+        Recorded as the ``title`` attribute.
+    solver_attrs : dict, optional
+        Extra global attributes (tolerances, step size, ...).
+
+    Returns
+    -------
+    xarray.Dataset
+    """
+    n = system.n
+    q = from_state(system, raw.t, raw.y)
+    end = from_state(system, np.array([raw.t_end]), raw.y_end[None, :])
+    e = energy(system, q["velocity"], q["overlap"], q["position"])
+    e_end = energy(system, end["velocity"], end["overlap"], end["position"])[0]
+    e0 = energy(
+        system,
+        system.velocity0[None, :],
+        system.overlap0[None, :],
+        from_state(system, np.zeros(1), initial_state(system)[None, :])["position"],
+    )[0]
+    p = momentum(system, q["velocity"])
+    grain = np.arange(1, n + 1)
+    contact = np.arange(n)
+    ds = xr.Dataset(
+        {
+            "position": (("time", "grain"), q["position"]),
+            "velocity": (("time", "grain"), q["velocity"]),
+            "overlap": (("time", "contact"), q["overlap"]),
+            "force": (("time", "contact"), q["force"]),
+            "wall_force": (("time",), q["force"][:, 0].copy()),
+            "wall_impulse": (("time",), q["wall_impulse"]),
+            "energy": (("time",), e),
+            "momentum": (("time",), p),
+            "final_velocity": (("grain",), end["velocity"][0]),
+            "final_position": (("grain",), end["position"][0]),
+            "mass": (("grain",), system.mass.copy()),
+            "radius": (("grain",), system.radius.copy()),
+            "stiffness": (("contact",), system.stiffness.copy()),
+            "event_time": (("event",), raw.event_time),
+            "event_contact": (("event",), raw.event_contact.astype(np.int32)),
+            "event_kind": (("event",), raw.event_kind.astype(np.int8)),
+            "event_force": (("event",), raw.event_force),
+        },
+        coords={
+            "time": ("time", np.asarray(raw.t, dtype=np.float64)),
+            "grain": ("grain", grain.astype(np.int32)),
+            "contact": ("contact", contact.astype(np.int32)),
+            "event": ("event", np.arange(raw.event_time.size, dtype=np.int32)),
+        },
+    )
+    if raw.event_y is not None:
+        qe = from_state(system, raw.event_time, raw.event_y)
+        ds["event_position"] = (("event", "grain"), qe["position"])
+        ds["event_velocity"] = (("event", "grain"), qe["velocity"])
+        ds["event_overlap"] = (("event", "contact"), qe["overlap"])
+    for name in ds.variables:
+        ds[name].attrs.update(_attrs(str(name)))
+    flags = sorted(KIND_MEANINGS)
+    ds["event_kind"].attrs.update(
+        flag_values=np.array(flags, dtype=np.int8),
+        flag_meanings=" ".join(KIND_MEANINGS[f] for f in flags),
+    )
+    ds["time"].attrs["axis"] = "T"
+    energies = np.append(e, e_end)
+    scale = abs(e0) if e0 != 0 else 1.0
+    wall_max = _largest_wall_maximum(ds)
+    ds.attrs.update(
+        {
+            "title": title,
+            "method": method,
+            "hertzode_version": __version__,
+            "n_grains": n,
+            "k0": float(system.stiffness[0]),
+            "k_grain": float(system.k_grain),
+            "k0_over_kg": float(system.stiffness[0] / system.k_grain),
+            "gravity": float(system.gravity),
+            "end_time": float(raw.t_end),
+            "collision_ended": int(raw.collision_ended),
+            "initial_energy": float(e0),
+            "energy_error": float(np.max(np.abs(energies - e0)) / scale),
+            "largest_wall_force": wall_max[0],
+            "largest_wall_force_time": wall_max[1],
+            "length_scale": float(system.length_scale),
+            "time_scale": float(system.time_scale),
+            "force_scale": float(system.force_scale),
+            "solve_seconds": float(raw.solve_seconds),
+        }
+    )
+    for key, value in raw.counters.items():
+        ds.attrs[f"count_{key}"] = int(value)
+    if solver_attrs:
+        ds.attrs.update(solver_attrs)
+    return ds
+
+
+def _largest_wall_maximum(ds: xr.Dataset) -> tuple[float, float]:
+    """Largest wall-force maximum from the event table (or the samples if none)."""
+    sel = (ds["event_kind"].values == 3) & (ds["event_contact"].values == 0)
+    if sel.any():
+        i = int(np.argmax(np.where(sel, ds["event_force"].values, -np.inf)))
+        return float(ds["event_force"].values[i]), float(ds["event_time"].values[i])
+    if ds.sizes["time"] == 0:
+        return float("nan"), float("nan")
+    i = int(np.argmax(ds["wall_force"].values))
+    return float(ds["wall_force"].values[i]), float(ds["time"].values[i])
+
+
+def check_layout(ds: xr.Dataset, what: str = "dataset") -> None:
+    """Raise ValueError unless ``ds`` has the hertzode result layout."""
+    missing = [v for v in REQUIRED if v not in ds.variables]
+    if missing:
+        raise ValueError(
+            f"{what} is not a hertzode result: it lacks the variables {missing} "
+            f"(a result has at least {list(REQUIRED)})"
+        )
