@@ -192,13 +192,15 @@ def integrate_reference(
         max_num_steps=100_000,
     )
 
-    # A run without a natural end must stop somewhere: far beyond any collision.
-    t_cap = end_time
-    if t_cap is None:
-        gaps = -np.minimum(system.overlap0, 0.0).sum()
-        slowest = np.abs(v0).min()
-        t_cap = 1e4 * (n + 10) * max(system.time_scale, system.wall_length_scale / system.v_ref)
-        t_cap += 100.0 * gaps / slowest
+    # A run without a natural end must stop somewhere: far beyond any collision.  The
+    # same far target is handed to every CVODE step (it sets CVODE's first step after
+    # each restart), so that a given end time changes nothing but where the run stops.
+    gaps = -np.minimum(system.overlap0, 0.0).sum()
+    slowest = np.abs(v0).min()
+    t_cap = 1e4 * (n + 10) * max(system.time_scale, system.wall_length_scale / system.v_ref)
+    t_cap += 100.0 * gaps / slowest
+    if end_time is not None:
+        t_cap = max(t_cap, 2.0 * end_time)
 
     samples = _Samples(sample_times, sample_interval)
     log = _EventLog(event_states)
@@ -212,9 +214,9 @@ def integrate_reference(
             f"counters: {counters}, events: {len(log)}"
         )
 
-    def cvode_step(t_out: float, method: str, tstop: float | None = None):
+    def cvode_step(t_out: float, method: str):
         try:
-            r = solver.step(t_out, method=method, tstop=tstop)
+            r = solver.step(t_out, method=method)
         except RuntimeError as err:
             raise ReferenceSolverError(f"CVODE failed: {err}; {status_text(t_now)}") from err
         if r.status < 0:
@@ -266,7 +268,8 @@ def integrate_reference(
     ended = False
     t_step_start = 0.0
     while True:
-        r = cvode_step(t_cap, "onestep", tstop=end_time)
+        # no tstop: CVODE's first step depends on it; the end is interpolated instead
+        r = cvode_step(t_cap, "onestep")
         if r.t <= t_step_start:
             continue  # CVODE hands back tn once more after an interpolation
         counters["steps"] += 1

@@ -1,0 +1,312 @@
+"""The CVODE reference against closed forms, conservation laws and an independent integrator.
+
+Tolerances: hertzode's default rtol is 1e-12, a target for the global error; measured
+errors of the final velocities are ~2e-11 v0 for 20 grains (README, "Accuracy").  The
+issue asks for 1e-10 on every check below, which leaves a factor of about 5.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.special import hyp2f1
+
+from hertzode.events import CLOSE, FORCE_MAXIMUM, OPEN
+from hertzode.model import TAU0_CONSTANT, build_system
+from hertzode.params import (
+    STEEL,
+    Case,
+    Chain,
+    InitialState,
+    OutputOptions,
+    ReferenceOptions,
+    Wall,
+)
+from hertzode.reference import solve_reference
+
+V0 = 0.1
+D = 5e-3
+
+
+def mono(n, wall=None, v0=V0, **kw):
+    return Case(
+        chain=Chain.mono(n, D, STEEL),
+        wall=wall or Wall(material=STEEL),
+        initial=InitialState(velocity=v0),
+        **kw,
+    )
+
+
+def one_pass(case, times=(0.0,), **out):
+    """Solve with explicit sample times (one pass)."""
+    return solve_reference(case.replace(output=OutputOptions(times=tuple(times), **out)))
+
+
+# ---------------------------------------------------------------- N = 1, closed form
+@pytest.fixture(scope="module")
+def single():
+    case = mono(1)
+    s = build_system(case)
+    m, k0 = s.mass[0], s.stiffness[0]
+    delta = (5 * m * V0**2 / (4 * k0)) ** 0.4
+    tau0 = TAU0_CONSTANT * delta / V0
+    return case, delta, tau0, k0 * delta**1.5
+
+
+def test_single_grain_maximum_contact_time_and_rebound(single):
+    case, delta, tau0, f0 = single
+    ds = one_pass(case)
+    kind = ds.event_kind.values
+    assert list(kind) == [FORCE_MAXIMUM, OPEN]
+    t_max, t_open = ds.event_time.values
+    # closed form (physics.md): tau_0 = 1.4716... delta/v0, contact time 2 tau_0
+    assert t_max == pytest.approx(tau0, rel=1e-10)
+    assert t_open == pytest.approx(2 * tau0, rel=1e-10)
+    assert ds.event_force.values[0] == pytest.approx(f0, rel=1e-10)
+    assert ds.attrs["largest_wall_force"] == pytest.approx(f0, rel=1e-10)
+    assert ds.final_velocity.values[0] == pytest.approx(+V0, rel=1e-10)
+    assert ds.attrs["collision_ended"] == 1
+    assert ds.attrs["end_time"] == pytest.approx(2 * tau0, rel=1e-10)
+
+
+def test_single_grain_overlap_follows_closed_form_loading_branch(single):
+    case, delta, tau0, _ = single
+    z = delta * np.array([1e-6, 1e-3, 0.1, 0.5, 0.9, 0.99, 0.999999])
+    t = (z / V0) * hyp2f1(0.5, 0.4, 1.4, (z / delta) ** 2.5)
+    # the unloading branch mirrors the loading one: z(2 tau0 - t) = z(t)
+    times = np.concatenate([t, (2 * tau0 - t)[::-1]])
+    ds = one_pass(case, times)
+    got = ds.overlap.sel(contact=0).values
+    want = np.concatenate([z, z[::-1]])
+    # 1e-10 relative in z; near the end of unloading z -> 0 and an overlap error is a
+    # time error: allow the overlap of a 1e-12 tau_0 shift (v0 * 1e-12 tau_0 ~ 1.4e-18 m)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=V0 * 1e-12 * tau0)
+
+
+# ------------------------------------------------------- conservation laws, N = 2, 5, 20
+CHAINS = {
+    "mono-2": Chain.mono(2, D, STEEL),
+    "mono-5": Chain.mono(5, D, STEEL),
+    "mono-20": Chain.mono(20, D, STEEL),
+    "light-5": Chain.mono(5, D, STEEL).with_impurity(3, mass_ratio=0.3),
+    "heavy-20": Chain.mono(20, D, STEEL).with_impurity(5, mass_ratio=3.0),
+    "light-2": Chain.mono(2, D, STEEL).with_impurity(1, mass_ratio=0.5),
+}
+
+
+def gauss_wall_impulse(case, ds, nodes=200):
+    """Wall impulse by composite Gauss-Legendre quadrature over the wall-contact intervals.
+
+    Independent of the integrator's impulse state.  Each interval is cut into one panel
+    per wall-force maximum in it (the force oscillates), each panel with ``nodes``
+    nodes.  The force behaves as (t - a)^(3/2) at the ends of an interval, where
+    Gauss-Legendre converges as n^-5: 200 nodes leave ~1e-12 of the end panels.
+    """
+    et, ec, ek = ds.event_time.values, ds.event_contact.values, ds.event_kind.values
+    wall = ec == 0
+    starts, ends = [0.0], []
+    for t, k in zip(et[wall], ek[wall], strict=True):
+        if k == OPEN:
+            ends.append(t)
+        elif k == CLOSE:
+            starts.append(t)
+    assert len(starts) == len(ends)
+    maxima = et[wall & (ek == FORCE_MAXIMUM)]
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    times, weights = [], []
+    for a, b in zip(starts, ends, strict=True):
+        panels = 1 + int(((maxima > a) & (maxima < b)).sum())
+        edges = np.linspace(a, b, panels + 1)
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+            times.append(0.5 * (hi - lo) * x + 0.5 * (lo + hi))
+            weights.append(0.5 * (hi - lo) * w)
+    ts = np.concatenate(times)
+    order = np.argsort(ts)
+    dq = one_pass(case, ts[order])
+    return float(np.dot(np.concatenate(weights)[order], dq.wall_force.values))
+
+
+@pytest.mark.parametrize("name", list(CHAINS))
+def test_energy_and_momentum_impulse_balance(name):
+    case = Case(chain=CHAINS[name], wall=Wall(material=STEEL), initial=InitialState(V0))
+    ds = solve_reference(case.replace(output=OutputOptions(samples=400)))
+    m = ds.mass.values
+    e0 = 0.5 * (m * V0**2).sum()
+    # energy at every sample and at the end, recomputed here from the Dataset
+    k = ds.stiffness.values
+    z = ds.overlap.values
+    elastic = (0.4 * k * np.where(z > 0, z, 0.0) ** 2.5).sum(axis=1)
+    e = 0.5 * (m * ds.velocity.values**2).sum(axis=1) + elastic
+    assert np.max(np.abs(e - e0)) / e0 < 1e-10
+    e_end = 0.5 * (m * ds.final_velocity.values**2).sum()
+    assert abs(e_end - e0) / e0 < 1e-10
+    assert ds.attrs["energy_error"] < 1e-10
+    # momentum change = wall impulse, both from the impulse state and by quadrature
+    p0 = -(m * V0).sum()
+    dp = (m * ds.final_velocity.values).sum() - p0
+    impulse = gauss_wall_impulse(case, ds)
+    assert abs(dp - impulse) / abs(p0) < 1e-10
+    # the impulse state is integrated like the rest of the state: 1e-10 of its size
+    assert abs(ds.wall_impulse.values[-1] - impulse) / abs(impulse) < 1e-10
+
+
+# ------------------------------------------------------------- tolerance convergence
+def test_rtol_1e12_and_1e13_agree_on_20_grains():
+    v = {}
+    for rtol in (1e-12, 1e-13):
+        ds = one_pass(mono(20, reference=ReferenceOptions(rtol=rtol)))
+        v[rtol] = ds.final_velocity.values
+        assert ds.attrs["collision_ended"] == 1
+    assert np.max(np.abs(v[1e-12] - v[1e-13])) / V0 < 1e-10
+
+
+# ------------------------------------------------------------- independent integrator
+def test_dop853_agrees_on_five_grains():
+    """scipy's DOP853 at rtol 1e-13 on a formulation written here from scratch.
+
+    State: lab positions and velocities; the force law max(z, 0)^(3/2) is written out
+    again; no events.  After the last contact opens the velocities are constant, so the
+    final velocities are read at a time past the reference's end.
+    """
+    case = mono(5)
+    s = build_system(case)
+    ds = one_pass(case)
+    n, m, r, k = 5, s.mass, s.radius, s.stiffness
+
+    def f(t, y):
+        x, v = y[:n], y[n:]
+        z = np.empty(n)
+        z[0] = r[0] - x[0]
+        z[1:] = r[:-1] + r[1:] - np.diff(x)
+        force = k * np.where(z > 0, z, 0.0) ** 1.5
+        acc = (force - np.append(force[1:], 0.0)) / m
+        return np.concatenate([v, acc])
+
+    x0 = r[0] + np.concatenate([[0.0], np.cumsum(r[:-1] + r[1:])])
+    y0 = np.concatenate([x0, -V0 * np.ones(n)])
+    t_end = 1.2 * ds.attrs["end_time"]
+    sol = solve_ivp(f, (0, t_end), y0, method="DOP853", rtol=1e-13, atol=1e-22)
+    assert sol.success
+    v_dop = sol.y[n:, -1]
+    assert np.max(np.abs(v_dop - ds.final_velocity.values)) / V0 < 1e-10
+
+
+# ------------------------------------------------------------------- long chain
+def test_200_grains_run_to_their_own_end():
+    ds = one_pass(mono(200))
+    assert ds.attrs["collision_ended"] == 1
+    v = ds.final_velocity.values
+    assert np.all(np.diff(v) >= -1e-12 * V0)
+    assert v[0] >= 0
+    ec, ek = ds.event_contact.values, ds.event_kind.values
+    for c in range(200):
+        seq = ek[(ec == c) & (ek != FORCE_MAXIMUM)]
+        # contacts start closed (barely touching): open, close, open, ..., ending open
+        assert len(seq) >= 1
+        assert np.all(seq[0::2] == OPEN) and np.all(seq[1::2] == CLOSE), c
+        assert seq[-1] == OPEN
+    # the precursor ahead of the wave must not produce events: every contact's first
+    # event is a real force maximum, well above round-off
+    first_max = ds.event_force.values[ek == FORCE_MAXIMUM]
+    assert first_max.min() > 1e-6 * ds.attrs["force_scale"]
+    # energy of a 200-grain run
+    assert ds.attrs["energy_error"] < 1e-10
+
+
+# ------------------------------------------------------------ events and samples
+def test_event_functions_vanish_at_the_located_events():
+    ds = one_pass(mono(5), event_states=True)
+    s = build_system(mono(5))
+    kinds = ds.event_kind.values
+    contact = ds.event_contact.values
+    z = ds.event_overlap.values[np.arange(kinds.size), contact]
+    L = s.length_scale
+    openings = kinds == OPEN
+    # located on the interpolant to a few ulps in time: |z| <= |dz/dt| * few ulp(t)
+    assert np.all(np.abs(z[openings]) < 1e-12 * L)
+    wall_max = (kinds == FORCE_MAXIMUM) & (contact == 0)
+    v1 = ds.event_velocity.values[wall_max, 0]
+    assert np.all(np.abs(v1) < 1e-12 * V0)
+
+
+def test_samples_do_not_change_the_solution():
+    a = one_pass(mono(10))
+    b = one_pass(mono(10), times=np.linspace(0, 1e-4, 777))
+    np.testing.assert_array_equal(a.final_velocity.values, b.final_velocity.values)
+    np.testing.assert_array_equal(a.event_time.values, b.event_time.values)
+
+
+def test_scaling_law_in_units_of_L_and_T():
+    """In units (L, T, F*) the motion depends only on N, mass ratios and k0/kg."""
+    base = mono(6, v0=0.1)
+    other = Case(
+        chain=Chain.mono(6, 2e-3, STEEL),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=1.3),
+    )
+    out = []
+    for case in (base, other):
+        s = build_system(case)
+        ds = one_pass(case)
+        out.append(
+            (
+                ds.event_time.values / s.time_scale,
+                ds.event_force.values / s.force_scale,
+                ds.final_velocity.values / s.v_ref,
+            )
+        )
+    for a, b in zip(out[0], out[1], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+
+
+def test_gapped_chain_closes_contacts_at_the_free_flight_time():
+    # grain 2 catches grain 1 across a 1 um gap at 0.1 m/s relative speed: t = 1e-5 s,
+    # long before grain 1 crosses its 10 um wall gap (1e-4 s in free flight)
+    case = Case(
+        chain=Chain.mono(3, D, STEEL),
+        wall=Wall(rigid=True),
+        initial=InitialState(velocity=(0.1, 0.2, 0.2), gap=(1e-6, 0.0), wall_gap=1e-5),
+    )
+    ds = one_pass(case)
+    ek, ec, et = ds.event_kind.values, ds.event_contact.values, ds.event_time.values
+    # free flight is exact in the model: the closing time to 1e-12 relative
+    assert et[(ec == 1) & (ek == CLOSE)][0] == pytest.approx(1e-6 / 0.1, rel=1e-12)
+    assert et[(ec == 0) & (ek == CLOSE)][0] < 1e-4
+    # equal speeds: the wall gap alone decides when grain 1 lands
+    same = case.replace(initial=InitialState(velocity=0.1, gap=(1e-6, 0.0), wall_gap=2e-6))
+    d2 = one_pass(same)
+    first = d2.event_time.values[(d2.event_contact.values == 0) & (d2.event_kind.values == CLOSE)]
+    assert first[0] == pytest.approx(2e-6 / 0.1, rel=1e-12)
+    for d in (ds, d2):
+        assert d.attrs["energy_error"] < 1e-10
+        v = d.final_velocity.values
+        assert np.all(np.diff(v) >= 0) and v[0] >= 0
+
+
+def test_end_time_stops_the_run_and_free_flight_extends_it():
+    case = mono(3)
+    natural = one_pass(case)
+    t_nat = natural.attrs["end_time"]
+    early = one_pass(case.replace(end_time=0.5 * t_nat))
+    assert early.attrs["collision_ended"] == 0
+    assert early.attrs["end_time"] == 0.5 * t_nat
+    late = one_pass(case.replace(end_time=3 * t_nat))
+    assert late.attrs["collision_ended"] == 1
+    np.testing.assert_allclose(
+        late.final_velocity.values, natural.final_velocity.values, rtol=0, atol=1e-15
+    )
+    # positions move in free flight after the collision: x(t) = x_end + v (t - t_end)
+    dx = late.final_position.values - natural.final_position.values
+    np.testing.assert_allclose(dx, natural.final_velocity.values * 2 * t_nat, rtol=1e-12)
+
+
+def test_rigid_wall_single_grain_uses_rigid_stiffness():
+    ds = one_pass(mono(1, wall=Wall(rigid=True)))
+    s = build_system(mono(1, wall=Wall(rigid=True)))
+    assert s.stiffness[0] == pytest.approx(2**1.5 * s.k_grain, rel=1e-14)
+    delta = (5 * s.mass[0] * V0**2 / (4 * s.stiffness[0])) ** 0.4
+    assert ds.event_time.values[0] == pytest.approx(TAU0_CONSTANT * delta / V0, rel=1e-10)
+    assert math.isclose(ds.final_velocity.values[0], V0, rel_tol=1e-10)
