@@ -1,38 +1,67 @@
-"""netCDF archives of results: the only module of hertzode that does file I/O on results.
+"""netCDF archives of results: the only module of hertzode that writes or reads result files.
 
-Files are netCDF4/HDF5 with zlib compression, CF-1.11 and ACDD global attributes,
-``units``/``long_name`` on every variable, and time as float64 seconds (``units = "s"``,
-never "seconds since ...").  Writes are atomic: the file is written under a temporary
-name in the target folder and renamed into place, so a failed write leaves nothing
-under the final name.
+Files are netCDF4/HDF5 with zlib compression and chunking, CF-1.11 and ACDD-1.3 global
+attributes, ``units``/``long_name`` on every variable, and time as float64 seconds
+(``units = "s"``, never "seconds since ...").  Each file carries
+
+* provenance: the case as written (``case_toml``) and fully resolved (``case_json``),
+  solver settings, versions of hertzode, scikit-sundae, SUNDIALS, numpy, scipy, numba,
+  xarray, netCDF4 and Python, the platform, the git commit of hertzode's source where
+  there is one, and ``input_sha256``, a hash of the inputs;
+* a SHA-256 checksum of every variable's stored values (attribute ``checksum_sha256``);
+* ``complete = 1``, or ``0`` for a run cut short (SIGINT/SIGTERM).
+
+Writes never leave a half-written file under the final name: data go to a temporary
+file in the same folder which is renamed into place when complete (``os.replace``).
+With ``SOURCE_DATE_EPOCH`` set, timestamps come from it and wall-clock timings are left
+out, so the same case on the same versions gives a byte-identical file.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import os
 import platform
+import subprocess
 import tempfile
+from collections.abc import Mapping
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+import netCDF4
+import numpy as np
 import xarray as xr
 
 from . import __version__
 from .trajectory import check_layout
 
-__all__ = ["ArchiveError", "open_archive", "provenance", "write_archive"]
+__all__ = [
+    "ArchiveError",
+    "ArchiveWriter",
+    "checksum",
+    "global_attributes",
+    "open_archive",
+    "read_checksums",
+    "to_archive_dataset",
+    "write_archive",
+]
 
 REFERENCES = (
     "L. Ma, D. Huang, W. Chen, T. Jiao, M. Sun, F. Hu, J. Su, 'Oscillating collision of the "
     "granular chain on static wall', Physics Letters A 381 (2017)"
 )
+CHECKSUM_ATTR = "checksum_sha256"
+#: Attributes that hold wall-clock timings, dropped when SOURCE_DATE_EPOCH is set.
+TIMING_ATTRS = ("solve_seconds",)
+_TIME_CHUNK = 1024
 
 
 class ArchiveError(OSError):
     """An archive that cannot be written or read."""
 
 
+# ------------------------------------------------------------------ provenance
 def _versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for dist in ("hertzode", "scikit-sundae", "numpy", "scipy", "numba", "xarray", "netCDF4"):
@@ -46,23 +75,251 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _now() -> _dt.datetime:
+def _git_commit() -> str:
+    here = Path(__file__).resolve().parent
+    try:
+        r = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return r.stdout.strip() if r.returncode == 0 else "unknown"
+
+
+def _reproducible() -> bool:
+    return "SOURCE_DATE_EPOCH" in os.environ
+
+
+def _now() -> str:
     epoch = os.environ.get("SOURCE_DATE_EPOCH")
     if epoch is not None:
-        return _dt.datetime.fromtimestamp(int(epoch), tz=_dt.UTC)
-    return _dt.datetime.now(tz=_dt.UTC).replace(microsecond=0)
+        when = _dt.datetime.fromtimestamp(int(epoch), tz=_dt.UTC)
+    else:
+        when = _dt.datetime.now(tz=_dt.UTC).replace(microsecond=0)
+    return when.isoformat().replace("+00:00", "Z")
 
 
-def provenance() -> dict[str, str]:
-    """Global attributes naming the software, versions and platform."""
-    v = _versions()
-    attrs = {f"version_{k.replace('-', '_')}": val for k, val in v.items()}
-    attrs["platform"] = platform.platform()
-    return attrs
+def _input_hash(attrs: Mapping) -> str:
+    h = hashlib.sha256()
+    for key in ("method", "case_json", "dt"):
+        h.update(f"{key}={attrs.get(key, '')!r};".encode())
+    return h.hexdigest()
+
+
+def global_attributes(attrs: Mapping) -> dict:
+    """The global attributes of an archive of a result with attributes ``attrs``.
+
+    CF/ACDD attributes first, then provenance, then the result's own attributes.  A
+    result read back from an archive keeps its ``date_created`` and ``history``.
+    """
+    created = attrs.get("date_created") or _now()
+    history = attrs.get("history") or (
+        f"{created} created by hertzode {__version__} (method {attrs.get('method')})"
+    )
+    out = {
+        "Conventions": "CF-1.11, ACDD-1.3",
+        "title": attrs.get("title", "hertzode result"),
+        "summary": "Hertzian granular chain colliding with a static wall",
+        "source": f"hertzode {__version__}",
+        "history": history,
+        "references": REFERENCES,
+        "date_created": created,
+        "platform": platform.platform(),
+        "git_commit": _git_commit(),
+        **{f"version_{k.replace('-', '_')}": v for k, v in _versions().items()},
+    }
+    for key, value in attrs.items():
+        if key not in out or key in ("title",):
+            out[key] = value
+    out["input_sha256"] = _input_hash(out)
+    if _reproducible():
+        for key in TIMING_ATTRS:
+            out.pop(key, None)
+    out.setdefault("complete", 1)
+    return out
+
+
+# ------------------------------------------------------------------ checksums
+def checksum(values: np.ndarray) -> str:
+    """SHA-256 of an array's values: C order, little-endian, its own dtype."""
+    a = np.ascontiguousarray(values)
+    return hashlib.sha256(a.astype(a.dtype.newbyteorder("<"), copy=False).tobytes()).hexdigest()
+
+
+def read_checksums(path: str | Path) -> dict[str, tuple[str, str]]:
+    """Stored and recomputed checksums of every variable of a file.
+
+    Returns
+    -------
+    dict
+        ``name -> (stored, recomputed)``; stored is "" if the variable has none.
+    """
+    out = {}
+    with netCDF4.Dataset(path, "r") as nc:
+        nc.set_auto_maskandscale(False)
+        for name, var in nc.variables.items():
+            stored = var.getncattr(CHECKSUM_ATTR) if CHECKSUM_ATTR in var.ncattrs() else ""
+            out[name] = (stored, checksum(var[...]))
+    return out
+
+
+# ------------------------------------------------------------------ writing
+def _netcdf_attr(value):
+    if isinstance(value, bool | np.bool_):
+        return int(value)
+    return value
+
+
+class ArchiveWriter:
+    """Write a result file incrementally: samples appended during the run.
+
+    Use as a context manager; an exception inside the block removes the temporary file
+    and leaves nothing under ``path``::
+
+        with ArchiveWriter(path) as w:
+            w.define_samples(specs, sizes)
+            w.append({...})          # as often as needed
+            w.finish(ds)             # the rest of the result; renames into place
+
+    Parameters
+    ----------
+    path : str or Path
+        Final file name.
+    overwrite : bool
+        Replace an existing file (only at :meth:`finish`); without it an existing file
+        is an error at once.
+    """
+
+    def __init__(self, path: str | Path, *, overwrite: bool = False) -> None:
+        self.path = Path(path)
+        if self.path.exists() and not overwrite:
+            raise ArchiveError(
+                f"{self.path} exists; pass overwrite=True (--overwrite) to replace it"
+            )
+        folder = self.path.parent
+        if not folder.is_dir():
+            raise ArchiveError(f"cannot write {self.path}: folder {folder} does not exist")
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=folder)
+        os.close(fd)
+        self.tmp = Path(tmp)
+        self.nc = netCDF4.Dataset(self.tmp, "w", format="NETCDF4")
+        self._hashes: dict[str, hashlib._Hash] = {}
+        self._rows = 0
+        self._done = False
+
+    def __enter__(self) -> ArchiveWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if not self._done:
+            self.abort()
+
+    def abort(self) -> None:
+        """Close and delete the temporary file."""
+        try:
+            self.nc.close()
+        except (RuntimeError, OSError):
+            pass
+        self.tmp.unlink(missing_ok=True)
+        self._done = True
+
+    def _dim(self, name: str, size: int | None) -> None:
+        if name not in self.nc.dimensions:
+            self.nc.createDimension(name, size)
+
+    def _create(self, name: str, dims: tuple, dtype, attrs: Mapping, shape: tuple):
+        kw: dict = {}
+        if dims:
+            kw.update(zlib=True, complevel=4, shuffle=True)
+            chunks = []
+            for d, s in zip(dims, shape, strict=True):
+                chunks.append(_TIME_CHUNK if d == "time" else max(1, min(int(s), 1024)))
+            kw["chunksizes"] = tuple(chunks)
+        var = self.nc.createVariable(name, np.dtype(dtype), dims, fill_value=False, **kw)
+        for key, value in attrs.items():
+            if key == CHECKSUM_ATTR:
+                continue
+            var.setncattr(key, _netcdf_attr(value))
+        return var
+
+    def define_samples(self, specs: Mapping[str, tuple[tuple, dict]], sizes: Mapping) -> None:
+        """Create the appendable variables.
+
+        Parameters
+        ----------
+        specs : mapping
+            ``name -> (dims, attrs)`` with ``dims[0] == "time"``; ``time`` itself is
+            created as the coordinate.
+        sizes : mapping
+            Sizes of the other dimensions, e.g. ``{"grain": N, "contact": N}``.
+        """
+        self._dim("time", None)
+        for d, s in sizes.items():
+            self._dim(d, int(s))
+        from .trajectory import variable_attrs
+
+        self._create(
+            "time", ("time",), np.float64, {**variable_attrs("time"), "axis": "T"}, (_TIME_CHUNK,)
+        )
+        self._hashes["time"] = hashlib.sha256()
+        for name, (dims, attrs) in specs.items():
+            shape = tuple(_TIME_CHUNK if d == "time" else sizes[d] for d in dims)
+            self._create(name, tuple(dims), np.float64, attrs, shape)
+            self._hashes[name] = hashlib.sha256()
+
+    def append(self, variables: Mapping[str, np.ndarray]) -> None:
+        """Append rows to every appendable variable (``time`` included)."""
+        t = np.asarray(variables["time"], dtype=np.float64)
+        n = t.size
+        lo, hi = self._rows, self._rows + n
+        for name, h in self._hashes.items():
+            a = np.ascontiguousarray(variables[name], dtype=np.float64)
+            if a.shape[0] != n:
+                raise ValueError(f"`{name}` has {a.shape[0]} rows, `time` has {n}")
+            self.nc.variables[name][lo:hi] = a
+            h.update(a.astype("<f8", copy=False).tobytes())
+        self._rows = hi
+        self.nc.sync()
+
+    def finish(self, ds: xr.Dataset, *, complete: bool | None = None) -> Path:
+        """Write the rest of ``ds``, the attributes and checksums; rename into place.
+
+        Variables of ``ds`` that were defined as appendable are skipped (their rows
+        came through :meth:`append`); every other variable and coordinate is written.
+        """
+        attrs = dict(ds.attrs)
+        if complete is not None:
+            attrs["complete"] = int(complete)
+        for name, size in ds.sizes.items():
+            if name != "time" or "time" not in self.nc.dimensions:
+                self._dim(str(name), None if name == "time" else int(size))
+        for name, var in ds.variables.items():
+            name = str(name)
+            if name in self._hashes:
+                continue
+            values = np.asarray(var.values)
+            if values.dtype.kind in "OUS":
+                raise ArchiveError(f"variable `{name}` has a non-numeric dtype {values.dtype}")
+            v = self._create(name, tuple(map(str, var.dims)), values.dtype, var.attrs, values.shape)
+            if values.size:
+                v[tuple(slice(0, n) for n in values.shape)] = values
+            v.setncattr(CHECKSUM_ATTR, checksum(values))
+        for name, h in self._hashes.items():
+            self.nc.variables[name].setncattr(CHECKSUM_ATTR, h.hexdigest())
+        for key, value in global_attributes(attrs).items():
+            self.nc.setncattr(key, _netcdf_attr(value))
+        self.nc.close()
+        os.replace(self.tmp, self.path)
+        self._done = True
+        return self.path
 
 
 def write_archive(ds: xr.Dataset, path: str | Path, *, overwrite: bool = False) -> Path:
-    """Write a result Dataset to a netCDF4 file, atomically.
+    """Write a result Dataset held in memory to a netCDF4 archive, atomically.
 
     Parameters
     ----------
@@ -71,66 +328,49 @@ def write_archive(ds: xr.Dataset, path: str | Path, *, overwrite: bool = False) 
     path : str or Path
         Target file.
     overwrite : bool
-        Replace an existing file; without it an existing file is an error.
+        Replace an existing file.
 
     Returns
     -------
     Path
-        The written file.
     """
-    path = Path(path)
     check_layout(ds)
-    if path.exists() and not overwrite:
-        raise ArchiveError(f"{path} exists; pass overwrite=True (--overwrite) to replace it")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise ArchiveError(f"cannot write {path}: folder {folder} does not exist")
-    out = ds.copy()
-    created = _now().isoformat().replace("+00:00", "Z")
-    out.attrs = {
-        "Conventions": "CF-1.11, ACDD-1.3",
-        "title": ds.attrs.get("title", "hertzode result"),
-        "summary": "Hertzian granular chain colliding with a static wall",
-        "source": f"hertzode {__version__}",
-        "history": f"{created} created by hertzode {__version__} (method {ds.attrs.get('method')})",
-        "references": REFERENCES,
-        "date_created": created,
-        **provenance(),
-        **{k: v for k, v in ds.attrs.items() if k != "title"},
+    specs = {
+        str(name): (tuple(map(str, var.dims)), dict(var.attrs))
+        for name, var in ds.data_vars.items()
+        if var.dims and var.dims[0] == "time" and var.dtype.kind == "f"
     }
-    encoding = {}
-    for name, var in out.variables.items():
-        enc = {"zlib": True, "complevel": 4, "shuffle": True} if var.ndim else {}
-        if var.dtype.kind == "f":
-            enc["_FillValue"] = None
-        if var.ndim and var.size:
-            enc["chunksizes"] = tuple(
-                min(s, 4096 if i == 0 else 1024) for i, s in enumerate(var.shape)
-            )
-        encoding[name] = enc
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        out.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=encoding)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    sizes = {str(d): int(s) for d, s in ds.sizes.items() if d != "time"}
+    with ArchiveWriter(path, overwrite=overwrite) as w:
+        w.define_samples(specs, sizes)
+        if ds.sizes.get("time", 0):
+            w.append({"time": ds["time"].values, **{k: ds[k].values for k in specs}})
+        return w.finish(ds)
 
 
+def to_archive_dataset(ds: xr.Dataset) -> xr.Dataset:
+    """The Dataset exactly as :func:`write_archive` stores it (attributes, checksums)."""
+    out = ds.copy()
+    out.attrs = global_attributes(ds.attrs)
+    for var in out.variables.values():
+        var.attrs = {**var.attrs, CHECKSUM_ATTR: checksum(np.asarray(var.values))}
+    return out
+
+
+# ------------------------------------------------------------------ reading
 def open_archive(path: str | Path) -> xr.Dataset:
-    """Open a hertzode archive with float64 times (no datetime or timedelta decoding)."""
+    """Open a hertzode archive, loaded into memory, with float64 times.
+
+    No datetime or timedelta decoding is applied: ``time`` stays float64 seconds.
+    """
     path = Path(path)
     if not path.is_file():
         raise ArchiveError(f"no such archive: {path}")
     try:
-        ds = xr.open_dataset(path, engine="netcdf4", decode_times=False, decode_timedelta=False)
-        ds.load()
-        ds.close()
+        with xr.open_dataset(
+            path, engine="netcdf4", decode_times=False, decode_timedelta=False
+        ) as ds:
+            ds = ds.load()
     except (OSError, ValueError) as err:
         raise ArchiveError(f"{path} is not a readable netCDF file: {err}") from err
     check_layout(ds, what=str(path))

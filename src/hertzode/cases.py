@@ -1,6 +1,6 @@
 """TOML case files to validated :class:`~hertzode.params.Case` objects.
 
-A case file (every section but ``[grains]`` and ``[initial]`` optional)::
+A case file (``[grains]``, ``[wall]`` and ``[initial]`` are required)::
 
     title = "Mono-dispersed steel chain on a steel wall"
     [grains]
@@ -49,7 +49,14 @@ from .params import (
     material_preset,
 )
 
-__all__ = ["CaseError", "case_from_dict", "case_from_text", "load_case"]
+__all__ = [
+    "CaseError",
+    "case_from_dict",
+    "case_from_json",
+    "case_from_text",
+    "case_to_json",
+    "load_case",
+]
 
 
 class CaseError(ValueError):
@@ -118,6 +125,10 @@ def _type_name(types: tuple) -> str:
     return " or ".join(names[t] for t in types)
 
 
+def _article(noun: str) -> str:
+    return ("an " if noun[0] in "aeiou" else "a ") + noun
+
+
 def _check_table(table: dict, section: str, where: str) -> dict:
     known = _SCHEMA[section]
     for key, value in table.items():
@@ -134,7 +145,7 @@ def _check_table(table: dict, section: str, where: str) -> dict:
             ok = all(isinstance(v, _NUM) and not isinstance(v, bool) for v in value)
         if not ok:
             raise CaseError(
-                f"`{key}` in {where} must be a {_type_name(types)}, "
+                f"`{key}` in {where} must be {_article(_type_name(types))}, "
                 f"got {value!r} ({type(value).__name__})"
             )
     return table
@@ -290,7 +301,52 @@ def load_case(path: str | Path) -> Case:
         text = path.read_text(encoding="utf-8")
     except OSError as err:
         raise CaseError(f"cannot read case file {path}: {err.strerror}") from err
+    except UnicodeDecodeError as err:
+        raise CaseError(f"{path}: not UTF-8 text: {err}") from err
     try:
         return case_from_text(text)
     except CaseError as err:
         raise CaseError(f"{path}: {err}") from err
+
+
+def case_to_json(case: Case) -> str:
+    """The fully resolved case as canonical JSON (every grain, every option).
+
+    Floats are written with ``repr``, so :func:`case_from_json` rebuilds the case
+    exactly; archives store this text (and hash it) so a run can be repeated from the
+    file alone.  ``source_text`` (the TOML as written) is left out: archives keep it
+    separately.
+    """
+    import dataclasses
+    import json
+
+    data = dataclasses.asdict(case)
+    data.pop("source_text", None)
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def case_from_json(text: str, source_text: str = "") -> Case:
+    """Rebuild a :class:`Case` from :func:`case_to_json` output."""
+    import json
+
+    try:
+        d = json.loads(text)
+        wall = d["wall"]
+        material = Material(**wall["material"]) if wall["material"] is not None else None
+        init = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d["initial"].items()}
+        out = dict(d["output"])
+        if out.get("times") is not None:
+            out["times"] = tuple(out["times"])
+        return Case(
+            chain=Chain(tuple(Grain(**g) for g in d["chain"]["grains"])),
+            wall=Wall(stiffness=wall["stiffness"], material=material, rigid=wall["rigid"]),
+            initial=InitialState(**init),
+            gravity=d["gravity"],
+            end_time=d["end_time"],
+            reference=ReferenceOptions(**d["reference"]),
+            output=OutputOptions(**out),
+            title=d["title"],
+            source_text=source_text,
+        )
+    except (KeyError, TypeError, ValueError) as err:
+        raise CaseError(f"not a hertzode case record: {err}") from err

@@ -22,6 +22,12 @@ EXAMPLES = textwrap.dedent(
       hertzode run cases/paper/mono-steel.toml --output mono.nc
       hertzode run cases/paper/light-impurity.toml --output light.nc --rtol 1e-13
       hertzode run cases/paper/mono-rigid.toml --output rigid.nc --end 2e-4 --overwrite
+      hertzode run cases/paper/mono-steel.toml --output mono-verlet.nc --method verlet --dt 1e-8
+      hertzode run cases/paper/mono-steel.toml --output mono.nc --error-estimate
+      hertzode compare cases/paper/mono-steel.toml --dt 4e-8 --dt 2e-8 --dt 1e-8 --output conv.nc
+      hertzode compare cases/paper/mono-steel.toml --against mono-verlet.nc
+      hertzode run --from-archive mono.nc --output mono-again.nc
+      hertzode verify mono.nc
     """
 )
 
@@ -49,12 +55,61 @@ def _parser() -> argparse.ArgumentParser:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    run.add_argument("case", help="case file (TOML), e.g. cases/paper/mono-steel.toml")
+    run.add_argument("case", nargs="?", help="case file (TOML), e.g. cases/paper/mono-steel.toml")
+    run.add_argument(
+        "--from-archive", metavar="FILE.nc", help="re-run the case recorded in an archive"
+    )
     run.add_argument("-o", "--output", required=True, help="netCDF file to write")
     run.add_argument("--overwrite", action="store_true", help="replace an existing output")
     run.add_argument("--rtol", type=float, help="relative tolerance (overrides the case)")
     run.add_argument("--end", type=float, help="end time in s (overrides the case)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary")
+    run.add_argument(
+        "--method",
+        choices=("reference", "verlet"),
+        default="reference",
+        help="integrator: the CVODE reference (default) or the paper's velocity Verlet",
+    )
+    run.add_argument("--dt", type=float, help="Verlet step in s (default 1e-8, the paper's)")
+    run.add_argument(
+        "--error-estimate",
+        action="store_true",
+        help="also run the reference at rtol*10 and rtol*100 and store error estimates "
+        "(final_velocity_error, wall_force_error, event_time_error)",
+    )
+    cmp_ = sub.add_parser(
+        "compare",
+        help="measure Verlet (or any result) against the reference",
+        description=(
+            "Solve a case with the reference and measure another trajectory against it: "
+            "Verlet at each --dt (with the observed order of convergence), or a result "
+            "file given with --against."
+        ),
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    cmp_.add_argument("case", help="case file (TOML)")
+    cmp_.add_argument(
+        "--dt", type=float, action="append", help="a Verlet step in s; repeat for a sweep"
+    )
+    cmp_.add_argument("--against", help="a result file (netCDF, hertzode layout) to measure")
+    cmp_.add_argument("--reference", help="a reference result file to use instead of solving")
+    cmp_.add_argument("-o", "--output", help="netCDF file for the report")
+    cmp_.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    cmp_.add_argument("-q", "--quiet", action="store_true", help="no table")
+    ver = sub.add_parser(
+        "verify",
+        help="check an archive's checksums and re-run its case",
+        description=(
+            "Check every variable's checksum, then re-run the embedded case and compare it "
+            "with the stored data within the stored error estimates. Exit status 0 if "
+            "everything agrees, 1 if not, 2 if the file cannot be read."
+        ),
+        epilog="examples:\n  hertzode verify mono.nc\n  hertzode verify --no-rerun mono.nc\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ver.add_argument("file", help="a netCDF file written by hertzode")
+    ver.add_argument("--no-rerun", action="store_true", help="check the checksums only")
     return p
 
 
@@ -72,45 +127,205 @@ def _summary(ds) -> str:
         f"{ds.attrs['largest_wall_force_time']:.12g} s",
         f"energy error     {ds.attrs['energy_error']:.3e} (relative)",
         f"solve time       {ds.attrs['solve_seconds']:.3f} s, "
-        f"{ds.attrs['count_steps']} steps, {ds.attrs['count_rhs_calls']} rhs calls",
+        f"{ds.attrs.get('count_steps', '?')} steps"
+        + (
+            f", {ds.attrs['count_rhs_calls']} rhs calls"
+            if "count_rhs_calls" in ds.attrs
+            else f" of dt = {ds.attrs.get('dt', float('nan')):.6g} s"
+        ),
     ]
     return "\n".join(lines)
 
 
+def _load(args: argparse.Namespace):
+    from .archive import open_archive
+    from .audit import case_from_archive
+    from .cases import load_case
+
+    if (args.case is None) == (args.from_archive is None):
+        raise _BadInput("give a case file or --from-archive FILE.nc (one of the two)")
+    if args.case is not None:
+        return load_case(args.case)
+    try:
+        return case_from_archive(open_archive(args.from_archive))
+    except ValueError as err:
+        raise _BadInput(f"{args.from_archive}: {err}") from err
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
+    import signal
     from pathlib import Path
 
-    from .archive import write_archive
-    from .cases import load_case
+    from .api import run_to_archive
     from .progress import Progress
-    from .reference import solve_reference
+    from .reference import RunInterrupted
 
-    case = load_case(args.case)
-    if args.rtol is not None or args.end is not None:
-        try:
-            if args.rtol is not None:
-                case = case.replace(reference=replace(case.reference, rtol=args.rtol))
-            if args.end is not None:
-                case = case.replace(end_time=args.end)
-        except ValueError as err:
-            raise _BadInput(str(err)) from err
+    case = _load(args)
+    try:
+        if args.rtol is not None:
+            case = case.replace(reference=replace(case.reference, rtol=args.rtol))
+        if args.end is not None:
+            case = case.replace(end_time=args.end)
+    except ValueError as err:
+        raise _BadInput(str(err)) from err
     out = Path(args.output)
     if out.exists() and not args.overwrite:
         raise _BadInput(f"{out} exists; pass --overwrite to replace it")
+    if not out.parent.is_dir():
+        raise _BadInput(f"cannot write {out}: folder {out.parent} does not exist")
+    method = getattr(args, "method", "reference")
+    dt = getattr(args, "dt", None)
+    estimate = getattr(args, "error_estimate", False)
+    if dt is not None and method != "verlet":
+        raise _BadInput("--dt applies to --method verlet only")
+    if dt is not None and not (np.isfinite(dt) and dt > 0):
+        raise _BadInput(f"`dt` must be finite and > 0, got {dt!r}")
+    if estimate and method != "reference":
+        raise _BadInput("--error-estimate applies to --method reference only")
     progress = Progress(enabled=False if args.quiet else None)
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
     try:
-        ds = solve_reference(case, progress=progress)
-    finally:
+        if estimate:
+            ds = _run_error_estimate(case, out, args.overwrite)
+        else:
+            ds = run_to_archive(
+                case, out, method=method, dt=dt, overwrite=args.overwrite, progress=progress
+            )
+    except RunInterrupted as stop:
         progress.close()
-    write_archive(ds, out, overwrite=args.overwrite)
+        t = stop.result.attrs["end_time"]
+        print(
+            f"hertzode: interrupted at t = {t:.9g} s; {out} holds the run up to there "
+            "(attribute complete = 0)",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        progress.close()
     if not args.quiet:
         print(_summary(ds))
+        if estimate:
+            print(
+                "error estimate   final velocity "
+                f"{ds.attrs['largest_final_velocity_error_estimate']:.3e} v0 (largest), "
+                f"event times {np.nanmax(ds['event_time_error'].values, initial=0.0):.3e} s"
+            )
         print(f"written          {out}")
     return 0
 
 
+def _run_error_estimate(case, out, overwrite: bool):
+    """The reference at rtol, rtol*10, rtol*100 with error estimates, written to ``out``."""
+    from .archive import write_archive
+    from .verify import error_estimate
+
+    try:
+        ds = error_estimate(case, (10.0, 100.0))
+    except ValueError as err:
+        raise _BadInput(str(err)) from err
+    write_archive(ds, out, overwrite=overwrite)
+    return ds
+
+
+def _write_report(report, path, overwrite: bool) -> None:
+    """Write a comparison report as netCDF, atomically (temporary file, then rename)."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    from .archive import global_attributes
+
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise _BadInput(f"{path} exists; pass --overwrite to replace it")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise _BadInput(f"cannot write {path}: folder {folder} does not exist")
+    out = report.copy()
+    out.attrs = global_attributes({**report.attrs, "method": "compare"})
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    os.close(fd)
+    try:
+        out.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _report_table(report) -> str:
+    """The errors of a comparison or convergence report, one line each."""
+    from .verify import ERROR_METRICS
+
+    names = list(ERROR_METRICS)
+    short = [n.removeprefix("largest_") for n in names]
+    if "dt" in report.dims:
+        lines = [f"{'dt [s]':>10} " + " ".join(f"{n:>33}" for n in short)]
+        for i, dt in enumerate(report["dt"].values):
+            row = " ".join(f"{float(report[n].values[i]):33.3e}" for n in names)
+            lines.append(f"{dt:10.3e} {row}")
+        lines.append(
+            f"{'order':>10} " + " ".join(f"{float(report[ERROR_METRICS[n]]):33.3f}" for n in names)
+        )
+        lines.append(
+            f"Richardson (order {report.attrs['richardson_order']:g}) final velocity: error "
+            f"{float(report['richardson_final_velocity_error']):.3e} v0; estimated error of "
+            f"the smallest step {float(report['richardson_error_estimate']):.3e} v0"
+        )
+        lines.append("errors: velocity / v0, force / peak wall force, time / T")
+        return "\n".join(lines)
+    return "\n".join(f"{n:<34} {float(report[m]):.3e}" for n, m in zip(short, names, strict=True))
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .archive import open_archive
+    from .cases import load_case
+    from .reference import solve_reference
+    from .verify import compare, convergence
+
+    if (args.dt is None) == (args.against is None):
+        raise _BadInput("give either --dt (one or more) or --against RESULT.nc")
+    if args.output and Path(args.output).exists() and not args.overwrite:
+        raise _BadInput(f"{args.output} exists; pass --overwrite to replace it")
+    case = load_case(args.case)
+    try:
+        ref = open_archive(args.reference) if args.reference else None
+        if args.against is not None:
+            other = open_archive(args.against)
+            if ref is None:
+                ref = solve_reference(case)
+            report = compare(ref, other)
+        else:
+            report = convergence(case, args.dt, reference=ref)
+    except ValueError as err:
+        raise _BadInput(str(err)) from err
+    if args.output:
+        _write_report(report, args.output, args.overwrite)
+    if not args.quiet:
+        print(_report_table(report))
+        if args.output:
+            print(f"written {args.output}")
+    return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from .audit import audit_archive
+
+    report = audit_archive(args.file, rerun=not args.no_rerun)
+    print(report)
+    return 0 if report.ok else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hertzode`` console script."""
+    from .archive import ArchiveError
     from .cases import CaseError
     from .reference import ReferenceSolverError
 
@@ -121,8 +336,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     np.seterr(all="ignore")
     try:
-        return {"run": _cmd_run}[args.command](args)
-    except (CaseError, _BadInput) as err:
+        return {"run": _cmd_run, "verify": _cmd_verify, "compare": _cmd_compare}[args.command](args)
+    except (CaseError, ArchiveError, _BadInput) as err:
         print(f"hertzode: error: {err}", file=sys.stderr)
         return 2
     except ReferenceSolverError as err:

@@ -15,8 +15,11 @@ Conventions
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+
+import numpy as np
 
 __all__ = [
     "STEEL",
@@ -34,6 +37,8 @@ __all__ = [
 
 def _check_positive(value: float, name: str, where: str = "") -> float:
     """Return ``float(value)`` if it is finite and > 0, else raise ValueError."""
+    if isinstance(value, bool | np.bool_):
+        raise ValueError(f"`{name}`{where} must be a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -44,6 +49,8 @@ def _check_positive(value: float, name: str, where: str = "") -> float:
 
 
 def _check_nonnegative(value: float, name: str, where: str = "") -> float:
+    if isinstance(value, bool | np.bool_):
+        raise ValueError(f"`{name}`{where} must be a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -254,6 +261,8 @@ class Wall:
     rigid: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.rigid, bool | np.bool_):
+            raise ValueError(f"`rigid` of the wall must be true or false, got {self.rigid!r}")
         given = [
             name
             for name, v in (
@@ -323,6 +332,8 @@ class InitialState:
     def __post_init__(self) -> None:
         for name in ("velocity", "gap", "overlap"):
             v = getattr(self, name)
+            if isinstance(v, np.ndarray) and v.ndim == 1:
+                v = v.tolist()
             if isinstance(v, Sequence) and not isinstance(v, str):
                 object.__setattr__(self, name, tuple(v))
         if isinstance(self.velocity, tuple):
@@ -343,7 +354,10 @@ class InitialState:
             if (isinstance(self.gap, tuple) and any(g != 0 for g in self.gap)) or (
                 not isinstance(self.gap, tuple) and self.gap != 0
             ):
-                raise ValueError("give `gap` or `overlap` between neighbours, not both")
+                raise ValueError(
+                    f"give `gap` or `overlap` between neighbours, not both; got gap = "
+                    f"{self.gap!r} and overlap = {self.overlap!r}"
+                )
             vals = self.overlap if isinstance(self.overlap, tuple) else (self.overlap,)
             for i, v in enumerate(vals, 1):
                 _check_nonnegative(
@@ -380,6 +394,13 @@ class InitialState:
         """
         wall = self.wall_overlap - self.wall_gap
         if n == 1:
+            for name in ("gap", "overlap"):
+                v = getattr(self, name)
+                if isinstance(v, tuple) and len(v) != 0:
+                    raise ValueError(
+                        f"`{name}` must hold 0 values (one per contact between grains), "
+                        f"got {len(v)}"
+                    )
             return (wall,)
         if self.overlap is not None:
             inner = _per_item(self.overlap, n - 1, "overlap", _check_nonnegative, "contact")
@@ -466,13 +487,24 @@ class OutputOptions:
         if not given:
             object.__setattr__(self, "samples", 1000)
         if self.samples is not None and (
-            isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 2
+            isinstance(self.samples, bool)
+            or not isinstance(self.samples, numbers.Integral)
+            or self.samples < 2
         ):
             raise ValueError(f"`samples` must be an integer >= 2, got {self.samples!r}")
         if self.interval is not None:
             object.__setattr__(self, "interval", _check_positive(self.interval, "interval"))
         if self.times is not None:
-            t = tuple(float(x) for x in self.times)
+            if isinstance(self.times, np.ndarray):
+                object.__setattr__(self, "times", tuple(self.times.tolist()))
+            if not isinstance(self.times, Sequence) or isinstance(self.times, str):
+                raise ValueError(f"`times` must be a list of times in s, got {self.times!r}")
+            t = []
+            for i, x in enumerate(self.times):
+                if isinstance(x, bool) or not isinstance(x, numbers.Real):
+                    raise ValueError(f"`times` entry {i} must be a number, got {x!r}")
+                t.append(float(x))
+            t = tuple(t)
             if len(t) == 0:
                 raise ValueError("`times` must hold at least one time")
             for i, x in enumerate(t):

@@ -33,14 +33,16 @@ import numpy as np
 from sksundae.cvode import CVODE
 
 from . import events as ev
+from .cases import case_to_json
 from .contact import hertz_force
 from .model import System, closing_speeds, initial_closed, initial_state, rhs
 from .params import Case, ReferenceOptions
-from .trajectory import RawRun, build_dataset
+from .trajectory import RawRun, SampleStream, build_dataset
 
 __all__ = [
     "CVODE_SAFETY",
     "ReferenceSolverError",
+    "RunInterrupted",
     "integrate_reference",
     "solve_reference",
     "tolerances",
@@ -49,6 +51,19 @@ __all__ = [
 
 class ReferenceSolverError(RuntimeError):
     """CVODE failed; the message names the time, the contact states and the counters."""
+
+
+class RunInterrupted(Exception):
+    """A run stopped by KeyboardInterrupt; ``result`` holds it up to that point.
+
+    ``result`` is a :class:`~hertzode.trajectory.RawRun` when raised by
+    :func:`integrate_reference` and an :class:`xarray.Dataset` (attribute
+    ``complete = 0``) when raised by :func:`solve_reference`.
+    """
+
+    def __init__(self, result) -> None:
+        super().__init__("the run was interrupted")
+        self.result = result
 
 
 #: hertzode's tolerances are targets for the *global* error; CVODE's are local and are
@@ -102,14 +117,26 @@ class _EventLog:
 
 
 class _Samples:
-    """Sample times: a fixed array, or an endless grid k * interval."""
+    """Sample times (a fixed array, or an endless grid k * interval) and their states.
 
-    def __init__(self, times: np.ndarray | None, interval: float | None) -> None:
+    With a ``sink`` the states are handed on in chunks and not kept.
+    """
+
+    CHUNK = 512
+
+    def __init__(self, times: np.ndarray | None, interval: float | None, sink=None) -> None:
         self._times = times
         self._interval = interval
         self._k = 0
+        self._sink = sink
         self.t: list[float] = []
         self.y: list[np.ndarray] = []
+
+    def flush(self) -> None:
+        if self._sink is not None and self.t:
+            self._sink(np.array(self.t), np.array(self.y))
+            self.t.clear()
+            self.y.clear()
 
     def next_time(self) -> float:
         if self._times is not None:
@@ -122,6 +149,8 @@ class _Samples:
         self.t.append(t)
         self.y.append(np.array(y, dtype=np.float64))
         self._k += 1
+        if self._sink is not None and len(self.t) >= self.CHUNK:
+            self.flush()
 
 
 def integrate_reference(
@@ -133,6 +162,7 @@ def integrate_reference(
     sample_interval: float | None = None,
     event_states: bool = False,
     progress: Callable[[float, int, float | None], None] | None = None,
+    sink: Callable[[np.ndarray, np.ndarray], None] | None = None,
 ) -> RawRun:
     """Integrate a chain collision with CVODE and located contact events.
 
@@ -152,6 +182,9 @@ def integrate_reference(
         Keep the full state at every event.
     progress : callable, optional
         Called as ``progress(t, n_events, end_time)`` now and then.
+    sink : callable, optional
+        ``sink(t, y)`` takes the samples in chunks (times (n,), states (n, 2 N + 1)); they
+        are then not kept, so memory does not grow with the number of samples.
 
     Returns
     -------
@@ -161,6 +194,9 @@ def integrate_reference(
     ------
     ReferenceSolverError
         If CVODE fails, with the time, contact modes and counters in the message.
+    RunInterrupted
+        On KeyboardInterrupt (SIGINT, or SIGTERM turned into one by the CLI); it holds
+        the run up to the interruption.
     """
     if system.gravity > 0 and end_time is None:
         raise ValueError("a run under gravity needs an end time")
@@ -202,7 +238,7 @@ def integrate_reference(
     if end_time is not None:
         t_cap = max(t_cap, 2.0 * end_time)
 
-    samples = _Samples(sample_times, sample_interval)
+    samples = _Samples(sample_times, sample_interval, sink)
     log = _EventLog(event_states)
 
     def status_text(t: float) -> str:
@@ -262,98 +298,110 @@ def integrate_reference(
         v = v0 - g * t + yy[2::2]
         return bool(v[0] >= 0.0 and np.all(np.diff(v) >= 0.0))
 
-    if samples.next_time() == 0.0:
-        samples.take(0.0, y)
-    last_progress = wall_clock
-    ended = False
-    t_step_start = 0.0
-    while True:
-        # no tstop: CVODE's first step depends on it; the end is interpolated instead
-        r = cvode_step(t_cap, "onestep")
-        if r.t <= t_step_start:
-            continue  # CVODE hands back tn once more after an interpolation
-        counters["steps"] += 1
-        t_now = float(r.t)
-        y_new = r.y
-        zbuf[1] = y_new[1::2]
-        closing_speeds(t_now, y_new, v0, g, sbuf[1])
-        nc = ev.scan_step(
-            zbuf[0],
-            sbuf[0],
-            zbuf[1],
-            sbuf[1],
-            closed,
-            eps_open,
-            eps_track,
-            cand_contact,
-            cand_kind,
-            cand_root,
-        )
-        if nc:
-            roots = []
-            for c in range(nc):
-                j, kind, which = int(cand_contact[c]), int(cand_kind[c]), int(cand_root[c])
-                # values at the ends of the step, from the stored buffers
-                if which == ev.ROOT_SPEED:
-                    fa, fb = sbuf[0, j], sbuf[1, j]
-                else:
-                    shift = eps_open if which == ev.ROOT_OVERLAP_SHIFTED else 0.0
-                    fa, fb = zbuf[0, j] + shift, zbuf[1, j] + shift
-                tr = ev.locate_root(
-                    lambda t, j=j, which=which: component(t, interp(t), j, which),
-                    t_step_start,
-                    fa,
-                    t_now,
-                    fb,
-                )
-                roots.append((tr, kind, j))
-            roots.sort()
-            terminal = [rt for rt in roots if rt[1] != ev.FORCE_MAXIMUM]
-            t_switch = terminal[0][0] if terminal else math.inf
-            tol = 8.0 * np.spacing(max(t_switch, 1e-300)) if terminal else 0.0
-            for tr, kind, j in roots:
-                if kind == ev.FORCE_MAXIMUM and tr <= t_switch:
-                    ye = interp(tr)
-                    log.add(tr, j, kind, hertz_force(stiffness[j], ye[1 + 2 * j]), ye)
-            if terminal:
-                emit_samples_until(t_switch, interp)
-                y_sw = interp(t_switch)
-                for tr, kind, j in terminal:
-                    if tr <= t_switch + tol:
-                        closed[j] = 1 if kind == ev.CLOSE else 0
-                        log.add(tr, j, kind, 0.0, y_sw)
-                t_now = t_switch
-                if collision_over(y_sw, t_switch):
-                    ended = True
-                    y_end = y_sw
-                    break
-                solver.init_step(t_switch, y_sw)
-                counters["restarts"] += 1
-                zbuf[0] = y_sw[1::2]
-                closing_speeds(t_switch, y_sw, v0, g, sbuf[0])
-                t_step_start = t_switch
-                if len(log) > options.max_events:
-                    raise ReferenceSolverError(
-                        f"more than max_events = {options.max_events} events; " + status_text(t_now)
-                    )
-                continue
-        emit_samples_until(t_now, interp)
-        if end_time is not None and t_now >= end_time:
-            y_end = interp(end_time) if t_now > end_time else y_new
-            t_now = end_time
-            break
-        if t_now >= t_cap:
-            raise ReferenceSolverError(
-                f"the collision did not end by t = {t_cap!r} s (no end time was given); "
-                "give `[time] end`. " + status_text(t_now)
+    y_end = y
+    try:
+        if samples.next_time() == 0.0:
+            samples.take(0.0, y)
+        last_progress = wall_clock
+        y_last_good, t_last_good = y, 0.0
+        ended = False
+        t_step_start = 0.0
+        while True:
+            # no tstop: CVODE's first step depends on it; the end is interpolated instead
+            r = cvode_step(t_cap, "onestep")
+            if r.t <= t_step_start:
+                continue  # CVODE hands back tn once more after an interpolation
+            counters["steps"] += 1
+            t_now = float(r.t)
+            y_new = r.y
+            zbuf[1] = y_new[1::2]
+            closing_speeds(t_now, y_new, v0, g, sbuf[1])
+            nc = ev.scan_step(
+                zbuf[0],
+                sbuf[0],
+                zbuf[1],
+                sbuf[1],
+                closed,
+                eps_open,
+                eps_track,
+                cand_contact,
+                cand_kind,
+                cand_root,
             )
-        zbuf[0], sbuf[0] = zbuf[1], sbuf[1]
-        t_step_start = t_now
-        if progress is not None:
-            now = _time.perf_counter()
-            if now - last_progress > 0.5:
-                progress(t_now, len(log), end_time)
-                last_progress = now
+            if nc:
+                roots = []
+                for c in range(nc):
+                    j, kind, which = int(cand_contact[c]), int(cand_kind[c]), int(cand_root[c])
+                    # values at the ends of the step, from the stored buffers
+                    if which == ev.ROOT_SPEED:
+                        fa, fb = sbuf[0, j], sbuf[1, j]
+                    else:
+                        shift = eps_open if which == ev.ROOT_OVERLAP_SHIFTED else 0.0
+                        fa, fb = zbuf[0, j] + shift, zbuf[1, j] + shift
+                    tr = ev.locate_root(
+                        lambda t, j=j, which=which: component(t, interp(t), j, which),
+                        t_step_start,
+                        fa,
+                        t_now,
+                        fb,
+                    )
+                    roots.append((tr, kind, j))
+                roots.sort()
+                terminal = [rt for rt in roots if rt[1] != ev.FORCE_MAXIMUM]
+                t_switch = terminal[0][0] if terminal else math.inf
+                tol = 8.0 * np.spacing(max(t_switch, 1e-300)) if terminal else 0.0
+                for tr, kind, j in roots:
+                    if kind == ev.FORCE_MAXIMUM and tr <= t_switch:
+                        ye = interp(tr)
+                        log.add(tr, j, kind, hertz_force(stiffness[j], ye[1 + 2 * j]), ye)
+                if terminal:
+                    emit_samples_until(t_switch, interp)
+                    y_sw = interp(t_switch)
+                    for tr, kind, j in terminal:
+                        if tr <= t_switch + tol:
+                            closed[j] = 1 if kind == ev.CLOSE else 0
+                            log.add(tr, j, kind, 0.0, y_sw)
+                    t_now = t_switch
+                    if collision_over(y_sw, t_switch):
+                        ended = True
+                        y_end = y_sw
+                        break
+                    solver.init_step(t_switch, y_sw)
+                    counters["restarts"] += 1
+                    zbuf[0] = y_sw[1::2]
+                    closing_speeds(t_switch, y_sw, v0, g, sbuf[0])
+                    t_step_start = t_switch
+                    y_last_good, t_last_good = y_sw, t_switch
+                    if len(log) > options.max_events:
+                        raise ReferenceSolverError(
+                            f"more than max_events = {options.max_events} events; "
+                            + status_text(t_now)
+                        )
+                    continue
+            emit_samples_until(t_now, interp)
+            if end_time is not None and t_now >= end_time:
+                y_end = interp(end_time) if t_now > end_time else y_new
+                t_now = end_time
+                break
+            if t_now >= t_cap:
+                raise ReferenceSolverError(
+                    f"the collision did not end by t = {t_cap!r} s (no end time was given); "
+                    "give `[time] end`. " + status_text(t_now)
+                )
+            zbuf[0], sbuf[0] = zbuf[1], sbuf[1]
+            t_step_start = t_now
+            y_last_good, t_last_good = y_new, t_now
+            if progress is not None:
+                now = _time.perf_counter()
+                if now - last_progress > 0.5:
+                    progress(t_now, len(log), end_time)
+                    last_progress = now
+    except KeyboardInterrupt:
+        samples.flush()
+        counters["events"] = len(log)
+        seconds = _time.perf_counter() - wall_clock
+        raw = _raw(samples, log, system, t_last_good, y_last_good, False, counters, seconds)
+        raise RunInterrupted(raw) from None
 
     t_end = t_now
     t_after = end_time
@@ -379,7 +427,12 @@ def integrate_reference(
     if progress is not None:
         progress(t_end, len(log), end_time)
 
+    samples.flush()
     counters["events"] = len(log)
+    return _raw(samples, log, system, t_end, y_end, ended, counters, solve_seconds)
+
+
+def _raw(samples, log, system, t_end, y_end, ended, counters, seconds) -> RawRun:
     nsamp = len(samples.t)
     return RawRun(
         t=np.array(samples.t, dtype=np.float64),
@@ -394,8 +447,8 @@ def integrate_reference(
         t_end=float(t_end),
         y_end=np.array(y_end, dtype=np.float64),
         collision_ended=ended,
-        counters=counters,
-        solve_seconds=solve_seconds,
+        counters=dict(counters),
+        solve_seconds=seconds,
     )
 
 
@@ -403,6 +456,7 @@ def solve_reference(
     case: Case,
     *,
     progress: Callable[[float, int, float | None], None] | None = None,
+    stream: SampleStream | None = None,
 ):
     """Solve a case with the CVODE reference integrator.
 
@@ -412,12 +466,22 @@ def solve_reference(
         The validated problem.
     progress : callable, optional
         ``progress(t, n_events, end_time)``, called about twice a second.
+    stream : SampleStream, optional
+        Hand the samples to this stream (e.g. an archive being written) instead of
+        keeping them: the returned Dataset then has an empty ``time`` dimension.
 
     Returns
     -------
     xarray.Dataset
         The standard result layout (:mod:`hertzode.trajectory`), ``method =
-        "reference"``, with the solver settings and counters as attributes.
+        "reference"``, with the case (``case_json``, ``case_toml``), the solver settings
+        and counters as attributes.
+
+    Raises
+    ------
+    RunInterrupted
+        On KeyboardInterrupt; its ``result`` is the Dataset up to the interruption, with
+        ``complete = 0``.
 
     Notes
     -----
@@ -435,27 +499,32 @@ def solve_reference(
     times = None
     interval = out.interval
     passes = 1
-    if out.times is not None:
-        times = np.asarray(out.times, dtype=np.float64)
-    elif out.samples is not None:
-        if end is None:
-            first = integrate_reference(system, case.reference, end_time=None, progress=progress)
-            end_found = first.t_end
-            passes = 2
-        else:
+    complete = True
+    first_seconds = 0.0
+    try:
+        if out.times is not None:
+            times = np.asarray(out.times, dtype=np.float64)
+        elif out.samples is not None:
             end_found = end
-        times = np.linspace(0.0, end_found, out.samples)
-    raw = integrate_reference(
-        system,
-        case.reference,
-        end_time=end,
-        sample_times=times,
-        sample_interval=interval,
-        event_states=out.event_states,
-        progress=progress,
-    )
-    if passes == 2:
-        raw.solve_seconds += first.solve_seconds
+            if end is None:
+                first = integrate_reference(
+                    system, case.reference, end_time=None, progress=progress
+                )
+                end_found, first_seconds, passes = first.t_end, first.solve_seconds, 2
+            times = np.linspace(0.0, end_found, out.samples)
+        raw = integrate_reference(
+            system,
+            case.reference,
+            end_time=end,
+            sample_times=times,
+            sample_interval=interval,
+            event_states=out.event_states,
+            progress=progress,
+            sink=stream,
+        )
+    except RunInterrupted as stop:
+        raw, complete = stop.result, False
+    raw.solve_seconds += first_seconds
     cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, case.reference)
     attrs = {
         "rtol": case.reference.rtol,
@@ -468,5 +537,13 @@ def solve_reference(
         "event_open_threshold": atol_z,
         "event_force_maximum_threshold": 100.0 * atol_z,
         "passes": passes,
+        "complete": int(complete),
+        "case_json": case_to_json(case),
+        "case_toml": case.source_text,
     }
-    return build_dataset(system, raw, method="reference", title=case.title, solver_attrs=attrs)
+    ds = build_dataset(
+        system, raw, method="reference", title=case.title, solver_attrs=attrs, stream=stream
+    )
+    if not complete:
+        raise RunInterrupted(ds)
+    return ds

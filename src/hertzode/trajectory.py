@@ -40,7 +40,15 @@ from . import __version__
 from .events import KIND_MEANINGS
 from .model import System, energy, from_state, initial_state, momentum
 
-__all__ = ["RawRun", "build_dataset", "check_layout"]
+__all__ = [
+    "SAMPLE_DIMS",
+    "RawRun",
+    "SampleStream",
+    "build_dataset",
+    "check_layout",
+    "sample_variables",
+    "variable_attrs",
+]
 
 
 @dataclass
@@ -84,7 +92,7 @@ class RawRun:
 
 
 _VAR_ATTRS = {
-    "time": ("s", "time since the first contact of the run"),
+    "time": ("s", "time since the start of the run"),
     "grain": ("1", "grain index, 1 = next to the wall"),
     "contact": ("1", "contact index, 0 = wall and grain 1, i = grains i and i+1"),
     "event": ("1", "event index, in time order"),
@@ -113,7 +121,83 @@ _VAR_ATTRS = {
 REQUIRED = ("velocity", "wall_force", "final_velocity", "event_time", "event_kind")
 
 
-def _attrs(name: str) -> dict:
+#: Dimensions of the per-sample variables (time first, so rows can be appended).
+SAMPLE_DIMS = {
+    "position": ("time", "grain"),
+    "velocity": ("time", "grain"),
+    "overlap": ("time", "contact"),
+    "force": ("time", "contact"),
+    "wall_force": ("time",),
+    "wall_impulse": ("time",),
+    "energy": ("time",),
+    "momentum": ("time",),
+}
+
+
+def sample_variables(system: System, t, y) -> dict[str, np.ndarray]:
+    """The per-sample variables of states ``y`` (n, 2 N + 1) at times ``t`` (n,).
+
+    Returns arrays shaped as :data:`SAMPLE_DIMS` (time first), plus ``time``.
+    """
+    q = from_state(system, t, y)
+    return {
+        "time": np.asarray(t, dtype=np.float64).reshape(-1),
+        "position": q["position"],
+        "velocity": q["velocity"],
+        "overlap": q["overlap"],
+        "force": q["force"],
+        "wall_force": q["force"][:, 0].copy(),
+        "wall_impulse": q["wall_impulse"],
+        "energy": energy(system, q["velocity"], q["overlap"], q["position"]),
+        "momentum": momentum(system, q["velocity"]),
+    }
+
+
+def initial_energy(system: System) -> float:
+    """Total energy at t = 0, J."""
+    y0 = initial_state(system)[None, :]
+    q = from_state(system, np.zeros(1), y0)
+    return float(energy(system, q["velocity"], q["overlap"], q["position"])[0])
+
+
+class SampleStream:
+    """Takes raw samples from an integrator and hands their variables to a writer.
+
+    Parameters
+    ----------
+    system : System
+    write : callable
+        Called with the dict of :func:`sample_variables` for every chunk of samples
+        (for example :meth:`hertzode.archive.ArchiveWriter.append`).
+
+    Attributes
+    ----------
+    max_energy_deviation : float
+        Largest |E - E(0)| over the samples seen, J.
+    count : int
+        Samples seen.
+    """
+
+    def __init__(self, system: System, write) -> None:
+        self.system = system
+        self.write = write
+        self.e0 = initial_energy(system)
+        self.max_energy_deviation = 0.0
+        self.count = 0
+
+    def __call__(self, t: np.ndarray, y: np.ndarray) -> None:
+        if len(t) == 0:
+            return
+        v = sample_variables(self.system, t, y)
+        self.max_energy_deviation = max(
+            self.max_energy_deviation, float(np.max(np.abs(v["energy"] - self.e0)))
+        )
+        self.count += len(t)
+        self.write(v)
+
+
+def variable_attrs(name: str) -> dict:
+    """``units`` and ``long_name`` of a standard variable."""
     units, long_name = _VAR_ATTRS[name]
     return {"units": units, "long_name": long_name}
 
@@ -125,6 +209,7 @@ def build_dataset(
     method: str,
     title: str = "hertzode run",
     solver_attrs: dict | None = None,
+    stream: SampleStream | None = None,
 ) -> xr.Dataset:
     """Assemble the standard result Dataset.
 
@@ -140,35 +225,28 @@ def build_dataset(
         Recorded as the ``title`` attribute.
     solver_attrs : dict, optional
         Extra global attributes (tolerances, step size, ...).
+    stream : SampleStream, optional
+        If the samples were streamed (``raw`` then holds none), the stream that took
+        them: its energy statistics enter ``energy_error``.
 
     Returns
     -------
     xarray.Dataset
     """
     n = system.n
-    q = from_state(system, raw.t, raw.y)
+    samples = sample_variables(system, raw.t, raw.y)
     end = from_state(system, np.array([raw.t_end]), raw.y_end[None, :])
-    e = energy(system, q["velocity"], q["overlap"], q["position"])
     e_end = energy(system, end["velocity"], end["overlap"], end["position"])[0]
-    e0 = energy(
-        system,
-        system.velocity0[None, :],
-        system.overlap0[None, :],
-        from_state(system, np.zeros(1), initial_state(system)[None, :])["position"],
-    )[0]
-    p = momentum(system, q["velocity"])
+    e0 = initial_energy(system)
+    if stream is not None:
+        e_dev = max(stream.max_energy_deviation, abs(e_end - e0))
+    else:
+        e_dev = float(np.max(np.abs(np.append(samples["energy"], e_end) - e0)))
     grain = np.arange(1, n + 1)
     contact = np.arange(n)
     ds = xr.Dataset(
         {
-            "position": (("time", "grain"), q["position"]),
-            "velocity": (("time", "grain"), q["velocity"]),
-            "overlap": (("time", "contact"), q["overlap"]),
-            "force": (("time", "contact"), q["force"]),
-            "wall_force": (("time",), q["force"][:, 0].copy()),
-            "wall_impulse": (("time",), q["wall_impulse"]),
-            "energy": (("time",), e),
-            "momentum": (("time",), p),
+            **{name: (dims, samples[name]) for name, dims in SAMPLE_DIMS.items()},
             "final_velocity": (("grain",), end["velocity"][0]),
             "final_position": (("grain",), end["position"][0]),
             "mass": (("grain",), system.mass.copy()),
@@ -192,14 +270,13 @@ def build_dataset(
         ds["event_velocity"] = (("event", "grain"), qe["velocity"])
         ds["event_overlap"] = (("event", "contact"), qe["overlap"])
     for name in ds.variables:
-        ds[name].attrs.update(_attrs(str(name)))
+        ds[name].attrs.update(variable_attrs(str(name)))
     flags = sorted(KIND_MEANINGS)
     ds["event_kind"].attrs.update(
         flag_values=np.array(flags, dtype=np.int8),
         flag_meanings=" ".join(KIND_MEANINGS[f] for f in flags),
     )
     ds["time"].attrs["axis"] = "T"
-    energies = np.append(e, e_end)
     scale = abs(e0) if e0 != 0 else 1.0
     wall_max = _largest_wall_maximum(ds)
     ds.attrs.update(
@@ -215,7 +292,7 @@ def build_dataset(
             "end_time": float(raw.t_end),
             "collision_ended": int(raw.collision_ended),
             "initial_energy": float(e0),
-            "energy_error": float(np.max(np.abs(energies - e0)) / scale),
+            "energy_error": float(e_dev / scale),
             "largest_wall_force": wall_max[0],
             "largest_wall_force_time": wall_max[1],
             "length_scale": float(system.length_scale),

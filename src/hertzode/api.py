@@ -1,0 +1,78 @@
+"""High-level entry points: solve a case, solve it straight into an archive.
+
+These wire the integrators to the archive writer; the CLI calls them and nothing else.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import xarray as xr
+
+from .archive import ArchiveWriter, write_archive
+from .model import build_system
+from .params import Case
+from .reference import RunInterrupted, solve_reference
+from .trajectory import SAMPLE_DIMS, SampleStream, variable_attrs
+
+__all__ = ["run_to_archive", "solve"]
+
+
+def solve(
+    case: Case,
+    *,
+    method: str = "reference",
+    dt: float | None = None,
+    progress: Callable | None = None,
+) -> xr.Dataset:
+    """Solve ``case`` with ``method`` (``"reference"`` or ``"verlet"``) in memory."""
+    if method == "reference":
+        return solve_reference(case, progress=progress)
+    if method == "verlet":
+        from .verlet import solve_verlet
+
+        kwargs = {} if dt is None else {"dt": dt}
+        return solve_verlet(case, progress=progress, **kwargs)
+    raise ValueError(f"`method` must be 'reference' or 'verlet', got {method!r}")
+
+
+def run_to_archive(
+    case: Case,
+    path: str | Path,
+    *,
+    method: str = "reference",
+    dt: float | None = None,
+    overwrite: bool = False,
+    progress: Callable | None = None,
+) -> xr.Dataset:
+    """Solve ``case`` and write it to ``path``; reference samples stream to the file.
+
+    With the reference integrator the samples are appended to the file while the run
+    goes on, so memory does not grow with the number of samples.  An interruption
+    (KeyboardInterrupt: SIGINT, or SIGTERM as the CLI maps it) still leaves a valid file
+    under ``path`` holding everything up to the interruption, with ``complete = 0``;
+    then :class:`~hertzode.reference.RunInterrupted` is raised again.
+
+    Returns
+    -------
+    xarray.Dataset
+        The result without its samples (they are in the file): attributes, event table,
+        final state.
+    """
+    if method != "reference":
+        ds = solve(case, method=method, dt=dt, progress=progress)
+        write_archive(ds, path, overwrite=overwrite)
+        return ds
+    system = build_system(case)
+    specs = {name: (dims, variable_attrs(name)) for name, dims in SAMPLE_DIMS.items()}
+    with ArchiveWriter(path, overwrite=overwrite) as writer:
+        writer.define_samples(specs, {"grain": system.n, "contact": system.n})
+        stream = SampleStream(system, writer.append)
+        try:
+            ds = solve_reference(case, progress=progress, stream=stream)
+        except RunInterrupted as stop:
+            writer.finish(stop.result, complete=False)
+            raise
+        writer.finish(ds)
+    return ds

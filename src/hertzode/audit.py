@@ -1,0 +1,136 @@
+"""Check an archive: its checksums, then a re-run of the case it embeds.
+
+``hertzode verify FILE.nc`` calls :func:`audit_archive`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .archive import open_archive, read_checksums
+from .cases import case_from_json
+from .params import OutputOptions
+
+__all__ = ["AuditReport", "audit_archive", "case_from_archive"]
+
+
+@dataclass
+class AuditReport:
+    """Outcome of :func:`audit_archive`: one line per check."""
+
+    path: Path
+    lines: list[tuple[bool, str]] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """True if every check passed."""
+        return all(ok for ok, _ in self.lines)
+
+    def add(self, ok: bool, text: str) -> None:
+        self.lines.append((bool(ok), text))
+
+    def __str__(self) -> str:
+        body = "\n".join(f"{'ok  ' if ok else 'FAIL'}  {text}" for ok, text in self.lines)
+        verdict = "passed" if self.ok else "FAILED"
+        return f"{self.path}: verification {verdict}\n{body}"
+
+
+def case_from_archive(ds: xr.Dataset):
+    """Rebuild the :class:`~hertzode.params.Case` a result was computed from."""
+    if "case_json" not in ds.attrs:
+        raise ValueError("the file does not record its case (no `case_json` attribute)")
+    return case_from_json(ds.attrs["case_json"], ds.attrs.get("case_toml", ""))
+
+
+def _error_estimate(ds: xr.Dataset, name: str) -> np.ndarray | None:
+    """The stored error estimate of variable ``name`` (CF ``ancillary_variables``)."""
+    for anc in str(ds[name].attrs.get("ancillary_variables", "")).split():
+        if anc in ds and ds[anc].shape == ds[name].shape:
+            return np.abs(ds[anc].values)
+    return None
+
+
+def _compare(report: AuditReport, ds, new, name: str, scale: float, rtol: float) -> None:
+    a, b = ds[name].values, new[name].values
+    if a.shape != b.shape:
+        report.add(False, f"{name}: shape {a.shape} stored, {b.shape} re-run")
+        return
+    if a.size == 0:
+        report.add(True, f"{name}: empty")
+        return
+    diff = np.abs(a - b)
+    est = _error_estimate(ds, name)
+    # without a stored estimate: 100 rtol of the quantity's scale (the measured global
+    # error of the reference is 10-100 rtol)
+    bound = 2.0 * est + 1e-3 * rtol * scale if est is not None else 100.0 * rtol * scale
+    ok = bool(np.all(diff <= bound))
+    src = "stored error estimate" if est is not None else f"100 rtol x {scale:.3g}"
+    report.add(
+        ok, f"{name}: largest difference {diff.max():.3e}, bound {np.max(bound):.3e} ({src})"
+    )
+
+
+def audit_archive(path: str | Path, *, rerun: bool = True) -> AuditReport:
+    """Verify an archive.
+
+    1. Every variable's stored SHA-256 checksum against its values (catches any changed
+       value); a variable without a checksum fails.
+    2. With ``rerun``: the embedded case is solved again (same method, same sample
+       times, and for a run cut short the same end) and the final velocities, event
+       times and sampled wall force are compared within the stored error estimates
+       (``ancillary_variables``), or within 100 rtol of their scale without them.
+
+    Returns
+    -------
+    AuditReport
+    """
+    path = Path(path)
+    report = AuditReport(path)
+    sums = read_checksums(path)
+    bad = [n for n, (stored, new) in sums.items() if stored != new]
+    for name in bad:
+        stored, new = sums[name]
+        what = (
+            "has no checksum"
+            if not stored
+            else f"checksum {new[:16]}... != stored {stored[:16]}..."
+        )
+        report.add(False, f"variable `{name}` {what}: its values were changed")
+    if not bad:
+        report.add(True, f"checksums of all {len(sums)} variables match")
+    if not rerun:
+        return report
+    ds = open_archive(path)
+    case = case_from_archive(ds)
+    method = ds.attrs.get("method", "reference")
+    complete = int(ds.attrs.get("complete", 1))
+    case = case.replace(
+        output=OutputOptions(
+            times=tuple(ds["time"].values.tolist()), event_states=case.output.event_states
+        )
+        if ds.sizes.get("time", 0)
+        else case.output,
+        end_time=case.end_time if complete else float(ds.attrs["end_time"]),
+    )
+    from .api import solve
+
+    new = solve(case, method=method, dt=ds.attrs.get("dt"))
+    rtol = float(ds.attrs.get("rtol", 1e-12))
+    v_scale = float(np.max(np.abs(ds["final_velocity"].values))) or 1.0
+    f_scale = float(ds.attrs.get("force_scale", 1.0))
+    t_scale = float(ds.attrs.get("end_time", 1.0))
+    _compare(report, ds, new, "final_velocity", v_scale, rtol)
+    if ds.sizes["event"] == new.sizes["event"]:
+        _compare(report, ds, new, "event_time", t_scale, rtol)
+        same = np.array_equal(ds["event_kind"].values, new["event_kind"].values) and (
+            np.array_equal(ds["event_contact"].values, new["event_contact"].values)
+        )
+        report.add(same, "event kinds and contacts " + ("agree" if same else "differ"))
+    else:
+        report.add(False, f"{ds.sizes['event']} events stored, {new.sizes['event']} re-run")
+    _compare(report, ds, new, "wall_force", f_scale, rtol)
+    return report

@@ -1,0 +1,215 @@
+"""The ``hertzode`` command line: version, help, a run, and bad input (exit 2)."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import hertzode
+from hertzode.cli import main
+
+MONO = Path(__file__).resolve().parents[1] / "cases" / "paper" / "mono-steel.toml"
+
+VARIABLES = {
+    "position",
+    "velocity",
+    "overlap",
+    "force",
+    "wall_force",
+    "wall_impulse",
+    "energy",
+    "momentum",
+    "final_velocity",
+    "final_position",
+    "mass",
+    "radius",
+    "stiffness",
+    "event_time",
+    "event_contact",
+    "event_kind",
+    "event_force",
+}
+
+
+@pytest.fixture(autouse=True)
+def _keep_numpy_errstate():
+    # main() calls np.seterr(all="ignore") for the whole process: undo it after each test
+    old = np.geterr()
+    yield
+    np.seterr(**old)
+
+
+@pytest.fixture
+def small_case(tmp_path) -> Path:
+    """mono-steel.toml with fewer samples (the run itself takes well under a second)."""
+    p = tmp_path / "mono.toml"
+    p.write_text(MONO.read_text().replace("samples = 2000", "samples = 200"), encoding="utf-8")
+    return p
+
+
+def files(folder: Path) -> set[str]:
+    return {p.name for p in folder.iterdir()}
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"hertzode {hertzode.__version__}"
+
+
+def test_run_help_shows_examples(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["run", "--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert "--output" in out and "--overwrite" in out and "--rtol" in out
+    assert "examples:" in out
+    assert "hertzode run cases/paper/mono-steel.toml --output" in out
+
+
+def test_no_command_prints_help_and_exits_2(capsys):
+    assert main([]) == 2
+    assert "usage:" in capsys.readouterr().err
+
+
+def test_run_mono_steel(tmp_path, capsys):
+    out = tmp_path / "mono.nc"
+    assert main(["run", str(MONO), "--output", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert files(tmp_path) == {"mono.nc"}  # no temporary file left behind
+    with xr.open_dataset(out, decode_times=False, decode_timedelta=False) as ds:
+        assert VARIABLES <= set(ds.variables)
+        assert ds.sizes["grain"] == 20 and ds.sizes["time"] == 2000
+        assert ds.attrs["n_grains"] == 20
+        assert ds.attrs["collision_ended"] == 1
+        assert ds.attrs["k0_over_kg"] == pytest.approx(np.sqrt(2.0), rel=1e-12)
+        assert ds.attrs["energy_error"] < 1e-9
+        assert ds["time"].attrs["units"] == "s"
+        assert ds["time"].dtype == np.float64
+        n_events = ds.sizes["event"]
+    text = captured.out
+    assert re.search(r"^grains\s+N = 20$", text, re.M)
+    assert re.search(r"k0/kg = 1\.41421\b", text)
+    assert re.search(rf"^events\s+{n_events} \(\d+ close, \d+ open, \d+ force maxima\)", text, re.M)
+    assert re.search(r"^largest F_wall\s+\d+\.\d+ N at \S+ s$", text, re.M)
+    assert re.search(r"^energy error\s+\S+e-\d+ \(relative\)$", text, re.M)
+    assert re.search(rf"^written\s+{re.escape(str(out))}$", text, re.M)
+
+
+def test_quiet_prints_nothing(small_case, tmp_path, capsys):
+    assert main(["run", str(small_case), "-o", str(tmp_path / "q.nc"), "-q"]) == 0
+    assert capsys.readouterr().out == ""
+    assert (tmp_path / "q.nc").is_file()
+
+
+def test_overwrite_replaces(small_case, tmp_path, capsys):
+    out = tmp_path / "out.nc"
+    out.write_bytes(b"old")
+    assert main(["run", str(small_case), "-o", str(out), "--overwrite", "-q"]) == 0
+    with xr.open_dataset(out, decode_times=False, decode_timedelta=False) as ds:
+        assert ds.sizes["time"] == 200
+
+
+def _bad_unknown_key(tmp_path: Path) -> Path:
+    p = tmp_path / "bad.toml"
+    p.write_text(MONO.read_text().replace("[initial]", "[initial]\ncolour = 1"), encoding="utf-8")
+    return p
+
+
+# (id, argv after "run" with {case} {out} placeholders, setup, regex on stderr)
+BAD_INPUT = [
+    ("missing-case", ["{missing}", "-o", "{out}"], None, r"cannot read case file .*nope\.toml"),
+    (
+        "unknown-key",
+        ["{bad}", "-o", "{out}"],
+        None,
+        r"bad\.toml: unknown key `colour` in \[initial\]; known keys: gap, overlap, velocity",
+    ),
+    ("rtol-out-of-range", ["{case}", "-o", "{out}", "--rtol", "1"], None, r"`rtol`.*got 1\.0"),
+    ("rtol-nan", ["{case}", "-o", "{out}", "--rtol", "nan"], None, r"`rtol`.*nan"),
+    ("end-negative", ["{case}", "-o", "{out}", "--end", "-1"], None, r"`end`.*-1\.0"),
+    ("existing-output", ["{case}", "-o", "{out}"], b"old", r"out\.nc exists.*--overwrite"),
+]
+
+
+@pytest.mark.parametrize(
+    ("argv", "existing", "match"),
+    [b[1:] for b in BAD_INPUT],
+    ids=[b[0] for b in BAD_INPUT],
+)
+def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, existing, match):
+    case = tmp_path / "mono.toml"
+    shutil.copy(MONO, case)
+    out = tmp_path / "out.nc"
+    if existing is not None:
+        out.write_bytes(existing)
+    names = {
+        "case": case,
+        "out": out,
+        "missing": tmp_path / "nope.toml",
+        "bad": _bad_unknown_key(tmp_path),
+    }
+    before = files(tmp_path)
+    assert main(["run", *(a.format(**names) for a in argv)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.startswith("hertzode: error: ")
+    assert re.search(match, captured.err), captured.err
+    assert files(tmp_path) == before
+    if existing is not None:
+        assert out.read_bytes() == existing
+
+
+def test_rtol_not_a_number_is_a_usage_error(tmp_path, capsys):
+    out = tmp_path / "out.nc"
+    with pytest.raises(SystemExit) as info:
+        main(["run", str(MONO), "-o", str(out), "--rtol", "tight"])
+    assert info.value.code == 2
+    assert re.search(r"--rtol: invalid float value: 'tight'", capsys.readouterr().err)
+    assert not out.exists()
+
+
+def test_output_folder_missing_exits_2_before_solving(tmp_path, capsys):
+    # Today the ArchiveError escapes main() as a traceback after the whole solve.
+    out = tmp_path / "no" / "such" / "folder" / "out.nc"
+    assert main(["run", str(MONO), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"hertzode: error: .*folder .*does not exist", err)
+
+
+def test_case_not_utf8_exits_2(tmp_path, capsys):
+    # Today a UnicodeDecodeError escapes load_case and main() (traceback, exit 1).
+    p = tmp_path / "latin1.toml"
+    p.write_bytes(MONO.read_text().replace("Ma et al.", "Ma \xe9t al.").encode("latin-1"))
+    assert main(["run", str(p), "-o", str(tmp_path / "out.nc")]) == 2
+    assert "latin1.toml" in capsys.readouterr().err
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "hertzode.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_subprocess_exit_codes(small_case, tmp_path):
+    out = tmp_path / "sub.nc"
+    ok = _cli("run", str(small_case), "--output", str(out))
+    assert ok.returncode == 0, ok.stderr
+    assert "N = 20" in ok.stdout
+    assert out.is_file()
+
+    again = _cli("run", str(small_case), "--output", str(out))
+    assert again.returncode == 2
+    assert "exists" in again.stderr and "--overwrite" in again.stderr
+    assert "Traceback" not in again.stderr

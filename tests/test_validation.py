@@ -1,0 +1,392 @@
+"""Every validation rule of the configuration (hertzode.params), and the pair stiffness.
+
+Each error case names the field and the offending value in its ``match``: a message that
+does not say *what* is wrong and *with which value* is a bug too.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from hertzode.model import build_system
+from hertzode.params import (
+    STEEL,
+    Case,
+    Chain,
+    Grain,
+    InitialState,
+    Material,
+    OutputOptions,
+    ReferenceOptions,
+    Wall,
+)
+
+D = 5.0e-3  # the paper's grain diameter, m
+NAN, INF = math.nan, math.inf
+
+
+def names(field: str, value=None, *, then: str = "") -> str:
+    """A regex: the message names ``field`` (in backticks) and ``got <repr(value)>``.
+
+    The value must end there (no further digits), so ``got 0`` does not match ``got 0.5``.
+    """
+    pattern = re.escape(f"`{field}`")
+    if value is not None:
+        pattern += ".*" + re.escape(f"got {value!r}") + r"(?![\d.e])"
+    if then:
+        pattern += ".*" + re.escape(then)
+    return pattern
+
+
+def grain(**changes) -> Grain:
+    kw = {"mass": 5e-4, "radius": 2.5e-3, "youngs_modulus": 200e9, "poisson_ratio": 0.28}
+    kw.update(changes)
+    return Grain(**kw)
+
+
+def material(**changes) -> Material:
+    kw = {"density": 7.9e3, "youngs_modulus": 200e9, "poisson_ratio": 0.28}
+    kw.update(changes)
+    return Material(**kw)
+
+
+def case(n: int = 3, **changes) -> Case:
+    kw = {"chain": Chain.mono(n, D, STEEL), "wall": Wall(material=STEEL)}
+    kw["initial"] = InitialState(velocity=0.1)
+    kw.update(changes)
+    return Case(**kw)
+
+
+def chain3() -> Chain:
+    return Chain.mono(3, D, STEEL)
+
+
+# (id, callable that must raise ValueError, regex the message must match)
+BAD = [
+    # --- positive, finite quantities: mass, radius, modulus, density, diameter, speed
+    *[
+        (f"grain-mass-{v!r}", lambda v=v: grain(mass=v), names("mass", v))
+        for v in (0.0, -1e-3, NAN, INF)
+    ],
+    *[
+        (f"grain-radius-{v!r}", lambda v=v: grain(radius=v), names("radius", v))
+        for v in (0.0, -2.5e-3, NAN, INF)
+    ],
+    *[
+        (
+            f"grain-modulus-{v!r}",
+            lambda v=v: grain(youngs_modulus=v),
+            names("youngs_modulus", v),
+        )
+        for v in (0.0, -200e9, NAN, INF)
+    ],
+    *[
+        (
+            f"material-modulus-{v!r}",
+            lambda v=v: material(youngs_modulus=v),
+            names("youngs_modulus", v),
+        )
+        for v in (0.0, -1.0, NAN, INF)
+    ],
+    *[
+        (f"material-density-{v!r}", lambda v=v: material(density=v), names("density", v))
+        for v in (0.0, -7.9e3, NAN, INF)
+    ],
+    *[
+        (f"sphere-diameter-{v!r}", lambda v=v: Grain.sphere(v, STEEL), names("diameter", v))
+        for v in (0.0, -D, NAN, INF)
+    ],
+    *[
+        (f"mono-diameter-{v!r}", lambda v=v: Chain.mono(3, v, STEEL), names("diameter", v))
+        for v in (0.0, -D, NAN, INF)
+    ],
+    *[
+        (f"speed-{v!r}", lambda v=v: InitialState(velocity=v), names("velocity", v))
+        for v in (0.0, -0.1, NAN, INF)
+    ],
+    *[
+        (
+            f"speed-grain-2-{v!r}",
+            lambda v=v: InitialState(velocity=(0.1, v, 0.1)),
+            re.escape("`velocity` of grain 2") + ".*" + re.escape(f"got {v!r}"),
+        )
+        for v in (0.0, -0.1, NAN, INF)
+    ],
+    (
+        "speed-grain-2-names-grain",
+        lambda: InitialState(velocity=[0.1, -0.2, 0.1]),
+        re.escape("`velocity` of grain 2 must be finite and > 0, got -0.2"),
+    ),
+    (
+        "impurity-mass-ratio-negative",
+        lambda: chain3().with_impurity(2, mass_ratio=-0.5),
+        names("mass_ratio", -0.5),
+    ),
+    (
+        "impurity-mass-nan",
+        lambda: chain3().with_impurity(2, mass=NAN),
+        names("mass", NAN),
+    ),
+    (
+        "wall-stiffness-negative",
+        lambda: Wall(stiffness=-1e9),
+        names("stiffness", -1e9),
+    ),
+    # --- Poisson ratio in the open interval (-1, 0.5)
+    *[
+        (
+            f"poisson-{where}-{v!r}",
+            fn,
+            names("poisson_ratio", v),
+        )
+        for v in (0.5, -1.0, 0.7, NAN)
+        for where, fn in (
+            ("material", lambda v=v: material(poisson_ratio=v)),
+            ("grain", lambda v=v: grain(poisson_ratio=v)),
+            ("impurity", lambda v=v: chain3().with_impurity(2, poisson_ratio=v)),
+        )
+    ],
+    # --- impurity position and mass
+    *[
+        (
+            f"impurity-position-{p!r}",
+            lambda p=p: chain3().with_impurity(p, mass_ratio=2.0),
+            names("position", p),
+        )
+        for p in (0, 4, 2.5, -1)
+    ],
+    (
+        "impurity-mass-and-mass-ratio",
+        lambda: chain3().with_impurity(2, mass=1e-3, mass_ratio=2.0),
+        r"position 2.*`mass`.*`mass_ratio`.*not both",
+    ),
+    # --- gaps and overlaps
+    (
+        "gap-negative-points-to-overlap",
+        lambda: InitialState(velocity=0.1, gap=-1e-6),
+        names("gap", -1e-6, then="`overlap`"),
+    ),
+    (
+        "gap-list-negative-points-to-overlap",
+        lambda: InitialState(velocity=0.1, gap=(0.0, -1e-6)),
+        re.escape("`gap` between grains 2 and 3") + ".*got -1e-06.*`overlap`",
+    ),
+    (
+        "wall-gap-negative-points-to-wall-overlap",
+        lambda: InitialState(velocity=0.1, wall_gap=-1e-6),
+        names("wall_gap", -1e-6, then="`wall_overlap`"),
+    ),
+    ("gap-nan", lambda: InitialState(velocity=0.1, gap=NAN), names("gap", NAN)),
+    (
+        "overlap-negative",
+        lambda: InitialState(velocity=0.1, overlap=-1e-7),
+        names("overlap", -1e-7),
+    ),
+    (
+        "gap-and-overlap",
+        lambda: InitialState(velocity=0.1, gap=1e-6, overlap=1e-7),
+        r"`gap`.*`overlap`.*not both",
+    ),
+    (
+        "gap-list-and-overlap",
+        lambda: InitialState(velocity=0.1, gap=(0.0, 1e-6), overlap=1e-7),
+        r"`gap`.*`overlap`.*not both",
+    ),
+    (
+        "wall-gap-and-wall-overlap",
+        lambda: InitialState(velocity=0.1, wall_gap=1e-6, wall_overlap=1e-7),
+        r"`wall_gap`.*`wall_overlap`.*not both",
+    ),
+    # --- the wall: exactly one way
+    (
+        "wall-stiffness-and-rigid",
+        lambda: Wall(stiffness=1e9, rigid=True),
+        r"exactly one way.*\['stiffness', 'rigid'\]",
+    ),
+    (
+        "wall-material-and-rigid",
+        lambda: Wall(material=STEEL, rigid=True),
+        r"exactly one way.*\['material', 'rigid'\]",
+    ),
+    ("wall-none", lambda: Wall(), r"exactly one way.*got none"),
+    ("wall-rigid-false-only", lambda: Wall(rigid=False), r"exactly one way.*got none"),
+    # --- the chain
+    ("chain-empty", lambda: Chain(()), r"`grains`.*empty chain"),
+    ("chain-mono-0", lambda: Chain.mono(0, D, STEEL), names("count", 0)),
+    ("chain-mono-negative", lambda: Chain.mono(-3, D, STEEL), names("count", -3)),
+    ("chain-mono-float", lambda: Chain.mono(2.0, D, STEEL), names("count", 2.0)),
+    # --- reference options
+    *[
+        (f"rtol-{r!r}", lambda r=r: ReferenceOptions(rtol=r), names("rtol", r))
+        for r in (1e-14, 9.9e-14, 1.1e-3, 1e-2, 0.0, -1e-12, NAN, INF)
+    ],
+    ("rtol-range-stated", lambda: ReferenceOptions(rtol=1e-2), re.escape("[1e-13, 1e-3]")),
+    # --- output options
+    *[
+        (f"samples-{s!r}", lambda s=s: OutputOptions(samples=s), names("samples", s))
+        for s in (1, 0, -5, 2.5)
+    ],
+    (
+        "times-not-increasing",
+        lambda: OutputOptions(times=(0.0, 2e-6, 1e-6)),
+        r"`times`.*strictly increasing.*2e-06 then 1e-06",
+    ),
+    (
+        "times-repeated",
+        lambda: OutputOptions(times=(0.0, 1e-6, 1e-6)),
+        r"`times`.*strictly increasing.*1e-06 then 1e-06",
+    ),
+    ("times-negative", lambda: OutputOptions(times=(-1e-6, 0.0)), r"`times`.*-1e-06"),
+    ("times-empty", lambda: OutputOptions(times=()), r"`times`"),
+    (
+        "samples-and-interval",
+        lambda: OutputOptions(samples=10, interval=1e-6),
+        r"`samples`.*`interval`.*\['samples', 'interval'\]",
+    ),
+    # --- the case as a whole
+    (
+        "gravity-without-end",
+        lambda: case(gravity=9.81),
+        names("gravity") + r".*9\.81.*end",
+    ),
+    ("gravity-negative", lambda: case(gravity=-9.81), names("gravity", -9.81)),
+    (
+        "velocity-list-too-short",
+        lambda: case(3, initial=InitialState(velocity=(0.1, 0.1))),
+        r"`velocity`.*3 values.*got 2",
+    ),
+    (
+        "velocity-list-too-long",
+        lambda: case(3, initial=InitialState(velocity=(0.1,) * 4)),
+        r"`velocity`.*3 values.*got 4",
+    ),
+    (
+        "gap-list-wrong-length",
+        lambda: case(3, initial=InitialState(velocity=0.1, gap=(1e-6,))),
+        r"`gap`.*2 values.*got 1",
+    ),
+    (
+        "overlap-list-wrong-length",
+        lambda: case(3, initial=InitialState(velocity=0.1, overlap=(1e-7,) * 3)),
+        r"`overlap`.*2 values.*got 3",
+    ),
+    (
+        "times-beyond-end",
+        lambda: case(end_time=1e-6, output=OutputOptions(times=(0.0, 2e-6))),
+        r"`times`.*1e-06.*2e-06",
+    ),
+]
+
+
+@pytest.mark.parametrize(("make", "match"), [b[1:] for b in BAD], ids=[b[0] for b in BAD])
+def test_invalid_raises_naming_field_and_value(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+# (id, callable that must succeed)
+GOOD = [
+    ("steel", lambda: material()),
+    ("poisson-just-inside", lambda: material(poisson_ratio=0.4999)),
+    ("poisson-auxetic", lambda: material(poisson_ratio=-0.9)),
+    ("grain", lambda: grain()),
+    ("mono-1", lambda: Chain.mono(1, D, STEEL)),
+    ("impurity-first", lambda: chain3().with_impurity(1, mass_ratio=0.5)),
+    ("impurity-last", lambda: chain3().with_impurity(3, mass=1e-3)),
+    ("wall-stiffness", lambda: Wall(stiffness=7.2e9)),
+    ("wall-material", lambda: Wall(material=STEEL)),
+    ("wall-rigid", lambda: Wall(rigid=True)),
+    ("speed-per-grain", lambda: InitialState(velocity=[0.1, 0.2, 0.3])),
+    ("gap-zero-with-overlap", lambda: InitialState(velocity=0.1, overlap=(1e-7, 0.0))),
+    ("rtol-low-end", lambda: ReferenceOptions(rtol=1e-13)),
+    ("rtol-high-end", lambda: ReferenceOptions(rtol=1e-3)),
+    ("samples-2", lambda: OutputOptions(samples=2)),
+    ("times", lambda: OutputOptions(times=[0.0, 1e-6, 2e-6])),
+    ("gravity-with-end", lambda: case(gravity=9.81, end_time=1e-3)),
+    ("velocity-list-right-length", lambda: case(3, initial=InitialState(velocity=[0.1] * 3))),
+]
+
+
+@pytest.mark.parametrize("make", [g[1] for g in GOOD], ids=[g[0] for g in GOOD])
+def test_valid_configurations_build(make):
+    make()
+
+
+def test_default_output_is_1000_samples():
+    assert OutputOptions().samples == 1000
+
+
+# ---------------------------------------------------------------------------
+# Validation gaps found while writing these tests (each fails until src is fixed).
+
+
+def test_times_with_a_non_number_names_times():
+    # float("a") escapes unwrapped: "could not convert string to float: 'a'".
+    with pytest.raises(ValueError, match=r"`times`.*'a'"):
+        OutputOptions(times=(0.0, "a"))
+
+
+@pytest.mark.parametrize("field", ["gap", "overlap"])
+def test_single_grain_rejects_a_per_contact_list_of_wrong_length(field):
+    # N = 1 has no inner contact, so a list for `gap`/`overlap` must be empty; a list of
+    # three is silently ignored today (InitialState.contact_overlaps returns early).
+    initial = InitialState(velocity=0.1, **{field: (1e-7, 1e-7, 1e-7)})
+    with pytest.raises(ValueError, match=rf"`{field}`.*0 values.*got 3"):
+        case(1, initial=initial)
+
+
+# ---------------------------------------------------------------------------
+# The pair stiffness and the grain mass of the paper's steel.
+
+Y_STEEL = 200e9 / (1.0 - 0.28**2)
+R_STEEL = 0.5 * D
+KG_STEEL = (4.0 / 3.0) * (Y_STEEL / 2.0) * math.sqrt(R_STEEL / 2.0)
+
+
+def test_steel_pair_stiffness_value():
+    assert KG_STEEL == pytest.approx(5.1e9, rel=0.01)  # the paper's rounded value
+    s = build_system(case(20))
+    assert np.all(s.stiffness[1:] == pytest.approx(KG_STEEL, rel=1e-14))
+    assert s.k_grain == pytest.approx(KG_STEEL, rel=1e-14)
+
+
+@pytest.mark.parametrize(
+    ("wall", "ratio"),
+    [
+        (Wall(material=STEEL), math.sqrt(2.0)),
+        (Wall(rigid=True), 2.0**1.5),
+        (Wall(stiffness=0.1 * KG_STEEL), 0.1),
+    ],
+    ids=["steel-wall", "rigid-wall", "stiffness"],
+)
+def test_wall_stiffness(wall, ratio):
+    s = build_system(case(20, wall=wall))
+    assert s.stiffness[0] == pytest.approx(ratio * KG_STEEL, rel=1e-14)
+    assert s.stiffness[0] / s.k_grain == pytest.approx(ratio, rel=1e-14)
+
+
+def test_single_grain_reference_stiffness_is_its_own_pair():
+    s = build_system(case(1, wall=Wall(rigid=True)))
+    assert s.k_grain == pytest.approx(KG_STEEL, rel=1e-14)
+    assert s.stiffness[0] == pytest.approx(2.0**1.5 * KG_STEEL, rel=1e-14)
+
+
+def test_steel_grain_mass():
+    m = 7.9e3 * math.pi * D**3 / 6.0
+    assert m == pytest.approx(0.517e-3, rel=1e-3)  # 0.517 g, as in the paper
+    s = build_system(case(20))
+    assert np.all(s.mass == pytest.approx(m, rel=1e-14))
+    assert np.all(s.radius == R_STEEL)
+
+
+def test_impurity_changes_only_its_grain():
+    s = build_system(case(20, chain=Chain.mono(20, D, STEEL).with_impurity(5, mass_ratio=0.5)))
+    m = 7.9e3 * math.pi * D**3 / 6.0
+    expected = np.full(20, m)
+    expected[4] = 0.5 * m
+    np.testing.assert_allclose(s.mass, expected, rtol=1e-14)
+    np.testing.assert_allclose(s.stiffness[1:], KG_STEEL, rtol=1e-14)
