@@ -7,6 +7,7 @@ issue asks for 1e-10 on every check below, which leaves a factor of about 5.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -57,7 +58,7 @@ def single():
 
 
 def test_single_grain_maximum_contact_time_and_rebound(single):
-    case, delta, tau0, f0 = single
+    case, _, tau0, f0 = single
     ds = one_pass(case)
     kind = ds.event_kind.values
     assert list(kind) == [FORCE_MAXIMUM, OPEN]
@@ -120,7 +121,7 @@ def gauss_wall_impulse(case, ds, nodes=200):
     for a, b in zip(starts, ends, strict=True):
         panels = 1 + int(((maxima > a) & (maxima < b)).sum())
         edges = np.linspace(a, b, panels + 1)
-        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        for lo, hi in itertools.pairwise(edges):
             times.append(0.5 * (hi - lo) * x + 0.5 * (lo + hi))
             weights.append(0.5 * (hi - lo) * w)
     ts = np.concatenate(times)
