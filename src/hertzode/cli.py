@@ -110,6 +110,20 @@ def _parser() -> argparse.ArgumentParser:
     )
     ver.add_argument("file", help="a netCDF file written by hertzode")
     ver.add_argument("--no-rerun", action="store_true", help="check the checksums only")
+    pap = sub.add_parser(
+        "paper",
+        help="regenerate the study of Ma et al. (2017): netCDF tables and markdown",
+        description=(
+            "Regenerate the paper's study with the reference integrator: F_A against N, "
+            "n_max simulated and from Eq. (7), light and heavy impurities, tau_0."
+        ),
+        epilog="examples:\n  hertzode paper --output paper-out\n  hertzode paper -o ci --quick\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    pap.add_argument("-o", "--output", required=True, help="folder to write (created)")
+    pap.add_argument("--quick", action="store_true", help="reduced grid (CI, a few seconds)")
+    pap.add_argument("--overwrite", action="store_true", help="replace existing files")
+    pap.add_argument("-q", "--quiet", action="store_true", help="no progress, no tables")
     return p
 
 
@@ -323,6 +337,23 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+def _cmd_paper(args: argparse.Namespace) -> int:
+    import time
+
+    from .paper import run_paper
+
+    log = None if args.quiet else (lambda line: print(line, file=sys.stderr))
+    start = time.perf_counter()
+    try:
+        paths = run_paper(args.output, quick=args.quick, overwrite=args.overwrite, log=log)
+    except ValueError as err:
+        raise _BadInput(str(err)) from err
+    if not args.quiet:
+        print(paths["tables.md"].read_text(encoding="utf-8"))
+        print(f"written {args.output} ({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hertzode`` console script."""
     from .archive import ArchiveError
@@ -336,7 +367,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     np.seterr(all="ignore")
     try:
-        return {"run": _cmd_run, "verify": _cmd_verify, "compare": _cmd_compare}[args.command](args)
+        return {
+            "run": _cmd_run,
+            "verify": _cmd_verify,
+            "compare": _cmd_compare,
+            "paper": _cmd_paper,
+        }[args.command](args)
     except (CaseError, ArchiveError, _BadInput) as err:
         print(f"hertzode: error: {err}", file=sys.stderr)
         return 2

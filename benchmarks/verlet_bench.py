@@ -1,0 +1,93 @@
+"""Wall time of the velocity-Verlet kernel: N = 20 and 1000 grains, dt = 1e-8 s, 1e5 steps.
+
+Run: ``python benchmarks/verlet_bench.py``.  The run has a fixed end time of 1e-3 s
+(1e5 steps) and the collision-end check is kept off by a tiny gravity (1e-30 m/s^2, no
+effect on the numbers), so every N really takes 1e5 steps.  LAMMPS is timed too if
+``lmp`` is on PATH (input generated here: granular wall, hertz/material, same steps).
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+from hertzode.model import build_system
+from hertzode.params import STEEL, Case, Chain, InitialState, Wall
+from hertzode.verlet import integrate_verlet
+
+DT = 1e-8
+STEPS = 100_000
+
+
+def time_verlet(n: int, repeats: int = 3) -> float:
+    case = Case(
+        chain=Chain.mono(n, 5e-3, STEEL),
+        wall=Wall(material=STEEL),
+        initial=InitialState(0.1),
+        gravity=1e-30,
+        end_time=STEPS * DT,
+    )
+    system = build_system(case)
+    integrate_verlet(system, DT, end_time=10 * DT)  # compile / load the cache
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        raw = integrate_verlet(system, DT, end_time=STEPS * DT)
+        best = min(best, time.perf_counter() - t)
+        assert raw.counters["steps"] == STEPS
+    return best
+
+
+LAMMPS_INPUT = """\
+units si
+atom_style sphere
+dimension 3
+boundary f p p
+region box block 0 {length} -0.01 0.01 -0.01 0.01
+create_box 1 box
+{atoms}
+set type 1 density 7900
+set type 1 diameter 0.005
+velocity all set -0.1 0 0
+pair_style granular
+pair_coeff * * hertz/material 2e11 0.0 0.28 tangential linear_nohistory 0 0
+fix wall all wall/gran/region granular hertz/material 2e11 0.0 0.28 \
+  tangential linear_nohistory 0 0 region box
+fix nve all nve/sphere
+comm_modify vel yes
+timestep {dt}
+run {steps}
+"""
+
+
+def time_lammps(n: int) -> float | None:
+    lmp = shutil.which("lmp")
+    if lmp is None:
+        return None
+    atoms = "\n".join(f"create_atoms 1 single {0.0025 + 0.005 * i} 0 0" for i in range(n))
+    text = LAMMPS_INPUT.format(length=0.005 * n + 0.01, atoms=atoms, dt=DT, steps=STEPS)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "in.chain"
+        path.write_text(text)
+        t = time.perf_counter()
+        done = subprocess.run([lmp, "-in", str(path), "-log", "none"], cwd=tmp, check=False)
+        if done.returncode != 0:
+            return None
+        return time.perf_counter() - t
+
+
+def main() -> None:
+    print(f"velocity Verlet, dt = {DT:g} s, {STEPS} steps (best of 3)")
+    print(f"{'N':>6} {'hertzode [s]':>14} {'ns/grain/step':>14} {'LAMMPS [s]':>12}")
+    for n in (20, 1000):
+        t = time_verlet(n)
+        lt = time_lammps(n)
+        lts = f"{lt:12.3f}" if lt is not None else f"{'(no lmp)':>12}"
+        print(f"{n:6d} {t:14.3f} {1e9 * t / (n * STEPS):14.2f} {lts}")
+
+
+if __name__ == "__main__":
+    main()

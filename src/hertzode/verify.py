@@ -1,0 +1,463 @@
+"""How far one trajectory is from another: errors, observed order, tolerance sweeps.
+
+* :func:`compare` measures a result (a Verlet run, another code's output in the hertzode
+  layout) against a reference result.
+* :func:`convergence` runs the reference once and Verlet at several steps, and fits the
+  observed order of convergence of every error.
+* :func:`error_estimate` runs the reference at looser tolerances as well and attaches
+  per-quantity error estimates to the result (CF ``ancillary_variables``).
+
+All functions are pure: they take and return :class:`xarray.Dataset` objects.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+import xarray as xr
+
+from .events import CLOSE, FORCE_MAXIMUM, OPEN
+from .params import Case, OutputOptions
+from .trajectory import check_layout
+
+__all__ = ["ERROR_METRICS", "compare", "convergence", "error_estimate"]
+
+#: The scalar errors of a :func:`compare` report, and the names of their fitted orders.
+ERROR_METRICS = {
+    "largest_final_velocity_error": "observed_order_final_velocity",
+    "largest_wall_force_error_relative": "observed_order_wall_force",
+    "largest_wall_maximum_time_error": "observed_order_wall_maximum_time",
+    "largest_wall_maximum_force_error": "observed_order_wall_maximum_force",
+    "largest_contact_event_time_error": "observed_order_contact_event_time",
+}
+
+
+def _speed_scale(ds: xr.Dataset) -> float:
+    """v0, m/s: the largest initial speed (length_scale / time_scale of the result)."""
+    if "length_scale" in ds.attrs and "time_scale" in ds.attrs:
+        return float(ds.attrs["length_scale"]) / float(ds.attrs["time_scale"])
+    return float(np.abs(ds["velocity"].values[0]).max())
+
+
+def _wall_maxima(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray]:
+    sel = (ds["event_kind"].values == FORCE_MAXIMUM) & (ds["event_contact"].values == 0)
+    return ds["event_time"].values[sel], ds["event_force"].values[sel]
+
+
+def _contact_events(ds: xr.Dataset) -> dict[tuple[int, int], np.ndarray]:
+    """Open and close times by (contact, kind), in time order."""
+    out: dict[tuple[int, int], np.ndarray] = {}
+    kinds = ds["event_kind"].values
+    contacts = ds["event_contact"].values
+    times = ds["event_time"].values
+    for kind in (CLOSE, OPEN):
+        for c in np.unique(contacts[kinds == kind]):
+            sel = (kinds == kind) & (contacts == c)
+            out[(int(c), kind)] = np.sort(times[sel])
+    return out
+
+
+def _max_or_nan(x: np.ndarray) -> float:
+    x = np.abs(np.asarray(x, dtype=np.float64))
+    return float(x.max()) if x.size else float("nan")
+
+
+def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
+    """Errors of ``other_ds`` against ``reference_ds`` (both in the hertzode layout).
+
+    Parameters
+    ----------
+    reference_ds : xarray.Dataset
+        The reference result.
+    other_ds : xarray.Dataset
+        The result to measure (same chain, same initial state).
+
+    Returns
+    -------
+    xarray.Dataset
+        Per-item errors (other - reference):
+
+        * ``final_velocity_error`` (grain), m/s;
+        * ``wall_force_error`` (time), N, on the reference's sample times inside both runs
+          (the other run's wall force interpolated linearly if its times differ);
+        * ``wall_maximum_time_error``, ``wall_maximum_force_error`` (wall_maximum), s and
+          N: the wall-force maxima matched by order;
+        * ``contact_event_time_error`` (contact_event), s, with ``contact_event_contact``,
+          ``contact_event_kind``, ``contact_event_order``: opening and closing times
+          matched by contact and order;
+
+        and the scalar summaries of :data:`ERROR_METRICS` (0-d variables, dimensionless):
+        largest final-velocity error / v0, largest wall-force error / peak reference wall
+        force (also ``largest_wall_force_error``, N), largest maximum-time error / time
+        scale T, largest maximum-force error / peak wall force, largest contact-event time
+        error / T.  Counts of unmatched items are attributes.
+
+    Raises
+    ------
+    ValueError
+        If a dataset lacks the hertzode layout or the two chains differ in size.
+    """
+    check_layout(reference_ds, "reference_ds")
+    check_layout(other_ds, "other_ds")
+    n_ref = reference_ds.sizes["grain"]
+    n_oth = other_ds.sizes["grain"]
+    if n_ref != n_oth:
+        raise ValueError(
+            f"`other_ds` has {n_oth} grains but `reference_ds` has {n_ref}: not the same chain"
+        )
+    v0 = _speed_scale(reference_ds)
+    t_scale = float(reference_ds.attrs.get("time_scale", 1.0))
+
+    dv = other_ds["final_velocity"].values - reference_ds["final_velocity"].values
+
+    # wall force on a common grid
+    t_ref = reference_ds["time"].values
+    t_oth = other_ds["time"].values
+    f_ref_all = reference_ds["wall_force"].values
+    peak = float(np.max(f_ref_all)) if f_ref_all.size else float("nan")
+    if t_oth.size == t_ref.size and np.array_equal(t_oth, t_ref):
+        grid = t_ref
+        f_oth = other_ds["wall_force"].values
+        f_ref = f_ref_all
+        interpolated = 0
+    else:
+        lo = max(t_ref[0], t_oth[0]) if t_ref.size and t_oth.size else 0.0
+        hi = min(t_ref[-1], t_oth[-1]) if t_ref.size and t_oth.size else -1.0
+        inside = (t_ref >= lo) & (t_ref <= hi)
+        grid = t_ref[inside]
+        f_ref = f_ref_all[inside]
+        f_oth = np.interp(grid, t_oth, other_ds["wall_force"].values) if grid.size else grid
+        interpolated = 1
+    df = f_oth - f_ref
+
+    # wall-force maxima, matched by order
+    tr, fr = _wall_maxima(reference_ds)
+    to, fo = _wall_maxima(other_ds)
+    m = min(tr.size, to.size)
+    dtm = to[:m] - tr[:m]
+    dfm = fo[:m] - fr[:m]
+
+    # contact openings and closings, matched by contact and order
+    er = _contact_events(reference_ds)
+    eo = _contact_events(other_ds)
+    rows_c, rows_k, rows_o, rows_tr, rows_dt = [], [], [], [], []
+    unmatched = 0
+    for key in sorted(set(er) | set(eo)):
+        a = er.get(key, np.empty(0))
+        b = eo.get(key, np.empty(0))
+        k = min(a.size, b.size)
+        unmatched += abs(a.size - b.size)
+        for i in range(k):
+            rows_c.append(key[0])
+            rows_k.append(key[1])
+            rows_o.append(i)
+            rows_tr.append(a[i])
+            rows_dt.append(b[i] - a[i])
+
+    def scalar(value: float, units: str, long_name: str) -> xr.Variable:
+        return xr.Variable((), float(value), {"units": units, "long_name": long_name})
+
+    report = xr.Dataset(
+        {
+            "final_velocity_error": xr.Variable(
+                ("grain",),
+                dv,
+                {"units": "m s-1", "long_name": "final velocity, other - reference"},
+            ),
+            "wall_force_error": xr.Variable(
+                ("time",), df, {"units": "N", "long_name": "wall force, other - reference"}
+            ),
+            "wall_maximum_reference_time": xr.Variable(
+                ("wall_maximum",), tr[:m], {"units": "s", "long_name": "reference maximum time"}
+            ),
+            "wall_maximum_reference_force": xr.Variable(
+                ("wall_maximum",), fr[:m], {"units": "N", "long_name": "reference maximum force"}
+            ),
+            "wall_maximum_time_error": xr.Variable(
+                ("wall_maximum",),
+                dtm,
+                {"units": "s", "long_name": "time of wall-force maximum, other - reference"},
+            ),
+            "wall_maximum_force_error": xr.Variable(
+                ("wall_maximum",),
+                dfm,
+                {"units": "N", "long_name": "size of wall-force maximum, other - reference"},
+            ),
+            "contact_event_contact": xr.Variable(
+                ("contact_event",), np.array(rows_c, dtype=np.int32), {"units": "1"}
+            ),
+            "contact_event_kind": xr.Variable(
+                ("contact_event",),
+                np.array(rows_k, dtype=np.int8),
+                {
+                    "units": "1",
+                    "flag_values": np.array([CLOSE, OPEN], dtype=np.int8),
+                    "flag_meanings": "close open",
+                },
+            ),
+            "contact_event_order": xr.Variable(
+                ("contact_event",),
+                np.array(rows_o, dtype=np.int32),
+                {"units": "1", "long_name": "0 = that contact's first event of that kind"},
+            ),
+            "contact_event_reference_time": xr.Variable(
+                ("contact_event",), np.array(rows_tr, dtype=np.float64), {"units": "s"}
+            ),
+            "contact_event_time_error": xr.Variable(
+                ("contact_event",),
+                np.array(rows_dt, dtype=np.float64),
+                {"units": "s", "long_name": "event time, other - reference"},
+            ),
+            "largest_final_velocity_error": scalar(
+                _max_or_nan(dv) / v0, "1", "largest |final velocity error| / v0"
+            ),
+            "largest_wall_force_error": scalar(
+                _max_or_nan(df), "N", "largest |wall force error| on the common grid"
+            ),
+            "largest_wall_force_error_relative": scalar(
+                _max_or_nan(df) / peak, "1", "largest |wall force error| / peak wall force"
+            ),
+            "largest_wall_maximum_time_error": scalar(
+                _max_or_nan(dtm) / t_scale, "1", "largest |wall-maximum time error| / T"
+            ),
+            "largest_wall_maximum_force_error": scalar(
+                _max_or_nan(dfm) / peak, "1", "largest |wall-maximum size error| / peak"
+            ),
+            "largest_contact_event_time_error": scalar(
+                _max_or_nan(np.array(rows_dt)) / t_scale,
+                "1",
+                "largest |opening or closing time error| / T",
+            ),
+        },
+        coords={"time": ("time", grid, {"units": "s", "long_name": "common time grid"})},
+    )
+    report.attrs.update(
+        {
+            "title": "hertzode comparison",
+            "reference_method": str(reference_ds.attrs.get("method", "unknown")),
+            "other_method": str(other_ds.attrs.get("method", "unknown")),
+            "v0": v0,
+            "time_scale": t_scale,
+            "peak_wall_force": peak,
+            "wall_force_interpolated": interpolated,
+            "reference_wall_maxima": int(tr.size),
+            "other_wall_maxima": int(to.size),
+            "unmatched_contact_events": int(unmatched),
+        }
+    )
+    if "dt" in other_ds.attrs:
+        report.attrs["other_dt"] = float(other_ds.attrs["dt"])
+    return report
+
+
+def _fit_order(dts: np.ndarray, err: np.ndarray) -> float:
+    """Least-squares slope of log(err) against log(dt); NaN with < 2 usable points."""
+    ok = np.isfinite(err) & (err > 0)
+    if ok.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(dts[ok]), np.log(err[ok]), 1)[0])
+
+
+def _check_dts(dts: Sequence[float]) -> np.ndarray:
+    vals = []
+    for i, dt in enumerate(dts):
+        try:
+            v = float(dt)
+        except (TypeError, ValueError):
+            raise ValueError(f"`dt` entry {i} must be a number, got {dt!r}") from None
+        if not math.isfinite(v) or v <= 0:
+            raise ValueError(f"`dt` must be finite and > 0, got {dt!r}")
+        vals.append(v)
+    if len(vals) < 2:
+        raise ValueError(f"`dts` must hold at least 2 steps, got {len(vals)}")
+    if len(set(vals)) != len(vals):
+        raise ValueError(f"`dts` must hold distinct steps, got {list(dts)}")
+    return np.array(sorted(vals, reverse=True))
+
+
+def convergence(
+    case: Case,
+    dts: Sequence[float],
+    reference: xr.Dataset | None = None,
+    *,
+    scheme_order: float = 2.0,
+) -> xr.Dataset:
+    """Run Verlet at each step in ``dts`` and measure its convergence to the reference.
+
+    Parameters
+    ----------
+    case : Case
+        The problem.
+    dts : sequence of float
+        Verlet steps, s (>= 2 distinct, finite, > 0).
+    reference : xarray.Dataset, optional
+        A reference result of ``case``; solved with :func:`hertzode.reference.solve_reference`
+        if not given.
+    scheme_order : float
+        The order assumed by the Richardson extrapolation (Verlet: 2).
+
+    Returns
+    -------
+    xarray.Dataset
+        On a ``dt`` dimension (largest step first): every scalar error of
+        :func:`compare` and ``final_velocity`` (dt, grain); the fitted log-log slopes
+        ``observed_order_*`` (:data:`ERROR_METRICS`); ``richardson_final_velocity``
+        (grain), the extrapolation of the two smallest steps, with its error
+        ``richardson_final_velocity_error`` (/ v0), and ``richardson_error_estimate``,
+        the Richardson estimate (/ v0) of the smallest step's error.
+
+    Notes
+    -----
+    Verlet samples at the reference's sample times, so the wall force is compared
+    without interpolation.
+    """
+    from .reference import solve_reference
+    from .verlet import solve_verlet
+
+    steps = _check_dts(dts)
+    if reference is None:
+        reference = solve_reference(case)
+    vcase = case.replace(output=OutputOptions(times=tuple(float(t) for t in reference["time"])))
+    reports = []
+    finals = []
+    for dt in steps:
+        run = solve_verlet(vcase, float(dt))
+        reports.append(compare(reference, run))
+        finals.append(run["final_velocity"].values)
+    out = xr.Dataset(coords={"dt": ("dt", steps, {"units": "s", "long_name": "Verlet step"})})
+    for name in ERROR_METRICS:
+        vals = np.array([float(r[name]) for r in reports])
+        out[name] = xr.Variable(("dt",), vals, dict(reports[0][name].attrs))
+    out["final_velocity"] = xr.Variable(
+        ("dt", "grain"), np.array(finals), {"units": "m s-1", "long_name": "Verlet final velocity"}
+    )
+    out["reference_final_velocity"] = reference["final_velocity"]
+    for name, order_name in ERROR_METRICS.items():
+        out[order_name] = xr.Variable(
+            (),
+            _fit_order(steps, out[name].values),
+            {"units": "1", "long_name": f"log-log slope of {name} against dt"},
+        )
+    v0 = _speed_scale(reference)
+    r = steps[-2] / steps[-1]
+    fine, coarse = np.array(finals[-1]), np.array(finals[-2])
+    corr = (fine - coarse) / (r**scheme_order - 1.0)
+    rich = fine + corr
+    out["richardson_final_velocity"] = xr.Variable(
+        ("grain",), rich, {"units": "m s-1", "long_name": "Richardson-extrapolated final velocity"}
+    )
+    out["richardson_final_velocity_error"] = xr.Variable(
+        (),
+        _max_or_nan(rich - reference["final_velocity"].values) / v0,
+        {"units": "1", "long_name": "largest |Richardson final velocity error| / v0"},
+    )
+    out["richardson_error_estimate"] = xr.Variable(
+        (),
+        _max_or_nan(corr) / v0,
+        {"units": "1", "long_name": "Richardson estimate of the smallest step's error / v0"},
+    )
+    out.attrs.update(
+        {
+            "title": f"hertzode Verlet convergence: {case.title}",
+            "reference_rtol": float(reference.attrs.get("rtol", float("nan"))),
+            "richardson_order": float(scheme_order),
+            "v0": v0,
+        }
+    )
+    return out
+
+
+def error_estimate(case: Case, factors: Sequence[float] = (10.0,)) -> xr.Dataset:
+    """The reference result of ``case`` with estimates of its errors.
+
+    The reference is run at ``rtol`` and at ``rtol * f`` for each ``f`` in ``factors``.
+    The error of the ``rtol`` run is estimated, conservatively, by its difference from the
+    ``rtol * factors[0]`` run (that difference is the looser run's error to first order,
+    about ``factors[0]`` times the error of the tighter run).
+
+    Parameters
+    ----------
+    case : Case
+    factors : sequence of float
+        Tolerance factors (> 1); ``rtol * max(factors)`` must stay <= 1e-3.
+
+    Returns
+    -------
+    xarray.Dataset
+        The result of :func:`hertzode.reference.solve_reference` with
+        ``final_velocity_error`` (grain), ``wall_force_error`` (time) and
+        ``event_time_error`` (event; NaN where the looser run has no matching event),
+        linked by ``ancillary_variables``; with two or more factors also the attribute
+        ``observed_tolerance_order`` (slope of the final-velocity difference against
+        the tolerance).
+    """
+    from .reference import solve_reference
+
+    fs = []
+    for f in factors:
+        v = float(f)
+        if not math.isfinite(v) or v <= 1.0:
+            raise ValueError(f"`factors` must be finite and > 1, got {f!r}")
+        fs.append(v)
+    if not fs:
+        raise ValueError("`factors` must hold at least one factor")
+    rtol = case.reference.rtol
+    if rtol * max(fs) > 1e-3:
+        raise ValueError(
+            f"`rtol` * factor must be <= 1e-3 for the error estimate, got {rtol!r} * {max(fs)!r}"
+        )
+    ds = solve_reference(case)
+    loose_case = case.replace(output=OutputOptions(times=tuple(float(t) for t in ds["time"])))
+    loose = []
+    for f in fs:
+        c = loose_case.replace(reference=replace(case.reference, rtol=rtol * f))
+        loose.append(solve_reference(c))
+    first = loose[0]
+    dv = np.abs(first["final_velocity"].values - ds["final_velocity"].values)
+    dfw = np.abs(first["wall_force"].values - ds["wall_force"].values)
+    ev_err = np.full(ds.sizes["event"], np.nan)
+    keys = list(
+        zip(ds["event_contact"].values.tolist(), ds["event_kind"].values.tolist(), strict=True)
+    )
+    seen: dict[tuple[int, int], int] = {}
+    other: dict[tuple[int, int], list[float]] = {}
+    for c, k, t in zip(
+        first["event_contact"].values.tolist(),
+        first["event_kind"].values.tolist(),
+        first["event_time"].values.tolist(),
+        strict=True,
+    ):
+        other.setdefault((c, k), []).append(t)
+    for i, key in enumerate(keys):
+        j = seen.get(key, 0)
+        seen[key] = j + 1
+        lst = other.get(key, [])
+        if j < len(lst):
+            ev_err[i] = abs(lst[j] - float(ds["event_time"].values[i]))
+    out = ds.copy()
+    what = f"difference from a run at rtol * {fs[0]:g} (a conservative estimate)"
+    out["final_velocity_error"] = xr.Variable(
+        ("grain",),
+        dv,
+        {"units": "m s-1", "long_name": f"estimated error of final_velocity: {what}"},
+    )
+    out["wall_force_error"] = xr.Variable(
+        ("time",), dfw, {"units": "N", "long_name": f"estimated error of wall_force: {what}"}
+    )
+    out["event_time_error"] = xr.Variable(
+        ("event",), ev_err, {"units": "s", "long_name": f"estimated error of event_time: {what}"}
+    )
+    out["final_velocity"].attrs["ancillary_variables"] = "final_velocity_error"
+    out["wall_force"].attrs["ancillary_variables"] = "wall_force_error"
+    out["event_time"].attrs["ancillary_variables"] = "event_time_error"
+    out.attrs["error_estimate_rtols"] = np.array([rtol, *(rtol * f for f in fs)])
+    out.attrs["largest_final_velocity_error_estimate"] = float(dv.max() / _speed_scale(ds))
+    if len(fs) >= 2:
+        diffs = [
+            _max_or_nan(r["final_velocity"].values - ds["final_velocity"].values) for r in loose
+        ]
+        out.attrs["observed_tolerance_order"] = _fit_order(np.array(fs), np.array(diffs))
+    return out

@@ -1,0 +1,751 @@
+"""The paper's fixed-step velocity-Verlet (DEM) integrator, in numba, on the same model.
+
+The scheme
+----------
+Standard kick-drift-kick velocity Verlet, as LAMMPS ``run_style verlet``::
+
+    v += a dt/2;   x += v dt;   a = a(x);   v += a dt/2
+
+with the forces of :func:`hertzode.contact.hertz_force` and the stiffnesses of
+:func:`hertzode.model.build_system`, so a difference from the reference measures the
+integrator, not the physics.  Velocities are lab velocities, positive away from the
+wall; gravity is the acceleration ``-g`` of every grain.  The default step is the
+paper's dt = 1.0e-8 s.  It is second order: global errors O(dt^2).
+
+Positions are kept as *displacements* ``d_i = x_i - x_i(0)`` from the initial centres
+``x_1(0) = R_1 - z_0(0)``, ``x_{i+1}(0) = x_i(0) + R_i + R_{i+1} - z_i(0)``.  In exact
+arithmetic this is the same scheme step for step; in floating point the overlaps
+``z_0 = z_0(0) - d_1`` and ``z_i = z_i(0) - (d_{i+1} - d_i)`` carry the precision of
+``d`` (about 1e-21 m for |d| ~ 1e-5 m) instead of that of absolute centres near 0.1 m
+(about 1e-17 m, 1e-11 of the overlap scale), and ahead of the wave, where the grains
+still move bit for bit alike, they are exactly zero.
+
+Wall impulse
+------------
+``J`` accumulates the wall force by the trapezoid rule over each step,
+``J += dt (F_w(t_n) + F_w(t_{n+1})) / 2``.  That is exactly Verlet's discrete momentum
+balance, so ``sum m v(t) - sum m v(0) = J(t) - g t sum m`` holds to round-off.
+
+Samples and events between steps
+--------------------------------
+Samples are interpolated between the two step ends by cubic Hermite polynomials:
+overlaps from (z, dz/dt) and velocities from (v, dv/dt = a), the wall impulse from
+(J, F_w).  Their interpolation error is O(dt^4), below the O(dt^2) error of the scheme,
+so the sample times never change what is measured.
+
+Contact events are located on the same interpolants, as roots of a cubic (Illinois
+iteration to a few ulps in time):
+
+* *close*: an overlap crosses 0 upward; *open*: it crosses 0 downward;
+* *force maximum*: the closing speed of a closed contact goes from > 0 to <= 0
+  (contact 0: ``-v_1``); the force reported is the Hermite overlap's force there.
+
+Threshold
+---------
+A contact's change is reported only once ``|z|`` has gone past a threshold ``eps`` on
+the other side of zero (hysteresis); the time reported is that of the zero crossing.
+So contacts whose overlap stays within ``+-eps`` (round-off around an exactly
+touching pair, or the super-exponentially small precursor ahead of the wave) yield no
+events.  ``eps = max(EVENT_THRESHOLD * L, 64 * 2.2e-16 * |d|)`` with L the chain's
+overlap scale (:attr:`hertzode.model.System.length_scale`) and ``|d|`` the larger
+displacement of the two grains:
+
+* ``1e-12 L`` is far above the round-off of an overlap computed from displacements
+  (a few ulps of ``d``, 1e-21-1e-19 m = 1e-15-1e-13 L for |d| = 1e-5-1e-3 m); the second
+  term keeps eps 64 ulps above it in very long runs;
+* a real contact change of overlap below 1e-12 L would need an approach speed below
+  about (1e-12)^(5/4) v0 ~ 1e-15 v0, nine orders below the error of a Verlet run at
+  dt = 1e-8 s (~1e-6 v0): nothing Verlet resolves is lost.
+
+A force maximum is reported only if the overlap exceeds ``eps`` as well.
+
+The end of a run
+----------------
+At a fixed end time (the last step shortened to land on it), or by itself when the
+collision is over (gravity 0): every overlap <= 0, ``v_1 >= 0`` and velocities
+non-decreasing away from the wall, checked after every step.  Samples after that end are
+free flight, exact.  Openings that crossed zero but not yet ``-eps`` when the collision
+is over are reported (the contacts can never close again) if their overlap had
+exceeded ``eps``; at a fixed end time unconfirmed crossings are dropped.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+
+import numba
+import numpy as np
+import xarray as xr
+
+from .contact import hertz_force
+from .events import CLOSE, FORCE_MAXIMUM, OPEN
+from .model import System, build_system
+from .params import Case
+from .trajectory import RawRun, build_dataset
+
+__all__ = ["DEFAULT_DT", "EVENT_THRESHOLD", "integrate_verlet", "solve_verlet"]
+
+#: The paper's step, s.
+DEFAULT_DT = 1.0e-8
+
+#: Event threshold relative to the overlap scale L (module docstring).
+EVENT_THRESHOLD = 1e-12
+
+#: ``eps`` is at least this many ulps of the displacement (64 * 2**-52).
+_ULP_FACTOR = 64.0 * 2.220446049250313e-16
+
+# kernel return codes
+_STEPS_DONE = 0
+_SAMPLES_DONE = 1
+_EVENTS_FULL = 2
+_ENDED = 3
+
+
+def _check_dt(dt: float) -> float:
+    try:
+        v = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"`dt` must be a number, got {dt!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise ValueError(f"`dt` must be finite and > 0, got {dt!r}")
+    return v
+
+
+@numba.njit(cache=True, inline="always")
+def _hermite(y0, m0, y1, m1, h, th):
+    """Cubic Hermite value at ``th`` in [0, 1]; slopes ``m`` per unit time, step ``h``."""
+    th2 = th * th
+    th3 = th2 * th
+    return (
+        (2.0 * th3 - 3.0 * th2 + 1.0) * y0
+        + (th3 - 2.0 * th2 + th) * h * m0
+        + (3.0 * th2 - 2.0 * th3) * y1
+        + (th3 - th2) * h * m1
+    )
+
+
+@numba.njit(cache=True)
+def _hermite_root(y0, m0, y1, m1, h):
+    """A root in [0, 1] of the cubic Hermite; ``y0`` and ``y1`` of opposite signs or 0.
+
+    Illinois iteration; returns the first ``th`` past the crossing (within ~1e-15).
+    """
+    if y0 == 0.0:
+        return 0.0
+    if y1 == 0.0:
+        return 1.0
+    a, fa, b, fb = 0.0, y0, 1.0, y1
+    side = 0
+    for _ in range(100):
+        if b - a <= 1e-15:
+            break
+        t = (a * fb - b * fa) / (fb - fa)
+        if not (a < t < b):
+            t = 0.5 * (a + b)
+        ft = _hermite(y0, m0, y1, m1, h, t)
+        if ft == 0.0:
+            return t
+        if (ft > 0.0) == (fb > 0.0):
+            b, fb = t, ft
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        else:
+            a, fa = t, ft
+            if side == -1:
+                fb *= 0.5
+            side = -1
+    return b
+
+
+@numba.njit(cache=True)
+def _eps_of(eps, d, j):
+    """Event threshold of contact ``j`` (module docstring), m."""
+    dm = abs(d[0]) if j == 0 else max(abs(d[j - 1]), abs(d[j]))
+    return max(eps, _ULP_FACTOR * dm)
+
+
+@numba.njit(cache=True)
+def _fill_sample(ts, t0, h, p, q, D, V, A, Z, S, W, J, velocity0, gravity, out):
+    """State vector (model layout) at ``ts`` in the step [t0, t0 + h] into ``out``."""
+    n = velocity0.size
+    th = (ts - t0) / h
+    th = min(max(th, 0.0), 1.0)
+    out[0] = _hermite(J[p], W[p], J[q], W[q], h, th)
+    for j in range(n):
+        out[1 + 2 * j] = _hermite(Z[p, j], S[p, j], Z[q, j], S[q, j], h, th)
+        v = _hermite(V[p, j], A[p, j], V[q, j], A[q, j], h, th)
+        out[2 + 2 * j] = v - (velocity0[j] - gravity * ts)
+
+
+@numba.njit(cache=True)
+def _closing_accel(A, r, j):
+    """d/dt of contact j's closing speed at buffer ``r``, m/s^2."""
+    if j == 0:
+        return -A[r, 0]
+    return A[r, j - 1] - A[r, j]
+
+
+@numba.njit(cache=True)
+def _kernel(
+    t_start,
+    dt,
+    n_steps,
+    mass,
+    stiffness,
+    overlap0,
+    velocity0,
+    gravity,
+    check_end,
+    eps,
+    D,
+    V,
+    A,
+    Z,
+    S,
+    W,
+    J,
+    force,
+    state,
+    pending,
+    zpeak,
+    sample_t,
+    sample_y,
+    stop_when_sampled,
+    ev_t,
+    ev_c,
+    ev_k,
+    ev_f,
+    ints,
+):
+    """Advance up to ``n_steps`` Verlet steps from ``t_start``; see :func:`integrate_verlet`.
+
+    Buffers ``D, V, A, Z, S`` (2, N) and ``W, J`` (2,) hold displacements, velocities,
+    accelerations, overlaps, closing speeds, wall force and impulse at the last two step
+    ends; ``ints = [current buffer, events written, samples written, steps taken]``.
+    Returns a status code (``_STEPS_DONE`` ...).
+    """
+    n = mass.size
+    cur = ints[0]
+    n_ev = ints[1]
+    i_s = ints[2]
+    n_samp = sample_t.size
+    cap = ev_t.size
+    h = 0.5 * dt
+    status = _STEPS_DONE
+    steps = 0
+    while steps < n_steps:
+        if n_ev + 2 * n + 1 > cap:
+            status = _EVENTS_FULL
+            break
+        p = cur
+        q = 1 - cur
+        t0 = t_start + steps * dt
+        t1 = t_start + (steps + 1) * dt
+        # kick, drift, and the forces at the new positions
+        d_prev = 0.0
+        for j in range(n):
+            vh = V[p, j] + h * A[p, j]
+            V[q, j] = vh
+            dj = D[p, j] + dt * vh
+            D[q, j] = dj
+            z = overlap0[j] - (dj - d_prev)
+            Z[q, j] = z
+            force[j] = hertz_force(stiffness[j], z)
+            d_prev = dj
+        force[n] = 0.0
+        W[q] = force[0]
+        J[q] = J[p] + h * (W[p] + W[q])
+        # kick, closing speeds, and the contact events
+        v_prev = 0.0
+        for j in range(n):
+            aj = (force[j] - force[j + 1]) / mass[j] - gravity
+            A[q, j] = aj
+            vj = V[q, j] + h * aj
+            V[q, j] = vj
+            S[q, j] = v_prev - vj
+            v_prev = vj
+            z0 = Z[p, j]
+            z1 = Z[q, j]
+            if state[j] == 1:
+                if z1 > zpeak[j]:
+                    zpeak[j] = z1
+                if z0 >= 0.0 and z1 < 0.0:
+                    pending[j] = t0 + dt * _hermite_root(z0, S[p, j], z1, S[q, j], dt)
+                elif z1 >= 0.0:
+                    pending[j] = np.nan
+                s0 = S[p, j]
+                s1 = S[q, j]
+                if s0 > 0.0 and s1 <= 0.0 and max(z0, z1) > _eps_of(eps, D[q], j):
+                    c0 = _closing_accel(A, p, j)
+                    c1 = _closing_accel(A, q, j)
+                    th = _hermite_root(s0, c0, s1, c1, dt)
+                    zm = _hermite(z0, s0, z1, s1, dt, th)
+                    ev_t[n_ev] = t0 + dt * th
+                    ev_c[n_ev] = j
+                    ev_k[n_ev] = FORCE_MAXIMUM
+                    ev_f[n_ev] = hertz_force(stiffness[j], zm)
+                    n_ev += 1
+                if z1 < 0.0 and pending[j] == pending[j] and z1 <= -_eps_of(eps, D[q], j):
+                    ev_t[n_ev] = pending[j]
+                    ev_c[n_ev] = j
+                    ev_k[n_ev] = OPEN
+                    ev_f[n_ev] = 0.0
+                    n_ev += 1
+                    state[j] = 0
+                    pending[j] = np.nan
+            else:
+                if z0 < 0.0 and z1 >= 0.0:
+                    pending[j] = t0 + dt * _hermite_root(z0, S[p, j], z1, S[q, j], dt)
+                elif z1 < 0.0:
+                    pending[j] = np.nan
+                if z1 > 0.0 and pending[j] == pending[j] and z1 >= _eps_of(eps, D[q], j):
+                    ev_t[n_ev] = pending[j]
+                    ev_c[n_ev] = j
+                    ev_k[n_ev] = CLOSE
+                    ev_f[n_ev] = 0.0
+                    n_ev += 1
+                    state[j] = 1
+                    zpeak[j] = z1
+                    pending[j] = np.nan
+        # samples in (t0, t1]
+        while i_s < n_samp and sample_t[i_s] <= t1:
+            _fill_sample(
+                sample_t[i_s], t0, dt, p, q, D, V, A, Z, S, W, J, velocity0, gravity, sample_y[i_s]
+            )
+            i_s += 1
+        cur = q
+        steps += 1
+        # the end of the collision
+        if check_end and V[q, 0] >= 0.0:
+            over = True
+            for j in range(n):
+                if Z[q, j] > 0.0:
+                    over = False
+                    break
+            if over:
+                for j in range(n - 1):
+                    if V[q, j + 1] < V[q, j]:
+                        over = False
+                        break
+            if over:
+                for j in range(n):
+                    if state[j] == 1 and pending[j] == pending[j] and zpeak[j] > eps:
+                        ev_t[n_ev] = pending[j]
+                        ev_c[n_ev] = j
+                        ev_k[n_ev] = OPEN
+                        ev_f[n_ev] = 0.0
+                        n_ev += 1
+                        state[j] = 0
+                        pending[j] = np.nan
+                status = _ENDED
+                break
+        if stop_when_sampled and i_s >= n_samp:
+            status = _SAMPLES_DONE
+            break
+    ints[0] = cur
+    ints[1] = n_ev
+    ints[2] = i_s
+    ints[3] = steps
+    return status
+
+
+class _Buffers:
+    """Kernel state: the last two step ends, contact modes and event bookkeeping."""
+
+    def __init__(self, system: System) -> None:
+        n = system.n
+        self.D = np.zeros((2, n))
+        self.V = np.zeros((2, n))
+        self.A = np.zeros((2, n))
+        self.Z = np.zeros((2, n))
+        self.S = np.zeros((2, n))
+        self.W = np.zeros(2)
+        self.J = np.zeros(2)
+        self.force = np.zeros(n + 1)
+        z = system.overlap0.copy()
+        f = np.array([hertz_force(k, zz) for k, zz in zip(system.stiffness, z, strict=True)])
+        f = np.append(f, 0.0)
+        self.V[0] = system.velocity0
+        self.A[0] = (f[:-1] - f[1:]) / system.mass - system.gravity
+        self.Z[0] = z
+        self.S[0, 0] = -system.velocity0[0]
+        self.S[0, 1:] = system.velocity0[:-1] - system.velocity0[1:]
+        self.W[0] = f[0]
+        # contact modes as the reference's: touching or overlapping contacts start closed
+        self.state = (z >= 0.0).astype(np.int8)
+        self.pending = np.full(n, np.nan)
+        self.zpeak = np.maximum(z, 0.0)
+        self.ints = np.zeros(4, dtype=np.int64)
+
+    def state_vector(self, system: System, t: float) -> np.ndarray:
+        c = int(self.ints[0])
+        y = np.empty(system.n_state)
+        y[0] = self.J[c]
+        y[1::2] = self.Z[c]
+        y[2::2] = self.V[c] - (system.velocity0 - system.gravity * t)
+        return y
+
+
+def _time_cap(system: System) -> float:
+    """Where a run without an end time gives up (as the reference), s."""
+    gaps = -np.minimum(system.overlap0, 0.0).sum()
+    slowest = np.abs(system.velocity0).min()
+    t_cap = 1e4 * (system.n + 10) * max(system.time_scale, system.wall_length_scale / system.v_ref)
+    return t_cap + 100.0 * gaps / slowest
+
+
+def integrate_verlet(
+    system: System,
+    dt: float = DEFAULT_DT,
+    *,
+    end_time: float | None,
+    sample_times: np.ndarray | None = None,
+    sample_interval: float | None = None,
+    progress: Callable[[float, int, float | None], None] | None = None,
+    chunk_steps: int | None = None,
+) -> RawRun:
+    """Integrate a chain collision with fixed-step velocity Verlet.
+
+    Parameters
+    ----------
+    system : System
+        The resolved chain (:func:`hertzode.model.build_system`).
+    dt : float
+        Step, s (finite, > 0).
+    end_time : float or None
+        End of the run, s; None: the end of the collision (gravity 0 only).
+    sample_times : ndarray, shape (n_samples,), optional
+        Increasing sample times, s (>= 0).
+    sample_interval : float, optional
+        Or: sample every ``sample_interval`` s from t = 0 until the end.
+    progress : callable, optional
+        Called as ``progress(t, n_events, end_time)`` after each chunk of steps.
+    chunk_steps : int, optional
+        Steps per kernel call (default about 4e6 / N): bounds the time between progress
+        calls; memory is bounded by the sample and event buffers.
+
+    Returns
+    -------
+    RawRun
+        Samples and end state in the model's state layout, the event table in time
+        order, counters ``steps``, ``events``, ``kernel_calls``.
+
+    Raises
+    ------
+    ValueError
+        For a bad ``dt`` or a run under gravity without an end time.
+    RuntimeError
+        If the collision does not end by a generous time cap.
+    """
+    dt = _check_dt(dt)
+    if system.gravity > 0 and end_time is None:
+        raise ValueError("a run under gravity needs an end time")
+    n = system.n
+    b = _Buffers(system)
+    eps = EVENT_THRESHOLD * system.length_scale
+    check_end = system.gravity == 0.0
+    if chunk_steps is None:
+        chunk_steps = max(1000, 4_000_000 // n)
+
+    # the steps: K full steps, then maybe one shortened step onto the end time
+    if end_time is not None:
+        k_float = end_time / dt
+        k_full = math.floor(k_float * (1.0 + 1e-12))
+        last_dt = end_time - k_full * dt
+        if last_dt <= 1e-9 * dt:
+            last_dt = 0.0
+        k_total_cap = k_full
+    else:
+        k_total_cap = math.ceil(_time_cap(system) / dt)
+        last_dt = 0.0
+
+    t_list: list[np.ndarray] = []
+    y_list: list[np.ndarray] = []
+    ev_parts: list[tuple[np.ndarray, ...]] = []
+    cap = 4096 + 4 * n
+    ev_t = np.empty(cap)
+    ev_c = np.empty(cap, dtype=np.int64)
+    ev_k = np.empty(cap, dtype=np.int64)
+    ev_f = np.empty(cap)
+    n_events = 0
+
+    # sample blocks
+    block = 4096
+    if sample_times is not None:
+        all_times = np.asarray(sample_times, dtype=np.float64)
+    else:
+        all_times = None
+    next_block_start = 0  # index into all_times, or k of the interval grid
+
+    def next_block() -> tuple[np.ndarray, bool]:
+        nonlocal next_block_start
+        if all_times is not None:
+            ts = all_times[next_block_start : next_block_start + block]
+            next_block_start += ts.size
+            return ts, next_block_start < all_times.size
+        if sample_interval is not None:
+            ts = sample_interval * np.arange(next_block_start, next_block_start + block)
+            next_block_start += block
+            return ts, True
+        return np.empty(0), False
+
+    ts_block, more = next_block()
+    # a sample at t = 0 is the initial state
+    y0 = b.state_vector(system, 0.0)
+    i0 = 0
+    while i0 < ts_block.size and ts_block[i0] <= 0.0:
+        i0 += 1
+    if i0:
+        t_list.append(ts_block[:i0].copy())
+        y_list.append(np.repeat(y0[None, :], i0, axis=0))
+        ts_block = ts_block[i0:]
+    ys_block = np.empty((ts_block.size, system.n_state))
+    b.ints[2] = 0
+
+    def flush_samples() -> None:
+        taken = int(b.ints[2])
+        if taken:
+            t_list.append(ts_block[:taken].copy())
+            y_list.append(ys_block[:taken].copy())
+
+    def flush_events() -> None:
+        nonlocal n_events
+        m = int(b.ints[1])
+        if m:
+            ev_parts.append((ev_t[:m].copy(), ev_c[:m].copy(), ev_k[:m].copy(), ev_f[:m].copy()))
+            n_events += m
+        b.ints[1] = 0
+
+    wall_clock = _time.perf_counter()
+    k_done = 0
+    calls = 0
+    ended = False
+    t_now = 0.0
+    while True:
+        todo = min(chunk_steps, k_total_cap - k_done)
+        if todo <= 0:
+            break
+        b.ints[3] = 0
+        status = _kernel(
+            k_done * dt,
+            dt,
+            todo,
+            system.mass,
+            system.stiffness,
+            system.overlap0,
+            system.velocity0,
+            system.gravity,
+            check_end,
+            eps,
+            b.D,
+            b.V,
+            b.A,
+            b.Z,
+            b.S,
+            b.W,
+            b.J,
+            b.force,
+            b.state,
+            b.pending,
+            b.zpeak,
+            ts_block,
+            ys_block,
+            more,
+            ev_t,
+            ev_c,
+            ev_k,
+            ev_f,
+            b.ints,
+        )
+        calls += 1
+        k_done += int(b.ints[3])
+        t_now = k_done * dt
+        if status == _EVENTS_FULL:
+            flush_events()
+        if status == _SAMPLES_DONE:
+            flush_samples()
+            ts_block, more = next_block()
+            ys_block = np.empty((ts_block.size, system.n_state))
+            b.ints[2] = 0
+        if status == _ENDED:
+            ended = True
+            break
+        if progress is not None:
+            progress(t_now, n_events + int(b.ints[1]), end_time)
+    if not ended and end_time is None:
+        raise RuntimeError(
+            f"the collision did not end by t = {t_now!r} s (no end time was given); "
+            "give `[time] end`"
+        )
+    if not ended and last_dt > 0.0:
+        b.ints[3] = 0
+        _kernel(
+            k_done * dt,
+            last_dt,
+            1,
+            system.mass,
+            system.stiffness,
+            system.overlap0,
+            system.velocity0,
+            system.gravity,
+            check_end,
+            eps,
+            b.D,
+            b.V,
+            b.A,
+            b.Z,
+            b.S,
+            b.W,
+            b.J,
+            b.force,
+            b.state,
+            b.pending,
+            b.zpeak,
+            ts_block,
+            ys_block,
+            False,
+            ev_t,
+            ev_c,
+            ev_k,
+            ev_f,
+            b.ints,
+        )
+        calls += 1
+        k_done += 1
+    t_end = end_time if (end_time is not None and not ended) else t_now
+    y_end = b.state_vector(system, t_end)
+    flush_samples()
+    flush_events()
+    solve_seconds = _time.perf_counter() - wall_clock
+
+    # samples after the end of the collision: free flight, exact
+    t_after = end_time
+    if ended and t_after is None and all_times is not None and all_times.size:
+        t_after = float(all_times[-1])
+    if ended:
+        s_end = np.empty(n)
+        s_end[0] = -(system.velocity0[0] + y_end[2])
+        s_end[1:] = (system.velocity0[:-1] - system.velocity0[1:]) + (y_end[2:-1:2] - y_end[4::2])
+        taken_t = np.concatenate(t_list) if t_list else np.empty(0)
+        last_taken = taken_t[-1] if taken_t.size else -np.inf
+        rest: list[float] = []
+        if all_times is not None:
+            rest = [float(x) for x in all_times[all_times > last_taken]]
+        elif sample_interval is not None and t_after is not None:
+            k = math.floor(last_taken / sample_interval) + 1 if taken_t.size else 0
+            while k * sample_interval <= t_after:
+                rest.append(k * sample_interval)
+                k += 1
+        if rest:
+            tr = np.array(rest)
+            yr = np.repeat(y_end[None, :], tr.size, axis=0)
+            yr[:, 1::2] += s_end[None, :] * (tr - t_end)[:, None]
+            t_list.append(tr)
+            y_list.append(yr)
+        if end_time is not None and end_time > t_end:
+            y_end = y_end.copy()
+            y_end[1::2] += s_end * (end_time - t_end)
+            t_end = end_time
+    if progress is not None:
+        progress(t_end, n_events, end_time)
+
+    if ev_parts:
+        et = np.concatenate([e[0] for e in ev_parts])
+        ec = np.concatenate([e[1] for e in ev_parts])
+        ek = np.concatenate([e[2] for e in ev_parts])
+        ef = np.concatenate([e[3] for e in ev_parts])
+        order = np.lexsort((ec, et))
+        et, ec, ek, ef = et[order], ec[order], ek[order], ef[order]
+    else:
+        et, ec, ek, ef = np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0)
+    t_s = np.concatenate(t_list) if t_list else np.empty(0)
+    y_s = np.concatenate(y_list) if y_list else np.empty((0, system.n_state))
+    return RawRun(
+        t=t_s,
+        y=y_s.reshape(t_s.size, system.n_state),
+        event_time=et,
+        event_contact=ec,
+        event_kind=ek.astype(np.int8),
+        event_force=ef,
+        event_y=None,
+        t_end=float(t_end),
+        y_end=np.asarray(y_end, dtype=np.float64),
+        collision_ended=ended,
+        counters={"steps": k_done, "events": et.size, "kernel_calls": calls},
+        solve_seconds=solve_seconds,
+    )
+
+
+def solve_verlet(
+    case: Case,
+    dt: float = DEFAULT_DT,
+    progress: Callable[[float, int, float | None], None] | None = None,
+) -> xr.Dataset:
+    """Solve a case with the paper's fixed-step velocity Verlet.
+
+    Parameters
+    ----------
+    case : Case
+        The validated problem; its ``output`` options choose the samples as for the
+        reference (``[reference]`` options are ignored).
+    dt : float
+        Step, s (default 1.0e-8, the paper's).
+    progress : callable, optional
+        ``progress(t, n_events, end_time)``, called after each chunk of steps.
+
+    Returns
+    -------
+    xarray.Dataset
+        The standard result layout (:mod:`hertzode.trajectory`), ``method = "verlet"``,
+        with attributes ``dt``, ``interpolation`` and ``event_threshold``.
+
+    Notes
+    -----
+    ``[output] samples = n`` without an end time spreads the samples over the whole
+    collision, whose end is known only once it is reached: the run is then made twice,
+    identically step for step.
+    """
+    dt = _check_dt(dt)
+    if case.output.event_states:
+        raise ValueError("`event_states` is not supported by the Verlet integrator")
+    system = build_system(case)
+    out = case.output
+    end = case.end_time
+    times = None
+    passes = 1
+    first_seconds = 0.0
+    if out.times is not None:
+        times = np.asarray(out.times, dtype=np.float64)
+    elif out.samples is not None:
+        if end is None:
+            first = integrate_verlet(system, dt, end_time=None, progress=progress)
+            end_found = first.t_end
+            first_seconds = first.solve_seconds
+            passes = 2
+        else:
+            end_found = end
+        times = np.linspace(0.0, end_found, out.samples)
+    raw = integrate_verlet(
+        system,
+        dt,
+        end_time=end,
+        sample_times=times,
+        sample_interval=out.interval,
+        progress=progress,
+    )
+    raw.solve_seconds += first_seconds
+    attrs = {
+        "dt": dt,
+        "scheme": "velocity Verlet, kick-drift-kick (LAMMPS run_style verlet)",
+        "interpolation": (
+            "cubic Hermite between step ends: overlaps from (z, dz/dt), velocities "
+            "from (v, a), wall impulse from (J, F_wall)"
+        ),
+        "event_threshold": EVENT_THRESHOLD * system.length_scale,
+        "event_threshold_relative": EVENT_THRESHOLD,
+        "passes": passes,
+    }
+    return build_dataset(system, raw, method="verlet", title=case.title, solver_attrs=attrs)

@@ -1,0 +1,201 @@
+"""The velocity-Verlet baseline against closed forms, invariants and the reference.
+
+Verlet is second order: its errors scale as dt^2, so halving the step divides them by
+4 (observed order log2(4) = 2).  The reference's final velocities are accurate to
+~2e-11 v0 (rtol 1e-12), at least 1e4 times below every Verlet error measured here, so
+the reference stands in for the exact solution.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hertzode.cases import load_case
+from hertzode.events import CLOSE, FORCE_MAXIMUM, OPEN
+from hertzode.model import TAU0_CONSTANT, build_system
+from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
+from hertzode.reference import solve_reference
+from hertzode.verify import convergence
+from hertzode.verlet import solve_verlet
+
+ROOT = Path(__file__).resolve().parents[1]
+V0 = 0.1
+D = 5e-3
+DTS = (4e-8, 2e-8, 1e-8)
+
+
+def mono(n: int, **kw) -> Case:
+    return Case(
+        chain=Chain.mono(n, D, STEEL), wall=Wall(material=STEEL), initial=InitialState(V0), **kw
+    )
+
+
+def column(n: int = 5, g: float = 9.81, speed: float = 1e-4, end: float = 5e-4, **out) -> Case:
+    """A column resting on the wall under gravity, kicked toward it at ``speed``.
+
+    Overlaps start at the static equilibrium z_j = (g sum_{i>j} m_i / k_j)^(2/3)
+    (1-2.5e-8 m for g = 9.81); the kick's amplitude speed/omega ~ 3e-9 m is well below
+    them, so no contact ever opens and the motion is smooth.
+    """
+    base = mono(n)
+    s = build_system(base)
+    z = (g * np.cumsum(s.mass[::-1])[::-1] / s.stiffness) ** (2.0 / 3.0)
+    return Case(
+        chain=base.chain,
+        wall=base.wall,
+        initial=InitialState(speed, overlap=tuple(z[1:]), wall_overlap=float(z[0])),
+        gravity=g,
+        end_time=end,
+        output=OutputOptions(**(out or {"samples": 501})),
+    )
+
+
+def slope(dts, errs) -> float:
+    return float(np.polyfit(np.log(dts), np.log(errs), 1)[0])
+
+
+@pytest.mark.parametrize("which", ["smooth column", "barely touching"])
+def test_observed_order_is_two(which):
+    case = column() if which == "smooth column" else mono(5)
+    ref = solve_reference(case)
+    if which == "smooth column":
+        # the case is smooth only if no contact ever opens
+        assert float(ref["overlap"].min()) > 0.0
+        assert not np.isin(ref["event_kind"].values, [OPEN, CLOSE]).any()
+    report = convergence(case, DTS, reference=ref)
+    v0 = max(case.initial.speeds(5))
+    # the order computed here from the final velocities, independently of verify
+    errs = [
+        np.abs(solve_verlet(case, dt)["final_velocity"].values - ref["final_velocity"].values).max()
+        / v0
+        for dt in DTS
+    ]
+    order = slope(DTS, errs)
+    # 0.1: the order of a second-order scheme in its asymptotic range, as the issue asks
+    assert abs(order - 2.0) < 0.1
+    assert float(report["observed_order_final_velocity"]) == pytest.approx(order, abs=1e-9)
+    np.testing.assert_allclose(report["largest_final_velocity_error"].values, errs, rtol=1e-9)
+    # Richardson extrapolation removes the dt^2 term: at least 10x below the finest error
+    assert float(report["richardson_final_velocity_error"]) < 0.1 * errs[-1]
+
+
+def test_paper_step_on_twenty_grains():
+    case = load_case(ROOT / "cases" / "paper" / "mono-steel.toml")
+    ref = solve_reference(case)
+    run = solve_verlet(case)  # dt = 1e-8 s, the paper's
+    assert run.attrs["dt"] == 1e-8
+    err = np.abs(run["final_velocity"].values - ref["final_velocity"].values).max() / V0
+    # (dt/T)^2 = (1e-8 / 1.1e-5)^2 = 8e-7: the error must be of that size, within 10x
+    assert 1e-7 < err < 1e-5
+    # the same events: 20 openings, as many force maxima, no spurious precursor events
+    for kind in (CLOSE, OPEN, FORCE_MAXIMUM):
+        assert (run["event_kind"].values == kind).sum() == (ref["event_kind"].values == kind).sum()
+
+
+def test_energy_bounded_without_drift():
+    """10^6 steps of the smooth column: the energy error oscillates, O(dt^2), no drift."""
+    amplitude = {}
+    for dt in (4e-8, 2e-8):
+        steps = 1_000_000 if dt == 2e-8 else 500_000
+        end = steps * dt
+        case = column(end=end, interval=1000 * dt)
+        run = solve_verlet(case, dt)
+        s = build_system(case)
+        z = run["overlap"].values
+        v = run["velocity"].values
+        # energy from overlaps and velocities alone, relative to t = 0: displacements
+        # x_j - x_j(0) = -sum_{i<j} (z_i - z_i(0)) keep full precision (positions near
+        # 0.01 m would not: m g ulp(x) ~ 2e-20 J, the size of the signal)
+        dz = z - z[0]
+        dx = -np.cumsum(dz, axis=1)
+        kin = 0.5 * (s.mass * v**2).sum(axis=1)
+        ela = (0.4 * s.stiffness * np.maximum(z, 0) ** 2.5).sum(axis=1)
+        e = kin + ela + s.gravity * (s.mass * dx).sum(axis=1)
+        err = e - e[0]
+        scale = 0.5 * s.mass.sum() * 1e-4**2  # the kick's kinetic energy
+        k = err.size // 10
+        first, last = err[:k], err[-k:]
+        amplitude[dt] = np.abs(err).max() / scale
+        # bounded: the same oscillation at the start and at the end (within 30 %)...
+        assert np.abs(last).max() == pytest.approx(np.abs(first).max(), rel=0.3)
+        # ...and no drift: the mean error moves by < 5 % of the oscillation
+        assert abs(last.mean() - first.mean()) < 0.05 * np.abs(err).max()
+    # O(dt^2): halving dt divides the oscillation by 4 (order 2 within 0.1)
+    assert math.log2(amplitude[4e-8] / amplitude[2e-8]) == pytest.approx(2.0, abs=0.1)
+
+
+def test_single_grain_converges_to_closed_form():
+    case = mono(1)
+    s = build_system(case)
+    m, k0 = s.mass[0], s.stiffness[0]
+    delta = (5 * m * V0**2 / (4 * k0)) ** 0.4
+    f0 = k0 * delta**1.5
+    tau0 = TAU0_CONSTANT * delta / V0
+    errs = {"contact": [], "time": [], "force": [], "rebound": []}
+    for dt in DTS:
+        run = solve_verlet(case, dt)
+        kind = run["event_kind"].values
+        assert (kind == OPEN).sum() == 1 and (kind == FORCE_MAXIMUM).sum() == 1
+        errs["contact"].append(abs(run["event_time"].values[kind == OPEN][0] - 2 * tau0) / tau0)
+        errs["time"].append(abs(run["event_time"].values[kind == FORCE_MAXIMUM][0] - tau0) / tau0)
+        errs["force"].append(abs(run["event_force"].values[kind == FORCE_MAXIMUM][0] - f0) / f0)
+    for name in ("contact", "time", "force"):
+        # second order within 0.1; at dt = 1e-8 (dt/tau0 = 6e-4) the error is
+        # (dt/tau0)^2 = 4e-7 times a constant of order 1: below 1e-6
+        assert slope(DTS, errs[name]) == pytest.approx(2.0, abs=0.1), name
+        assert errs[name][-1] < 1e-6, name
+
+
+def test_momentum_balance_is_exact():
+    """The trapezoid wall impulse is Verlet's discrete momentum balance (round-off only)."""
+    case = mono(5, output=OutputOptions(samples=201))
+    run = solve_verlet(case, 2e-8)
+    s = build_system(case)
+    p = (s.mass * run["velocity"].values).sum(axis=1)
+    # round-off: a few ulps of p0 = 2.6e-4 N s over ~1e4 steps -> < 1e-15 relative sums
+    np.testing.assert_allclose(p - p[0], run["wall_impulse"].values, rtol=0, atol=1e-12 * abs(p[0]))
+
+
+def test_samples_do_not_change_the_run():
+    """Samples are interpolated: the final state does not depend on what is sampled."""
+    a = solve_verlet(mono(5, output=OutputOptions(samples=3)), 2e-8)
+    b = solve_verlet(mono(5, output=OutputOptions(interval=1e-7)), 2e-8)
+    np.testing.assert_array_equal(a["final_velocity"].values, b["final_velocity"].values)
+    np.testing.assert_array_equal(a["event_time"].values, b["event_time"].values)
+    # the interpolated samples agree with the step values to O(dt^4): at shared times
+    t = a["time"].values[1]
+    j = int(np.argmin(np.abs(b["time"].values - t)))
+    if abs(b["time"].values[j] - t) < 1e-15:
+        np.testing.assert_allclose(
+            a["velocity"].values[1], b["velocity"].values[j], rtol=0, atol=1e-12 * V0
+        )
+
+
+def test_no_events_ahead_of_the_wave():
+    """Barely touching contacts the wave has not reached yield no events."""
+    case = mono(200, end_time=5e-5, output=OutputOptions(samples=2))
+    run = solve_verlet(case, 1e-8)
+    contacts = run["event_contact"].values
+    # the wave moves about one grain per 1e-5 s (tau_w ~ T): by 5e-5 s at most ~10
+    # contacts can have changed; every contact beyond 20 must be silent
+    assert contacts.size > 0 and contacts.max() < 20
+
+
+@pytest.mark.parametrize(
+    ("dt", "match"),
+    [
+        (0.0, "`dt` must be finite and > 0, got 0.0"),
+        (-1.0, "`dt` must be finite and > 0, got -1.0"),
+        (math.nan, "`dt` must be finite and > 0, got nan"),
+        (math.inf, "`dt` must be finite and > 0, got inf"),
+        ("x", "`dt` must be a number, got 'x'"),
+    ],
+)
+def test_bad_dt(dt, match):
+    with pytest.raises(ValueError, match=re.escape(match)):
+        solve_verlet(mono(2), dt)
