@@ -311,3 +311,29 @@ def test_rigid_wall_single_grain_uses_rigid_stiffness():
     delta = (5 * s.mass[0] * V0**2 / (4 * s.stiffness[0])) ** 0.4
     assert ds.event_time.values[0] == pytest.approx(TAU0_CONSTANT * delta / V0, rel=1e-10)
     assert math.isclose(ds.final_velocity.values[0], V0, rel_tol=1e-10)
+
+
+def test_end_time_inside_a_step_with_later_events():
+    """Regression: events after the end time, in the same CVODE step, must not count.
+
+    With 11 grains on a soft wall (k0 = 0.1 k_g) a contact changes shortly after
+    t = 5.6e-4 s; the run must stop at the end time with nothing logged past it.
+    """
+    kg = build_system(mono(2)).k_grain
+    case = Case(
+        chain=Chain.mono(11, D, STEEL),
+        wall=Wall(stiffness=0.1 * kg),
+        initial=InitialState(V0),
+        end_time=5.6e-4,
+        output=OutputOptions(interval=1e-5),
+    )
+    ds = solve_reference(case)
+    assert ds.attrs["end_time"] == 5.6e-4
+    assert ds.event_time.values.max() <= 5.6e-4
+    assert ds.time.values.max() <= 5.6e-4
+    # samples k * 1e-5 <= 5.6e-4 (56 * 1e-5 rounds above 5.6e-4 in binary)
+    assert ds.sizes["time"] == int(np.sum(np.arange(100) * 1e-5 <= 5.6e-4))
+    # the same run to the end of the collision logs the same events up to 5.6e-4
+    full = one_pass(case.replace(end_time=None))
+    early = full.event_time.values <= 5.6e-4
+    np.testing.assert_array_equal(full.event_time.values[early], ds.event_time.values)

@@ -347,6 +347,9 @@ def integrate_reference(
                     )
                     roots.append((tr, kind, j))
                 roots.sort()
+                if end_time is not None:
+                    # the run stops at the end time: what lies beyond it did not happen
+                    roots = [rt for rt in roots if rt[0] <= end_time]
                 terminal = [rt for rt in roots if rt[1] != ev.FORCE_MAXIMUM]
                 t_switch = terminal[0][0] if terminal else math.inf
                 tol = 8.0 * np.spacing(max(t_switch, 1e-300)) if terminal else 0.0
@@ -378,7 +381,7 @@ def integrate_reference(
                             + status_text(t_now)
                         )
                     continue
-            emit_samples_until(t_now, interp)
+            emit_samples_until(t_now if end_time is None else min(t_now, end_time), interp)
             if end_time is not None and t_now >= end_time:
                 y_end = interp(end_time) if t_now > end_time else y_new
                 t_now = end_time
