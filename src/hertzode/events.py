@@ -21,12 +21,21 @@ Thresholds
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numba
 import numpy as np
 
-__all__ = ["CLOSE", "FORCE_MAXIMUM", "KIND_MEANINGS", "OPEN", "locate_root", "scan_step"]
+__all__ = [
+    "CLOSE",
+    "FORCE_MAXIMUM",
+    "KIND_MEANINGS",
+    "OPEN",
+    "locate_root",
+    "locate_root_newton",
+    "scan_step",
+]
 
 #: Event kinds, stored as integer flags (CF ``flag_values``/``flag_meanings``).
 CLOSE = 1
@@ -125,3 +134,84 @@ def locate_root(
         if fb == 0.0:
             break
     return b
+
+
+def _hermite_root(a, fa, da, b, fb, db) -> float:
+    """Root in (a, b) of the cubic Hermite interpolant of f (values and slopes at a, b).
+
+    Newton on the cubic from the secant point, kept inside [0, 1]; the cubic's root is
+    only a first guess, so a few iterations suffice.
+    """
+    h = b - a
+    c0, c1 = fa, h * da
+    c2 = 3.0 * (fb - fa) - h * (2.0 * da + db)
+    c3 = 2.0 * (fa - fb) + h * (da + db)
+    x = fa / (fa - fb)
+    for _ in range(8):
+        p = c0 + x * (c1 + x * (c2 + x * c3))
+        dp = c1 + x * (2.0 * c2 + 3.0 * x * c3)
+        if dp == 0.0:
+            break
+        x_new = min(1.0, max(0.0, x - p / dp))
+        if abs(x_new - x) < 1e-15:
+            x = x_new
+            break
+        x = x_new
+    return a + x * h
+
+
+def locate_root_newton(
+    f: Callable[[float], tuple[float, float, object]],
+    a: float,
+    fa: float,
+    da: float,
+    b: float,
+    fb: float,
+    db: float,
+    max_iter: int = 50,
+):
+    """Locate a sign change of f in [a, b] by safeguarded Newton from a Hermite guess.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t) -> (value, slope, payload)``; the payload (e.g. the interpolated state)
+        of the last evaluation is returned with the root.
+    a, b : float
+        Bracket, s.
+    fa, fb, da, db : float
+        Values and slopes at the ends; ``fa`` and ``fb`` of opposite signs.
+
+    Returns
+    -------
+    t : float
+        The root, to a few ulps.
+    payload : object
+        ``f``'s payload at ``t``.
+
+    Notes
+    -----
+    The first guess is the root of the cubic Hermite interpolant on the step (error
+    O(h^4)); each Newton step then squares the relative error, so two or three
+    evaluations reach machine precision.  Steps that leave the bracket fall back to
+    bisection; the bracket shrinks with every evaluation.
+    """
+    t = _hermite_root(a, fa, da, b, fb, db)
+    payload = None
+    for _ in range(max_iter):
+        ft, dt, payload = f(t)
+        if ft == 0.0:
+            return t, payload
+        if (ft > 0.0) == (fa > 0.0):
+            a, fa = t, ft
+        else:
+            b, fb = t, ft
+        tol = 4.0 * np.spacing(max(abs(a), abs(b)))
+        step = ft / dt if dt != 0.0 else math.inf
+        if abs(step) <= tol or b - a <= tol:
+            return t, payload
+        t_new = t - step
+        if not (a <= t_new <= b):
+            t_new = 0.5 * (a + b)
+        t = t_new
+    return t, payload

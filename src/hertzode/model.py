@@ -296,3 +296,33 @@ def energy(system: System, velocity, overlap, position) -> np.ndarray:
 def momentum(system: System, velocity) -> np.ndarray:
     """Total momentum sum(m_i v_i), N s, positive away from the wall; shape (n_times,)."""
     return (system.mass * np.asarray(velocity)).sum(axis=-1)
+
+
+@numba.njit(cache=True)
+def _force(j, y, stiffness, closed):
+    n = stiffness.size
+    if j >= n or not closed[j]:
+        return 0.0
+    return hertz_force(stiffness[j], y[1 + 2 * j])
+
+
+@numba.njit(cache=True)
+def contact_rates(t, y, j, mass, stiffness, closed, velocity0, gravity):
+    """Overlap, closing speed and closing acceleration of contact ``j``, in O(1).
+
+    Returns
+    -------
+    z, s, ds : float
+        z_j (m), dz_j/dt (m/s) and d^2 z_j/dt^2 (m/s^2) at state ``y``.
+    """
+    z = y[1 + 2 * j]
+    f_j = _force(j, y, stiffness, closed)
+    acc_j = (f_j - _force(j + 1, y, stiffness, closed)) / mass[j]
+    if j == 0:
+        s = -(velocity0[0] - gravity * t + y[2])
+        ds = gravity - acc_j
+    else:
+        s = (velocity0[j - 1] - velocity0[j]) + (y[2 * j] - y[2 + 2 * j])
+        acc_prev = (_force(j - 1, y, stiffness, closed) - f_j) / mass[j - 1]
+        ds = acc_prev - acc_j
+    return z, s, ds

@@ -35,7 +35,14 @@ from sksundae.cvode import CVODE
 from . import events as ev
 from .cases import case_to_json
 from .contact import hertz_force
-from .model import System, closing_speeds, initial_closed, initial_state, rhs
+from .model import (
+    System,
+    closing_speeds,
+    contact_rates,
+    initial_closed,
+    initial_state,
+    rhs,
+)
 from .params import Case, ReferenceOptions
 from .trajectory import RawRun, SampleStream, build_dataset
 
@@ -277,14 +284,13 @@ def integrate_reference(
     cand_contact = np.empty(2 * n, dtype=np.int64)
     cand_kind = np.empty(2 * n, dtype=np.int64)
     cand_root = np.empty(2 * n, dtype=np.int64)
-    s_tmp = np.empty(n)
 
-    def component(t: float, yy: np.ndarray, j: int, which: int) -> float:
+    def value_and_slope(t: float, yy: np.ndarray, j: int, which: int) -> tuple[float, float]:
+        """A root function of contact j and its time derivative at state yy."""
+        z, s, ds = contact_rates(t, yy, j, mass, stiffness, closed, v0, g)
         if which == ev.ROOT_SPEED:
-            closing_speeds(t, yy, v0, g, s_tmp)
-            return s_tmp[j]
-        z = yy[1 + 2 * j]
-        return z + eps_open if which == ev.ROOT_OVERLAP_SHIFTED else z
+            return s, ds
+        return (z + eps_open if which == ev.ROOT_OVERLAP_SHIFTED else z), s
 
     def emit_samples_until(t_stop: float, state_at: Callable[[float], np.ndarray]) -> None:
         ts = samples.next_time()
@@ -332,35 +338,29 @@ def integrate_reference(
                 roots = []
                 for c in range(nc):
                     j, kind, which = int(cand_contact[c]), int(cand_kind[c]), int(cand_root[c])
-                    # values at the ends of the step, from the stored buffers
-                    if which == ev.ROOT_SPEED:
-                        fa, fb = sbuf[0, j], sbuf[1, j]
-                    else:
-                        shift = eps_open if which == ev.ROOT_OVERLAP_SHIFTED else 0.0
-                        fa, fb = zbuf[0, j] + shift, zbuf[1, j] + shift
-                    tr = ev.locate_root(
-                        lambda t, j=j, which=which: component(t, interp(t), j, which),
-                        t_step_start,
-                        fa,
-                        t_now,
-                        fb,
-                    )
-                    roots.append((tr, kind, j))
-                roots.sort()
+                    fa, da = value_and_slope(t_step_start, y_last_good, j, which)
+                    fb, db = value_and_slope(t_now, y_new, j, which)
+
+                    def f(t, j=j, which=which):
+                        yy = interp(t)
+                        return (*value_and_slope(t, yy, j, which), yy)
+
+                    tr, ye = ev.locate_root_newton(f, t_step_start, fa, da, t_now, fb, db)
+                    roots.append((tr, kind, j, ye))
+                roots.sort(key=lambda rt: rt[0])
                 if end_time is not None:
                     # the run stops at the end time: what lies beyond it did not happen
                     roots = [rt for rt in roots if rt[0] <= end_time]
                 terminal = [rt for rt in roots if rt[1] != ev.FORCE_MAXIMUM]
                 t_switch = terminal[0][0] if terminal else math.inf
                 tol = 8.0 * np.spacing(max(t_switch, 1e-300)) if terminal else 0.0
-                for tr, kind, j in roots:
+                for tr, kind, j, ye in roots:
                     if kind == ev.FORCE_MAXIMUM and tr <= t_switch:
-                        ye = interp(tr)
                         log.add(tr, j, kind, hertz_force(stiffness[j], ye[1 + 2 * j]), ye)
                 if terminal:
                     emit_samples_until(t_switch, interp)
                     y_sw = interp(t_switch)
-                    for tr, kind, j in terminal:
+                    for tr, kind, j, _ in terminal:
                         if tr <= t_switch + tol:
                             closed[j] = 1 if kind == ev.CLOSE else 0
                             log.add(tr, j, kind, 0.0, y_sw)
