@@ -337,3 +337,40 @@ def test_end_time_inside_a_step_with_later_events():
     full = one_pass(case.replace(end_time=None))
     early = full.event_time.values <= 5.6e-4
     np.testing.assert_array_equal(full.event_time.values[early], ds.event_time.values)
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        mono(1),
+        Case(
+            chain=Chain.mono(6, D, STEEL).with_impurity(3, mass_ratio=0.4),
+            wall=Wall(stiffness=2e9),
+            initial=InitialState(velocity=(0.1, 0.12, 0.1, 0.1, 0.3, 0.1), gap=1e-7),
+        ),
+        Case(
+            chain=Chain.mono(4, D, STEEL),
+            wall=Wall(rigid=True),
+            initial=InitialState(velocity=1e-3, overlap=2e-7, wall_overlap=2e-7),
+            gravity=9.81,
+            end_time=2e-4,
+        ),
+        mono(30),
+    ],
+    ids=["single", "impure-gapped", "precompressed-gravity", "mono-30"],
+)
+def test_direct_backend_is_bit_identical(case):
+    """The ctypes backend runs the same SUNDIALS library with the same settings and the
+    same right-hand side, so it must take the very same steps: equality is exact."""
+    out = {}
+    for backend in ("sksundae", "direct"):
+        c = case.replace(
+            reference=ReferenceOptions(backend=backend),
+            output=OutputOptions(samples=50) if case.end_time else OutputOptions(times=(0.0,)),
+        )
+        out[backend] = solve_reference(c)
+    a, b = out["sksundae"], out["direct"]
+    for name in ("final_velocity", "event_time", "event_force", "velocity", "overlap"):
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+    for key in ("count_steps", "count_rhs_calls", "count_restarts"):
+        assert a.attrs[key] == b.attrs[key]

@@ -105,6 +105,7 @@ _SCHEMA: dict[str, dict[str, tuple]] = {
         "atol_velocity": _NUM,
         "method": (str,),
         "max_events": (int,),
+        "backend": (str,),
     },
     "output": {
         "samples": (int,),

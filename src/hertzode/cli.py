@@ -62,6 +62,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("-o", "--output", required=True, help="netCDF file to write")
     run.add_argument("--overwrite", action="store_true", help="replace an existing output")
     run.add_argument("--rtol", type=float, help="relative tolerance (overrides the case)")
+    run.add_argument(
+        "--backend",
+        choices=("sksundae", "direct"),
+        help="how CVODE is called: scikit-sundae (default) or ctypes with a compiled "
+        "right-hand side (same numbers, less overhead)",
+    )
     run.add_argument("--end", type=float, help="end time in s (overrides the case)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary")
     run.add_argument(
@@ -178,6 +184,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         if args.rtol is not None:
             case = case.replace(reference=replace(case.reference, rtol=args.rtol))
+        if getattr(args, "backend", None) is not None:
+            case = case.replace(reference=replace(case.reference, backend=args.backend))
         if args.end is not None:
             case = case.replace(end_time=args.end)
     except ValueError as err:

@@ -429,6 +429,11 @@ class ReferenceOptions:
         CVODE's linear multistep family; Adams suits this non-stiff problem.
     max_events : int
         Safety limit on contact events before the run stops with an error.
+    backend : {"sksundae", "direct"}
+        How CVODE is called: through scikit-sundae's Python interface (default), or
+        directly through ctypes with a compiled right-hand side (the same SUNDIALS
+        library and settings, 10-20x less overhead per step; see
+        :mod:`hertzode._cvode_direct`).
     """
 
     rtol: float = 1e-12
@@ -436,6 +441,7 @@ class ReferenceOptions:
     atol_velocity: float | None = None
     method: str = "Adams"
     max_events: int = 10_000_000
+    backend: str = "sksundae"
 
     def __post_init__(self) -> None:
         r = _check_positive(self.rtol, "rtol")
@@ -446,6 +452,8 @@ class ReferenceOptions:
             v = getattr(self, name)
             if v is not None:
                 object.__setattr__(self, name, _check_positive(v, name))
+        if self.backend not in ("sksundae", "direct"):
+            raise ValueError(f"`backend` must be 'sksundae' or 'direct', got {self.backend!r}")
         if self.method not in ("Adams", "BDF"):
             raise ValueError(f"`method` must be 'Adams' or 'BDF', got {self.method!r}")
         if (

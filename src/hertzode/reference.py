@@ -160,6 +160,98 @@ class _Samples:
             self.flush()
 
 
+class _SundaeStepper:
+    """CVODE through scikit-sundae (the default backend)."""
+
+    def __init__(self, system: System, method: str, rtol: float, atol: np.ndarray) -> None:
+        self.closed = initial_closed(system)
+        self._calls = 0
+        mass, stiffness, v0, g = system.mass, system.stiffness, system.velocity0, system.gravity
+        closed = self.closed
+
+        def rhsfn(t, y, yp):
+            self._calls += 1
+            rhs(t, y, yp, mass, stiffness, closed, v0, g)
+
+        self.solver = CVODE(
+            rhsfn,
+            method=method,
+            rtol=rtol,
+            atol=atol,
+            linsolver="band",
+            lband=1,
+            uband=1,
+            max_num_steps=100_000,
+        )
+
+    def _check(self, r):
+        if r.status < 0:
+            raise RuntimeError(f"status {r.status} ({r.message})")
+        return r
+
+    def init(self, t: float, y: np.ndarray) -> None:
+        self._check(self.solver.init_step(t, y))
+
+    def one_step(self, t_out: float) -> tuple[float, np.ndarray]:
+        r = self._check(self.solver.step(t_out, method="onestep"))
+        return float(r.t), r.y
+
+    def interp(self, t: float) -> np.ndarray:
+        return self._check(self.solver.step(t, method="normal")).y
+
+    def rhs_calls(self) -> int:
+        return self._calls
+
+
+class _DirectStepper:
+    """CVODE called through ctypes with a compiled right-hand side (backend "direct")."""
+
+    def __init__(self, system: System, method: str, rtol: float, atol: np.ndarray) -> None:
+        from ._cvode_direct import DirectCVODE, available
+
+        if not available():
+            raise ReferenceSolverError(
+                "backend 'direct' is not available: scikit-sundae's SUNDIALS libraries "
+                "could not be loaded or have an unexpected layout; use backend = 'sksundae'"
+            )
+        n = system.n
+        self.params = np.concatenate(
+            [
+                [n],
+                system.mass,
+                system.stiffness,
+                initial_closed(system).astype(np.float64),
+                system.velocity0,
+                [system.gravity],
+            ]
+        )
+        self.closed = self.params[1 + 2 * n : 1 + 3 * n]
+        self.cv = DirectCVODE(
+            self.params,
+            system.n_state,
+            method=method,
+            rtol=rtol,
+            atol=atol,
+            t0=0.0,
+            y0=np.zeros(system.n_state),
+        )
+
+    def init(self, t: float, y: np.ndarray) -> None:
+        self.cv.reinit(t, y)
+
+    def one_step(self, t_out: float) -> tuple[float, np.ndarray]:
+        flag, t = self.cv.one_step(t_out)
+        if flag < 0:
+            raise RuntimeError(f"CVode returned flag {flag}")
+        return t, self.cv.y_view.copy()
+
+    def interp(self, t: float) -> np.ndarray:
+        return self.cv.interp(t)
+
+    def rhs_calls(self) -> int:
+        return self.cv.rhs_calls()
+
+
 def integrate_reference(
     system: System,
     options: ReferenceOptions,
@@ -217,23 +309,12 @@ def integrate_reference(
     eps_track = 100.0 * atol_z
 
     mass, stiffness, v0, g = system.mass, system.stiffness, system.velocity0, system.gravity
-    closed = initial_closed(system)
     counters = {"steps": 0, "rhs_calls": 0, "restarts": 0, "interpolations": 0}
-
-    def rhsfn(t, y, yp):
-        counters["rhs_calls"] += 1
-        rhs(t, y, yp, mass, stiffness, closed, v0, g)
-
-    solver = CVODE(
-        rhsfn,
-        method=options.method,
-        rtol=cvode_rtol,
-        atol=atol,
-        linsolver="band",
-        lband=1,
-        uband=1,
-        max_num_steps=100_000,
-    )
+    if options.backend == "direct":
+        stepper = _DirectStepper(system, options.method, cvode_rtol, atol)
+    else:
+        stepper = _SundaeStepper(system, options.method, cvode_rtol, atol)
+    closed = stepper.closed  # writing a mode here switches it in the right-hand side
 
     # A run without a natural end must stop somewhere: far beyond any collision.  The
     # same far target is handed to every CVODE step (it sets CVODE's first step after
@@ -257,26 +338,20 @@ def integrate_reference(
             f"counters: {counters}, events: {len(log)}"
         )
 
-    def cvode_step(t_out: float, method: str):
-        try:
-            r = solver.step(t_out, method=method)
-        except RuntimeError as err:
-            raise ReferenceSolverError(f"CVODE failed: {err}; {status_text(t_now)}") from err
-        if r.status < 0:
-            raise ReferenceSolverError(
-                f"CVODE failed with status {r.status} ({r.message}); {status_text(t_now)}"
-            )
-        return r
+    def failed(err: Exception) -> ReferenceSolverError:
+        return ReferenceSolverError(f"CVODE failed: {err}; {status_text(t_now)}")
 
     def interp(t: float) -> np.ndarray:
         counters["interpolations"] += 1
-        r = cvode_step(t, "normal")
-        return r.y
+        try:
+            return stepper.interp(t)
+        except RuntimeError as err:
+            raise failed(err) from err
 
     wall_clock = _time.perf_counter()
     y = initial_state(system)
     t_now = 0.0
-    solver.init_step(0.0, y)
+    stepper.init(0.0, y)
     zbuf = np.empty((2, n))
     sbuf = np.empty((2, n))
     zbuf[0] = y[1::2]
@@ -314,12 +389,14 @@ def integrate_reference(
         t_step_start = 0.0
         while True:
             # no tstop: CVODE's first step depends on it; the end is interpolated instead
-            r = cvode_step(t_cap, "onestep")
-            if r.t <= t_step_start:
-                continue  # CVODE hands back tn once more after an interpolation
+            try:
+                t_new, y_new = stepper.one_step(t_cap)
+            except RuntimeError as err:
+                raise failed(err) from err
+            if t_new <= t_step_start:
+                continue  # scikit-sundae hands back tn once more after an interpolation
             counters["steps"] += 1
-            t_now = float(r.t)
-            y_new = r.y
+            t_now = t_new
             zbuf[1] = y_new[1::2]
             closing_speeds(t_now, y_new, v0, g, sbuf[1])
             nc = ev.scan_step(
@@ -369,7 +446,7 @@ def integrate_reference(
                         ended = True
                         y_end = y_sw
                         break
-                    solver.init_step(t_switch, y_sw)
+                    stepper.init(t_switch, y_sw)
                     counters["restarts"] += 1
                     zbuf[0] = y_sw[1::2]
                     closing_speeds(t_switch, y_sw, v0, g, sbuf[0])
@@ -402,6 +479,7 @@ def integrate_reference(
     except KeyboardInterrupt:
         samples.flush()
         counters["events"] = len(log)
+        counters["rhs_calls"] = stepper.rhs_calls()
         seconds = _time.perf_counter() - wall_clock
         raw = _raw(samples, log, system, t_last_good, y_last_good, False, counters, seconds)
         raise RunInterrupted(raw) from None
@@ -432,6 +510,7 @@ def integrate_reference(
 
     samples.flush()
     counters["events"] = len(log)
+    counters["rhs_calls"] = stepper.rhs_calls()
     return _raw(samples, log, system, t_end, y_end, ended, counters, solve_seconds)
 
 
@@ -532,6 +611,7 @@ def solve_reference(
     attrs = {
         "rtol": case.reference.rtol,
         "cvode_method": case.reference.method,
+        "cvode_backend": case.reference.backend,
         "cvode_rtol": cvode_rtol,
         "cvode_atol_overlap": atol_z,
         "cvode_atol_velocity": atol_v,

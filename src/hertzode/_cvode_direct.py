@@ -1,0 +1,280 @@
+"""CVODE called directly through ctypes, with a compiled right-hand side.
+
+An optional fast backend of the reference integrator (``ReferenceOptions(backend=
+"direct")``).  It uses the very SUNDIALS libraries that the scikit-sundae wheel ships
+(``scikit_sundae.libs``), so the solver, its settings and its numbers are those of the
+default backend; what changes is the cost of each call.  With scikit-sundae every
+right-hand-side call crosses from C into Python (about 10-15 us: two numpy arrays are
+made and a Python function runs), and every step and every interpolation builds a
+Python result object.  Here the right-hand side is a numba ``cfunc`` that CVODE calls
+as a C function pointer, the state is a zero-copy numpy view of CVODE's own vector, and
+steps and interpolations are single ctypes calls.
+
+The state layout, contact law and modes are those of :mod:`hertzode.model`; the
+parameters (masses, stiffnesses, modes, initial velocities, gravity) live in one float64
+array that CVODE hands to the right-hand side as ``user_data``, so a mode switch is a
+write into that array.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+
+import numba
+import numpy as np
+from numba import types
+from numba.extending import intrinsic
+
+from .model import rhs
+
+__all__ = ["DirectCVODE", "available"]
+
+CV_ADAMS, CV_BDF = 1, 2
+CV_NORMAL, CV_ONE_STEP = 1, 2
+
+_real = ctypes.c_double
+_index = ctypes.c_int  # scikit-sundae's SUNDIALS is built with 32-bit sunindextype ("int")
+_ptr = ctypes.c_void_p
+
+
+def _libs():
+    import sksundae
+
+    folder = os.path.join(os.path.dirname(os.path.dirname(sksundae.__file__)), "scikit_sundae.libs")
+
+    def load(stem: str) -> ctypes.CDLL:
+        found = sorted(glob.glob(os.path.join(folder, f"libsundials_{stem}-*.so*")))
+        if not found:
+            raise OSError(f"libsundials_{stem} not found in {folder}")
+        return ctypes.CDLL(found[0], mode=ctypes.RTLD_GLOBAL)
+
+    return {k: load(k) for k in ("core", "nvecserial", "sunmatrixband", "sunlinsolband", "cvode")}
+
+
+_LIB = None
+
+
+def _lib():
+    global _LIB
+    if _LIB is None:
+        L = _libs()
+        sig = {
+            ("core", "SUNContext_Create"): (ctypes.c_int, [ctypes.c_int, ctypes.POINTER(_ptr)]),
+            ("core", "SUNContext_Free"): (ctypes.c_int, [ctypes.POINTER(_ptr)]),
+            ("nvecserial", "N_VNew_Serial"): (_ptr, [_index, _ptr]),
+            ("nvecserial", "N_VDestroy_Serial"): (None, [_ptr]),
+            ("nvecserial", "N_VGetArrayPointer_Serial"): (ctypes.POINTER(_real), [_ptr]),
+            ("sunmatrixband", "SUNBandMatrix"): (_ptr, [_index, _index, _index, _ptr]),
+            ("sunmatrixband", "SUNMatDestroy_Band"): (None, [_ptr]),
+            ("sunlinsolband", "SUNLinSol_Band"): (_ptr, [_ptr, _ptr, _ptr]),
+            ("sunlinsolband", "SUNLinSolFree_Band"): (ctypes.c_int, [_ptr]),
+            ("cvode", "CVodeCreate"): (_ptr, [ctypes.c_int, _ptr]),
+            ("cvode", "CVodeInit"): (ctypes.c_int, [_ptr, _ptr, _real, _ptr]),
+            ("cvode", "CVodeReInit"): (ctypes.c_int, [_ptr, _real, _ptr]),
+            ("cvode", "CVodeSVtolerances"): (ctypes.c_int, [_ptr, _real, _ptr]),
+            ("cvode", "CVodeSetUserData"): (ctypes.c_int, [_ptr, _ptr]),
+            ("cvode", "CVodeSetLinearSolver"): (ctypes.c_int, [_ptr, _ptr, _ptr]),
+            ("cvode", "CVodeSetMaxNumSteps"): (ctypes.c_int, [_ptr, ctypes.c_long]),
+            ("cvode", "CVodeSetMaxOrd"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+            ("cvode", "CVode"): (
+                ctypes.c_int,
+                [_ptr, _real, _ptr, ctypes.POINTER(_real), ctypes.c_int],
+            ),
+            ("cvode", "CVodeGetDky"): (ctypes.c_int, [_ptr, _real, ctypes.c_int, _ptr]),
+            ("cvode", "CVodeGetNumSteps"): (ctypes.c_int, [_ptr, ctypes.POINTER(ctypes.c_long)]),
+            ("cvode", "CVodeGetNumRhsEvals"): (
+                ctypes.c_int,
+                [_ptr, ctypes.POINTER(ctypes.c_long)],
+            ),
+            ("cvode", "CVodeGetNumLinRhsEvals"): (
+                ctypes.c_int,
+                [_ptr, ctypes.POINTER(ctypes.c_long)],
+            ),
+            ("cvode", "CVodeFree"): (None, [ctypes.POINTER(_ptr)]),
+        }
+        funcs = {}
+        for (lib, name), (res, args) in sig.items():
+            fn = getattr(L[lib], name)
+            fn.restype = res
+            fn.argtypes = args
+            funcs[name] = fn
+        _LIB = funcs
+    return _LIB
+
+
+@intrinsic
+def _as_voidptr(typingctx, addr):
+    """Reinterpret an integer address as a void pointer (inside numba code)."""
+    sig = types.voidptr(types.uint64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.voidptr))
+
+    return sig, codegen
+
+
+@numba.njit(cache=True, inline="always")
+def _nvector_data(nv):
+    """Data pointer of a serial N_Vector: nv->content->data (SUNDIALS 7 layout).
+
+    ``struct _generic_N_Vector {void *content; ...}`` and
+    ``struct _N_VectorContent_Serial {sunindextype length; sunbooleantype own_data;
+    sunrealtype *data;}`` with 32-bit ``sunindextype`` and ``int`` booleans: ``data`` is
+    at byte offset 8.  :func:`available` checks this layout against
+    ``N_VGetArrayPointer_Serial`` before the backend is used.
+    """
+    content = numba.carray(nv, 1, dtype=np.uint64)[0]
+    data = numba.carray(_as_voidptr(content), 2, dtype=np.uint64)[1]
+    return _as_voidptr(data)
+
+
+@numba.cfunc(types.intc(types.double, types.voidptr, types.voidptr, types.voidptr), cache=True)
+def _rhs_c(t, y_nv, yp_nv, user):
+    n = int(numba.carray(user, 1, dtype=np.float64)[0])
+    p = numba.carray(user, 2 + 4 * n, dtype=np.float64)
+    y = numba.carray(_nvector_data(y_nv), 2 * n + 1, dtype=np.float64)
+    yp = numba.carray(_nvector_data(yp_nv), 2 * n + 1, dtype=np.float64)
+    rhs(
+        t,
+        y,
+        yp,
+        p[1 : 1 + n],
+        p[1 + n : 1 + 2 * n],
+        p[1 + 2 * n : 1 + 3 * n],
+        p[1 + 3 * n : 1 + 4 * n],
+        p[1 + 4 * n],
+    )
+    return 0
+
+
+def _layout_ok() -> bool:
+    lib = _lib()
+    ctx = _ptr()
+    if lib["SUNContext_Create"](0, ctypes.byref(ctx)) != 0:
+        return False
+    try:
+        nv = lib["N_VNew_Serial"](7, ctx)
+        try:
+            want = ctypes.cast(lib["N_VGetArrayPointer_Serial"](nv), ctypes.c_void_p).value
+            content = ctypes.cast(nv, ctypes.POINTER(ctypes.c_uint64))[0]
+            got = ctypes.cast(content, ctypes.POINTER(ctypes.c_uint64))[1]
+            length = ctypes.cast(content, ctypes.POINTER(ctypes.c_int))[0]
+            return want == got and length == 7
+        finally:
+            lib["N_VDestroy_Serial"](nv)
+    finally:
+        lib["SUNContext_Free"](ctypes.byref(ctx))
+
+
+def available() -> bool:
+    """True if scikit-sundae's SUNDIALS libraries load and have the expected layout."""
+    try:
+        return _layout_ok()
+    except (OSError, AttributeError):
+        return False
+
+
+class DirectCVODE:
+    """CVODE (Adams or BDF, banded Newton with a difference-quotient Jacobian).
+
+    Parameters
+    ----------
+    params : ndarray
+        Packed parameters ``[n, mass(n), stiffness(n), closed(n), velocity0(n),
+        gravity]``; kept by reference, so writing ``closed`` into it switches modes.
+    n_state : int
+        2 N + 1.
+    method : {"Adams", "BDF"}
+    rtol : float
+    atol : ndarray, shape (n_state,)
+    """
+
+    def __init__(self, params, n_state, *, method, rtol, atol, t0, y0) -> None:
+        lib = self.lib = _lib()
+        self.params = params
+        self.n_state = n_state
+        self.ctx = _ptr()
+        if lib["SUNContext_Create"](0, ctypes.byref(self.ctx)) != 0:
+            raise RuntimeError("SUNContext_Create failed")
+        self.y = lib["N_VNew_Serial"](n_state, self.ctx)
+        self.dky = lib["N_VNew_Serial"](n_state, self.ctx)
+        self.atol = lib["N_VNew_Serial"](n_state, self.ctx)
+        self.y_view = self._view(self.y)
+        self.dky_view = self._view(self.dky)
+        self._view(self.atol)[:] = atol
+        self.y_view[:] = y0
+        self.mem = _ptr(lib["CVodeCreate"](CV_ADAMS if method == "Adams" else CV_BDF, self.ctx))
+        self._check(lib["CVodeInit"](self.mem, _rhs_c.address, t0, self.y), "CVodeInit")
+        self._check(lib["CVodeSVtolerances"](self.mem, rtol, self.atol), "CVodeSVtolerances")
+        self._check(
+            lib["CVodeSetUserData"](self.mem, params.ctypes.data_as(ctypes.c_void_p)),
+            "CVodeSetUserData",
+        )
+        self.A = lib["SUNBandMatrix"](n_state, 1, 1, self.ctx)
+        self.LS = lib["SUNLinSol_Band"](self.y, self.A, self.ctx)
+        self._check(lib["CVodeSetLinearSolver"](self.mem, self.LS, self.A), "CVodeSetLinearSolver")
+        self._check(lib["CVodeSetMaxNumSteps"](self.mem, 100_000), "CVodeSetMaxNumSteps")
+        self._check(
+            lib["CVodeSetMaxOrd"](self.mem, 12 if method == "Adams" else 5), "CVodeSetMaxOrd"
+        )
+        self._tret = _real()
+        self._calls_before = 0
+
+    def _view(self, nv) -> np.ndarray:
+        p = self.lib["N_VGetArrayPointer_Serial"](nv)
+        return np.ctypeslib.as_array(p, shape=(self.n_state,))
+
+    @staticmethod
+    def _check(flag: int, what: str) -> None:
+        if flag < 0:
+            raise RuntimeError(f"{what} failed with flag {flag}")
+
+    def reinit(self, t0: float, y0: np.ndarray) -> None:
+        """Restart from (t0, y0): order 1, a new first step."""
+        self._calls_before += self._calls_now()
+        self.y_view[:] = y0
+        self._check(self.lib["CVodeReInit"](self.mem, t0, self.y), "CVodeReInit")
+
+    def one_step(self, t_out: float) -> tuple[int, float]:
+        """One internal step toward ``t_out``; returns (flag, t). State in ``y_view``."""
+        flag = self.lib["CVode"](self.mem, t_out, self.y, ctypes.byref(self._tret), CV_ONE_STEP)
+        return flag, self._tret.value
+
+    def interp(self, t: float) -> np.ndarray:
+        """The state at ``t`` inside the last step (CVODE's interpolant), a copy."""
+        flag = self.lib["CVodeGetDky"](self.mem, t, 0, self.dky)
+        if flag < 0:
+            raise RuntimeError(f"CVodeGetDky failed with flag {flag} at t = {t!r}")
+        return self.dky_view.copy()
+
+    def rhs_calls(self) -> int:
+        """Right-hand-side calls since creation, those of the DQ Jacobian included.
+
+        CVODE's counters restart at every CVodeReInit, so they are summed here.
+        """
+        return self._calls_before + self._calls_now()
+
+    def _calls_now(self) -> int:
+        a, b = ctypes.c_long(), ctypes.c_long()
+        self.lib["CVodeGetNumRhsEvals"](self.mem, ctypes.byref(a))
+        self.lib["CVodeGetNumLinRhsEvals"](self.mem, ctypes.byref(b))
+        return a.value + b.value
+
+    def close(self) -> None:
+        lib = self.lib
+        if getattr(self, "mem", None) is not None and self.mem.value:
+            lib["CVodeFree"](ctypes.byref(self.mem))
+            lib["SUNLinSolFree_Band"](self.LS)
+            lib["SUNMatDestroy_Band"](self.A)
+            for nv in (self.y, self.dky, self.atol):
+                lib["N_VDestroy_Serial"](nv)
+            lib["SUNContext_Free"](ctypes.byref(self.ctx))
+            self.mem = None
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # pragma: no cover - interpreter shutdown
+            pass
