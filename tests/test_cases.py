@@ -13,7 +13,8 @@ from hertzode.cases import CaseError, case_from_text, load_case
 from hertzode.model import build_system
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
-CASE_FILES = sorted(CASES.rglob("*.toml"))
+# sweep files (cases/sweeps) describe many cases and are tested in test_sweep.py
+CASE_FILES = sorted(p for p in CASES.rglob("*.toml") if "sweeps" not in p.parts)
 
 D = 5.0e-3
 M_STEEL = 7.9e3 * math.pi * D**3 / 6.0

@@ -14,7 +14,9 @@ attributes, ``units``/``long_name`` on every variable, and time as float64 secon
 Writes never leave a half-written file under the final name: data go to a temporary
 file in the same folder which is renamed into place when complete (``os.replace``).
 With ``SOURCE_DATE_EPOCH`` set, timestamps come from it and wall-clock timings are left
-out, so the same case on the same versions gives a byte-identical file.
+out, so the same case on the same versions, written the same way, gives a byte-identical
+file (a streamed run and a Dataset written at once hold the same values in different
+HDF5 layouts).
 """
 
 from __future__ import annotations
@@ -23,8 +25,10 @@ import datetime as _dt
 import hashlib
 import os
 import platform
+import signal
 import subprocess
 import tempfile
+import threading
 from collections.abc import Mapping
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -159,7 +163,14 @@ def read_checksums(path: str | Path) -> dict[str, tuple[str, str]]:
         ``name -> (stored, recomputed)``; stored is "" if the variable has none.
     """
     out = {}
-    with netCDF4.Dataset(path, "r") as nc:
+    path = Path(path)
+    if not path.is_file():
+        raise ArchiveError(f"no such archive: {path}")
+    try:
+        nc = netCDF4.Dataset(path, "r")
+    except OSError as err:
+        raise ArchiveError(f"{path} is not a readable netCDF file: {err}") from err
+    with nc:
         nc.set_auto_maskandscale(False)
         for name, var in nc.variables.items():
             stored = var.getncattr(CHECKSUM_ATTR) if CHECKSUM_ATTR in var.ncattrs() else ""
@@ -206,7 +217,11 @@ class ArchiveWriter:
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=folder)
         os.close(fd)
         self.tmp = Path(tmp)
-        self.nc = netCDF4.Dataset(self.tmp, "w", format="NETCDF4")
+        try:
+            self.nc = netCDF4.Dataset(self.tmp, "w", format="NETCDF4")
+        except BaseException:
+            self.tmp.unlink(missing_ok=True)
+            raise
         self._hashes: dict[str, hashlib._Hash] = {}
         self._rows = 0
         self._done = False
@@ -272,7 +287,31 @@ class ArchiveWriter:
             self._hashes[name] = hashlib.sha256()
 
     def append(self, variables: Mapping[str, np.ndarray]) -> None:
-        """Append rows to every appendable variable (``time`` included)."""
+        """Append rows to every appendable variable (``time`` included).
+
+        A SIGINT or SIGTERM that arrives while a chunk is being written is held back and
+        delivered right after (main thread only), so a chunk is written whole or not at
+        all.  (Blocking the signal with ``pthread_sigmask`` is not enough: another
+        thread, e.g. OpenBLAS's, would take it and Python would still raise here.)
+        """
+        if threading.current_thread() is not threading.main_thread():
+            self._append(variables)
+            return
+        held: list[int] = []
+
+        def hold(signum, frame):
+            held.append(signum)
+
+        previous = {s: signal.signal(s, hold) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            self._append(variables)
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+        if held:
+            signal.raise_signal(held[0])
+
+    def _append(self, variables: Mapping[str, np.ndarray]) -> None:
         t = np.asarray(variables["time"], dtype=np.float64)
         n = t.size
         lo, hi = self._rows, self._rows + n
@@ -283,7 +322,6 @@ class ArchiveWriter:
             self.nc.variables[name][lo:hi] = a
             h.update(a.astype("<f8", copy=False).tobytes())
         self._rows = hi
-        self.nc.sync()
 
     def finish(self, ds: xr.Dataset, *, complete: bool | None = None) -> Path:
         """Write the rest of ``ds``, the attributes and checksums; rename into place.
@@ -313,6 +351,9 @@ class ArchiveWriter:
         for key, value in global_attributes(attrs).items():
             self.nc.setncattr(key, _netcdf_attr(value))
         self.nc.close()
+        umask = os.umask(0)  # mkstemp makes 0600; an archive gets the usual 0666 & ~umask
+        os.umask(umask)
+        os.chmod(self.tmp, 0o666 & ~umask)
         os.replace(self.tmp, self.path)
         self._done = True
         return self.path

@@ -105,8 +105,15 @@ def audit_archive(path: str | Path, *, rerun: bool = True) -> AuditReport:
     if not rerun:
         return report
     ds = open_archive(path)
-    case = case_from_archive(ds)
     method = ds.attrs.get("method", "reference")
+    if method not in ("reference", "verlet"):
+        report.add(
+            True,
+            f"no re-run: method {method!r} was computed outside hertzode "
+            "(compare it with `hertzode compare CASE --against FILE`)",
+        )
+        return report
+    case = case_from_archive(ds)
     complete = int(ds.attrs.get("complete", 1))
     case = case.replace(
         output=OutputOptions(

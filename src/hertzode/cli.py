@@ -28,6 +28,18 @@ EXAMPLES = textwrap.dedent(
       hertzode compare cases/paper/mono-steel.toml --against mono-verlet.nc
       hertzode run --from-archive mono.nc --output mono-again.nc
       hertzode verify mono.nc
+      hertzode plot mono.nc --output figures
+    """
+)
+
+
+LAMMPS_EXAMPLES = textwrap.dedent(
+    """\
+    examples:
+      hertzode lammps export cases/paper/mono-steel.toml --output mono-lammps --dt 1e-8
+      (cd mono-lammps && lmp -in in.hertzode)
+      hertzode lammps import mono-lammps --output mono-lammps.nc
+      hertzode compare cases/paper/mono-steel.toml --against mono-lammps.nc
     """
 )
 
@@ -130,6 +142,55 @@ def _parser() -> argparse.ArgumentParser:
     pap.add_argument("--quick", action="store_true", help="reduced grid (CI, a few seconds)")
     pap.add_argument("--overwrite", action="store_true", help="replace existing files")
     pap.add_argument("-q", "--quiet", action="store_true", help="no progress, no tables")
+    plo = sub.add_parser(
+        "plot",
+        help="draw the figures of a result, a comparison report or a paper table",
+        description=(
+            "Draw figures from a netCDF file written by hertzode: for a run the wall force "
+            "with its maxima, a space-time map of the contact forces and grain velocities; "
+            "for a convergence report the errors against dt; for first_maximum.nc of "
+            "`hertzode paper` F_A against N with n_max. Files are DIR/STEM-NAME.FORMAT."
+        ),
+        epilog=(
+            "examples:\n  hertzode plot mono.nc --output figures\n"
+            "  hertzode plot conv.nc -o figures --format svg\n"
+            "  hertzode plot light.nc -o figures --grains 1,5,20\n"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    plo.add_argument("file", help="a netCDF file written by hertzode (run, compare, paper)")
+    plo.add_argument("-o", "--output", required=True, help="folder for the figures (created)")
+    plo.add_argument("--format", choices=("png", "svg"), default="png", help="default png")
+    plo.add_argument("--grains", help="grains of the velocity figure, e.g. 1,2,5 (1 = wall)")
+    plo.add_argument("--overwrite", action="store_true", help="replace existing figures")
+    plo.add_argument("-q", "--quiet", action="store_true", help="do not list the files")
+    swp = sub.add_parser(
+        "sweep",
+        help="run a parameter sweep of a case on Dask (local cores or a cluster)",
+        description=(
+            "Run every point of a sweep file (a base case and axes of case keys) as one "
+            "task on a dask.distributed cluster: a local cluster of --workers processes "
+            "(default: the machine's cores), or the cluster of --scheduler. Each point is "
+            "archived under DIR/points/ as soon as it finishes; DIR/summary.nc holds F_A, "
+            "F_B, their times, the wall leave time, final velocities, energy error, run "
+            "time and status of every point. Re-running runs only failed and missing "
+            "points. Exit status 0 if every point ran, 1 if any failed, 2 on bad input."
+        ),
+        epilog=(
+            "examples:\n"
+            "  hertzode sweep cases/sweeps/first-maximum.toml --output first-maximum\n"
+            "  hertzode sweep cases/sweeps/first-maximum.toml -o fm --workers 4\n"
+            "  hertzode sweep cases/sweeps/first-maximum.toml -o fm --scheduler tcp://host:8786\n"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    swp.add_argument("sweep", help="sweep file (TOML), e.g. cases/sweeps/first-maximum.toml")
+    swp.add_argument("-o", "--output", required=True, help="folder to write (created)")
+    swp_where = swp.add_mutually_exclusive_group()
+    swp_where.add_argument("--workers", type=int, help="local worker processes (default: cores)")
+    swp_where.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler")
+    swp.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary")
+    _add_lammps_parser(sub)
     return p
 
 
@@ -362,6 +423,195 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import xarray as xr
+
+    path = Path(args.file)
+    if not path.is_file():
+        raise _BadInput(f"no such file: {path}")
+    grains = None
+    if args.grains is not None:
+        try:
+            grains = [int(g) for g in args.grains.split(",") if g.strip()]
+        except ValueError:
+            raise _BadInput(
+                f"--grains must be grain numbers like 1,2,5, got {args.grains!r}"
+            ) from None
+    try:
+        from . import plot
+    except ImportError as err:  # pragma: no cover - matplotlib is an optional extra
+        raise _BadInput(f'{err}; install it with pip install "hertzode[plot]"') from err
+    try:
+        with xr.open_dataset(
+            path, engine="netcdf4", decode_times=False, decode_timedelta=False
+        ) as ds:
+            ds = ds.load()
+    except (OSError, ValueError) as err:
+        raise _BadInput(f"{path} is not a readable netCDF file: {err}") from err
+    try:
+        figures = plot.figures_for(ds, grains=grains)
+        paths = plot.save_figures(
+            figures, args.output, fmt=args.format, prefix=f"{path.stem}-", overwrite=args.overwrite
+        )
+    except ValueError as err:
+        raise _BadInput(f"{path}: {err}") from err
+    if not args.quiet:
+        for p in paths.values():
+            print(f"written {p}")
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import signal
+    import time
+
+    try:
+        from .sweep import FAILED, sweep
+    except ImportError as err:  # pragma: no cover - dask is an optional extra
+        raise _BadInput(f'{err}; install it with pip install "hertzode[sweep]"') from err
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    start = time.perf_counter()
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        ds = sweep(
+            args.sweep,
+            args.output,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=False if args.quiet else None,
+        )
+    except ValueError as err:
+        raise _BadInput(str(err)) from err
+    except KeyboardInterrupt:
+        print(
+            f"hertzode: sweep interrupted; every finished point is kept in {args.output}/points"
+            " (summary.nc marks the rest missing): run the same command again to finish",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    a = ds.attrs
+    if not args.quiet:
+        print(
+            f"{a['n_points']} points: {a['n_ok']} ok, {a['n_failed']} failed, "
+            f"{a['n_missing']} missing ({time.perf_counter() - start:.1f} s)"
+        )
+        status, message = ds["status"].values.ravel(), ds["message"].values.ravel()
+        for m in message[status == FAILED]:
+            print(f"failed: {m}")
+        print(f"written {args.output}/summary.nc")
+    return 1 if a["n_failed"] else 0
+
+
+def _add_lammps_parser(sub) -> None:
+    """The ``lammps`` command group: ``export`` a deck, ``import`` LAMMPS's output."""
+    lam = sub.add_parser(
+        "lammps",
+        help="check LAMMPS against the reference: export an input deck, import its output",
+        description=(
+            "Write a LAMMPS input deck that integrates a case's physics exactly (velocity "
+            "Verlet, Hertz contacts of the case's stiffnesses, no damping, no friction), "
+            "or read what LAMMPS wrote into a result file for `hertzode compare --against`."
+        ),
+        epilog=LAMMPS_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    lsub = lam.add_subparsers(dest="lammps_command", metavar="COMMAND")
+    exp = lsub.add_parser(
+        "export",
+        help="write a LAMMPS input deck for a case",
+        description=(
+            "Write DIR/in.hertzode, DIR/chain.data and DIR/hertzode-lammps.json. Run LAMMPS "
+            "there (cd DIR && lmp -in in.hertzode), then `hertzode lammps import DIR`. "
+            "Without [time] end the run lasts past the collision's end (found with "
+            "hertzode's Verlet at the same dt)."
+        ),
+        epilog=LAMMPS_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    exp.add_argument("case", help="case file (TOML), e.g. cases/paper/mono-steel.toml")
+    exp.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write")
+    exp.add_argument("--dt", type=float, default=1e-8, help="step in s (default 1e-8)")
+    exp.add_argument(
+        "--lammps-version",
+        metavar="VERSION",
+        help="LAMMPS to target, e.g. '29 Sep 2021' (default: that of lmp on PATH)",
+    )
+    exp.add_argument("--every", type=int, help="dump every N steps (default 1, more for long runs)")
+    exp.add_argument("--overwrite", action="store_true", help="replace an existing deck")
+    exp.add_argument("-q", "--quiet", action="store_true", help="no summary")
+    imp = lsub.add_parser(
+        "import",
+        help="read a LAMMPS run of an exported deck into a result file",
+        description=(
+            "Read DIR/dump.hertzode, DIR/final.dump and DIR/log.lammps into the standard "
+            "result layout (method lammps, the LAMMPS version recorded), with contact "
+            "events located between the dumped samples."
+        ),
+        epilog=LAMMPS_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    imp.add_argument("directory", metavar="DIR", help="the deck's folder, after LAMMPS ran")
+    imp.add_argument("--case", help="the case file (default: the case recorded in the deck)")
+    imp.add_argument("-o", "--output", required=True, help="netCDF file to write")
+    imp.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    imp.add_argument("-q", "--quiet", action="store_true", help="no summary")
+
+
+def _cmd_lammps(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .cases import load_case
+    from .lammps import LammpsError, LammpsExportError, read_run, write_deck
+
+    if args.lammps_command is None:
+        raise _BadInput("give a lammps command: export or import (hertzode lammps -h)")
+    try:
+        if args.lammps_command == "export":
+            case = load_case(args.case)
+            deck = write_deck(
+                case,
+                args.output,
+                dt=args.dt,
+                lammps_version=args.lammps_version,
+                every=args.every,
+                overwrite=args.overwrite,
+            )
+            if not args.quiet:
+                print(
+                    f"written {deck.input} ({deck.steps} steps of dt = {deck.dt:g} s, end "
+                    f"{deck.end_time:.9g} s from the {deck.end_source}; dump every {deck.every}"
+                    f" steps; LAMMPS {deck.version})\n"
+                    f"run it:  cd {deck.directory} && lmp -in {deck.input.name}\n"
+                    f"then:    hertzode lammps import {deck.directory} --output RUN.nc"
+                )
+            return 0
+        from .archive import write_archive
+
+        case = load_case(args.case) if args.case else None
+        out = Path(args.output)
+        if out.exists() and not args.overwrite:
+            raise _BadInput(f"{out} exists; pass --overwrite to replace it")
+        ds = read_run(args.directory, case)
+        write_archive(ds, out, overwrite=args.overwrite)
+    except (LammpsError, LammpsExportError) as err:
+        raise _BadInput(str(err)) from err
+    if not args.quiet:
+        print(_summary(ds))
+        print(
+            f"LAMMPS           {ds.attrs['lammps_version']}; its forces agree with the "
+            f"case's to {ds.attrs['lammps_force_check']:.1e} of the peak force"
+        )
+        print(f"written          {out}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hertzode`` console script."""
     from .archive import ArchiveError
@@ -380,6 +630,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             "verify": _cmd_verify,
             "compare": _cmd_compare,
             "paper": _cmd_paper,
+            "lammps": _cmd_lammps,
+            "plot": _cmd_plot,
+            "sweep": _cmd_sweep,
         }[args.command](args)
     except (CaseError, ArchiveError, _BadInput) as err:
         print(f"hertzode: error: {err}", file=sys.stderr)

@@ -129,7 +129,7 @@ class _Samples:
     With a ``sink`` the states are handed on in chunks and not kept.
     """
 
-    CHUNK = 512
+    CHUNK = 1024  # = the archive's time chunk: each file chunk is compressed once
 
     def __init__(self, times: np.ndarray | None, interval: float | None, sink=None) -> None:
         self._times = times
@@ -138,12 +138,14 @@ class _Samples:
         self._sink = sink
         self.t: list[float] = []
         self.y: list[np.ndarray] = []
+        self.last: tuple[float, np.ndarray] | None = None
 
     def flush(self) -> None:
         if self._sink is not None and self.t:
-            self._sink(np.array(self.t), np.array(self.y))
-            self.t.clear()
-            self.y.clear()
+            # detach first: a flush cut short by an interrupt is never handed on twice
+            t, y = np.array(self.t), np.array(self.y)
+            self.t, self.y = [], []
+            self._sink(t, y)
 
     def next_time(self) -> float:
         if self._times is not None:
@@ -153,8 +155,10 @@ class _Samples:
         return math.inf
 
     def take(self, t: float, y: np.ndarray) -> None:
+        yy = np.array(y, dtype=np.float64)
         self.t.append(t)
-        self.y.append(np.array(y, dtype=np.float64))
+        self.y.append(yy)
+        self.last = (t, yy)
         self._k += 1
         if self._sink is not None and len(self.t) >= self.CHUNK:
             self.flush()
@@ -477,6 +481,9 @@ def integrate_reference(
                     progress(t_now, len(log), end_time)
                     last_progress = now
     except KeyboardInterrupt:
+        if samples.last is not None and samples.last[0] > t_last_good:
+            # samples were taken past the last completed step: end there instead
+            t_last_good, y_last_good = samples.last
         samples.flush()
         counters["events"] = len(log)
         counters["rhs_calls"] = stepper.rhs_calls()
