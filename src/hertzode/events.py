@@ -2,7 +2,7 @@
 
 The reference driver steps CVODE one internal step at a time and, after each step,
 scans every contact for a change (:func:`scan_step`).  Candidates are located to
-machine precision on CVODE's own interpolant (:func:`locate_root`).  Doing this here
+machine precision on CVODE's own interpolant (:func:`locate_root_newton`).  Doing this here
 rather than in CVODE's root finder gives full control over the two traps of this
 problem (see :mod:`hertzode.reference`): event functions that are exactly zero for a
 while, and sign flips of round-off size ahead of the wave.
@@ -32,7 +32,6 @@ __all__ = [
     "FORCE_MAXIMUM",
     "KIND_MEANINGS",
     "OPEN",
-    "locate_root",
     "locate_root_newton",
     "scan_step",
 ]
@@ -91,49 +90,6 @@ def scan_step(z0, s0, z1, s1, closed, eps_open, eps_track, out_contact, out_kind
             out_root[c] = ROOT_OVERLAP
             c += 1
     return c
-
-
-def locate_root(
-    f: Callable[[float], float], a: float, fa: float, b: float, fb: float, max_iter: int = 200
-) -> float:
-    """Locate a sign change of ``f`` in [a, b] to machine precision (Illinois method).
-
-    Parameters
-    ----------
-    f : callable
-        Scalar function of time.
-    a, b : float
-        Bracket, a < b, s.
-    fa, fb : float
-        ``f(a)`` and ``f(b)``, of opposite signs (``fb`` may be 0).
-
-    Returns
-    -------
-    float
-        A time ``t`` in (a, b] with ``f(t)`` of the sign of ``fb`` (or zero), within a few
-        ulps of the crossing: the first point *after* the crossing.
-    """
-    side = 0
-    for _ in range(max_iter):
-        if b - a <= 4.0 * np.spacing(max(abs(a), abs(b))):
-            break
-        t = (a * fb - b * fa) / (fb - fa)
-        if not (a < t < b):
-            t = 0.5 * (a + b)
-        ft = f(t)
-        if ft == 0.0 or (ft > 0.0) == (fb > 0.0):
-            b, fb = t, ft
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        else:
-            a, fa = t, ft
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        if fb == 0.0:
-            break
-    return b
 
 
 def _hermite_root(a, fa, da, b, fb, db) -> float:

@@ -81,7 +81,7 @@ import xarray as xr
 
 from .contact import hertz_force
 from .events import CLOSE, FORCE_MAXIMUM, OPEN
-from .model import System, build_system
+from .model import System, build_system, closing_speeds
 from .params import Case
 from .trajectory import RawRun, build_dataset
 
@@ -519,20 +519,12 @@ def integrate_verlet(
             n_events += m
         b.ints[1] = 0
 
-    wall_clock = _time.perf_counter()
-    k_done = 0
-    calls = 0
-    ended = False
-    t_now = 0.0
-    while True:
-        todo = min(chunk_steps, k_total_cap - k_done)
-        if todo <= 0:
-            break
+    def run_kernel(t0: float, step: float, nsteps: int, more_samples: bool) -> int:
         b.ints[3] = 0
-        status = _kernel(
-            k_done * dt,
-            dt,
-            todo,
+        return _kernel(
+            t0,
+            step,
+            nsteps,
             system.mass,
             system.stiffness,
             system.overlap0,
@@ -553,13 +545,24 @@ def integrate_verlet(
             b.zpeak,
             ts_block,
             ys_block,
-            more,
+            more_samples,
             ev_t,
             ev_c,
             ev_k,
             ev_f,
             b.ints,
         )
+
+    wall_clock = _time.perf_counter()
+    k_done = 0
+    calls = 0
+    ended = False
+    t_now = 0.0
+    while True:
+        todo = min(chunk_steps, k_total_cap - k_done)
+        if todo <= 0:
+            break
+        status = run_kernel(k_done * dt, dt, todo, more)
         calls += 1
         k_done += int(b.ints[3])
         t_now = k_done * dt
@@ -581,38 +584,7 @@ def integrate_verlet(
             "give `[time] end`"
         )
     if not ended and last_dt > 0.0:
-        b.ints[3] = 0
-        _kernel(
-            k_done * dt,
-            last_dt,
-            1,
-            system.mass,
-            system.stiffness,
-            system.overlap0,
-            system.velocity0,
-            system.gravity,
-            check_end,
-            eps,
-            b.D,
-            b.V,
-            b.A,
-            b.Z,
-            b.S,
-            b.W,
-            b.J,
-            b.force,
-            b.state,
-            b.pending,
-            b.zpeak,
-            ts_block,
-            ys_block,
-            False,
-            ev_t,
-            ev_c,
-            ev_k,
-            ev_f,
-            b.ints,
-        )
+        run_kernel(k_done * dt, last_dt, 1, False)
         calls += 1
         k_done += 1
     t_end = end_time if (end_time is not None and not ended) else t_now
@@ -627,8 +599,7 @@ def integrate_verlet(
         t_after = float(all_times[-1])
     if ended:
         s_end = np.empty(n)
-        s_end[0] = -(system.velocity0[0] + y_end[2])
-        s_end[1:] = (system.velocity0[:-1] - system.velocity0[1:]) + (y_end[2:-1:2] - y_end[4::2])
+        closing_speeds(t_end, y_end, system.velocity0, system.gravity, s_end)
         taken_t = np.concatenate(t_list) if t_list else np.empty(0)
         last_taken = taken_t[-1] if taken_t.size else -np.inf
         rest: list[float] = []
