@@ -50,6 +50,7 @@ __all__ = [
     "CVODE_SAFETY",
     "ReferenceSolverError",
     "RunInterrupted",
+    "cvode_factor",
     "integrate_reference",
     "solve_reference",
     "tolerances",
@@ -78,6 +79,19 @@ class RunInterrupted(Exception):
 #: method is measured at 200-1500 times its local ``rtol`` (README, "Accuracy"), so
 #: CVODE is handed hertzode's tolerances times this factor.
 CVODE_SAFETY = 1e-2
+#: The RMS norm averages over all 2 N + 1 state components while only the few contacts
+#: carrying a wave have errors: the error allowed to those grows as sqrt(2 N + 1).
+#: Measured at rtol 1e-12 without this: 1.8e-11 v0 (N = 20), 5.8e-11 (100), 1.9e-10 (400).
+#: Beyond this many components CVODE's tolerances shrink as 1/sqrt(2 N + 1).
+RMS_REFERENCE_SIZE = 41
+#: CVODE's tolerances are not taken below this (round-off would dominate).
+CVODE_RTOL_FLOOR = 1e-15
+
+
+def cvode_factor(system: System, rtol: float) -> float:
+    """The factor from hertzode's tolerances to CVODE's for this chain and ``rtol``."""
+    f = CVODE_SAFETY * min(1.0, math.sqrt(RMS_REFERENCE_SIZE / system.n_state))
+    return max(f, CVODE_RTOL_FLOOR / rtol)
 
 
 def tolerances(system: System, options: ReferenceOptions) -> tuple[float, float, float, float]:
@@ -87,7 +101,9 @@ def tolerances(system: System, options: ReferenceOptions) -> tuple[float, float,
     -------
     rtol, atol_overlap, atol_velocity, atol_impulse : float
         CVODE's relative tolerance and absolute tolerances (m, m/s, N s): hertzode's
-        values times :data:`CVODE_SAFETY`.  hertzode's default absolute tolerances are
+        values times :func:`cvode_factor` (:data:`CVODE_SAFETY`, times
+        sqrt(41 / (2 N + 1)) for chains longer than 20 grains, and never below
+        :data:`CVODE_RTOL_FLOOR` in rtol).  hertzode's default absolute tolerances are
         ``rtol`` times the smaller of the grain and wall overlap scales, ``rtol`` times
         the largest initial speed, and ``rtol`` times m_ref v_ref.
     """
@@ -99,7 +115,7 @@ def tolerances(system: System, options: ReferenceOptions) -> tuple[float, float,
     if atol_v is None:
         atol_v = rtol * system.v_ref
     atol_j = rtol * system.m_ref * system.v_ref
-    s = CVODE_SAFETY
+    s = cvode_factor(system, rtol)
     return s * rtol, s * float(atol_z), s * float(atol_v), s * float(atol_j)
 
 
