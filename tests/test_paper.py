@@ -38,6 +38,10 @@ def test_quick_runs_in_time(quick_run):
     for name in ("first_maximum.nc", "light_impurity.nc", "heavy_impurity.nc", "tables.md"):
         assert (out / name).is_file(), name
     assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporaries
+    # figures of the study (matplotlib is in the test extra)
+    for name in ("first_maximum", "light_impurity", "heavy_impurity"):
+        png = out / "figures" / f"{name}.png"
+        assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
 
 
 def test_first_maximum_table(quick_run):

@@ -554,6 +554,25 @@ def markdown_tables(first: xr.Dataset, light: xr.Dataset, heavy: xr.Dataset) -> 
 OUTPUTS = ("first_maximum.nc", "light_impurity.nc", "heavy_impurity.nc", "tables.md")
 
 
+def _figures(out: Path, first: xr.Dataset, tables: dict, runs: dict) -> dict[str, Path]:
+    """PNG figures of the study under ``out/figures`` (skipped without matplotlib)."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return {}
+    from . import plot
+
+    folder = out / "figures"
+    figs = {"first_maximum": plot.first_maximum_figure(first)}
+    for kind in ("light", "heavy"):
+        figs[f"{kind}_impurity"] = plot.impurity_figure(tables[kind])
+    for name, ds in runs.items():
+        for fig_name, fig in plot.figures_for(ds).items():
+            figs[f"{name}-{fig_name}"] = fig
+    written = plot.save_figures(figs, folder)
+    return {f"figures/{p.name}": p for p in written.values()}
+
+
 def run_paper(
     output: str | Path,
     *,
@@ -608,6 +627,7 @@ def run_paper(
         _write_table(tables[kind], out / f"{kind}_impurity.nc", time.perf_counter() - ts)
         if log:
             log(f"{kind} impurity study done")
+    runs: dict[str, xr.Dataset] = {}
     if grid.archives:
         (out / "runs").mkdir(exist_ok=True)
         step = OutputOptions(samples=2000)
@@ -617,9 +637,11 @@ def run_paper(
             ("heavy", (grid.impurity_position, grid.heavy_ratio)),
         ):
             ds = solve_reference(paper_case(grid.impurity_length, impurity=imp, output=step))
+            runs[name] = ds
             paths[f"runs/{name}.nc"] = write_archive(
                 ds, out / "runs" / f"{name}.nc", overwrite=overwrite
             )
+    paths.update(_figures(out, first, tables, runs))
     text = markdown_tables(first, tables["light"], tables["heavy"])
     elapsed = time.perf_counter() - t0
     text += f"\nComputed in {elapsed:.1f} s ({'quick' if quick else 'full'} grid).\n"
