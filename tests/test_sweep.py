@@ -350,3 +350,30 @@ def test_impurity_axes_and_example_file():
     points = ex.points()
     assert all(pt.case is not None for pt in points)
     assert len({pt.filename for pt in points}) == 54
+
+
+def test_sweep_summary_figure(tmp_path, scheduler):
+    """The issue-8 figure of a sweep summary: F_A against N per wall stiffness, n_max marked."""
+    pytest.importorskip("matplotlib")
+    from hertzode import analysis, plot
+
+    ds = sweep(
+        spec(grains__count=[1, 2, 3, 4, 6], wall__stiffness=[7.2e8, 7.2e9]),
+        tmp_path / "out",
+        scheduler=scheduler,
+    )
+    table = analysis.first_maximum_from_sweep(ds)
+    # n_max from the sweep equals n_max computed here from the same F_A(N) series
+    for j, k0 in enumerate(ds["wall.stiffness"].values):
+        fa = ds["F_A"].sel({"wall.stiffness": k0}).values
+        want = analysis.n_max_simulated(ds["grains.count"].values, fa)
+        got = table["n_max_simulated"].values[j]
+        assert (np.isnan(got) and want is None) or got == want
+    figs = plot.figures_for(ds)
+    assert figs.keys() == {"first-maximum"}
+    left, _ = figs["first-maximum"].axes
+    assert left.get_xlabel() == "chain length $N$ (grains)"
+    assert left.get_ylabel() == "first wall-force maximum $F_A$ (N)"
+    stars = [ln for ln in left.get_lines() if ln.get_gid() == "n-max-simulated"]
+    n_sim = table["n_max_simulated"].values
+    np.testing.assert_array_equal(stars[0].get_xdata(), n_sim[np.isfinite(n_sim)])

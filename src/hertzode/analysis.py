@@ -45,6 +45,7 @@ __all__ = [
     "contact_table",
     "energy_partition",
     "final_velocities",
+    "first_maximum_from_sweep",
     "first_peaks",
     "impurities",
     "initial_velocity",
@@ -669,3 +670,66 @@ def n_max_simulated(
     if first >= n.size - 1 and n.size > 1:
         return None
     return int(n[first])
+
+
+def first_maximum_from_sweep(summary: xr.Dataset, rtol: float = 1e-6) -> xr.Dataset:
+    """The first-maximum table of a sweep over chain length and wall stiffness.
+
+    Parameters
+    ----------
+    summary : xarray.Dataset
+        ``summary.nc`` of :func:`hertzode.sweep.sweep` with the axes ``grains.count`` and
+        ``wall.stiffness`` (N/m^1.5) and the variable ``F_A`` (N).
+    rtol : float
+        Tolerance of :func:`n_max_simulated`.
+
+    Returns
+    -------
+    xarray.Dataset
+        The layout of ``first_maximum.nc`` of ``hertzode paper``: ``F_A`` on
+        (``stiffness_ratio``, ``n_grains``), ``F_A_limit`` (the longest chain's F_A) and
+        ``n_max_simulated`` on ``stiffness_ratio`` = k_0 / k_g, with k_g from the sweep's
+        base case.  ``n_max_theory`` is NaN: Eq. (7) needs v_max, which a summary lacks.
+    """
+    from .cases import case_from_json, case_from_text
+    from .model import build_system
+
+    dims = set(map(str, summary.dims))
+    if not {"grains.count", "wall.stiffness"} <= dims or "F_A" not in summary.variables:
+        raise ValueError(
+            "a first-maximum table needs a sweep summary with the axes `grains.count` and "
+            f"`wall.stiffness` and the variable `F_A`; got axes {sorted(dims)}"
+        )
+    if summary.attrs.get("base_case_json"):
+        base = case_from_json(summary.attrs["base_case_json"])
+    elif summary.attrs.get("base_toml"):
+        base = case_from_text(summary.attrs["base_toml"])
+    else:
+        raise ValueError("the sweep summary does not record its base case (`base_case_json`)")
+    k_g = build_system(base).k_grain
+    fa = summary["F_A"].transpose("wall.stiffness", "grains.count")
+    lengths = np.asarray(summary["grains.count"].values, dtype=np.int64)
+    ratios = np.asarray(summary["wall.stiffness"].values, dtype=np.float64) / k_g
+    n_sim = np.array(
+        [
+            np.nan if (v := n_max_simulated(lengths, row, rtol)) is None else float(v)
+            for row in fa.values
+        ]
+    )
+    out = xr.Dataset(
+        {
+            "F_A": (("stiffness_ratio", "n_grains"), fa.values),
+            "F_A_limit": (("stiffness_ratio",), fa.values[:, -1]),
+            "n_max_simulated": (("stiffness_ratio",), n_sim),
+            "n_max_theory": (("stiffness_ratio",), np.full(ratios.size, np.nan)),
+        },
+        coords={"stiffness_ratio": ratios, "n_grains": lengths},
+        attrs={"n_max_rtol": rtol, "title": summary.attrs.get("title", "hertzode sweep")},
+    )
+    out["F_A"].attrs.update(units="N", long_name="first wall-force maximum F_A")
+    out["F_A_limit"].attrs.update(units="N", long_name="F_A of the longest chain")
+    out["n_max_simulated"].attrs.update(units="1", long_name="simulated n_max")
+    out["n_max_theory"].attrs.update(units="1", long_name="n_max of Eq. (7) (not known)")
+    out["stiffness_ratio"].attrs.update(units="1", long_name="k0 / k_g")
+    out["n_grains"].attrs.update(units="1", long_name="chain length N")
+    return out

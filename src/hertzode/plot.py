@@ -57,6 +57,7 @@ __all__ = [
     "impurity_figure",
     "save_figures",
     "spacetime_figure",
+    "sweep_figure",
     "velocity_figure",
     "wall_force_figure",
 ]
@@ -149,7 +150,8 @@ def dataset_kind(ds: xr.Dataset) -> str:
         (:func:`hertzode.verify.convergence`: errors on a ``dt`` dimension),
         ``"comparison"`` (:func:`hertzode.verify.compare`), ``"first_maximum"``
         (F_A on ``stiffness_ratio`` x ``n_grains`` with ``n_max_simulated``) or
-        ``"impurity"`` (F_A and F_B on ``mass_ratio`` and ``position``).
+        ``"impurity"`` (F_A and F_B on ``mass_ratio`` and ``position``), ``"sweep"`` (a
+        sweep summary with the axes ``grains.count`` and ``wall.stiffness``).
 
     Raises
     ------
@@ -172,6 +174,8 @@ def dataset_kind(ds: xr.Dataset) -> str:
         return "first_maximum"
     if {"F_A_mass_ratio", "F_B_mass_ratio"} <= names or {"F_A_position", "F_B_position"} <= names:
         return "impurity"
+    if "F_A" in names and {"grains.count", "wall.stiffness"} <= set(map(str, ds.dims)):
+        return "sweep"
     shown = sorted(names)
     if len(shown) > 8:
         shown = [*shown[:8], "..."]
@@ -759,7 +763,21 @@ def figures_for(ds: xr.Dataset, *, grains: Sequence[int] | None = None) -> dict[
         "comparison": lambda: {"comparison": comparison_figure(ds)},
         "first_maximum": lambda: {"first-maximum": first_maximum_figure(ds)},
         "impurity": lambda: {"impurity": impurity_figure(ds)},
+        "sweep": lambda: {"first-maximum": sweep_figure(ds)},
     }[kind]()
+
+
+def sweep_figure(summary: xr.Dataset) -> Figure:
+    """F_A against N for each wall stiffness of a sweep summary, n_max marked.
+
+    The summary of a sweep over ``grains.count`` and ``wall.stiffness``
+    (:func:`hertzode.sweep.sweep`) turned into the first-maximum table by
+    :func:`hertzode.analysis.first_maximum_from_sweep`, drawn by
+    :func:`first_maximum_figure` (Eq. (7)'s n_max is not marked: it needs v_max).
+    """
+    from .analysis import first_maximum_from_sweep
+
+    return first_maximum_figure(first_maximum_from_sweep(summary))
 
 
 def save_figures(

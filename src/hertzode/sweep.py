@@ -524,6 +524,14 @@ def sweep_from_dict(
     )
 
 
+def _base_case_json(spec: SweepSpec) -> str:
+    """The base case, resolved, as :func:`hertzode.cases.case_to_json` ("" if invalid)."""
+    try:
+        return case_to_json(case_from_dict(copy.deepcopy(spec.base)))
+    except CaseError:
+        return ""
+
+
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and validate a sweep file; a relative ``base`` is relative to the file.
 
@@ -987,6 +995,7 @@ def _summary(spec: SweepSpec, points: list[Point], results: dict[str, dict]) -> 
         "sweep_toml": spec.text,
         "base_case": spec.base_path,
         "base_toml": spec.base_text,
+        "base_case_json": _base_case_json(spec),
         "hertzode_version": __version__,
         "n_points": int(status.size),
         "n_ok": counts["ok"],
