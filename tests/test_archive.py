@@ -434,23 +434,33 @@ def many_full(many):
     return solve_reference(many)
 
 
-def test_interrupt_between_steps_keeps_the_file_consistent(many, many_full, tmp_path):
+@pytest.mark.parametrize("backend", ["sksundae", "direct"])
+def test_interrupt_between_steps_keeps_the_file_consistent(backend, many, many_full, tmp_path):
+    """A KeyboardInterrupt where the driver regains control between steps: the Python
+    event scan (scikit-sundae backend) or the return from the compiled step loop
+    (direct backend)."""
+    import dataclasses
+
+    import hertzode._cvode_direct as direct
     import hertzode.events as ev
 
     calls = {"n": 0}
-    original = ev.scan_step
+    target, name = (ev, "scan_step") if backend == "sksundae" else (direct.DirectCVODE, "advance")
+    original = getattr(target, name)
+    nth = 2000 if backend == "sksundae" else 20
 
-    def scan_step(*args):
+    def interrupting(*args, **kw):
         calls["n"] += 1
-        if calls["n"] == 2000:
+        if calls["n"] == nth:
             raise KeyboardInterrupt
-        return original(*args)
+        return original(*args, **kw)
 
+    case = many.replace(reference=dataclasses.replace(many.reference, backend=backend))
     p = tmp_path / "cut.nc"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(ev, "scan_step", scan_step)
+        mp.setattr(target, name, interrupting)
         with pytest.raises(RunInterrupted) as info:
-            run_to_archive(many, p)
+            run_to_archive(case, p)
     assert info.value.result.attrs["complete"] == 0
     assert names(tmp_path) == {"cut.nc"}
     _check_cut_archive(p, many_full)

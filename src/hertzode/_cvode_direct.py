@@ -27,7 +27,8 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
-from .model import rhs
+from .events import scan_step
+from .model import closing_speeds, rhs
 
 __all__ = ["DirectCVODE", "available"]
 
@@ -221,6 +222,9 @@ class DirectCVODE:
         )
         self._tret = _real()
         self._calls_before = 0
+        self._tbuf = np.zeros(2)
+        self._out = np.zeros(3, dtype=np.int64)
+        self._y_start = np.empty(n_state)
 
     def _view(self, nv) -> np.ndarray:
         p = self.lib["N_VGetArrayPointer_Serial"](nv)
@@ -241,6 +245,60 @@ class DirectCVODE:
         """One internal step toward ``t_out``; returns (flag, t). State in ``y_view``."""
         flag = self.lib["CVode"](self.mem, t_out, self.y, ctypes.byref(self._tret), CV_ONE_STEP)
         return flag, self._tret.value
+
+    def advance(
+        self,
+        t_start,
+        t_out,
+        t_stop,
+        max_steps,
+        zbuf,
+        sbuf,
+        closed,
+        velocity0,
+        gravity,
+        eps_open,
+        eps_track,
+        cand_contact,
+        cand_kind,
+        cand_root,
+    ):
+        """Steps in compiled code (see :func:`_advance`).
+
+        Returns (steps, candidates, flag, t_start_of_last_step, t_new, y_start copy, y copy).
+        """
+        self._tbuf[1] = t_start
+        _advance(
+            np.uint64(self.mem.value),
+            np.uint64(self.y),
+            self._tbuf,
+            self.y_view,
+            self._y_start,
+            t_out,
+            t_stop,
+            max_steps,
+            zbuf,
+            sbuf,
+            closed,
+            velocity0,
+            gravity,
+            eps_open,
+            eps_track,
+            cand_contact,
+            cand_kind,
+            cand_root,
+            self._out,
+        )
+        steps, nc, flag = (int(v) for v in self._out)
+        return (
+            steps,
+            nc,
+            flag,
+            float(self._tbuf[0]),
+            float(self._tbuf[1]),
+            self._y_start.copy(),
+            self.y_view.copy(),
+        )
 
     def interp(self, t: float) -> np.ndarray:
         """The state at ``t`` inside the last step (CVODE's interpolant), a copy."""
@@ -278,3 +336,101 @@ class DirectCVODE:
             self.close()
         except Exception:  # pragma: no cover - interpreter shutdown
             pass
+
+
+# --------------------------------------------------------------- the compiled step loop
+def _cvode_library_path() -> str:
+    import sksundae
+
+    folder = os.path.join(os.path.dirname(os.path.dirname(sksundae.__file__)), "scikit_sundae.libs")
+    return sorted(glob.glob(os.path.join(folder, "libsundials_cvode-*.so*")))[0]
+
+
+def _load_symbols() -> None:
+    import llvmlite.binding as llvm
+
+    _lib()  # dependencies first, RTLD_GLOBAL
+    llvm.load_library_permanently(_cvode_library_path())
+
+
+try:
+    _load_symbols()
+    _HAVE_SYMBOLS = True
+except (OSError, IndexError, RuntimeError):  # pragma: no cover - the backend is optional
+    _HAVE_SYMBOLS = False
+
+_CVode = types.ExternalFunction(
+    "CVode", types.intc(types.voidptr, types.double, types.voidptr, types.voidptr, types.intc)
+)
+
+
+@numba.njit(cache=True)
+def _advance(
+    mem,
+    y_nv,
+    tbuf,
+    y,
+    y_start,
+    t_out,
+    t_stop,
+    max_steps,
+    zbuf,
+    sbuf,
+    closed,
+    velocity0,
+    gravity,
+    eps_open,
+    eps_track,
+    cand_contact,
+    cand_kind,
+    cand_root,
+    out,
+):
+    """CVODE steps without leaving compiled code, until something needs Python.
+
+    Takes one-step CVode calls until a contact candidate appears in a step
+    (:func:`hertzode.events.scan_step`), the step ends at or past ``t_stop``, or
+    ``max_steps`` were taken.  On return ``y`` (CVODE's own vector) is the state at
+    ``tbuf[1]``, ``y_start`` the state at ``tbuf[0]`` (the start of the last step), and
+    ``zbuf``/``sbuf`` hold the overlaps and closing speeds at both ends, as the Python
+    driver keeps them.  ``out`` = (steps taken, candidates, CVode flag).
+    """
+    mem_p = _as_voidptr(mem)
+    y_p = _as_voidptr(y_nv)
+    t_p = _as_voidptr(np.uint64(tbuf.ctypes.data) + np.uint64(8))
+    n = velocity0.size
+    steps = 0
+    out[1] = 0
+    out[2] = 0
+    while steps < max_steps:
+        y_start[:] = y
+        tbuf[0] = tbuf[1]
+        flag = _CVode(mem_p, t_out, y_p, t_p, CV_ONE_STEP)
+        if flag < 0:
+            out[2] = flag
+            break
+        steps += 1
+        t = tbuf[1]
+        for j in range(n):
+            zbuf[1, j] = y[1 + 2 * j]
+        closing_speeds(t, y, velocity0, gravity, sbuf[1])
+        nc = scan_step(
+            zbuf[0],
+            sbuf[0],
+            zbuf[1],
+            sbuf[1],
+            closed,
+            eps_open,
+            eps_track,
+            cand_contact,
+            cand_kind,
+            cand_root,
+        )
+        if nc > 0:
+            out[1] = nc
+            break
+        if t >= t_stop:
+            break
+        zbuf[0, :] = zbuf[1]
+        sbuf[0, :] = sbuf[1]
+    out[0] = steps

@@ -76,9 +76,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--rtol", type=float, help="relative tolerance (overrides the case)")
     run.add_argument(
         "--backend",
-        choices=("sksundae", "direct"),
-        help="how CVODE is called: scikit-sundae (default) or ctypes with a compiled "
-        "right-hand side (same numbers, less overhead)",
+        choices=("auto", "sksundae", "direct"),
+        help="how CVODE is called: scikit-sundae, or ctypes with a compiled right-hand "
+        "side and step loop (bit-identical numbers, less overhead); default auto = direct "
+        "when available",
     )
     run.add_argument("--end", type=float, help="end time in s (overrides the case)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary")

@@ -429,11 +429,12 @@ class ReferenceOptions:
         CVODE's linear multistep family; Adams suits this non-stiff problem.
     max_events : int
         Safety limit on contact events before the run stops with an error.
-    backend : {"sksundae", "direct"}
-        How CVODE is called: through scikit-sundae's Python interface (default), or
-        directly through ctypes with a compiled right-hand side (the same SUNDIALS
-        library and settings, 10-20x less overhead per step; see
-        :mod:`hertzode._cvode_direct`).
+    backend : {"auto", "sksundae", "direct"}
+        How CVODE is called: through scikit-sundae's Python interface, or directly
+        through ctypes with a compiled right-hand side and step loop (the same SUNDIALS
+        library shipped with scikit-sundae, the same settings, bit-identical results,
+        2-5x faster; see :mod:`hertzode._cvode_direct`).  ``"auto"`` (default) takes
+        ``"direct"`` when its libraries load, else ``"sksundae"``.
     """
 
     rtol: float = 1e-12
@@ -441,7 +442,7 @@ class ReferenceOptions:
     atol_velocity: float | None = None
     method: str = "Adams"
     max_events: int = 10_000_000
-    backend: str = "sksundae"
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
         r = _check_positive(self.rtol, "rtol")
@@ -452,8 +453,10 @@ class ReferenceOptions:
             v = getattr(self, name)
             if v is not None:
                 object.__setattr__(self, name, _check_positive(v, name))
-        if self.backend not in ("sksundae", "direct"):
-            raise ValueError(f"`backend` must be 'sksundae' or 'direct', got {self.backend!r}")
+        if self.backend not in ("auto", "sksundae", "direct"):
+            raise ValueError(
+                f"`backend` must be 'auto', 'sksundae' or 'direct', got {self.backend!r}"
+            )
         if self.method not in ("Adams", "BDF"):
             raise ValueError(f"`method` must be 'Adams' or 'BDF', got {self.method!r}")
         if (

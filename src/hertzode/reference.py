@@ -52,6 +52,7 @@ __all__ = [
     "RunInterrupted",
     "cvode_factor",
     "integrate_reference",
+    "resolve_backend",
     "solve_reference",
     "tolerances",
 ]
@@ -178,6 +179,15 @@ class _Samples:
         self._k += 1
         if self._sink is not None and len(self.t) >= self.CHUNK:
             self.flush()
+
+
+def resolve_backend(backend: str) -> str:
+    """The backend ``"auto"`` stands for here: ``"direct"`` if it loads, else ``"sksundae"``."""
+    if backend != "auto":
+        return backend
+    from ._cvode_direct import available
+
+    return "direct" if available() else "sksundae"
 
 
 class _SundaeStepper:
@@ -330,11 +340,13 @@ def integrate_reference(
 
     mass, stiffness, v0, g = system.mass, system.stiffness, system.velocity0, system.gravity
     counters = {"steps": 0, "rhs_calls": 0, "restarts": 0, "interpolations": 0}
-    if options.backend == "direct":
+    backend = resolve_backend(options.backend)
+    if backend == "direct":
         stepper = _DirectStepper(system, options.method, cvode_rtol, atol)
     else:
         stepper = _SundaeStepper(system, options.method, cvode_rtol, atol)
     closed = stepper.closed  # writing a mode here switches it in the right-hand side
+    compiled_loop = backend == "direct"
 
     # A run without a natural end must stop somewhere: far beyond any collision.  The
     # same far target is handed to every CVODE step (it sets CVODE's first step after
@@ -409,28 +421,52 @@ def integrate_reference(
         t_step_start = 0.0
         while True:
             # no tstop: CVODE's first step depends on it; the end is interpolated instead
-            try:
-                t_new, y_new = stepper.one_step(t_cap)
-            except RuntimeError as err:
-                raise failed(err) from err
-            if t_new <= t_step_start:
-                continue  # scikit-sundae hands back tn once more after an interpolation
-            counters["steps"] += 1
-            t_now = t_new
-            zbuf[1] = y_new[1::2]
-            closing_speeds(t_now, y_new, v0, g, sbuf[1])
-            nc = ev.scan_step(
-                zbuf[0],
-                sbuf[0],
-                zbuf[1],
-                sbuf[1],
-                closed,
-                eps_open,
-                eps_track,
-                cand_contact,
-                cand_kind,
-                cand_root,
-            )
+            if compiled_loop:
+                # steps in compiled code until a candidate, a sample or the end
+                t_stop = min(samples.next_time(), math.inf if end_time is None else end_time)
+                steps, nc, flag, t_start, t_now, y_start, y_new = stepper.cv.advance(
+                    t_step_start,
+                    t_cap,
+                    t_stop,
+                    20_000,
+                    zbuf,
+                    sbuf,
+                    closed,
+                    v0,
+                    g,
+                    eps_open,
+                    eps_track,
+                    cand_contact,
+                    cand_kind,
+                    cand_root,
+                )
+                if flag < 0:
+                    raise failed(RuntimeError(f"CVode returned flag {flag}"))
+                counters["steps"] += steps
+                t_step_start, y_last_good, t_last_good = t_start, y_start, t_start
+            else:
+                try:
+                    t_new, y_new = stepper.one_step(t_cap)
+                except RuntimeError as err:
+                    raise failed(err) from err
+                if t_new <= t_step_start:
+                    continue  # scikit-sundae hands back tn once more after an interpolation
+                counters["steps"] += 1
+                t_now = t_new
+                zbuf[1] = y_new[1::2]
+                closing_speeds(t_now, y_new, v0, g, sbuf[1])
+                nc = ev.scan_step(
+                    zbuf[0],
+                    sbuf[0],
+                    zbuf[1],
+                    sbuf[1],
+                    closed,
+                    eps_open,
+                    eps_track,
+                    cand_contact,
+                    cand_kind,
+                    cand_root,
+                )
             if nc:
                 roots = []
                 for c in range(nc):
@@ -634,7 +670,7 @@ def solve_reference(
     attrs = {
         "rtol": case.reference.rtol,
         "cvode_method": case.reference.method,
-        "cvode_backend": case.reference.backend,
+        "cvode_backend": resolve_backend(case.reference.backend),
         "cvode_rtol": cvode_rtol,
         "cvode_atol_overlap": atol_z,
         "cvode_atol_velocity": atol_v,
