@@ -241,11 +241,6 @@ class DirectCVODE:
         self.y_view[:] = y0
         self._check(self.lib["CVodeReInit"](self.mem, t0, self.y), "CVodeReInit")
 
-    def one_step(self, t_out: float) -> tuple[int, float]:
-        """One internal step toward ``t_out``; returns (flag, t). State in ``y_view``."""
-        flag = self.lib["CVode"](self.mem, t_out, self.y, ctypes.byref(self._tret), CV_ONE_STEP)
-        return flag, self._tret.value
-
     def advance(
         self,
         t_start,

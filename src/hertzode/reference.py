@@ -221,10 +221,59 @@ class _SundaeStepper:
 
     def init(self, t: float, y: np.ndarray) -> None:
         self._check(self.solver.init_step(t, y))
+        self._t, self._y = float(t), np.array(y, dtype=np.float64)
 
-    def one_step(self, t_out: float) -> tuple[float, np.ndarray]:
-        r = self._check(self.solver.step(t_out, method="onestep"))
-        return float(r.t), r.y
+    def advance(
+        self,
+        t_start,
+        t_out,
+        t_stop,
+        max_steps,
+        zbuf,
+        sbuf,
+        closed,
+        velocity0,
+        gravity,
+        eps_open,
+        eps_track,
+        cand_contact,
+        cand_kind,
+        cand_root,
+    ):
+        """One-step CVODE calls until a candidate, ``t_stop`` or ``max_steps``.
+
+        The Python twin of :func:`hertzode._cvode_direct._advance`; same arguments, same
+        return value (steps, candidates, flag, start of the last step, its end, the
+        states there).
+        """
+        steps, nc = 0, 0
+        t0, y_start = self._t, self._y
+        while steps < max_steps:
+            t0, y_start = self._t, self._y
+            r = self._check(self.solver.step(t_out, method="onestep"))
+            if r.t <= t0:
+                continue  # scikit-sundae hands back tn once more after an interpolation
+            steps += 1
+            self._t, self._y = float(r.t), r.y
+            zbuf[1] = r.y[1::2]
+            closing_speeds(self._t, r.y, velocity0, gravity, sbuf[1])
+            nc = ev.scan_step(
+                zbuf[0],
+                sbuf[0],
+                zbuf[1],
+                sbuf[1],
+                closed,
+                eps_open,
+                eps_track,
+                cand_contact,
+                cand_kind,
+                cand_root,
+            )
+            if nc or self._t >= t_stop:
+                break
+            zbuf[0] = zbuf[1]
+            sbuf[0] = sbuf[1]
+        return steps, nc, 0, t0, self._t, y_start, self._y
 
     def interp(self, t: float) -> np.ndarray:
         return self._check(self.solver.step(t, method="normal")).y
@@ -269,11 +318,9 @@ class _DirectStepper:
     def init(self, t: float, y: np.ndarray) -> None:
         self.cv.reinit(t, y)
 
-    def one_step(self, t_out: float) -> tuple[float, np.ndarray]:
-        flag, t = self.cv.one_step(t_out)
-        if flag < 0:
-            raise RuntimeError(f"CVode returned flag {flag}")
-        return t, self.cv.y_view.copy()
+    def advance(self, *args):
+        """Steps in compiled code: :meth:`DirectCVODE.advance`."""
+        return self.cv.advance(*args)
 
     def interp(self, t: float) -> np.ndarray:
         return self.cv.interp(t)
@@ -346,7 +393,6 @@ def integrate_reference(
     else:
         stepper = _SundaeStepper(system, options.method, cvode_rtol, atol)
     closed = stepper.closed  # writing a mode here switches it in the right-hand side
-    compiled_loop = backend == "direct"
 
     # A run without a natural end must stop somewhere: far beyond any collision.  The
     # same far target is handed to every CVODE step (it sets CVODE's first step after
@@ -420,11 +466,11 @@ def integrate_reference(
         ended = False
         t_step_start = 0.0
         while True:
-            # no tstop: CVODE's first step depends on it; the end is interpolated instead
-            if compiled_loop:
-                # steps in compiled code until a candidate, a sample or the end
-                t_stop = min(samples.next_time(), math.inf if end_time is None else end_time)
-                steps, nc, flag, t_start, t_now, y_start, y_new = stepper.cv.advance(
+            # no tstop: CVODE's first step depends on it; the end is interpolated instead.
+            # Steps until a contact candidate, a sample or the end needs Python.
+            t_stop = min(samples.next_time(), math.inf if end_time is None else end_time)
+            try:
+                steps, nc, flag, t_start, t_now, y_start, y_new = stepper.advance(
                     t_step_start,
                     t_cap,
                     t_stop,
@@ -440,33 +486,12 @@ def integrate_reference(
                     cand_kind,
                     cand_root,
                 )
-                if flag < 0:
-                    raise failed(RuntimeError(f"CVode returned flag {flag}"))
-                counters["steps"] += steps
-                t_step_start, y_last_good, t_last_good = t_start, y_start, t_start
-            else:
-                try:
-                    t_new, y_new = stepper.one_step(t_cap)
-                except RuntimeError as err:
-                    raise failed(err) from err
-                if t_new <= t_step_start:
-                    continue  # scikit-sundae hands back tn once more after an interpolation
-                counters["steps"] += 1
-                t_now = t_new
-                zbuf[1] = y_new[1::2]
-                closing_speeds(t_now, y_new, v0, g, sbuf[1])
-                nc = ev.scan_step(
-                    zbuf[0],
-                    sbuf[0],
-                    zbuf[1],
-                    sbuf[1],
-                    closed,
-                    eps_open,
-                    eps_track,
-                    cand_contact,
-                    cand_kind,
-                    cand_root,
-                )
+            except RuntimeError as err:
+                raise failed(err) from err
+            if flag < 0:
+                raise failed(RuntimeError(f"CVode returned flag {flag}"))
+            counters["steps"] += steps
+            t_step_start, y_last_good, t_last_good = t_start, y_start, t_start
             if nc:
                 roots = []
                 for c in range(nc):
