@@ -19,6 +19,7 @@ write into that array.
 from __future__ import annotations
 
 import ctypes
+import functools
 import glob
 import os
 
@@ -169,10 +170,12 @@ def _layout_ok() -> bool:
         lib["SUNContext_Free"](ctypes.byref(ctx))
 
 
+@functools.cache
 def available() -> bool:
-    """True if scikit-sundae's SUNDIALS libraries load and have the expected layout."""
+    """True if scikit-sundae's SUNDIALS libraries load, with the expected vector layout,
+    and CVode resolves for compiled code."""
     try:
-        return _layout_ok()
+        return _HAVE_SYMBOLS and _layout_ok()
     except (OSError, AttributeError):
         return False
 
