@@ -339,6 +339,7 @@ def integrate_reference(
     event_states: bool = False,
     progress: Callable[[float, int, float | None], None] | None = None,
     sink: Callable[[np.ndarray, np.ndarray], None] | None = None,
+    expected_end: float | None = None,
 ) -> RawRun:
     """Integrate a chain collision with CVODE and located contact events.
 
@@ -358,6 +359,9 @@ def integrate_reference(
         Keep the full state at every event.
     progress : callable, optional
         Called as ``progress(t, n_events, end_time)`` now and then.
+    expected_end : float, optional
+        Where the run is known to end (e.g. from a first pass), for the progress report
+        only.
     sink : callable, optional
         ``sink(t, y)`` takes the samples in chunks (times (n,), states (n, 2 N + 1)); they
         are then not kept, so memory does not grow with the number of samples.
@@ -555,7 +559,7 @@ def integrate_reference(
             if progress is not None:
                 now = _time.perf_counter()
                 if now - last_progress > 0.5:
-                    progress(t_now, len(log), end_time)
+                    progress(t_now, len(log), end_time or expected_end)
                     last_progress = now
     except KeyboardInterrupt:
         if samples.last is not None and samples.last[0] > t_last_good:
@@ -590,7 +594,7 @@ def integrate_reference(
             t_end = end_time
     solve_seconds = _time.perf_counter() - wall_clock
     if progress is not None:
-        progress(t_end, len(log), end_time)
+        progress(t_end, len(log), end_time or expected_end)
 
     samples.flush()
     counters["events"] = len(log)
@@ -687,6 +691,7 @@ def solve_reference(
             event_states=out.event_states,
             progress=progress,
             sink=stream,
+            expected_end=None if passes == 1 else end_found,
         )
     except RunInterrupted as stop:
         raw, complete = stop.result, False
