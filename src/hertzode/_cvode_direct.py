@@ -244,24 +244,9 @@ class DirectCVODE:
         self.y_view[:] = y0
         self._check(self.lib["CVodeReInit"](self.mem, t0, self.y), "CVodeReInit")
 
-    def advance(
-        self,
-        t_start,
-        t_out,
-        t_stop,
-        max_steps,
-        zbuf,
-        sbuf,
-        closed,
-        velocity0,
-        gravity,
-        eps_open,
-        eps_track,
-        cand_contact,
-        cand_kind,
-        cand_root,
-    ):
-        """Steps in compiled code (see :func:`_advance`).
+    def advance(self, t_start, t_out, t_stop, max_steps, scan):
+        """Steps in compiled code (see :func:`_advance`) with the scan buffers ``scan``
+        (:class:`hertzode.events.Scan`).
 
         Returns (steps, candidates, flag, t_start_of_last_step, t_new, y_start copy, y copy).
         """
@@ -275,16 +260,7 @@ class DirectCVODE:
             t_out,
             t_stop,
             max_steps,
-            zbuf,
-            sbuf,
-            closed,
-            velocity0,
-            gravity,
-            eps_open,
-            eps_track,
-            cand_contact,
-            cand_kind,
-            cand_root,
+            *scan,
             self._out,
         )
         steps, nc, flag = (int(v) for v in self._out)

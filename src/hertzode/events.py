@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -32,6 +33,7 @@ __all__ = [
     "FORCE_MAXIMUM",
     "KIND_MEANINGS",
     "OPEN",
+    "Scan",
     "locate_root_newton",
     "scan_step",
 ]
@@ -90,6 +92,40 @@ def scan_step(z0, s0, z1, s1, closed, eps_open, eps_track, out_contact, out_kind
             out_root[c] = ROOT_OVERLAP
             c += 1
     return c
+
+
+class Scan(NamedTuple):
+    """Buffers and settings of the per-step contact scan (:func:`scan_step`).
+
+    The fields are in the argument order of the compiled step loop
+    (:func:`hertzode._cvode_direct._advance`), which takes them unpacked.
+    """
+
+    z: np.ndarray  #: (2, N) overlaps at the start and end of the step, m
+    s: np.ndarray  #: (2, N) closing speeds at the start and end of the step, m/s
+    closed: np.ndarray  #: (N,) contact modes
+    velocity0: np.ndarray  #: (N,) initial velocities, m/s
+    gravity: float  #: m/s^2
+    eps_open: float  #: m
+    eps_track: float  #: m
+    contact: np.ndarray  #: (2 N,) candidates found: contact index
+    kind: np.ndarray  #: (2 N,) candidates found: event kind
+    root: np.ndarray  #: (2 N,) candidates found: root function
+
+    def run(self) -> int:
+        """Scan the step held in ``z`` and ``s``; the number of candidates."""
+        return scan_step(
+            self.z[0],
+            self.s[0],
+            self.z[1],
+            self.s[1],
+            self.closed,
+            self.eps_open,
+            self.eps_track,
+            self.contact,
+            self.kind,
+            self.root,
+        )
 
 
 def _hermite_root(a, fa, da, b, fb, db) -> float:

@@ -223,28 +223,12 @@ class _SundaeStepper:
         self._check(self.solver.init_step(t, y))
         self._t, self._y = float(t), np.array(y, dtype=np.float64)
 
-    def advance(
-        self,
-        t_start,
-        t_out,
-        t_stop,
-        max_steps,
-        zbuf,
-        sbuf,
-        closed,
-        velocity0,
-        gravity,
-        eps_open,
-        eps_track,
-        cand_contact,
-        cand_kind,
-        cand_root,
-    ):
+    def advance(self, t_start, t_out, t_stop, max_steps, scan: ev.Scan):
         """One-step CVODE calls until a candidate, ``t_stop`` or ``max_steps``.
 
-        The Python twin of :func:`hertzode._cvode_direct._advance`; same arguments, same
-        return value (steps, candidates, flag, start of the last step, its end, the
-        states there).
+        The Python twin of :meth:`hertzode._cvode_direct.DirectCVODE.advance`; same
+        arguments, same return value (steps, candidates, flag, start of the last step,
+        its end, the states there).
         """
         steps, nc = 0, 0
         t0, y_start = self._t, self._y
@@ -255,24 +239,13 @@ class _SundaeStepper:
                 continue  # scikit-sundae hands back tn once more after an interpolation
             steps += 1
             self._t, self._y = float(r.t), r.y
-            zbuf[1] = r.y[1::2]
-            closing_speeds(self._t, r.y, velocity0, gravity, sbuf[1])
-            nc = ev.scan_step(
-                zbuf[0],
-                sbuf[0],
-                zbuf[1],
-                sbuf[1],
-                closed,
-                eps_open,
-                eps_track,
-                cand_contact,
-                cand_kind,
-                cand_root,
-            )
+            scan.z[1] = r.y[1::2]
+            closing_speeds(self._t, r.y, scan.velocity0, scan.gravity, scan.s[1])
+            nc = scan.run()
             if nc or self._t >= t_stop:
                 break
-            zbuf[0] = zbuf[1]
-            sbuf[0] = sbuf[1]
+            scan.z[0] = scan.z[1]
+            scan.s[0] = scan.s[1]
         return steps, nc, 0, t0, self._t, y_start, self._y
 
     def interp(self, t: float) -> np.ndarray:
@@ -434,13 +407,21 @@ def integrate_reference(
     y = initial_state(system)
     t_now = 0.0
     stepper.init(0.0, y)
-    zbuf = np.empty((2, n))
-    sbuf = np.empty((2, n))
+    scan = ev.Scan(
+        z=np.empty((2, n)),
+        s=np.empty((2, n)),
+        closed=closed,
+        velocity0=v0,
+        gravity=g,
+        eps_open=eps_open,
+        eps_track=eps_track,
+        contact=np.empty(2 * n, dtype=np.int64),
+        kind=np.empty(2 * n, dtype=np.int64),
+        root=np.empty(2 * n, dtype=np.int64),
+    )
+    zbuf, sbuf = scan.z, scan.s
     zbuf[0] = y[1::2]
     closing_speeds(0.0, y, v0, g, sbuf[0])
-    cand_contact = np.empty(2 * n, dtype=np.int64)
-    cand_kind = np.empty(2 * n, dtype=np.int64)
-    cand_root = np.empty(2 * n, dtype=np.int64)
 
     def value_and_slope(t: float, yy: np.ndarray, j: int, which: int) -> tuple[float, float]:
         """A root function of contact j and its time derivative at state yy."""
@@ -475,20 +456,7 @@ def integrate_reference(
             t_stop = min(samples.next_time(), math.inf if end_time is None else end_time)
             try:
                 steps, nc, flag, t_start, t_now, y_start, y_new = stepper.advance(
-                    t_step_start,
-                    t_cap,
-                    t_stop,
-                    20_000,
-                    zbuf,
-                    sbuf,
-                    closed,
-                    v0,
-                    g,
-                    eps_open,
-                    eps_track,
-                    cand_contact,
-                    cand_kind,
-                    cand_root,
+                    t_step_start, t_cap, t_stop, 20_000, scan
                 )
             except RuntimeError as err:
                 raise failed(err) from err
@@ -499,7 +467,7 @@ def integrate_reference(
             if nc:
                 roots = []
                 for c in range(nc):
-                    j, kind, which = int(cand_contact[c]), int(cand_kind[c]), int(cand_root[c])
+                    j, kind, which = int(scan.contact[c]), int(scan.kind[c]), int(scan.root[c])
                     fa, da = value_and_slope(t_step_start, y_last_good, j, which)
                     fb, db = value_and_slope(t_now, y_new, j, which)
 
