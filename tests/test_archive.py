@@ -425,8 +425,15 @@ def _check_cut_archive(p: Path, full: xr.Dataset) -> None:
 
 @pytest.fixture(scope="module")
 def many(case):
-    """The mono case sampled every 0.1 us: 4600 samples, nine chunks of the stream."""
-    return case.replace(output=OutputOptions(interval=1e-7))
+    """The mono case sampled every 0.1 us: 4600 samples, nine chunks of the stream.
+
+    Newton, so that both backends take the very same steps as ``many_full``."""
+    import dataclasses
+
+    return case.replace(
+        output=OutputOptions(interval=1e-7),
+        reference=dataclasses.replace(case.reference, nonlinear_solver="newton"),
+    )
 
 
 @pytest.fixture(scope="module")

@@ -365,7 +365,7 @@ def test_direct_backend_is_bit_identical(case):
     out = {}
     for backend in ("sksundae", "direct"):
         c = case.replace(
-            reference=ReferenceOptions(backend=backend),
+            reference=ReferenceOptions(backend=backend, nonlinear_solver="newton"),
             output=OutputOptions(samples=50) if case.end_time else OutputOptions(times=(0.0,)),
         )
         out[backend] = solve_reference(c)
@@ -374,3 +374,52 @@ def test_direct_backend_is_bit_identical(case):
         np.testing.assert_array_equal(a[name].values, b[name].values)
     for key in ("count_steps", "count_rhs_calls", "count_restarts"):
         assert a.attrs[key] == b.attrs[key]
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        mono(20),
+        Case(
+            chain=Chain.mono(12, D, STEEL).with_impurity(1, mass_ratio=0.05),
+            wall=Wall(rigid=True),
+            initial=InitialState(velocity=0.1),
+        ),
+        Case(
+            chain=Chain.mono(12, D, STEEL).with_impurity(2, mass_ratio=20.0),
+            wall=Wall(stiffness=1e8),
+            initial=InitialState(velocity=(0.1, 0.3, 0.1, 0.05, 0.1, 0.2) * 2, gap=2e-7),
+        ),
+    ],
+    ids=["mono-20", "light-rigid", "heavy-soft-gapped"],
+)
+def test_fixed_point_and_newton_agree(case):
+    """The default direct backend solves each Adams step by fixed-point iteration; Newton
+    (scikit-sundae's only choice) must give the same physics within the tolerance.
+
+    Both runs are at rtol 1e-12, whose measured global errors are 2e-11 to 1.5e-10 v0
+    on such chains (README, "Accuracy"); 5e-10 v0 is the bound on their difference,
+    and the event sequences (kinds, contacts) must be identical.
+    """
+    out = {}
+    for solver in ("fixedpoint", "newton"):
+        c = case.replace(
+            reference=ReferenceOptions(backend="direct", nonlinear_solver=solver),
+            output=OutputOptions(times=(0.0,)),
+        )
+        out[solver] = solve_reference(c)
+    a, b = out["fixedpoint"], out["newton"]
+    assert a.attrs["cvode_nonlinear_solver"].startswith("fixed-point")
+    assert b.attrs["cvode_nonlinear_solver"].startswith("Newton")
+    assert a.attrs["cvode_max_order"] == b.attrs["cvode_max_order"] == 8
+    v0 = np.abs(np.atleast_1d(case.initial.velocity)).max()
+    dv = np.abs(a["final_velocity"].values - b["final_velocity"].values).max() / v0
+    assert dv < 5e-10, dv
+    np.testing.assert_array_equal(a["event_kind"].values, b["event_kind"].values)
+    np.testing.assert_array_equal(a["event_contact"].values, b["event_contact"].values)
+    # the event times agree to the same relative accuracy as the velocities
+    dt = np.abs(a["event_time"].values - b["event_time"].values).max()
+    assert dt < 5e-10 * a.attrs["end_time"], dt
+    # and the default is fixed point with order 8 on this backend
+    d = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
+    np.testing.assert_array_equal(d["final_velocity"].values, a["final_velocity"].values)

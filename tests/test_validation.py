@@ -225,6 +225,25 @@ BAD = [
         for r in (1e-14, 9.9e-14, 1.1e-3, 1e-2, 0.0, -1e-12, NAN, INF)
     ],
     ("rtol-range-stated", lambda: ReferenceOptions(rtol=1e-2), re.escape("[1e-13, 1e-3]")),
+    (
+        "nonlinear-solver-unknown",
+        lambda: ReferenceOptions(nonlinear_solver="anderson"),
+        names("nonlinear_solver", "anderson"),
+    ),
+    (
+        "fixedpoint-on-sksundae",
+        lambda: ReferenceOptions(nonlinear_solver="fixedpoint", backend="sksundae"),
+        r"`nonlinear_solver` 'fixedpoint' needs backend 'direct'.*got backend 'sksundae'",
+    ),
+    *[
+        (f"max-order-{m!r}", lambda m=m: ReferenceOptions(max_order=m), names("max_order", m))
+        for m in (0, 13, -1, 8.0, True)
+    ],
+    (
+        "max-order-bdf",
+        lambda: ReferenceOptions(method="BDF", max_order=6),
+        r"`max_order` must be an integer in \[1, 5\] for BDF, got 6",
+    ),
     # --- output options
     *[
         (f"samples-{s!r}", lambda s=s: OutputOptions(samples=s), names("samples", s))
@@ -304,6 +323,9 @@ GOOD = [
     ("gap-zero-with-overlap", lambda: InitialState(velocity=0.1, overlap=(1e-7, 0.0))),
     ("rtol-low-end", lambda: ReferenceOptions(rtol=1e-13)),
     ("rtol-high-end", lambda: ReferenceOptions(rtol=1e-3)),
+    ("max-order-adams-12", lambda: ReferenceOptions(max_order=12)),
+    ("max-order-bdf-5", lambda: ReferenceOptions(method="BDF", max_order=5)),
+    ("newton-on-sksundae", lambda: ReferenceOptions(nonlinear_solver="newton", backend="sksundae")),
     ("samples-2", lambda: OutputOptions(samples=2)),
     ("times", lambda: OutputOptions(times=[0.0, 1e-6, 2e-6])),
     ("gravity-with-end", lambda: case(gravity=9.81, end_time=1e-3)),

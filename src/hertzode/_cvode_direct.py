@@ -80,6 +80,9 @@ def _lib():
             ("cvode", "CVodeSetLinearSolver"): (ctypes.c_int, [_ptr, _ptr, _ptr]),
             ("cvode", "CVodeSetMaxNumSteps"): (ctypes.c_int, [_ptr, ctypes.c_long]),
             ("cvode", "CVodeSetMaxOrd"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+            ("cvode", "SUNNonlinSol_FixedPoint"): (_ptr, [_ptr, ctypes.c_int, _ptr]),
+            ("cvode", "SUNNonlinSolFree"): (ctypes.c_int, [_ptr]),
+            ("cvode", "CVodeSetNonlinearSolver"): (ctypes.c_int, [_ptr, _ptr]),
             ("cvode", "CVode"): (
                 ctypes.c_int,
                 [_ptr, _real, _ptr, ctypes.POINTER(_real), ctypes.c_int],
@@ -181,7 +184,8 @@ def available() -> bool:
 
 
 class DirectCVODE:
-    """CVODE (Adams or BDF, banded Newton with a difference-quotient Jacobian).
+    """CVODE (Adams or BDF; fixed-point iteration, or Newton with a banded
+    difference-quotient Jacobian).
 
     Parameters
     ----------
@@ -193,9 +197,26 @@ class DirectCVODE:
     method : {"Adams", "BDF"}
     rtol : float
     atol : ndarray, shape (n_state,)
+    nonlinear_solver : {"newton", "fixedpoint"}
+        Newton with the tridiagonal band solver, or functional iteration (SUNDIALS'
+        ``SUNNonlinSol_FixedPoint`` without acceleration).
+    max_order : int
+        Largest order of the method.
     """
 
-    def __init__(self, params, n_state, *, method, rtol, atol, t0, y0) -> None:
+    def __init__(
+        self,
+        params,
+        n_state,
+        *,
+        method,
+        rtol,
+        atol,
+        t0,
+        y0,
+        nonlinear_solver="newton",
+        max_order=12,
+    ) -> None:
         lib = self.lib = _lib()
         self.params = params
         self.n_state = n_state
@@ -216,13 +237,22 @@ class DirectCVODE:
             lib["CVodeSetUserData"](self.mem, params.ctypes.data_as(ctypes.c_void_p)),
             "CVodeSetUserData",
         )
-        self.A = lib["SUNBandMatrix"](n_state, 1, 1, self.ctx)
-        self.LS = lib["SUNLinSol_Band"](self.y, self.A, self.ctx)
-        self._check(lib["CVodeSetLinearSolver"](self.mem, self.LS, self.A), "CVodeSetLinearSolver")
+        self.A = self.LS = self.NLS = None
+        if nonlinear_solver == "fixedpoint":
+            self.NLS = lib["SUNNonlinSol_FixedPoint"](self.y, 0, self.ctx)
+            if not self.NLS:
+                raise RuntimeError("SUNNonlinSol_FixedPoint failed")
+            self._check(
+                lib["CVodeSetNonlinearSolver"](self.mem, self.NLS), "CVodeSetNonlinearSolver"
+            )
+        else:
+            self.A = lib["SUNBandMatrix"](n_state, 1, 1, self.ctx)
+            self.LS = lib["SUNLinSol_Band"](self.y, self.A, self.ctx)
+            self._check(
+                lib["CVodeSetLinearSolver"](self.mem, self.LS, self.A), "CVodeSetLinearSolver"
+            )
         self._check(lib["CVodeSetMaxNumSteps"](self.mem, 100_000), "CVodeSetMaxNumSteps")
-        self._check(
-            lib["CVodeSetMaxOrd"](self.mem, 12 if method == "Adams" else 5), "CVodeSetMaxOrd"
-        )
+        self._check(lib["CVodeSetMaxOrd"](self.mem, int(max_order)), "CVodeSetMaxOrd")
         self._tret = _real()
         self._calls_before = 0
         self._tbuf = np.zeros(2)
@@ -291,15 +321,19 @@ class DirectCVODE:
     def _calls_now(self) -> int:
         a, b = ctypes.c_long(), ctypes.c_long()
         self.lib["CVodeGetNumRhsEvals"](self.mem, ctypes.byref(a))
-        self.lib["CVodeGetNumLinRhsEvals"](self.mem, ctypes.byref(b))
+        if self.LS is not None:
+            self.lib["CVodeGetNumLinRhsEvals"](self.mem, ctypes.byref(b))
         return a.value + b.value
 
     def close(self) -> None:
         lib = self.lib
         if getattr(self, "mem", None) is not None and self.mem.value:
             lib["CVodeFree"](ctypes.byref(self.mem))
-            lib["SUNLinSolFree_Band"](self.LS)
-            lib["SUNMatDestroy_Band"](self.A)
+            if self.NLS is not None:
+                lib["SUNNonlinSolFree"](self.NLS)
+            else:
+                lib["SUNLinSolFree_Band"](self.LS)
+                lib["SUNMatDestroy_Band"](self.A)
             for nv in (self.y, self.dky, self.atol):
                 lib["N_VDestroy_Serial"](nv)
             lib["SUNContext_Free"](ctypes.byref(self.ctx))

@@ -106,6 +106,8 @@ _SCHEMA: dict[str, dict[str, tuple]] = {
         "method": (str,),
         "max_events": (int,),
         "backend": (str,),
+        "nonlinear_solver": (str,),
+        "max_order": (int,),
     },
     "output": {
         "samples": (int,),

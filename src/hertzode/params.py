@@ -435,6 +435,17 @@ class ReferenceOptions:
         library shipped with scikit-sundae, the same settings, bit-identical results,
         2-5x faster; see :mod:`hertzode._cvode_direct`).  ``"auto"`` (default) takes
         ``"direct"`` when its libraries load, else ``"sksundae"``.
+    nonlinear_solver : {"auto", "fixedpoint", "newton"}
+        How CVODE solves each step's corrector equation.  ``"newton"``: Newton with a
+        banded (tridiagonal) difference-quotient Jacobian, the only choice of
+        scikit-sundae.  ``"fixedpoint"``: functional iteration, the classical partner of
+        Adams on non-stiff problems; no Jacobian and no linear solve, about half the
+        cost per step (direct backend only).  ``"auto"`` (default): ``"fixedpoint"``
+        for Adams on the direct backend, else ``"newton"``.
+    max_order : int, optional
+        Largest order CVODE may use: 1-12 for Adams, 1-5 for BDF.  Default 8 for Adams
+        (measured as fast as 12 or faster at these tolerances, with a cheaper Nordsieck
+        predictor per step) and 5 for BDF.
     """
 
     rtol: float = 1e-12
@@ -443,6 +454,8 @@ class ReferenceOptions:
     method: str = "Adams"
     max_events: int = 10_000_000
     backend: str = "auto"
+    nonlinear_solver: str = "auto"
+    max_order: int | None = None
 
     def __post_init__(self) -> None:
         r = _check_positive(self.rtol, "rtol")
@@ -465,6 +478,33 @@ class ReferenceOptions:
             or (self.max_events < 1)
         ):
             raise ValueError(f"`max_events` must be an integer >= 1, got {self.max_events!r}")
+        if self.nonlinear_solver not in ("auto", "fixedpoint", "newton"):
+            raise ValueError(
+                "`nonlinear_solver` must be 'auto', 'fixedpoint' or 'newton', "
+                f"got {self.nonlinear_solver!r}"
+            )
+        if self.nonlinear_solver == "fixedpoint" and self.backend == "sksundae":
+            raise ValueError(
+                "`nonlinear_solver` 'fixedpoint' needs backend 'direct' or 'auto' "
+                "(scikit-sundae offers Newton only), got backend 'sksundae'"
+            )
+        top = 12 if self.method == "Adams" else 5
+        if self.max_order is not None and (
+            isinstance(self.max_order, bool)
+            or not isinstance(self.max_order, int)
+            or not 1 <= self.max_order <= top
+        ):
+            raise ValueError(
+                f"`max_order` must be an integer in [1, {top}] for {self.method}, "
+                f"got {self.max_order!r}"
+            )
+
+    @property
+    def order(self) -> int:
+        """The largest order CVODE may use (``max_order`` or its default)."""
+        if self.max_order is not None:
+            return self.max_order
+        return 8 if self.method == "Adams" else 5
 
 
 @dataclass(frozen=True)

@@ -190,10 +190,20 @@ def resolve_backend(backend: str) -> str:
     return "direct" if available() else "sksundae"
 
 
+def resolve_nonlinear_solver(options: ReferenceOptions) -> str:
+    """The nonlinear solver ``"auto"`` stands for: fixed point for Adams on the direct
+    backend, Newton otherwise."""
+    if options.nonlinear_solver != "auto":
+        return options.nonlinear_solver
+    if options.method == "Adams" and resolve_backend(options.backend) == "direct":
+        return "fixedpoint"
+    return "newton"
+
+
 class _SundaeStepper:
     """CVODE through scikit-sundae (the default backend)."""
 
-    def __init__(self, system: System, method: str, rtol: float, atol: np.ndarray) -> None:
+    def __init__(self, system: System, options: ReferenceOptions, rtol, atol) -> None:
         self.closed = initial_closed(system)
         self._calls = 0
         mass, stiffness, v0, g = system.mass, system.stiffness, system.velocity0, system.gravity
@@ -205,7 +215,8 @@ class _SundaeStepper:
 
         self.solver = CVODE(
             rhsfn,
-            method=method,
+            method=options.method,
+            max_order=options.order,
             rtol=rtol,
             atol=atol,
             linsolver="band",
@@ -258,7 +269,7 @@ class _SundaeStepper:
 class _DirectStepper:
     """CVODE called through ctypes with a compiled right-hand side (backend "direct")."""
 
-    def __init__(self, system: System, method: str, rtol: float, atol: np.ndarray) -> None:
+    def __init__(self, system: System, options: ReferenceOptions, rtol, atol) -> None:
         from ._cvode_direct import DirectCVODE, available
 
         if not available():
@@ -281,11 +292,13 @@ class _DirectStepper:
         self.cv = DirectCVODE(
             self.params,
             system.n_state,
-            method=method,
+            method=options.method,
             rtol=rtol,
             atol=atol,
             t0=0.0,
             y0=np.zeros(system.n_state),
+            nonlinear_solver=resolve_nonlinear_solver(options),
+            max_order=options.order,
         )
 
     def init(self, t: float, y: np.ndarray) -> None:
@@ -366,9 +379,14 @@ def integrate_reference(
     counters = {"steps": 0, "rhs_calls": 0, "restarts": 0, "interpolations": 0}
     backend = resolve_backend(options.backend)
     if backend == "direct":
-        stepper = _DirectStepper(system, options.method, cvode_rtol, atol)
+        stepper = _DirectStepper(system, options, cvode_rtol, atol)
+    elif resolve_nonlinear_solver(options) == "fixedpoint":
+        raise ReferenceSolverError(
+            "`nonlinear_solver` 'fixedpoint' needs the direct backend, which is not "
+            "available here; use nonlinear_solver = 'newton'"
+        )
     else:
-        stepper = _SundaeStepper(system, options.method, cvode_rtol, atol)
+        stepper = _SundaeStepper(system, options, cvode_rtol, atol)
     closed = stepper.closed  # writing a mode here switches it in the right-hand side
 
     # A run without a natural end must stop somewhere: far beyond any collision.  The
@@ -590,6 +608,12 @@ def _raw(samples, log, system, t_end, y_end, ended, counters, seconds) -> RawRun
     )
 
 
+_NONLINEAR_SOLVER_TEXT = {
+    "newton": "Newton, band linear solver (lband = uband = 1), difference-quotient Jacobian",
+    "fixedpoint": "fixed-point iteration (SUNNonlinSol_FixedPoint, no acceleration)",
+}
+
+
 def solve_reference(
     case: Case,
     *,
@@ -673,7 +697,8 @@ def solve_reference(
         "cvode_atol_overlap": atol_z,
         "cvode_atol_velocity": atol_v,
         "cvode_atol_impulse": atol_j,
-        "cvode_linear_solver": "band (lband = uband = 1), difference-quotient Jacobian",
+        "cvode_max_order": case.reference.order,
+        "cvode_nonlinear_solver": _NONLINEAR_SOLVER_TEXT[resolve_nonlinear_solver(case.reference)],
         "event_open_threshold": atol_z,
         "event_force_maximum_threshold": 100.0 * atol_z,
         "passes": passes,
