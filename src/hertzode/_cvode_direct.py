@@ -28,8 +28,9 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
-from .events import scan_step
-from .model import closing_speeds, rhs
+from .contact import hertz_force
+from .events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
+from .model import closing_speeds, contact_rates, rhs
 
 __all__ = ["DirectCVODE", "available"]
 
@@ -258,6 +259,29 @@ class DirectCVODE:
         self._tbuf = np.zeros(2)
         self._out = np.zeros(3, dtype=np.int64)
         self._y_start = np.empty(n_state)
+        n = (n_state - 1) // 2
+        cap = max(4096, 4 * n)
+        self._m_t = np.empty(cap)
+        self._m_j = np.empty(cap, dtype=np.int64)
+        self._m_f = np.empty(cap)
+        self._m_n = np.zeros(3, dtype=np.int64)
+        self._mass = np.ascontiguousarray(params[1 : 1 + n])
+        self._stiffness = np.ascontiguousarray(params[1 + n : 1 + 2 * n])
+        self.t_limit = np.inf
+
+    def locate_maxima_here(self, enabled: bool, t_limit: float = np.inf) -> None:
+        """Locate force maxima inside the compiled loop (no state is kept for them)
+        and drop those after ``t_limit``; :meth:`take_maxima` hands them over."""
+        self._m_n[2] = int(enabled)
+        self.t_limit = float(t_limit)
+
+    def take_maxima(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """The buffered maxima (times, contacts, forces; copies) and the number of
+        interpolations made for them; empties the buffers."""
+        k = int(self._m_n[0])
+        out = (self._m_t[:k].copy(), self._m_j[:k].copy(), self._m_f[:k].copy(), int(self._m_n[1]))
+        self._m_n[0] = self._m_n[1] = 0
+        return out
 
     def _view(self, nv) -> np.ndarray:
         p = self.lib["N_VGetArrayPointer_Serial"](nv)
@@ -292,6 +316,15 @@ class DirectCVODE:
             max_steps,
             *scan,
             self._out,
+            np.uint64(self.dky),
+            self.dky_view,
+            self._mass,
+            self._stiffness,
+            self.t_limit,
+            self._m_t,
+            self._m_j,
+            self._m_f,
+            self._m_n,
         )
         steps, nc, flag = (int(v) for v in self._out)
         return (
@@ -370,6 +403,51 @@ except (OSError, IndexError, RuntimeError):  # pragma: no cover - the backend is
 _CVode = types.ExternalFunction(
     "CVode", types.intc(types.voidptr, types.double, types.voidptr, types.voidptr, types.intc)
 )
+_CVodeGetDky = types.ExternalFunction(
+    "CVodeGetDky", types.intc(types.voidptr, types.double, types.intc, types.voidptr)
+)
+
+
+@numba.njit(cache=True)
+def _locate_maxima(
+    mem_p, dky_p, dky, t0, y0, t1, y1, nc, cand_contact, mass, stiffness, closed, v0, g,
+    t_limit, m_t, m_j, m_f, m_n,
+):  # fmt: skip
+    """Locate the force maxima of one step on CVODE's interpolant, in time order.
+
+    The same iteration as the Python driver (:func:`hertzode.events.hermite_root`, then
+    :func:`hertzode.events.newton_update` on ``CVodeGetDky``), so the times and forces
+    are bit-identical to the scikit-sundae backend's.  Appends the maxima at or before
+    ``t_limit`` to the buffers ``m_t`` (s), ``m_j`` (contact) and ``m_f`` (N), counted
+    in ``m_n[0]`` (``m_n[1]`` counts the interpolations); returns the CVodeGetDky flag
+    (< 0 on failure).
+    """
+    first = m_n[0]
+    for c in range(nc):
+        j = cand_contact[c]
+        _, fa, da = contact_rates(t0, y0, j, mass, stiffness, closed, v0, g)
+        _, fb, db = contact_rates(t1, y1, j, mass, stiffness, closed, v0, g)
+        a, b = t0, t1
+        t = hermite_root(a, fa, da, b, fb, db)
+        for _ in range(MAX_NEWTON_ITERATIONS):
+            flag = _CVodeGetDky(mem_p, t, 0, dky_p)
+            m_n[1] += 1
+            if flag < 0:
+                return flag
+            _, ft, dt = contact_rates(t, dky, j, mass, stiffness, closed, v0, g)
+            t, a, fa, b, fb, done = newton_update(t, ft, dt, a, fa, b, fb)
+            if done:
+                break
+        if t > t_limit:
+            continue
+        # insert in time order (stable: equal times keep the candidates' order)
+        k = m_n[0]
+        while k > first and m_t[k - 1] > t:
+            m_t[k], m_j[k], m_f[k] = m_t[k - 1], m_j[k - 1], m_f[k - 1]
+            k -= 1
+        m_t[k], m_j[k], m_f[k] = t, j, hertz_force(stiffness[j], dky[1 + 2 * j])
+        m_n[0] += 1
+    return 0
 
 
 @numba.njit(cache=True)
@@ -393,20 +471,37 @@ def _advance(
     cand_kind,
     cand_root,
     out,
+    dky_nv,
+    dky,
+    mass,
+    stiffness,
+    t_limit,
+    m_t,
+    m_j,
+    m_f,
+    m_n,
 ):
     """CVODE steps without leaving compiled code, until something needs Python.
 
     Takes one-step CVode calls until a contact candidate appears in a step
     (:func:`hertzode.events.scan_step`), the step ends at or past ``t_stop``, or
-    ``max_steps`` were taken.  On return ``y`` (CVODE's own vector) is the state at
-    ``tbuf[1]``, ``y_start`` the state at ``tbuf[0]`` (the start of the last step), and
-    ``zbuf``/``sbuf`` hold the overlaps and closing speeds at both ends, as the Python
-    driver keeps them.  ``out`` = (steps taken, candidates, CVode flag).
+    ``max_steps`` were taken.  With ``m_n[2] = 1``, steps whose only candidates are
+    force maxima do not return: the maxima are located here (:func:`_locate_maxima`,
+    those after ``t_limit`` dropped) into the buffers ``m_t``, ``m_j``, ``m_f`` (count
+    ``m_n[0]``), and the loop returns when another step could overflow them.
+
+    On return ``y`` (CVODE's own vector) is the state at ``tbuf[1]``, ``y_start``
+    the state at ``tbuf[0]`` (the start of the last step), and ``zbuf``/``sbuf`` hold
+    the overlaps and closing speeds at both ends, as the Python driver keeps them.
+    ``out`` = (steps taken, candidates, CVode flag).
     """
     mem_p = _as_voidptr(mem)
     y_p = _as_voidptr(y_nv)
+    dky_p = _as_voidptr(dky_nv)
     t_p = _as_voidptr(np.uint64(tbuf.ctypes.data) + np.uint64(8))
     n = velocity0.size
+    compiled_maxima = m_n[2] > 0
+    room = m_t.size - n
     steps = 0
     out[1] = 0
     out[2] = 0
@@ -435,8 +530,22 @@ def _advance(
             cand_root,
         )
         if nc > 0:
-            out[1] = nc
-            break
+            only_maxima = compiled_maxima
+            for c in range(nc):
+                if cand_kind[c] != FORCE_MAXIMUM:
+                    only_maxima = False
+            if not only_maxima:
+                out[1] = nc
+                break
+            flag = _locate_maxima(
+                mem_p, dky_p, dky, tbuf[0], y_start, t, y, nc, cand_contact,
+                mass, stiffness, closed, velocity0, gravity, t_limit, m_t, m_j, m_f, m_n,
+            )  # fmt: skip
+            if flag < 0:
+                out[2] = flag
+                break
+            if m_n[0] > room:
+                break  # the driver empties the buffers (and moves the step on)
         if t >= t_stop:
             break
         zbuf[0, :] = zbuf[1]

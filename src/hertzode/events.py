@@ -34,7 +34,9 @@ __all__ = [
     "KIND_MEANINGS",
     "OPEN",
     "Scan",
+    "hermite_root",
     "locate_root_newton",
+    "newton_update",
     "scan_step",
 ]
 
@@ -43,6 +45,9 @@ CLOSE = 1
 OPEN = 2
 FORCE_MAXIMUM = 3
 KIND_MEANINGS = {CLOSE: "close", OPEN: "open", FORCE_MAXIMUM: "force_maximum"}
+
+#: Newton evaluations at most per located root (bisection guarantees progress).
+MAX_NEWTON_ITERATIONS = 50
 
 #: What a located root is a root of: the overlap, overlap + eps_open, or closing speed.
 ROOT_OVERLAP = 0
@@ -128,7 +133,8 @@ class Scan(NamedTuple):
         )
 
 
-def _hermite_root(a, fa, da, b, fb, db) -> float:
+@numba.njit(cache=True)
+def hermite_root(a, fa, da, b, fb, db) -> float:
     """Root in (a, b) of the cubic Hermite interpolant of f (values and slopes at a, b).
 
     Newton on the cubic from the secant point, kept inside [0, 1]; the cubic's root is
@@ -152,6 +158,40 @@ def _hermite_root(a, fa, da, b, fb, db) -> float:
     return a + x * h
 
 
+@numba.njit(cache=True)
+def newton_update(t, ft, dt, a, fa, b, fb):
+    """One safeguarded Newton step of :func:`locate_root_newton`.
+
+    Parameters
+    ----------
+    t, ft, dt : float
+        The point just evaluated (s), f there and its slope.
+    a, fa, b, fb : float
+        The bracket and f at its ends.
+
+    Returns
+    -------
+    t_next, a, fa, b, fb : float
+        The next point and the shrunk bracket.
+    done : bool
+        True if ``t`` is the root to a few ulps (then ``t_next == t``).
+    """
+    if ft == 0.0:
+        return t, a, fa, b, fb, True
+    if (ft > 0.0) == (fa > 0.0):
+        a, fa = t, ft
+    else:
+        b, fb = t, ft
+    tol = 4.0 * np.spacing(max(abs(a), abs(b)))
+    step = ft / dt if dt != 0.0 else math.inf
+    if abs(step) <= tol or b - a <= tol:
+        return t, a, fa, b, fb, True
+    t_new = t - step
+    if not (a <= t_new <= b):
+        t_new = 0.5 * (a + b)
+    return t_new, a, fa, b, fb, False
+
+
 def locate_root_newton(
     f: Callable[[float], tuple[float, float, object]],
     a: float,
@@ -160,7 +200,7 @@ def locate_root_newton(
     b: float,
     fb: float,
     db: float,
-    max_iter: int = 50,
+    max_iter: int = MAX_NEWTON_ITERATIONS,
 ):
     """Locate a sign change of f in [a, b] by safeguarded Newton from a Hermite guess.
 
@@ -186,24 +226,15 @@ def locate_root_newton(
     The first guess is the root of the cubic Hermite interpolant on the step (error
     O(h^4)); each Newton step then squares the relative error, so two or three
     evaluations reach machine precision.  Steps that leave the bracket fall back to
-    bisection; the bracket shrinks with every evaluation.
+    bisection; the bracket shrinks with every evaluation.  The compiled step loop of the
+    direct backend runs the same iteration (:func:`hermite_root`, :func:`newton_update`)
+    on force maxima, so both backends locate them bit for bit alike.
     """
-    t = _hermite_root(a, fa, da, b, fb, db)
+    t = hermite_root(a, fa, da, b, fb, db)
     payload = None
     for _ in range(max_iter):
         ft, dt, payload = f(t)
-        if ft == 0.0:
+        t, a, fa, b, fb, done = newton_update(t, ft, dt, a, fa, b, fb)
+        if done:
             return t, payload
-        if (ft > 0.0) == (fa > 0.0):
-            a, fa = t, ft
-        else:
-            b, fb = t, ft
-        tol = 4.0 * np.spacing(max(abs(a), abs(b)))
-        step = ft / dt if dt != 0.0 else math.inf
-        if abs(step) <= tol or b - a <= tol:
-            return t, payload
-        t_new = t - step
-        if not (a <= t_new <= b):
-            t_new = 0.5 * (a + b)
-        t = t_new
     return t, payload

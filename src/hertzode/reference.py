@@ -136,6 +136,13 @@ class _EventLog:
         if self.states is not None:
             self.states.append(y.copy())
 
+    def extend_maxima(self, t: np.ndarray, contact: np.ndarray, force: np.ndarray) -> None:
+        """Force maxima located in compiled code (no states are kept for them)."""
+        self.time.extend(t.tolist())
+        self.contact.extend(contact.tolist())
+        self.kind.extend([ev.FORCE_MAXIMUM] * t.size)
+        self.force.extend(force.tolist())
+
     def __len__(self) -> int:
         return len(self.time)
 
@@ -262,6 +269,10 @@ class _SundaeStepper:
     def interp(self, t: float) -> np.ndarray:
         return self._check(self.solver.step(t, method="normal")).y
 
+    def locate_maxima_here(self, enabled: bool, t_limit: float = math.inf) -> bool:
+        """Force maxima are always located by the Python driver here: False."""
+        return False
+
     def rhs_calls(self) -> int:
         return self._calls
 
@@ -310,6 +321,14 @@ class _DirectStepper:
 
     def interp(self, t: float) -> np.ndarray:
         return self.cv.interp(t)
+
+    def locate_maxima_here(self, enabled: bool, t_limit: float = math.inf) -> bool:
+        """Let the compiled loop locate force maxima (:meth:`DirectCVODE.advance`)."""
+        self.cv.locate_maxima_here(enabled, t_limit)
+        return enabled
+
+    def take_maxima(self):
+        return self.cv.take_maxima()
 
     def rhs_calls(self) -> int:
         return self.cv.rhs_calls()
@@ -438,6 +457,11 @@ def integrate_reference(
         root=np.empty(2 * n, dtype=np.int64),
     )
     zbuf, sbuf = scan.z, scan.s
+    # force maxima need no restart: the direct backend locates them without leaving
+    # compiled code unless their states are kept
+    compiled_maxima = stepper.locate_maxima_here(
+        not event_states, math.inf if end_time is None else end_time
+    )
     zbuf[0] = y[1::2]
     closing_speeds(0.0, y, v0, g, sbuf[0])
 
@@ -478,6 +502,10 @@ def integrate_reference(
                 )
             except RuntimeError as err:
                 raise failed(err) from err
+            if compiled_maxima:
+                m_t, m_j, m_f, m_interp = stepper.take_maxima()
+                log.extend_maxima(m_t, m_j, m_f)
+                counters["interpolations"] += m_interp
             if flag < 0:
                 raise failed(RuntimeError(f"CVode returned flag {flag}"))
             counters["steps"] += steps
