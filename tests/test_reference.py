@@ -423,3 +423,25 @@ def test_fixed_point_and_newton_agree(case):
     # and the default is fixed point with order 8 on this backend
     d = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
     np.testing.assert_array_equal(d["final_velocity"].values, a["final_velocity"].values)
+
+
+def test_maxima_located_in_compiled_code_match_the_python_driver(monkeypatch):
+    """The direct backend locates force maxima inside its compiled loop unless event
+    states are kept (then the Python driver does, on the same interpolant).  Both run
+    the same iteration, so the event logs must be equal bit for bit, also when the
+    maxima buffer fills up and is emptied many times (capacity forced down to 4 N = 48)."""
+    import hertzode._cvode_direct as direct
+
+    case = mono(12).replace(reference=ReferenceOptions(backend="direct"))
+    plain = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
+    with_states = solve_reference(
+        case.replace(output=OutputOptions(times=(0.0,), event_states=True))
+    )
+    monkeypatch.setattr(direct.DirectCVODE, "MAXIMA_BUFFER", 20)
+    small = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
+    n_max = int((plain["event_kind"].values == FORCE_MAXIMUM).sum())
+    assert n_max > 50  # many more maxima than the forced buffer holds
+    for other in (with_states, small):
+        for name in ("event_time", "event_contact", "event_kind", "event_force", "final_velocity"):
+            np.testing.assert_array_equal(plain[name].values, other[name].values, err_msg=name)
+        assert other.attrs["count_steps"] == plain.attrs["count_steps"]

@@ -205,6 +205,9 @@ class DirectCVODE:
         Largest order of the method.
     """
 
+    #: Smallest capacity of the buffers of force maxima located in compiled code.
+    MAXIMA_BUFFER = 4096
+
     def __init__(
         self,
         params,
@@ -260,7 +263,7 @@ class DirectCVODE:
         self._out = np.zeros(3, dtype=np.int64)
         self._y_start = np.empty(n_state)
         n = (n_state - 1) // 2
-        cap = max(4096, 4 * n)
+        cap = max(self.MAXIMA_BUFFER, 4 * n)
         self._m_t = np.empty(cap)
         self._m_j = np.empty(cap, dtype=np.int64)
         self._m_f = np.empty(cap)
