@@ -2,9 +2,9 @@
 
 Run from the repository root::
 
-    python benchmarks/work_precision.py            # N = 20 and 200, about 5 minutes
+    python benchmarks/work_precision.py            # N = 20 and 200, about 6 minutes
     python benchmarks/work_precision.py --quick    # N = 20 only, fewer tolerances
-    python benchmarks/work_precision.py --big      # also the 2000-grain chain (long)
+    python benchmarks/work_precision.py --big      # also N = 2000 (about 25 minutes more)
 
 Prints tables and writes ``benchmarks/results/work_precision.json``.
 
@@ -13,8 +13,11 @@ What is measured
 * Every method integrates the same right-hand side, :func:`hertzode.model.rhs` (the same
   state layout and contact law), for the paper's barely-touching steel chain on a steel
   wall (v0 = 0.1 m/s) until the collision is over.
-* Accuracy: the largest final-velocity error, over v0, against hertzode at rtol 1e-13
-  (itself ~1e-12 v0 from exact, README "Accuracy").
+* Accuracy: the largest final-velocity error, over v0, against a tighter run: hertzode
+  at rtol 1e-13 with Newton and order 12, a different nonlinear solver and order than
+  the default (fixed point, order 8).  The default at rtol 1e-13 agrees with it to
+  ~6e-13 v0 at N = 20 (printed as the "hertzode" row at 1e-13), which bounds the
+  reference's own error.
 * scipy without restarts: one ``solve_ivp`` call with every contact closed (force
   k max(z, 0)^(3/2): continuous, but with the z^(3/2) kink inside steps).  scipy with
   restarts: the same contact state machine as hertzode (terminal events on overlap
@@ -22,7 +25,12 @@ What is measured
 * Time: wall clock of the integration (best of ``--repeat`` runs), right-hand-side calls
   counted by a wrapper.
 * Crossing cost: the time per right-hand-side call through scikit-sundae minus that of
-  the direct (ctypes) backend, which runs the same steps without leaving C.
+  the direct (ctypes) backend with the same (Newton) settings, which takes the very same
+  steps without leaving compiled code.
+* Summary: for each N, the fastest run of each method family reaching 1e-10 v0 and the
+  ratio to hertzode's; and the best error scipy reaches in the time hertzode needs for
+  1e-12 v0.  scipy rows slower than ``--budget`` seconds stop that method's sweep of
+  tighter tolerances (noted in the table).
 * Cost per step against N: the direct backend on chains of 50 to 800 grains over a fixed
   simulated time, fitted as time ~ N^p.
 """
@@ -47,13 +55,22 @@ from hertzode.reference import solve_reference
 V0 = 0.1
 
 
-def chain_case(n: int, rtol: float = 1e-12, backend: str = "sksundae", end=None) -> Case:
+#: hertzode configurations: label -> ReferenceOptions keywords (besides rtol)
+CONFIGS = {
+    "hertzode": {},  # the default: direct backend, fixed point, order 8
+    "hertzode/newton": {"backend": "direct", "nonlinear_solver": "newton"},
+    "hertzode/sksundae": {"backend": "sksundae"},  # Newton, order 8, bit-identical to the above
+}
+REFERENCE = {"backend": "direct", "nonlinear_solver": "newton", "max_order": 12}
+
+
+def chain_case(n: int, rtol: float = 1e-12, backend: str = "auto", end=None, **options) -> Case:
     return Case(
         chain=Chain.mono(n, 5e-3, STEEL),
         wall=Wall(material=STEEL),
         initial=InitialState(velocity=V0),
         end_time=end,
-        reference=ReferenceOptions(rtol=rtol, backend=backend),
+        reference=ReferenceOptions(rtol=rtol, backend=backend, **options),
         output=OutputOptions(times=(0.0,)),
     )
 
@@ -67,8 +84,9 @@ def best_of(fn, repeat: int):
     return best, out
 
 
-def hertzode_run(n, rtol, backend, repeat):
-    sec, ds = best_of(lambda: solve_reference(chain_case(n, rtol, backend)), repeat)
+def hertzode_run(n, rtol, config, repeat):
+    case = chain_case(n, rtol, **CONFIGS[config])
+    sec, ds = best_of(lambda: solve_reference(case), repeat)
     return sec, ds["final_velocity"].values, int(ds.attrs["count_rhs_calls"]), ds
 
 
@@ -131,19 +149,33 @@ def scipy_run(n, method, rtol, restarts, t_end, repeat):
     return sec, v, calls[0]
 
 
-def work_precision(sizes, rtols, scipy_rtols, methods, repeat):
+_REFERENCES: dict[int, tuple[np.ndarray, float]] = {}
+
+
+def reference_run(n: int) -> tuple[np.ndarray, float]:
+    """Final velocities and end time of the tight reference run for N grains (cached)."""
+    if n not in _REFERENCES:
+        ref = solve_reference(chain_case(n, 1e-13, **REFERENCE))
+        _REFERENCES[n] = (ref["final_velocity"].values, float(ref.attrs["end_time"]))
+    return _REFERENCES[n]
+
+
+def reference_velocities(n: int) -> np.ndarray:
+    return reference_run(n)[0]
+
+
+def work_precision(sizes, rtols, scipy_rtols, methods, repeat, budget, configs=CONFIGS):
     rows = []
     for n in sizes:
-        ref = solve_reference(chain_case(n, 1e-13))
-        v_ref = ref["final_velocity"].values
-        t_end = 1.05 * ref.attrs["end_time"]  # past the last opening: velocities constant
-        for backend in ("sksundae", "direct"):
+        v_ref, end = reference_run(n)
+        t_end = 1.05 * end  # past the last opening: velocities constant
+        for config in configs:
             for rtol in rtols:
-                sec, v, calls, _ = hertzode_run(n, rtol, backend, repeat)
+                sec, v, calls, _ = hertzode_run(n, rtol, config, repeat)
                 rows.append(
                     dict(
                         N=n,
-                        method=f"hertzode/{backend}",
+                        method=config,
                         restarts=True,
                         rtol=rtol,
                         seconds=sec,
@@ -154,13 +186,18 @@ def work_precision(sizes, rtols, scipy_rtols, methods, repeat):
                 print_row(rows[-1])
         for method in methods:
             for restarts in (False, True):
+                over = False
                 for rtol in scipy_rtols:
+                    if over:
+                        print(f"  {method} rtol {rtol}: skipped (previous run > {budget} s)")
+                        continue
                     try:
                         sec, v, calls = scipy_run(n, method, rtol, restarts, t_end, 1)
                         err = float(np.abs(v - v_ref).max() / V0)
                     except Exception as exc:  # record, do not stop the table
                         sec, calls, err = float("nan"), 0, float("nan")
                         print(f"  {method} rtol {rtol}: failed: {exc}", file=sys.stderr)
+                    over = sec > budget
                     rows.append(
                         dict(
                             N=n,
@@ -176,6 +213,63 @@ def work_precision(sizes, rtols, scipy_rtols, methods, repeat):
     return rows
 
 
+def summary(rows):
+    """Equal-accuracy ratios and the crossing cost, per N, from the table's rows."""
+    out = {}
+    for n in sorted({r["N"] for r in rows}):
+        mine = [r for r in rows if r["N"] == n]
+
+        def fastest(prefix, tol, mine=mine):
+            ok = [r for r in mine if r["method"].startswith(prefix) and r["error"] <= tol]
+            return min(ok, key=lambda r: r["seconds"]) if ok else None
+
+        h10, s10 = fastest("hertzode", 1e-10), fastest("scipy", 1e-10)
+        h12 = fastest("hertzode", 1e-12)
+        res = {
+            "hertzode_1e-10": h10,
+            "scipy_1e-10": s10,
+            "ratio_1e-10": (s10["seconds"] / h10["seconds"]) if h10 and s10 else None,
+            "hertzode_1e-12": h12,
+        }
+        if h12:
+            limit = h12["seconds"]
+            within = [r for r in mine if r["method"].startswith("scipy") and r["seconds"] <= limit]
+            res["scipy_best_error_in_that_time"] = min(
+                (r["error"] for r in within), default=float("nan")
+            )
+        # C-to-Python crossing: same steps and rhs calls through scikit-sundae and direct
+        cross = []
+        for a in (r for r in mine if r["method"] == "hertzode/sksundae"):
+            for b in mine:
+                if b["method"] == "hertzode/newton" and b["rtol"] == a["rtol"]:
+                    if a["rhs_calls"] == b["rhs_calls"]:
+                        cross.append(1e6 * (a["seconds"] - b["seconds"]) / a["rhs_calls"])
+        res["crossing_us_per_rhs_call"] = float(np.median(cross)) if cross else None
+        out[n] = res
+        print(f"\nN = {n}:")
+        if h10 and s10:
+            print(
+                f"  1e-10 v0: hertzode {h10['seconds']:.4f} s (rtol {h10['rtol']:.0e}), fastest "
+                f"scipy {s10['method']} {s10['seconds']:.4f} s (rtol {s10['rtol']:.0e}): "
+                f"ratio {res['ratio_1e-10']:.2f}"
+            )
+        else:
+            print("  1e-10 v0: not reached by one of the two")
+        if h12:
+            best = res["scipy_best_error_in_that_time"]
+            print(
+                f"  1e-12 v0: hertzode {h12['seconds']:.4f} s (error {h12['error']:.1e}); "
+                + (
+                    f"best scipy error within that time: {best:.1e}"
+                    if np.isfinite(best)
+                    else "no scipy run finished within that time"
+                )
+            )
+        if cross:
+            print(f"  C-to-Python crossing: {res['crossing_us_per_rhs_call']:.1f} us per rhs call")
+    return out
+
+
 def print_row(r):
     print(
         f"{r['N']:>5} {r['method']:<20} {'yes' if r['restarts'] else 'no ':<4} "
@@ -185,18 +279,24 @@ def print_row(r):
 
 
 def scaling(sizes, repeat):
-    """Cost per step against N with the direct backend over a fixed simulated time."""
+    """Cost per step against N with the default settings over a fixed simulated time."""
     rows = []
     end = 2e-4  # the wave crosses ~20 grains: every chain does comparable work per grain
     for n in sizes:
-        sec, ds = best_of(
-            lambda n=n: solve_reference(chain_case(n, backend="direct", end=end)), repeat
-        )
+        sec, ds = best_of(lambda n=n: solve_reference(chain_case(n, end=end)), repeat)
         steps = int(ds.attrs["count_steps"])
         rows.append(dict(N=n, seconds=sec, steps=steps, us_per_step=1e6 * sec / steps))
         print(f"{n:>6} {sec:>9.3f} s {steps:>8} steps {rows[-1]['us_per_step']:>9.2f} us/step")
-    p = np.polyfit(np.log([r["N"] for r in rows]), np.log([r["us_per_step"] for r in rows]), 1)
-    print(f"fitted cost per step ~ N^{p[0]:.3f}")
+    ns = np.array([r["N"] for r in rows], dtype=float)
+    cost = np.array([r["us_per_step"] for r in rows])
+    p = np.polyfit(np.log(ns), np.log(cost), 1)
+    print(f"fitted cost per step ~ N^{p[0]:.3f} over all sizes", end="")
+    big = ns >= 400
+    if big.sum() >= 2:
+        q = np.polyfit(np.log(ns[big]), np.log(cost[big]), 1)
+        print(f", N^{q[0]:.3f} from N = 400 (fixed costs no longer weigh)")
+    else:
+        print()
     return rows, float(p[0])
 
 
@@ -222,42 +322,100 @@ def compile_time() -> float:
     return out
 
 
+def one_run(n: int) -> None:
+    """The default run of N grains; prints JSON (for :func:`big_run`, in its own process)."""
+    import resource
+
+    t0 = time.perf_counter()
+    ds = solve_reference(chain_case(n))
+    print(
+        json.dumps(
+            dict(
+                seconds=time.perf_counter() - t0,
+                solve_seconds=float(ds.attrs["solve_seconds"]),
+                rhs_calls=int(ds.attrs["count_rhs_calls"]),
+                steps=int(ds.attrs["count_steps"]),
+                restarts=int(ds.attrs["count_restarts"]),
+                events=int(ds.attrs["count_events"]),
+                end_time=float(ds.attrs["end_time"]),
+                energy_error=float(ds.attrs["energy_error"]),
+                maxrss_MiB=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                final_velocity=ds["final_velocity"].values.tolist(),
+            )
+        )
+    )
+
+
+def big_run(n: int) -> dict:
+    """The default run of N grains in a fresh process: whole time, memory, accuracy."""
+    t0 = time.perf_counter()
+    r = subprocess.run(
+        [sys.executable, __file__, "--one", str(n)], capture_output=True, text=True, check=True
+    )
+    whole = time.perf_counter() - t0
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    v_ref = reference_velocities(n)
+    err = float(np.abs(np.array(d.pop("final_velocity")) - v_ref).max() / V0)
+    d.update(whole=whole, error=err)
+    d["row"] = dict(
+        N=n,
+        method="hertzode",
+        restarts=True,
+        rtol=1e-12,
+        seconds=d["seconds"],
+        rhs_calls=d["rhs_calls"],
+        error=err,
+    )
+    return d
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--big", action="store_true", help="also N = 2000 (hertzode only)")
+    ap.add_argument("--big", action="store_true", help="also N = 2000 (about 25 minutes)")
+    ap.add_argument("--one", type=int, help=argparse.SUPPRESS)  # N, in a subprocess
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--budget", type=float, default=30.0, help="s; slower scipy runs end a method's sweep"
+    )
     args = ap.parse_args()
+    if args.one:
+        return one_run(args.one)
     sizes = [20] if args.quick else [20, 200]
-    rtols = [1e-8, 1e-10, 1e-12, 1e-13]
-    scipy_rtols = [1e-8, 1e-10, 1e-12] if args.quick else [1e-8, 1e-10, 1e-12, 1e-13]
+    rtols = [1e-8, 1e-10, 1e-11, 1e-12, 1e-13]
+    scipy_rtols = [1e-10, 1e-12, 1e-13] if args.quick else [1e-8, 1e-10, 1e-12, 1e-13]
     methods = ["DOP853", "LSODA", "Radau"]
-    print("work-precision (final-velocity error over v0 against hertzode at rtol 1e-13)")
+    print("work-precision (final-velocity error over v0 against hertzode at rtol 1e-13,")
+    print("Newton, order 12)")
     print(
         f"{'N':>5} {'method':<20} {'rst':<4} {'rtol':>8} {'seconds':>10} {'rhs calls':>10} "
         f"{'error':>10}"
     )
-    rows = work_precision(sizes, rtols, scipy_rtols, methods, args.repeat)
-    print("\ncost per step against N (direct backend, 2e-4 s of simulated time)")
+    rows = work_precision(sizes, rtols, scipy_rtols, methods, args.repeat, args.budget)
+    big = None
+    if args.big:
+        # N = 2000: hertzode at rtol 1e-10 and LSODA (the fastest scipy method at N = 200)
+        rows += work_precision(
+            [2000], [1e-10], [1e-12], ["LSODA"], 1, args.budget, {"hertzode": {}}
+        )
+        big = big_run(2000)
+        rows.append(big["row"])
+        print_row(big["row"])
+    summ = summary(rows)
+    print("\ncost per step against N (default settings, 2e-4 s of simulated time)")
     scale_rows, exponent = scaling(
-        [50, 100, 200, 400, 800] if not args.quick else [50, 200], args.repeat
+        [50, 100, 200, 400, 800, 1600, 3200] if not args.quick else [50, 200], args.repeat
     )
     print("\nnumba: import + first N = 1 run, empty cache vs cached")
     comp = compile_time()
     print(f"cold {comp['cold']:.2f} s, cached {comp['cached']:.2f} s")
-    big = None
-    if args.big:
-        import resource
-
-        sec, _, calls, ds = hertzode_run(2000, 1e-12, "direct", 1)
-        big = dict(
-            seconds=sec,
-            rhs_calls=calls,
-            steps=int(ds.attrs["count_steps"]),
-            events=int(ds.attrs["count_events"]),
-            maxrss_MiB=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    if big:
+        print(
+            f"\nN = 2000 at the default tolerance, its own process: whole {big['whole']:.1f} s, "
+            f"solve {big['seconds']:.1f} s, peak RSS {big['maxrss_MiB']:.0f} MiB, "
+            f"{big['steps']} steps, {big['restarts']} restarts, {big['events']} events, "
+            f"collision over at t = {big['end_time']:.4f} s, energy error {big['energy_error']:.1e}"
         )
-        print(f"\nN = 2000 (direct backend, rtol 1e-12): {big}")
     out = Path(__file__).parent / "results"
     out.mkdir(exist_ok=True)
     (out / "work_precision.json").write_text(
@@ -266,6 +424,7 @@ def main() -> None:
                 machine=os.uname().nodename,
                 cpus=os.cpu_count(),
                 work_precision=rows,
+                summary={str(k): v for k, v in summ.items()},
                 scaling=scale_rows,
                 cost_exponent=exponent,
                 compile=comp,
