@@ -3,11 +3,17 @@
 Run: ``python benchmarks/verlet_bench.py``.  The run has a fixed end time of 1e-3 s
 (1e5 steps) and the collision-end check is kept off by a tiny gravity (1e-30 m/s^2, no
 effect on the numbers), so every N really takes 1e5 steps.  LAMMPS is timed too if
-``lmp`` is on PATH (input generated here: granular wall, hertz/material, same steps).
+``lmp`` is on PATH (input generated here: granular wall, hertz/material, same steps):
+its own "Loop time" (the time stepping, without start-up and set-up) and the whole
+process.  Prints a table with the ratio hertzode / LAMMPS loop time and writes
+``benchmarks/results/verlet.json``.
 """
 
 from __future__ import annotations
 
+import json
+import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -63,7 +69,8 @@ run {steps}
 """
 
 
-def time_lammps(n: int) -> float | None:
+def time_lammps(n: int) -> tuple[float, float] | None:
+    """(loop time, whole process) of LAMMPS, s; None without ``lmp``."""
     lmp = shutil.which("lmp")
     if lmp is None:
         return None
@@ -73,20 +80,44 @@ def time_lammps(n: int) -> float | None:
         path = Path(tmp) / "in.chain"
         path.write_text(text)
         t = time.perf_counter()
-        done = subprocess.run([lmp, "-in", str(path), "-log", "none"], cwd=tmp, check=False)
+        done = subprocess.run(
+            [lmp, "-in", str(path), "-log", "none"],
+            cwd=tmp,
+            check=False,
+            capture_output=True,
+            text=True,
+        )
+        whole = time.perf_counter() - t
         if done.returncode != 0:
             return None
-        return time.perf_counter() - t
+        m = re.search(r"Loop time of ([0-9.eE+-]+)", done.stdout)
+        return (float(m.group(1)) if m else whole), whole
 
 
 def main() -> None:
-    print(f"velocity Verlet, dt = {DT:g} s, {STEPS} steps (best of 3)")
-    print(f"{'N':>6} {'hertzode [s]':>14} {'ns/grain/step':>14} {'LAMMPS [s]':>12}")
+    print(f"velocity Verlet, dt = {DT:g} s, {STEPS} steps (hertzode: best of 3)")
+    print(
+        f"{'N':>6} {'hertzode [s]':>13} {'ns/grain/step':>14} {'LAMMPS loop [s]':>16} "
+        f"{'LAMMPS whole [s]':>17} {'ratio':>7}"
+    )
+    rows = []
     for n in (20, 1000):
         t = time_verlet(n)
         lt = time_lammps(n)
-        lts = f"{lt:12.3f}" if lt is not None else f"{'(no lmp)':>12}"
-        print(f"{n:6d} {t:14.3f} {1e9 * t / (n * STEPS):14.2f} {lts}")
+        row = dict(N=n, steps=STEPS, hertzode_seconds=t, lammps_loop_seconds=None)
+        if lt is None:
+            tail = f"{'(no lmp)':>16} {'':>17} {'':>7}"
+        else:
+            row.update(lammps_loop_seconds=lt[0], lammps_whole_seconds=lt[1], ratio=t / lt[0])
+            tail = f"{lt[0]:16.3f} {lt[1]:17.3f} {t / lt[0]:7.3f}"
+        rows.append(row)
+        print(f"{n:6d} {t:13.4f} {1e9 * t / (n * STEPS):14.2f} {tail}")
+    out = Path(__file__).parent / "results"
+    out.mkdir(exist_ok=True)
+    (out / "verlet.json").write_text(
+        json.dumps(dict(machine=os.uname().nodename, cpus=os.cpu_count(), rows=rows), indent=1)
+    )
+    print(f"written {out / 'verlet.json'}")
 
 
 if __name__ == "__main__":
