@@ -431,6 +431,7 @@ def test_maxima_located_in_compiled_code_match_the_python_driver(monkeypatch):
     the same iteration, so the event logs must be equal bit for bit, also when the
     maxima buffer fills up and is emptied many times (capacity forced down to 4 N = 48)."""
     import hertzode._cvode_direct as direct
+    import hertzode.reference as reference
 
     case = mono(12).replace(reference=ReferenceOptions(backend="direct"))
     plain = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
@@ -438,6 +439,7 @@ def test_maxima_located_in_compiled_code_match_the_python_driver(monkeypatch):
         case.replace(output=OutputOptions(times=(0.0,), event_states=True))
     )
     monkeypatch.setattr(direct.DirectCVODE, "MAXIMA_BUFFER", 20)
+    monkeypatch.setattr(reference._EventLog, "CHUNK", 3)  # and the event log packs often
     small = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
     n_max = int((plain["event_kind"].values == FORCE_MAXIMUM).sum())
     assert n_max > 50  # many more maxima than the forced buffer holds

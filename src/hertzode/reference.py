@@ -121,30 +121,65 @@ def tolerances(system: System, options: ReferenceOptions) -> tuple[float, float,
 
 
 class _EventLog:
+    """The events of a run, kept compactly (25 bytes each) in numpy chunks.
+
+    Events found by the Python driver go to short lists that are packed into arrays
+    every ``CHUNK`` events; maxima located in compiled code arrive as arrays already.
+    """
+
+    CHUNK = 4096
+
     def __init__(self, keep_states: bool) -> None:
-        self.time: list[float] = []
-        self.contact: list[int] = []
-        self.kind: list[int] = []
-        self.force: list[float] = []
+        self._lists: tuple[list, list, list, list] = ([], [], [], [])
+        self._chunks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._n = 0
         self.states: list[np.ndarray] | None = [] if keep_states else None
 
     def add(self, t: float, contact: int, kind: int, force: float, y: np.ndarray) -> None:
-        self.time.append(t)
-        self.contact.append(contact)
-        self.kind.append(kind)
-        self.force.append(force)
+        for lst, v in zip(self._lists, (t, contact, kind, force), strict=True):
+            lst.append(v)
+        self._n += 1
         if self.states is not None:
             self.states.append(y.copy())
+        if len(self._lists[0]) >= self.CHUNK:
+            self._pack()
 
     def extend_maxima(self, t: np.ndarray, contact: np.ndarray, force: np.ndarray) -> None:
         """Force maxima located in compiled code (no states are kept for them)."""
-        self.time.extend(t.tolist())
-        self.contact.extend(contact.tolist())
-        self.kind.extend([ev.FORCE_MAXIMUM] * t.size)
-        self.force.extend(force.tolist())
+        if t.size:
+            self._pack()
+            kind = np.full(t.size, ev.FORCE_MAXIMUM, dtype=np.int8)
+            self._chunks.append((t, contact.astype(np.int64), kind, force))
+            self._n += t.size
+
+    def _pack(self) -> None:
+        t, c, k, f = self._lists
+        if t:
+            self._chunks.append(
+                (
+                    np.array(t, dtype=np.float64),
+                    np.array(c, dtype=np.int64),
+                    np.array(k, dtype=np.int8),
+                    np.array(f, dtype=np.float64),
+                )
+            )
+            for lst in self._lists:
+                lst.clear()
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Times (s), contacts, kinds (int8) and forces (N) of all events, in order."""
+        self._pack()
+        if not self._chunks:
+            return (
+                np.empty(0),
+                np.empty(0, dtype=np.int64),
+                np.empty(0, dtype=np.int8),
+                np.empty(0),
+            )
+        return tuple(np.concatenate(col) for col in zip(*self._chunks, strict=True))
 
     def __len__(self) -> int:
-        return len(self.time)
+        return self._n
 
 
 class _Samples:
@@ -618,13 +653,14 @@ def integrate_reference(
 
 def _raw(samples, log, system, t_end, y_end, ended, counters, seconds) -> RawRun:
     nsamp = len(samples.t)
+    event_time, event_contact, event_kind, event_force = log.arrays()
     return RawRun(
         t=np.array(samples.t, dtype=np.float64),
         y=np.array(samples.y, dtype=np.float64).reshape(nsamp, system.n_state),
-        event_time=np.array(log.time, dtype=np.float64),
-        event_contact=np.array(log.contact, dtype=np.int64),
-        event_kind=np.array(log.kind, dtype=np.int8),
-        event_force=np.array(log.force, dtype=np.float64),
+        event_time=event_time,
+        event_contact=event_contact,
+        event_kind=event_kind,
+        event_force=event_force,
         event_y=None
         if log.states is None
         else np.array(log.states).reshape(len(log), system.n_state),
