@@ -22,8 +22,9 @@ What is measured
   k max(z, 0)^(3/2): continuous, but with the z^(3/2) kink inside steps).  scipy with
   restarts: the same contact state machine as hertzode (terminal events on overlap
   crossings, restart with the contact's mode switched).
-* Time: wall clock of the integration (best of ``--repeat`` runs), right-hand-side calls
-  counted by a wrapper.
+* Time: wall clock of the integration (best of ``--repeat`` runs; scipy runs longer than
+  1 s once), right-hand-side calls counted by a wrapper.  hertzode's time is that of the
+  whole ``solve_reference`` call, building the result Dataset included.
 * Crossing cost: the time per right-hand-side call through scikit-sundae minus that of
   the direct (ctypes) backend with the same (Newton) settings, which takes the very same
   steps without leaving compiled code.
@@ -193,6 +194,9 @@ def work_precision(sizes, rtols, scipy_rtols, methods, repeat, budget, configs=C
                         continue
                     try:
                         sec, v, calls = scipy_run(n, method, rtol, restarts, t_end, 1)
+                        if sec < 1.0 and repeat > 1:  # short: best of `repeat`, as hertzode
+                            again = scipy_run(n, method, rtol, restarts, t_end, repeat - 1)
+                            sec = min(sec, again[0])
                         err = float(np.abs(v - v_ref).max() / V0)
                     except Exception as exc:  # record, do not stop the table
                         sec, calls, err = float("nan"), 0, float("nan")
