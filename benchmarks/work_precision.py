@@ -165,7 +165,9 @@ def reference_velocities(n: int) -> np.ndarray:
     return reference_run(n)[0]
 
 
-def work_precision(sizes, rtols, scipy_rtols, methods, repeat, budget, configs=CONFIGS):
+def work_precision(
+    sizes, rtols, scipy_rtols, methods, repeat, budget, configs=CONFIGS, restarts=(False, True)
+):
     rows = []
     for n in sizes:
         v_ref, end = reference_run(n)
@@ -186,16 +188,16 @@ def work_precision(sizes, rtols, scipy_rtols, methods, repeat, budget, configs=C
                 )
                 print_row(rows[-1])
         for method in methods:
-            for restarts in (False, True):
+            for restart in restarts:
                 over = False
                 for rtol in scipy_rtols:
                     if over:
                         print(f"  {method} rtol {rtol}: skipped (previous run > {budget} s)")
                         continue
                     try:
-                        sec, v, calls = scipy_run(n, method, rtol, restarts, t_end, 1)
+                        sec, v, calls = scipy_run(n, method, rtol, restart, t_end, 1)
                         if sec < 1.0 and repeat > 1:  # short: best of `repeat`, as hertzode
-                            again = scipy_run(n, method, rtol, restarts, t_end, repeat - 1)
+                            again = scipy_run(n, method, rtol, restart, t_end, repeat - 1)
                             sec = min(sec, again[0])
                         err = float(np.abs(v - v_ref).max() / V0)
                     except Exception as exc:  # record, do not stop the table
@@ -206,7 +208,7 @@ def work_precision(sizes, rtols, scipy_rtols, methods, repeat, budget, configs=C
                         dict(
                             N=n,
                             method=f"scipy/{method}",
-                            restarts=restarts,
+                            restarts=restart,
                             rtol=rtol,
                             seconds=sec,
                             rhs_calls=calls,
@@ -399,8 +401,10 @@ def main() -> None:
     big = None
     if args.big:
         # N = 2000: hertzode at rtol 1e-10 and LSODA (the fastest scipy method at N = 200)
+        # without restarts (with them, solve_ivp evaluates 2000 Python event functions a
+        # step and restarts 46,579 times: hours)
         rows += work_precision(
-            [2000], [1e-10], [1e-12], ["LSODA"], 1, args.budget, {"hertzode": {}}
+            [2000], [1e-10], [1e-12], ["LSODA"], 1, args.budget, {"hertzode": {}}, (False,)
         )
         big = big_run(2000)
         rows.append(big["row"])
