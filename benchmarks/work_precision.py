@@ -25,15 +25,18 @@ What is measured
 * Time: wall clock of the integration (best of ``--repeat`` runs; scipy runs longer than
   1 s once), right-hand-side calls counted by a wrapper.  hertzode's time is that of the
   whole ``solve_reference`` call, building the result Dataset included.
-* Crossing cost: the time per right-hand-side call through scikit-sundae minus that of
-  the direct (ctypes) backend with the same (Newton) settings, which takes the very same
-  steps without leaving compiled code.
+* Crossing cost: one CVODE solve to the end of the collision (every contact closed, no
+  events, Newton, order 8) through scikit-sundae, with a Python right-hand side that calls
+  the compiled one, and through the direct backend, whose right-hand side CVODE calls as
+  a C function: the same library and settings, so the same steps and calls; the time
+  difference per right-hand-side call is the cost of crossing from C into Python, and
+  its share of the scikit-sundae time is printed.
 * Summary: for each N, the fastest run of each method family reaching 1e-10 v0 and the
   ratio to hertzode's; and the best error scipy reaches in the time hertzode needs for
   1e-12 v0.  scipy rows slower than ``--budget`` seconds stop that method's sweep of
   tighter tolerances (noted in the table).
-* Cost per step against N: the direct backend on chains of 50 to 800 grains over a fixed
-  simulated time, fitted as time ~ N^p.
+* Cost per step against N: the default settings on chains of 50 to 3200 grains over a
+  fixed simulated time, fitted as time ~ N^p over all sizes and from N = 400 on.
 """
 
 from __future__ import annotations
@@ -85,8 +88,8 @@ def best_of(fn, repeat: int):
     return best, out
 
 
-def hertzode_run(n, rtol, config, repeat):
-    case = chain_case(n, rtol, **CONFIGS[config])
+def hertzode_run(n, rtol, config, repeat, configs=CONFIGS):
+    case = chain_case(n, rtol, **configs[config])
     sec, ds = best_of(lambda: solve_reference(case), repeat)
     return sec, ds["final_velocity"].values, int(ds.attrs["count_rhs_calls"]), ds
 
@@ -120,12 +123,16 @@ def scipy_run(n, method, rtol, restarts, t_end, repeat):
             jac_sparsity = diags(
                 [1.0, 1.0, 1.0], [-1, 0, 1], shape=(s.n_state, s.n_state), dtype=float
             )
-        opts = {"rtol": rtol, "atol": atol}
+        # only the end state is kept (else solve_ivp stores every step: 80 GB at N = 2000)
+        opts = {"rtol": rtol, "atol": atol, "t_eval": [t_end]}
         if jac_sparsity is not None:
             opts["jac_sparsity"] = jac_sparsity
+        if method == "LSODA":
+            opts.update(lband=1, uband=1)  # the tridiagonal Jacobian, as hertzode's
         t0, y0 = 0.0, initial_state(s)
         if not restarts:
             sol = solve_ivp(f, (0.0, t_end), y0, method=method, **opts)
+            assert sol.status == 0, sol.message
             return sol.y[2::2, -1] + v0
         eps = rtol * L
         while True:
@@ -139,6 +146,7 @@ def scipy_run(n, method, rtol, restarts, t_end, repeat):
                 ev.direction = -1 if closed[j] else 1
                 events.append(ev)
             sol = solve_ivp(f, (t0, t_end), y0, method=method, events=events, **opts)
+            assert sol.status >= 0, sol.message
             hit = [j for j in range(n) if sol.t_events[j].size]
             if not hit:
                 return sol.y[2::2, -1] + v0
@@ -148,6 +156,27 @@ def scipy_run(n, method, rtol, restarts, t_end, repeat):
 
     sec, v = best_of(run, repeat)
     return sec, v, calls[0]
+
+
+#: scipy runs on chains this long go to a subprocess with a wall-clock limit (s)
+BIG_N, BIG_LIMIT = 1000, 1200.0
+
+
+def scipy_run_limited(n, method, rtol, restarts, t_end):
+    """:func:`scipy_run` in its own process, stopped after BIG_LIMIT s (then None)."""
+    arg = json.dumps([n, method, rtol, restarts, t_end])
+    try:
+        r = subprocess.run(
+            [sys.executable, __file__, "--scipy-one", arg],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=BIG_LIMIT,
+        )
+    except subprocess.TimeoutExpired:
+        return None
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    return d["seconds"], np.array(d["v"]), d["calls"]
 
 
 _REFERENCES: dict[int, tuple[np.ndarray, float]] = {}
@@ -174,7 +203,7 @@ def work_precision(
         t_end = 1.05 * end  # past the last opening: velocities constant
         for config in configs:
             for rtol in rtols:
-                sec, v, calls, _ = hertzode_run(n, rtol, config, repeat)
+                sec, v, calls, _ = hertzode_run(n, rtol, config, repeat, configs)
                 rows.append(
                     dict(
                         N=n,
@@ -193,6 +222,37 @@ def work_precision(
                 for rtol in scipy_rtols:
                     if over:
                         print(f"  {method} rtol {rtol}: skipped (previous run > {budget} s)")
+                        continue
+                    if n >= BIG_N:
+                        got = scipy_run_limited(n, method, rtol, restart, t_end)
+                        if got is None:
+                            print(f"  {method} rtol {rtol}: not finished in {BIG_LIMIT:.0f} s")
+                            rows.append(
+                                dict(
+                                    N=n,
+                                    method=f"scipy/{method}",
+                                    restarts=restart,
+                                    rtol=rtol,
+                                    seconds=float("inf"),
+                                    rhs_calls=0,
+                                    error=float("nan"),
+                                    note=f"not finished in {BIG_LIMIT:.0f} s",
+                                )
+                            )
+                            continue
+                        sec, v, calls = got
+                        rows.append(
+                            dict(
+                                N=n,
+                                method=f"scipy/{method}",
+                                restarts=restart,
+                                rtol=rtol,
+                                seconds=sec,
+                                rhs_calls=calls,
+                                error=float(np.abs(v - v_ref).max() / V0),
+                            )
+                        )
+                        print_row(rows[-1])
                         continue
                     try:
                         sec, v, calls = scipy_run(n, method, rtol, restart, t_end, 1)
@@ -243,14 +303,6 @@ def summary(rows):
             res["scipy_best_error_in_that_time"] = min(
                 (r["error"] for r in within), default=float("nan")
             )
-        # C-to-Python crossing: same steps and rhs calls through scikit-sundae and direct
-        cross = []
-        for a in (r for r in mine if r["method"] == "hertzode/sksundae"):
-            for b in mine:
-                if b["method"] == "hertzode/newton" and b["rtol"] == a["rtol"]:
-                    if a["rhs_calls"] == b["rhs_calls"]:
-                        cross.append(1e6 * (a["seconds"] - b["seconds"]) / a["rhs_calls"])
-        res["crossing_us_per_rhs_call"] = float(np.median(cross)) if cross else None
         out[n] = res
         print(f"\nN = {n}:")
         if h10 and s10:
@@ -271,8 +323,72 @@ def summary(rows):
                     else "no scipy run finished within that time"
                 )
             )
-        if cross:
-            print(f"  C-to-Python crossing: {res['crossing_us_per_rhs_call']:.1f} us per rhs call")
+        if h10:
+            print(f"  (fastest hertzode configuration at 1e-10: {h10['method']})")
+    return out
+
+
+def crossing_cost(n: int, repeat: int) -> dict:
+    """The cost of crossing from CVODE into Python per right-hand-side call (see top)."""
+    import ctypes
+
+    from sksundae.cvode import CVODE
+
+    from hertzode import _cvode_direct as cd
+    from hertzode.reference import tolerances
+
+    case = chain_case(n, 1e-12, backend="sksundae")
+    s = build_system(case)
+    rtol, az, av, aj = tolerances(s, case.reference)
+    atol = np.empty(s.n_state)
+    atol[0], atol[1::2], atol[2::2] = aj, az, av
+    t_end = reference_run(n)[1]
+    m, k, v0, g = s.mass, s.stiffness, s.velocity0, s.gravity
+    closed = np.ones(n, dtype=np.int8)
+    calls = [0]
+
+    def rhsfn(t, y, yp):
+        calls[0] += 1
+        rhs(t, y, yp, m, k, closed, v0, g)
+
+    def via_python():
+        calls[0] = 0
+        solver = CVODE(
+            rhsfn, method="Adams", rtol=rtol, atol=atol, linsolver="band", lband=1, uband=1,
+            max_order=8, max_num_steps=10**8,
+        )  # fmt: skip
+        r = solver.solve([0.0, t_end], initial_state(s))
+        assert r.success, r.message
+        return calls[0]
+
+    def via_c():
+        params = np.concatenate([[n], m, k, np.ones(n), v0, [g]])
+        cv = cd.DirectCVODE(
+            params, s.n_state, method="Adams", rtol=rtol, atol=atol, t0=0.0,
+            y0=initial_state(s), nonlinear_solver="newton", max_order=8,
+        )  # fmt: skip
+        cv.lib["CVodeSetMaxNumSteps"](cv.mem, 10**8)
+        t = ctypes.c_double()
+        assert cv.lib["CVode"](cv.mem, t_end, cv.y, ctypes.byref(t), cd.CV_NORMAL) >= 0
+        return cv.rhs_calls()
+
+    t_py, n_py = best_of(via_python, repeat)
+    t_c, n_c = best_of(via_c, repeat)
+    per_call = (t_py - t_c) / n_py
+    out = dict(
+        N=n,
+        rhs_calls_python=n_py,
+        rhs_calls_c=n_c,
+        seconds_python=t_py,
+        seconds_c=t_c,
+        crossing_us_per_call=1e6 * per_call,
+        share_of_python_time=per_call * n_py / t_py,
+    )
+    same = abs(n_py - n_c) <= 1e-3 * n_c
+    print(
+        f"{n:>6} {n_py:>9} {t_py:>9.4f} s {t_c:>9.4f} s {1e6 * per_call:>8.2f} us "
+        f"{100 * out['share_of_python_time']:>6.1f} %" + ("" if same else " (calls differ!)")
+    )
     return out
 
 
@@ -302,8 +418,9 @@ def scaling(sizes, repeat):
         q = np.polyfit(np.log(ns[big]), np.log(cost[big]), 1)
         print(f", N^{q[0]:.3f} from N = 400 (fixed costs no longer weigh)")
     else:
+        q = [float("nan")]
         print()
-    return rows, float(p[0])
+    return rows, {"all": float(p[0]), "from_400": float(q[0])}
 
 
 def compile_time() -> float:
@@ -380,6 +497,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--big", action="store_true", help="also N = 2000 (about 25 minutes)")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)  # N, in a subprocess
+    ap.add_argument("--scipy-one", help=argparse.SUPPRESS)  # JSON arguments, in a subprocess
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument(
         "--budget", type=float, default=30.0, help="s; slower scipy runs end a method's sweep"
@@ -387,6 +505,11 @@ def main() -> None:
     args = ap.parse_args()
     if args.one:
         return one_run(args.one)
+    if args.scipy_one:
+        n, method, rtol, restarts, t_end = json.loads(args.scipy_one)
+        sec, v, calls = scipy_run(n, method, rtol, restarts, t_end, 1)
+        print(json.dumps(dict(seconds=sec, v=v.tolist(), calls=calls)))
+        return None
     sizes = [20] if args.quick else [20, 200]
     rtols = [1e-8, 1e-10, 1e-11, 1e-12, 1e-13]
     scipy_rtols = [1e-10, 1e-12, 1e-13] if args.quick else [1e-8, 1e-10, 1e-12, 1e-13]
@@ -410,6 +533,11 @@ def main() -> None:
         rows.append(big["row"])
         print_row(big["row"])
     summ = summary(rows)
+    print("\nC-to-Python crossing per right-hand-side call (same CVODE solve, Python vs C rhs)")
+    print(
+        f"{'N':>6} {'rhs calls':>9} {'Python rhs':>11} {'C rhs':>11} {'per call':>11} {'share':>8}"
+    )
+    cross = [crossing_cost(n, args.repeat) for n in sizes]
     print("\ncost per step against N (default settings, 2e-4 s of simulated time)")
     scale_rows, exponent = scaling(
         [50, 100, 200, 400, 800, 1600, 3200] if not args.quick else [50, 200], args.repeat
@@ -433,6 +561,7 @@ def main() -> None:
                 cpus=os.cpu_count(),
                 work_precision=rows,
                 summary={str(k): v for k, v in summ.items()},
+                crossing=cross,
                 scaling=scale_rows,
                 cost_exponent=exponent,
                 compile=comp,
