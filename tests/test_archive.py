@@ -32,7 +32,7 @@ from hertzode.archive import (
 from hertzode.audit import audit_archive
 from hertzode.cases import case_to_json, load_case
 from hertzode.cli import main
-from hertzode.params import OutputOptions
+from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.reference import RunInterrupted, solve_reference
 from hertzode.trajectory import SAMPLE_DIMS, SampleStream
 
@@ -605,3 +605,29 @@ def test_plain_xarray_reads_it_with_float64_times(archive):
         assert ds[name].dtype == np.float64, name
         assert ds[name].attrs["units"] == "s", name
     xr.testing.assert_identical(ds, open_archive(archive))
+
+
+def test_verify_pins_the_solver_the_run_used(tmp_path):
+    """A case left at nonlinear_solver = "auto" re-runs with the solver and order its
+    file records (so verification takes the same steps wherever it runs); a file that
+    predates those attributes was made with Newton and order 12, and is re-run so."""
+    from hertzode.audit import case_from_archive, pin_solver
+
+    case = Case(
+        chain=Chain.mono(3, 5e-3, STEEL),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=0.1),
+        output=OutputOptions(samples=20),
+    )
+    p = tmp_path / "r.nc"
+    ds = run_to_archive(case, p)
+    assert ds.attrs["cvode_nonlinear_solver"] in ("fixedpoint", "newton")
+    back = open_archive(p)
+    pinned = pin_solver(case_from_archive(back), back).reference
+    assert pinned.nonlinear_solver == ds.attrs["cvode_nonlinear_solver"]
+    assert pinned.max_order == ds.attrs["cvode_max_order"] == 8
+    assert audit_archive(p).ok
+    old = back.copy()
+    del old.attrs["cvode_nonlinear_solver"], old.attrs["cvode_max_order"]
+    pinned_old = pin_solver(case_from_archive(old), old).reference
+    assert (pinned_old.nonlinear_solver, pinned_old.max_order) == ("newton", 12)

@@ -409,8 +409,10 @@ def test_fixed_point_and_newton_agree(case):
         )
         out[solver] = solve_reference(c)
     a, b = out["fixedpoint"], out["newton"]
-    assert a.attrs["cvode_nonlinear_solver"].startswith("fixed-point")
-    assert b.attrs["cvode_nonlinear_solver"].startswith("Newton")
+    assert a.attrs["cvode_nonlinear_solver"] == "fixedpoint"
+    assert b.attrs["cvode_nonlinear_solver"] == "newton"
+    assert a.attrs["cvode_nonlinear_solver_description"].startswith("fixed-point")
+    assert b.attrs["cvode_nonlinear_solver_description"].startswith("Newton")
     assert a.attrs["cvode_max_order"] == b.attrs["cvode_max_order"] == 8
     v0 = np.abs(np.atleast_1d(case.initial.velocity)).max()
     dv = np.abs(a["final_velocity"].values - b["final_velocity"].values).max() / v0
@@ -447,3 +449,39 @@ def test_maxima_located_in_compiled_code_match_the_python_driver(monkeypatch):
         for name in ("event_time", "event_contact", "event_kind", "event_force", "final_velocity"):
             np.testing.assert_array_equal(plain[name].values, other[name].values, err_msg=name)
         assert other.attrs["count_steps"] == plain.attrs["count_steps"]
+
+
+def test_interrupt_after_maxima_are_logged_keeps_events_within_the_run(monkeypatch):
+    """A KeyboardInterrupt just after the compiled loop's maxima entered the event log
+    (before the driver moved its last good time on): the partial run must hold exactly
+    the full run's events up to its own end time, none beyond."""
+    import hertzode.reference as reference
+    from hertzode.reference import RunInterrupted
+
+    case = mono(12).replace(
+        reference=ReferenceOptions(backend="direct"), output=OutputOptions(times=(0.0,))
+    )
+    full = solve_reference(case)
+    original = reference._EventLog.extend_maxima
+    calls = {"n": 0}
+
+    def interrupting(self, t, contact, force):
+        original(self, t, contact, force)
+        if t.size:
+            calls["n"] += 1
+            if calls["n"] == 5:
+                raise KeyboardInterrupt
+
+    monkeypatch.setattr(reference._EventLog, "extend_maxima", interrupting)
+    with pytest.raises(RunInterrupted) as info:
+        solve_reference(case)
+    cut = info.value.result
+    end = float(cut.attrs["end_time"])
+    t = cut["event_time"].values
+    assert 0 < t.size < full.sizes["event"]
+    assert np.all(t <= end), (t.max(), end)
+    k = t.size
+    for name in ("event_time", "event_contact", "event_kind", "event_force"):
+        np.testing.assert_array_equal(cut[name].values, full[name].values[:k], err_msg=name)
+    # and nothing of the full run up to that end is missing
+    assert full["event_time"].values[k] > end

@@ -1,14 +1,18 @@
 """CVODE called directly through ctypes, with a compiled right-hand side.
 
-An optional fast backend of the reference integrator (``ReferenceOptions(backend=
-"direct")``).  It uses the very SUNDIALS libraries that the scikit-sundae wheel ships
-(``scikit_sundae.libs``), so the solver, its settings and its numbers are those of the
-default backend; what changes is the cost of each call.  With scikit-sundae every
-right-hand-side call crosses from C into Python (about 10-15 us: two numpy arrays are
-made and a Python function runs), and every step and every interpolation builds a
-Python result object.  Here the right-hand side is a numba ``cfunc`` that CVODE calls
-as a C function pointer, the state is a zero-copy numpy view of CVODE's own vector, and
-steps and interpolations are single ctypes calls.
+The default backend of the reference integrator (``ReferenceOptions(backend="direct")``,
+taken by ``"auto"`` when it loads).  It uses the very SUNDIALS libraries that the
+scikit-sundae wheel ships (``scikit_sundae.libs``): with the same settings (Newton,
+same order) its numbers are bit-identical to the scikit-sundae backend's; what changes
+is the cost of each call.  With scikit-sundae every right-hand-side call crosses from C
+into Python (about 5-10 us: two numpy arrays are made and a Python function runs), and
+every step and every interpolation builds a Python result object.  Here the
+right-hand side is a numba ``cfunc`` that CVODE calls as a C function pointer, the state
+is a zero-copy numpy view of CVODE's own vector, the step loop and the location of force
+maxima run in compiled code (:func:`_advance`), and only openings, closings, samples and
+the end return to Python.  This backend also offers CVODE's fixed-point nonlinear solver
+(the default here, see :class:`hertzode.params.ReferenceOptions`), which scikit-sundae
+does not.
 
 The state layout, contact law and modes are those of :mod:`hertzode.model`; the
 parameters (masses, stiffnesses, modes, initial velocities, gravity) live in one float64
@@ -224,6 +228,8 @@ class DirectCVODE:
         lib = self.lib = _lib()
         self.params = params
         self.n_state = n_state
+        self.mem = None
+        self.A = self.LS = self.NLS = self.y = self.dky = self.atol = None
         self.ctx = _ptr()
         if lib["SUNContext_Create"](0, ctypes.byref(self.ctx)) != 0:
             raise RuntimeError("SUNContext_Create failed")
@@ -241,7 +247,6 @@ class DirectCVODE:
             lib["CVodeSetUserData"](self.mem, params.ctypes.data_as(ctypes.c_void_p)),
             "CVodeSetUserData",
         )
-        self.A = self.LS = self.NLS = None
         if nonlinear_solver == "fixedpoint":
             self.NLS = lib["SUNNonlinSol_FixedPoint"](self.y, 0, self.ctx)
             if not self.NLS:
@@ -251,7 +256,9 @@ class DirectCVODE:
             )
         else:
             self.A = lib["SUNBandMatrix"](n_state, 1, 1, self.ctx)
-            self.LS = lib["SUNLinSol_Band"](self.y, self.A, self.ctx)
+            self.LS = lib["SUNLinSol_Band"](self.y, self.A, self.ctx) if self.A else None
+            if not self.A or not self.LS:
+                raise RuntimeError("SUNBandMatrix or SUNLinSol_Band failed")
             self._check(
                 lib["CVodeSetLinearSolver"](self.mem, self.LS, self.A), "CVodeSetLinearSolver"
             )
@@ -260,7 +267,7 @@ class DirectCVODE:
         self._tret = _real()
         self._calls_before = 0
         self._tbuf = np.zeros(2)
-        self._out = np.zeros(3, dtype=np.int64)
+        self._out = np.zeros(4, dtype=np.int64)
         self._y_start = np.empty(n_state)
         n = (n_state - 1) // 2
         cap = max(self.MAXIMA_BUFFER, 4 * n)
@@ -329,7 +336,8 @@ class DirectCVODE:
             self._m_f,
             self._m_n,
         )
-        steps, nc, flag = (int(v) for v in self._out)
+        steps, nc, flag, in_dky = (int(v) for v in self._out)
+        self.failed_in = "CVodeGetDky" if in_dky else "CVode"
         return (
             steps,
             nc,
@@ -362,18 +370,29 @@ class DirectCVODE:
         return a.value + b.value
 
     def close(self) -> None:
+        """Free CVODE and every SUNDIALS object made here (also after a failed
+        ``__init__``); idempotent."""
         lib = self.lib
-        if getattr(self, "mem", None) is not None and self.mem.value:
-            lib["CVodeFree"](ctypes.byref(self.mem))
-            if self.NLS is not None:
-                lib["SUNNonlinSolFree"](self.NLS)
-            else:
-                lib["SUNLinSolFree_Band"](self.LS)
-                lib["SUNMatDestroy_Band"](self.A)
-            for nv in (self.y, self.dky, self.atol):
-                lib["N_VDestroy_Serial"](nv)
-            lib["SUNContext_Free"](ctypes.byref(self.ctx))
-            self.mem = None
+        mem = getattr(self, "mem", None)
+        if mem is not None and mem.value:
+            lib["CVodeFree"](ctypes.byref(mem))
+        self.mem = None
+        for name, free in (
+            ("NLS", "SUNNonlinSolFree"),
+            ("LS", "SUNLinSolFree_Band"),
+            ("A", "SUNMatDestroy_Band"),
+            ("y", "N_VDestroy_Serial"),
+            ("dky", "N_VDestroy_Serial"),
+            ("atol", "N_VDestroy_Serial"),
+        ):
+            obj = getattr(self, name, None)
+            if obj:
+                lib[free](obj)
+            setattr(self, name, None)
+        ctx = getattr(self, "ctx", None)
+        if ctx is not None and ctx.value:
+            lib["SUNContext_Free"](ctypes.byref(ctx))
+        self.ctx = None
 
     def __del__(self) -> None:
         try:
@@ -496,7 +515,7 @@ def _advance(
     On return ``y`` (CVODE's own vector) is the state at ``tbuf[1]``, ``y_start``
     the state at ``tbuf[0]`` (the start of the last step), and ``zbuf``/``sbuf`` hold
     the overlaps and closing speeds at both ends, as the Python driver keeps them.
-    ``out`` = (steps taken, candidates, CVode flag).
+    ``out`` = (steps taken, candidates, flag, 1 if the flag is CVodeGetDky's else 0).
     """
     mem_p = _as_voidptr(mem)
     y_p = _as_voidptr(y_nv)
@@ -508,6 +527,7 @@ def _advance(
     steps = 0
     out[1] = 0
     out[2] = 0
+    out[3] = 0
     while steps < max_steps:
         y_start[:] = y
         tbuf[0] = tbuf[1]
@@ -546,6 +566,7 @@ def _advance(
             )  # fmt: skip
             if flag < 0:
                 out[2] = flag
+                out[3] = 1  # the failure was CVodeGetDky's
                 break
             if m_n[0] > room:
                 break  # the driver empties the buffers (and moves the step on)

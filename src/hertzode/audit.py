@@ -46,6 +46,29 @@ def case_from_archive(ds: xr.Dataset):
     return case_from_json(ds.attrs["case_json"], ds.attrs.get("case_toml", ""))
 
 
+def pin_solver(case, ds: xr.Dataset):
+    """``case`` with the solver settings it left to hertzode pinned to the run's.
+
+    ``nonlinear_solver = "auto"`` and an unset ``max_order`` take what the run used
+    (attributes ``cvode_nonlinear_solver`` and ``cvode_max_order``), so that a re-run
+    takes the same steps wherever it runs; files that predate these attributes were made
+    with Newton and the largest order.
+    """
+    import dataclasses
+
+    if ds.attrs.get("method", "reference") != "reference":
+        return case
+    ref = case.reference
+    solver = ds.attrs.get("cvode_nonlinear_solver", "newton")
+    order = int(ds.attrs.get("cvode_max_order", 12 if ref.method == "Adams" else 5))
+    pinned = {}
+    if ref.nonlinear_solver == "auto" and solver in ("newton", "fixedpoint"):
+        pinned["nonlinear_solver"] = solver
+    if ref.max_order is None:
+        pinned["max_order"] = order
+    return case.replace(reference=dataclasses.replace(ref, **pinned)) if pinned else case
+
+
 def _error_estimate(ds: xr.Dataset, name: str) -> np.ndarray | None:
     """The stored error estimate of variable ``name`` (CF ``ancillary_variables``)."""
     for anc in str(ds[name].attrs.get("ancillary_variables", "")).split():
@@ -113,7 +136,7 @@ def audit_archive(path: str | Path, *, rerun: bool = True) -> AuditReport:
             "(compare it with `hertzode compare CASE --against FILE`)",
         )
         return report
-    case = case_from_archive(ds)
+    case = pin_solver(case_from_archive(ds), ds)
     complete = int(ds.attrs.get("complete", 1))
     case = case.replace(
         output=OutputOptions(

@@ -77,9 +77,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--backend",
         choices=("auto", "sksundae", "direct"),
-        help="how CVODE is called: scikit-sundae, or ctypes with a compiled right-hand "
-        "side and step loop (bit-identical numbers, less overhead); default auto = direct "
-        "when available",
+        help="how CVODE is called: scikit-sundae (Newton only), or ctypes with a compiled "
+        "right-hand side and step loop (fixed-point iteration by default; bit-identical to "
+        "scikit-sundae with nonlinear_solver = 'newton'); default auto = direct when "
+        "available",
     )
     run.add_argument("--end", type=float, help="end time in s (overrides the case)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary")

@@ -432,9 +432,12 @@ class ReferenceOptions:
     backend : {"auto", "sksundae", "direct"}
         How CVODE is called: through scikit-sundae's Python interface, or directly
         through ctypes with a compiled right-hand side and step loop (the same SUNDIALS
-        library shipped with scikit-sundae, the same settings, bit-identical results,
-        2-5x faster; see :mod:`hertzode._cvode_direct`).  ``"auto"`` (default) takes
-        ``"direct"`` when its libraries load, else ``"sksundae"``.
+        library shipped with scikit-sundae; with the same settings bit-identical
+        results, 2-5x faster; see :mod:`hertzode._cvode_direct`).  ``"auto"`` (default)
+        takes ``"direct"`` when its libraries load, else ``"sksundae"``.  With
+        ``nonlinear_solver = "auto"`` the two backends differ in their solver (fixed
+        point against Newton), so their numbers agree within the tolerance, not bit for
+        bit; archives record what ran and ``hertzode verify`` re-runs with it.
     nonlinear_solver : {"auto", "fixedpoint", "newton"}
         How CVODE solves each step's corrector equation.  ``"newton"``: Newton with a
         banded (tridiagonal) difference-quotient Jacobian, the only choice of

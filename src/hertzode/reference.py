@@ -2,8 +2,9 @@
 
 How it works
 ------------
-CVODE (scikit-sundae, Adams by default, banded Newton with a difference-quotient
-Jacobian of bandwidth 1) takes one internal step at a time.  After each step
+CVODE (Adams of order up to 8 by default; each step solved by fixed-point iteration on
+the direct backend, or by Newton with a tridiagonal difference-quotient Jacobian, the
+only choice through scikit-sundae) takes one internal step at a time.  After each step
 :func:`hertzode.events.scan_step` compares every contact's overlap and closing speed
 with their values at the start of the step.  A candidate is located on CVODE's own
 interpolant (``CV_NORMAL`` output inside the last step) to a few ulps in time:
@@ -123,14 +124,17 @@ def tolerances(system: System, options: ReferenceOptions) -> tuple[float, float,
 class _EventLog:
     """The events of a run, kept compactly (25 bytes each) in numpy chunks.
 
-    Events found by the Python driver go to short lists that are packed into arrays
-    every ``CHUNK`` events; maxima located in compiled code arrive as arrays already.
+    Events found by the Python driver go to short lists, maxima located in compiled code
+    arrive as (often small) arrays; both are gathered, in order, into one chunk of
+    arrays every ``CHUNK`` events.
     """
 
     CHUNK = 4096
 
     def __init__(self, keep_states: bool) -> None:
         self._lists: tuple[list, list, list, list] = ([], [], [], [])
+        self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._n_pending = 0
         self._chunks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         self._n = 0
         self.states: list[np.ndarray] | None = [] if keep_states else None
@@ -139,23 +143,27 @@ class _EventLog:
         for lst, v in zip(self._lists, (t, contact, kind, force), strict=True):
             lst.append(v)
         self._n += 1
+        self._n_pending += 1
         if self.states is not None:
             self.states.append(y.copy())
-        if len(self._lists[0]) >= self.CHUNK:
+        if self._n_pending >= self.CHUNK:
             self._pack()
 
     def extend_maxima(self, t: np.ndarray, contact: np.ndarray, force: np.ndarray) -> None:
         """Force maxima located in compiled code (no states are kept for them)."""
         if t.size:
-            self._pack()
+            self._lists_to_pending()
             kind = np.full(t.size, ev.FORCE_MAXIMUM, dtype=np.int8)
-            self._chunks.append((t, contact.astype(np.int64), kind, force))
+            self._pending.append((t, contact.astype(np.int64), kind, force))
             self._n += t.size
+            self._n_pending += t.size
+            if self._n_pending >= self.CHUNK:
+                self._pack()
 
-    def _pack(self) -> None:
+    def _lists_to_pending(self) -> None:
         t, c, k, f = self._lists
         if t:
-            self._chunks.append(
+            self._pending.append(
                 (
                     np.array(t, dtype=np.float64),
                     np.array(c, dtype=np.int64),
@@ -165,6 +173,15 @@ class _EventLog:
             )
             for lst in self._lists:
                 lst.clear()
+
+    def _pack(self) -> None:
+        self._lists_to_pending()
+        if self._pending:
+            self._chunks.append(
+                tuple(np.concatenate(col) for col in zip(*self._pending, strict=True))
+            )
+            self._pending.clear()
+            self._n_pending = 0
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Times (s), contacts, kinds (int8) and forces (N) of all events, in order."""
@@ -177,6 +194,15 @@ class _EventLog:
                 np.empty(0),
             )
         return tuple(np.concatenate(col) for col in zip(*self._chunks, strict=True))
+
+    def trim(self, t_max: float) -> None:
+        """Drop the events after ``t_max`` (a run cut short ends there)."""
+        t, c, k, f = self.arrays()
+        keep = t <= t_max
+        self._chunks = [(t[keep], c[keep], k[keep], f[keep])]
+        self._n = int(keep.sum())
+        if self.states is not None:
+            self.states = [y for y, kept in zip(self.states, keep, strict=True) if kept]
 
     def __len__(self) -> int:
         return self._n
@@ -365,6 +391,11 @@ class _DirectStepper:
     def take_maxima(self):
         return self.cv.take_maxima()
 
+    @property
+    def failed_in(self) -> str:
+        """Which SUNDIALS call set the last negative flag of :meth:`advance`."""
+        return self.cv.failed_in
+
     def rhs_calls(self) -> int:
         return self.cv.rhs_calls()
 
@@ -542,7 +573,8 @@ def integrate_reference(
                 log.extend_maxima(m_t, m_j, m_f)
                 counters["interpolations"] += m_interp
             if flag < 0:
-                raise failed(RuntimeError(f"CVode returned flag {flag}"))
+                where = getattr(stepper, "failed_in", "CVode")
+                raise failed(RuntimeError(f"{where} returned flag {flag}"))
             counters["steps"] += steps
             t_step_start, y_last_good, t_last_good = t_start, y_start, t_start
             if nc:
@@ -614,6 +646,9 @@ def integrate_reference(
         if samples.last is not None and samples.last[0] > t_last_good:
             # samples were taken past the last completed step: end there instead
             t_last_good, y_last_good = samples.last
+        # events may have been logged beyond that point (the rest of their step): the
+        # partial run ends at t_last_good, so they did not happen in it
+        log.trim(t_last_good)
         samples.flush()
         counters["events"] = len(log)
         counters["rhs_calls"] = stepper.rhs_calls()
@@ -762,7 +797,10 @@ def solve_reference(
         "cvode_atol_velocity": atol_v,
         "cvode_atol_impulse": atol_j,
         "cvode_max_order": case.reference.order,
-        "cvode_nonlinear_solver": _NONLINEAR_SOLVER_TEXT[resolve_nonlinear_solver(case.reference)],
+        "cvode_nonlinear_solver": resolve_nonlinear_solver(case.reference),
+        "cvode_nonlinear_solver_description": _NONLINEAR_SOLVER_TEXT[
+            resolve_nonlinear_solver(case.reference)
+        ],
         "event_open_threshold": atol_z,
         "event_force_maximum_threshold": 100.0 * atol_z,
         "passes": passes,
