@@ -390,8 +390,15 @@ def test_direct_backend_is_bit_identical(case):
             wall=Wall(stiffness=1e8),
             initial=InitialState(velocity=(0.1, 0.3, 0.1, 0.05, 0.1, 0.2) * 2, gap=2e-7),
         ),
+        # at rest inside, the closing speeds are zero in exact arithmetic and flicker at
+        # round-off with Newton: no maxima may come of it (speed hysteresis)
+        Case(
+            chain=Chain.mono(20, D, STEEL),
+            wall=Wall(material=STEEL),
+            initial=InitialState(velocity=0.1, overlap=1e-7, wall_overlap=1e-7),
+        ),
     ],
-    ids=["mono-20", "light-rigid", "heavy-soft-gapped"],
+    ids=["mono-20", "light-rigid", "heavy-soft-gapped", "precompressed"],
 )
 def test_fixed_point_and_newton_agree(case):
     """The default direct backend solves each Adams step by fixed-point iteration; Newton

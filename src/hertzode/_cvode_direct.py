@@ -432,7 +432,7 @@ _CVodeGetDky = types.ExternalFunction(
 
 @numba.njit(cache=True)
 def _locate_maxima(
-    mem_p, dky_p, dky, t0, y0, t1, y1, nc, cand_contact, mass, stiffness, closed, v0, g,
+    mem_p, dky_p, dky, t0, y0, t1, y1, nc, cand_contact, mass, stiffness, closed, armed, v0, g,
     t_limit, m_t, m_j, m_f, m_n,
 ):  # fmt: skip
     """Locate the force maxima of one step on CVODE's interpolant, in time order.
@@ -442,7 +442,7 @@ def _locate_maxima(
     are bit-identical to the scikit-sundae backend's.  Appends the maxima at or before
     ``t_limit`` to the buffers ``m_t`` (s), ``m_j`` (contact) and ``m_f`` (N), counted
     in ``m_n[0]`` (``m_n[1]`` counts the interpolations); returns the CVodeGetDky flag
-    (< 0 on failure).
+    (< 0 on failure).  A maximum logged disarms its contact (``armed``).
     """
     first = m_n[0]
     for c in range(nc):
@@ -469,6 +469,7 @@ def _locate_maxima(
             k -= 1
         m_t[k], m_j[k], m_f[k] = t, j, hertz_force(stiffness[j], dky[1 + 2 * j])
         m_n[0] += 1
+        armed[j] = 0  # logged: the next maximum needs the speed to rise again
     return 0
 
 
@@ -485,10 +486,12 @@ def _advance(
     zbuf,
     sbuf,
     closed,
+    armed,
     velocity0,
     gravity,
     eps_open,
     eps_track,
+    eps_speed,
     cand_contact,
     cand_kind,
     cand_root,
@@ -546,8 +549,10 @@ def _advance(
             zbuf[1],
             sbuf[1],
             closed,
+            armed,
             eps_open,
             eps_track,
+            eps_speed,
             cand_contact,
             cand_kind,
             cand_root,
@@ -562,7 +567,7 @@ def _advance(
                 break
             flag = _locate_maxima(
                 mem_p, dky_p, dky, tbuf[0], y_start, t, y, nc, cand_contact,
-                mass, stiffness, closed, velocity0, gravity, t_limit, m_t, m_j, m_f, m_n,
+                mass, stiffness, closed, armed, velocity0, gravity, t_limit, m_t, m_j, m_f, m_n,
             )  # fmt: skip
             if flag < 0:
                 out[2] = flag

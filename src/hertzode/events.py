@@ -16,7 +16,10 @@ Thresholds
 * A force maximum of a closed contact is where its closing speed goes from positive
   to non-positive; it is reported only if the overlap exceeds ``eps_track``
   (100 times the overlap tolerance), so that the precursor ahead of the wave, whose
-  overlaps are far below the tolerance, yields no maxima.
+  overlaps are far below the tolerance, yields no maxima, and only if the closing speed
+  has risen above ``eps_speed`` (the velocity tolerance) since the contact's last
+  maximum (hysteresis: the contact is *armed*), so that round-off flickering of a speed
+  that is zero in exact arithmetic (a precompressed chain at rest) yields none either.
 """
 
 from __future__ import annotations
@@ -56,8 +59,10 @@ ROOT_SPEED = 2
 
 
 @numba.njit(cache=True)
-def scan_step(z0, s0, z1, s1, closed, eps_open, eps_track, out_contact, out_kind, out_root):
-    """Find the contacts that changed during one step.
+def scan_step(
+    z0, s0, z1, s1, closed, armed, eps_open, eps_track, eps_speed, out_contact, out_kind, out_root
+):
+    """Find the contacts that changed during one step; arm the maxima of the next.
 
     Parameters
     ----------
@@ -67,8 +72,13 @@ def scan_step(z0, s0, z1, s1, closed, eps_open, eps_track, out_contact, out_kind
         The same at the end of the step.
     closed : ndarray of int8, shape (N,)
         Contact modes during the step.
+    armed : ndarray of int8, shape (N,)
+        Whether each contact's closing speed rose above ``eps_speed`` since its last
+        maximum; set here, cleared by whoever logs a maximum.
     eps_open, eps_track : float
         Thresholds, m (module docstring).
+    eps_speed : float
+        Threshold, m/s (module docstring).
     out_contact, out_kind, out_root : ndarray of int64, shape (2 N,)
         Output: contact index, event kind and root function of each candidate.
 
@@ -86,7 +96,7 @@ def scan_step(z0, s0, z1, s1, closed, eps_open, eps_track, out_contact, out_kind
                 out_kind[c] = OPEN
                 out_root[c] = ROOT_OVERLAP if z0[j] > 0.0 else ROOT_OVERLAP_SHIFTED
                 c += 1
-            if s0[j] > 0.0 and s1[j] <= 0.0 and max(z0[j], z1[j]) > eps_track:
+            if armed[j] and s0[j] > 0.0 and s1[j] <= 0.0 and max(z0[j], z1[j]) > eps_track:
                 out_contact[c] = j
                 out_kind[c] = FORCE_MAXIMUM
                 out_root[c] = ROOT_SPEED
@@ -96,6 +106,8 @@ def scan_step(z0, s0, z1, s1, closed, eps_open, eps_track, out_contact, out_kind
             out_kind[c] = CLOSE
             out_root[c] = ROOT_OVERLAP
             c += 1
+        if s1[j] > eps_speed:
+            armed[j] = 1
     return c
 
 
@@ -109,10 +121,12 @@ class Scan(NamedTuple):
     z: np.ndarray  #: (2, N) overlaps at the start and end of the step, m
     s: np.ndarray  #: (2, N) closing speeds at the start and end of the step, m/s
     closed: np.ndarray  #: (N,) contact modes
+    armed: np.ndarray  #: (N,) int8: maxima armed (see :func:`scan_step`)
     velocity0: np.ndarray  #: (N,) initial velocities, m/s
     gravity: float  #: m/s^2
     eps_open: float  #: m
     eps_track: float  #: m
+    eps_speed: float  #: m/s
     contact: np.ndarray  #: (2 N,) candidates found: contact index
     kind: np.ndarray  #: (2 N,) candidates found: event kind
     root: np.ndarray  #: (2 N,) candidates found: root function
@@ -125,8 +139,10 @@ class Scan(NamedTuple):
             self.z[1],
             self.s[1],
             self.closed,
+            self.armed,
             self.eps_open,
             self.eps_track,
+            self.eps_speed,
             self.contact,
             self.kind,
             self.root,

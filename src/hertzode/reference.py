@@ -459,6 +459,7 @@ def integrate_reference(
     atol[2::2] = atol_v
     eps_open = atol_z
     eps_track = 100.0 * atol_z
+    eps_speed = atol_v
 
     mass, stiffness, v0, g = system.mass, system.stiffness, system.velocity0, system.gravity
     counters = {"steps": 0, "rhs_calls": 0, "restarts": 0, "interpolations": 0}
@@ -514,10 +515,12 @@ def integrate_reference(
         z=np.empty((2, n)),
         s=np.empty((2, n)),
         closed=closed,
+        armed=np.zeros(n, dtype=np.int8),
         velocity0=v0,
         gravity=g,
         eps_open=eps_open,
         eps_track=eps_track,
+        eps_speed=eps_speed,
         contact=np.empty(2 * n, dtype=np.int64),
         kind=np.empty(2 * n, dtype=np.int64),
         root=np.empty(2 * n, dtype=np.int64),
@@ -530,6 +533,7 @@ def integrate_reference(
     )
     zbuf[0] = y[1::2]
     closing_speeds(0.0, y, v0, g, sbuf[0])
+    scan.armed[:] = sbuf[0] > eps_speed
 
     def value_and_slope(t: float, yy: np.ndarray, j: int, which: int) -> tuple[float, float]:
         """A root function of contact j and its time derivative at state yy."""
@@ -600,6 +604,7 @@ def integrate_reference(
                 for tr, kind, j, ye in roots:
                     if kind == ev.FORCE_MAXIMUM and tr <= t_switch:
                         log.add(tr, j, kind, hertz_force(stiffness[j], ye[1 + 2 * j]), ye)
+                        scan.armed[j] = 0
                 if terminal:
                     emit_samples_until(t_switch, interp)
                     y_sw = interp(t_switch)
@@ -803,6 +808,7 @@ def solve_reference(
         ],
         "event_open_threshold": atol_z,
         "event_force_maximum_threshold": 100.0 * atol_z,
+        "event_force_maximum_speed_threshold": atol_v,
         "passes": passes,
         "complete": int(complete),
         "case_json": case_to_json(case),
