@@ -28,7 +28,7 @@ DT = 1e-8
 STEPS = 100_000
 
 
-def time_verlet(n: int, repeats: int = 3) -> float:
+def time_verlet(n: int, repeats: int = 7) -> float:
     case = Case(
         chain=Chain.mono(n, 5e-3, STEEL),
         wall=Wall(material=STEEL),
@@ -69,8 +69,9 @@ run {steps}
 """
 
 
-def time_lammps(n: int) -> tuple[float, float] | None:
-    """(loop time, whole process) of LAMMPS, s; None without ``lmp``."""
+def time_lammps(n: int, repeats: int = 3) -> tuple[float, float] | None:
+    """Best (loop time, whole process) of LAMMPS over ``repeats`` runs, s; None without
+    ``lmp``.  The loop time is LAMMPS's own "Loop time" line (required)."""
     lmp = shutil.which("lmp")
     if lmp is None:
         return None
@@ -79,23 +80,27 @@ def time_lammps(n: int) -> tuple[float, float] | None:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "in.chain"
         path.write_text(text)
-        t = time.perf_counter()
-        done = subprocess.run(
-            [lmp, "-in", str(path), "-log", "none"],
-            cwd=tmp,
-            check=False,
-            capture_output=True,
-            text=True,
-        )
-        whole = time.perf_counter() - t
-        if done.returncode != 0:
-            return None
-        m = re.search(r"Loop time of ([0-9.eE+-]+)", done.stdout)
-        return (float(m.group(1)) if m else whole), whole
+        best_loop = best_whole = float("inf")
+        for _ in range(repeats):
+            t = time.perf_counter()
+            done = subprocess.run(
+                [lmp, "-in", str(path), "-log", "none"],
+                cwd=tmp,
+                check=False,
+                capture_output=True,
+                text=True,
+            )
+            whole = time.perf_counter() - t
+            m = re.search(r"Loop time of ([0-9.eE+-]+)", done.stdout)
+            if done.returncode != 0 or m is None:
+                return None
+            best_loop = min(best_loop, float(m.group(1)))
+            best_whole = min(best_whole, whole)
+        return best_loop, best_whole
 
 
 def main() -> None:
-    print(f"velocity Verlet, dt = {DT:g} s, {STEPS} steps (hertzode: best of 3)")
+    print(f"velocity Verlet, dt = {DT:g} s, {STEPS} steps (best of 7 hertzode, 3 LAMMPS runs)")
     print(
         f"{'N':>6} {'hertzode [s]':>13} {'ns/grain/step':>14} {'LAMMPS loop [s]':>16} "
         f"{'LAMMPS whole [s]':>17} {'ratio':>7}"
