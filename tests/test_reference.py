@@ -155,13 +155,24 @@ def test_energy_and_momentum_impulse_balance(name):
 
 
 # ------------------------------------------------------------- tolerance convergence
-def test_rtol_1e12_and_1e13_agree_on_20_grains():
-    v = {}
-    for rtol in (1e-12, 1e-13):
-        ds = one_pass(mono(20, reference=ReferenceOptions(rtol=rtol)))
-        v[rtol] = ds.final_velocity.values
+@pytest.mark.parametrize("n", [20, 100])
+def test_rtol_is_the_global_error(n):
+    """``rtol`` is a target for the global error of the final velocities: at rtol 1e-6,
+    1e-8 and 1e-10 the error against a run at the CVODE floor with another solver
+    configuration (Newton, order 12) must lie within 5 x rtol v0 (measured: 0.4 to
+    2.4 x rtol), and must shrink as rtol does.  The default (1e-12) must be within
+    5e-12 v0 (measured 5.7e-13 at 20 grains, 2e-12 at 100)."""
+    ref = one_pass(
+        mono(n, reference=ReferenceOptions(rtol=1e-13, nonlinear_solver="newton", max_order=12))
+    ).final_velocity.values
+    errors = []
+    for rtol in (1e-6, 1e-8, 1e-10, 1e-12):
+        ds = one_pass(mono(n, reference=ReferenceOptions(rtol=rtol)))
         assert ds.attrs["collision_ended"] == 1
-    assert np.max(np.abs(v[1e-12] - v[1e-13])) / V0 < 1e-10
+        err = np.max(np.abs(ds.final_velocity.values - ref)) / V0
+        assert err < 5 * rtol, (rtol, err)
+        errors.append(err)
+    assert errors == sorted(errors, reverse=True), errors
 
 
 # ------------------------------------------------------------- independent integrator

@@ -71,7 +71,9 @@ def test_compare_reports_injected_errors(ref):
 
 def test_compare_interpolates_other_grids(ref):
     """On another sample grid the other run is interpolated linearly onto the reference's."""
-    other = ref.interp(time=np.linspace(0, float(ref["time"][-1]), 4001))
+    # 3997 points: no point of the reference's 401 falls on the other grid (with 4001,
+    # every tenth would, and the error would be round-off or exactly zero)
+    other = ref.interp(time=np.linspace(0, float(ref["time"][-1]), 3997))
     r = compare(ref, other)
     assert r.attrs["wall_force_interpolated"] == 1
     # linear interpolation of a 10x finer grid: error <= h^2 max|F''| / 8 with

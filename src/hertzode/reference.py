@@ -77,10 +77,11 @@ class RunInterrupted(Exception):
 
 
 #: hertzode's tolerances are targets for the *global* error; CVODE's are local and are
-#: measured in a weighted RMS norm.  On these chains the global error of CVODE's Adams
-#: method is measured at 200-1500 times its local ``rtol`` (README, "Accuracy"), so
-#: CVODE is handed hertzode's tolerances times this factor.
-CVODE_SAFETY = 1e-2
+#: measured in a weighted RMS norm.  On these chains the global error of the final
+#: velocities (fixed point, order 8) is measured at 400-2400 times CVODE's local
+#: ``rtol`` (README, "Tolerances"), so CVODE is handed hertzode's tolerances times this
+#: factor: the achieved error is then within a few times ``rtol``.
+CVODE_SAFETY = 1e-3
 #: The RMS norm averages over all 2 N + 1 state components while only the few contacts
 #: carrying a wave have errors: the error allowed to those grows as sqrt(2 N + 1).
 #: Measured at rtol 1e-12 without this: 1.8e-11 v0 (N = 20), 5.8e-11 (100), 1.9e-10 (400).
