@@ -1,12 +1,13 @@
 """Property tests: conservation laws and the end of the collision on random short chains.
 
-Tolerances.  The reference integrator hands CVODE ``1e-2 * rtol`` (CVODE_SAFETY) and its
-global error is measured at ~1e-11 relative at the default rtol = 1e-12.  Energy and
+Tolerances.  The reference integrator hands CVODE ``1e-3 * rtol`` (CVODE_SAFETY) and its
+global error is measured at ~1e-12 relative at the default rtol = 1e-12.  Energy and
 momentum are not built into the method, so their drift is of the size of that error;
 every check below allows 1e-9 (relative to the initial energy, the initial momentum or
-the largest initial speed): a hundred times the expected error, so the tests do not
-flake, yet ten thousand times below what a lost event or a step across the z^(3/2)
-kink costs (1e-5 and worse at these tolerances).
+the largest initial speed): far above the expected error, so the tests do not flake
+on random chains (whose errors reached 6e-11 in robustness runs), yet ten thousand times
+below what a lost event or a step across the z^(3/2) kink costs (1e-5 and worse at these
+tolerances).
 
 Set HERTZODE_HYPOTHESIS_EXAMPLES to run more examples (default 25).
 """
