@@ -194,6 +194,36 @@ def reference_velocities(n: int) -> np.ndarray:
     return reference_run(n)[0]
 
 
+def make_row(n, method, restarts, rtol, seconds, rhs_calls, error, **extra) -> dict:
+    """One row of the work-precision table (printed as it is made)."""
+    row = dict(N=n, method=method, restarts=restarts, rtol=rtol, seconds=seconds)
+    row.update(rhs_calls=rhs_calls, error=error, **extra)
+    print_row(row)
+    return row
+
+
+def measure_scipy(n, method, rtol, restart, t_end, v_ref, repeat) -> dict:
+    """One scipy row: best of ``repeat`` for runs under 1 s, in a subprocess with a time
+    limit for long chains; failures are recorded, not raised."""
+    extra = {}
+    try:
+        if n >= BIG_N:
+            got = scipy_run_limited(n, method, rtol, restart, t_end)
+            if got is None:
+                raise TimeoutError(f"not finished in {BIG_LIMIT:.0f} s")
+            sec, v, calls = got
+        else:
+            sec, v, calls = scipy_run(n, method, rtol, restart, t_end, 1)
+            if sec < 1.0 and repeat > 1:  # short: best of `repeat`, as hertzode
+                sec = min(sec, scipy_run(n, method, rtol, restart, t_end, repeat - 1)[0])
+        err = float(np.abs(v - v_ref).max() / V0)
+    except Exception as exc:  # record, do not stop the table
+        print(f"  {method} rtol {rtol}: {exc}", file=sys.stderr)
+        sec = float("inf") if isinstance(exc, TimeoutError) else float("nan")
+        calls, err, extra = 0, float("nan"), {"note": str(exc)}
+    return make_row(n, f"scipy/{method}", restart, rtol, sec, calls, err, **extra)
+
+
 def work_precision(
     sizes, rtols, scipy_rtols, methods, repeat, budget, configs=CONFIGS, restarts=(False, True)
 ):
@@ -204,78 +234,15 @@ def work_precision(
         for config in configs:
             for rtol in rtols:
                 sec, v, calls, _ = hertzode_run(n, rtol, config, repeat, configs)
-                rows.append(
-                    dict(
-                        N=n,
-                        method=config,
-                        restarts=True,
-                        rtol=rtol,
-                        seconds=sec,
-                        rhs_calls=calls,
-                        error=float(np.abs(v - v_ref).max() / V0),
-                    )
-                )
-                print_row(rows[-1])
+                err = float(np.abs(v - v_ref).max() / V0)
+                rows.append(make_row(n, config, True, rtol, sec, calls, err))
         for method in methods:
             for restart in restarts:
-                over = False
                 for rtol in scipy_rtols:
-                    if over:
-                        print(f"  {method} rtol {rtol}: skipped (previous run > {budget} s)")
-                        continue
-                    if n >= BIG_N:
-                        got = scipy_run_limited(n, method, rtol, restart, t_end)
-                        if got is None:
-                            print(f"  {method} rtol {rtol}: not finished in {BIG_LIMIT:.0f} s")
-                            rows.append(
-                                dict(
-                                    N=n,
-                                    method=f"scipy/{method}",
-                                    restarts=restart,
-                                    rtol=rtol,
-                                    seconds=float("inf"),
-                                    rhs_calls=0,
-                                    error=float("nan"),
-                                    note=f"not finished in {BIG_LIMIT:.0f} s",
-                                )
-                            )
-                            continue
-                        sec, v, calls = got
-                        rows.append(
-                            dict(
-                                N=n,
-                                method=f"scipy/{method}",
-                                restarts=restart,
-                                rtol=rtol,
-                                seconds=sec,
-                                rhs_calls=calls,
-                                error=float(np.abs(v - v_ref).max() / V0),
-                            )
-                        )
-                        print_row(rows[-1])
-                        continue
-                    try:
-                        sec, v, calls = scipy_run(n, method, rtol, restart, t_end, 1)
-                        if sec < 1.0 and repeat > 1:  # short: best of `repeat`, as hertzode
-                            again = scipy_run(n, method, rtol, restart, t_end, repeat - 1)
-                            sec = min(sec, again[0])
-                        err = float(np.abs(v - v_ref).max() / V0)
-                    except Exception as exc:  # record, do not stop the table
-                        sec, calls, err = float("nan"), 0, float("nan")
-                        print(f"  {method} rtol {rtol}: failed: {exc}", file=sys.stderr)
-                    over = sec > budget
-                    rows.append(
-                        dict(
-                            N=n,
-                            method=f"scipy/{method}",
-                            restarts=restart,
-                            rtol=rtol,
-                            seconds=sec,
-                            rhs_calls=calls,
-                            error=err,
-                        )
-                    )
-                    print_row(rows[-1])
+                    rows.append(measure_scipy(n, method, rtol, restart, t_end, v_ref, repeat))
+                    if rows[-1]["seconds"] > budget:  # slow: no tighter tolerances
+                        print(f"  {method}: tighter tolerances skipped (last run > {budget} s)")
+                        break
     return rows
 
 
@@ -480,15 +447,7 @@ def big_run(n: int) -> dict:
     v_ref = reference_velocities(n)
     err = float(np.abs(np.array(d.pop("final_velocity")) - v_ref).max() / V0)
     d.update(whole=whole, error=err)
-    d["row"] = dict(
-        N=n,
-        method="hertzode",
-        restarts=True,
-        rtol=1e-12,
-        seconds=d["seconds"],
-        rhs_calls=d["rhs_calls"],
-        error=err,
-    )
+    d["row"] = make_row(n, "hertzode", True, 1e-12, d["seconds"], d["rhs_calls"], err)
     return d
 
 
@@ -531,7 +490,6 @@ def main() -> None:
         )
         big = big_run(2000)
         rows.append(big["row"])
-        print_row(big["row"])
     summ = summary(rows)
     print("\nC-to-Python crossing per right-hand-side call (same CVODE solve, Python vs C rhs)")
     print(
