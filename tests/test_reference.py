@@ -459,7 +459,7 @@ def test_maxima_located_in_compiled_code_match_the_python_driver(monkeypatch):
         case.replace(output=OutputOptions(times=(0.0,), event_states=True))
     )
     monkeypatch.setattr(direct.DirectCVODE, "MAXIMA_BUFFER", 20)
-    monkeypatch.setattr(reference._EventLog, "CHUNK", 3)  # and the event log packs often
+    monkeypatch.setattr(reference._EventLog, "CAPACITY", 1)  # and the event log grows often
     small = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
     n_max = int((plain["event_kind"].values == FORCE_MAXIMUM).sum())
     assert n_max > 50  # many more maxima than the forced buffer holds

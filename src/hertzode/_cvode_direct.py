@@ -265,6 +265,7 @@ class DirectCVODE:
         self._check(lib["CVodeSetMaxNumSteps"](self.mem, 100_000), "CVodeSetMaxNumSteps")
         self._check(lib["CVodeSetMaxOrd"](self.mem, int(max_order)), "CVodeSetMaxOrd")
         self._tret = _real()
+        self.failed_in = "CVode"  #: the SUNDIALS call behind a negative flag of advance()
         self._calls_before = 0
         self._tbuf = np.zeros(2)
         self._out = np.zeros(4, dtype=np.int64)

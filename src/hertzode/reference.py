@@ -123,87 +123,55 @@ def tolerances(system: System, options: ReferenceOptions) -> tuple[float, float,
 
 
 class _EventLog:
-    """The events of a run, kept compactly (25 bytes each) in numpy chunks.
+    """The events of a run in growable numpy arrays (25 bytes an event).
 
-    Events found by the Python driver go to short lists, maxima located in compiled code
-    arrive as (often small) arrays; both are gathered, in order, into one chunk of
-    arrays every ``CHUNK`` events.
+    The Python driver adds events one by one; maxima located in compiled code arrive as
+    arrays.  Capacity doubles when full.
     """
 
-    CHUNK = 4096
+    CAPACITY = 256  #: initial capacity, events
 
     def __init__(self, keep_states: bool) -> None:
-        self._lists: tuple[list, list, list, list] = ([], [], [], [])
-        self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        self._n_pending = 0
-        self._chunks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        cap = self.CAPACITY
+        self._cols = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int8), np.empty(cap))
         self._n = 0
         self.states: list[np.ndarray] | None = [] if keep_states else None
 
+    def _room(self, k: int) -> None:
+        cap = self._cols[0].size
+        if self._n + k > cap:
+            cap = max(2 * cap, self._n + k)
+            self._cols = tuple(np.resize(col, cap) for col in self._cols)
+
     def add(self, t: float, contact: int, kind: int, force: float, y: np.ndarray) -> None:
-        for lst, v in zip(self._lists, (t, contact, kind, force), strict=True):
-            lst.append(v)
+        self._room(1)
+        for col, v in zip(self._cols, (t, contact, kind, force), strict=True):
+            col[self._n] = v
         self._n += 1
-        self._n_pending += 1
         if self.states is not None:
             self.states.append(y.copy())
-        if self._n_pending >= self.CHUNK:
-            self._pack()
 
     def extend_maxima(self, t: np.ndarray, contact: np.ndarray, force: np.ndarray) -> None:
         """Force maxima located in compiled code (no states are kept for them)."""
-        if t.size:
-            self._lists_to_pending()
-            kind = np.full(t.size, ev.FORCE_MAXIMUM, dtype=np.int8)
-            self._pending.append((t, contact.astype(np.int64), kind, force))
-            self._n += t.size
-            self._n_pending += t.size
-            if self._n_pending >= self.CHUNK:
-                self._pack()
-
-    def _lists_to_pending(self) -> None:
-        t, c, k, f = self._lists
-        if t:
-            self._pending.append(
-                (
-                    np.array(t, dtype=np.float64),
-                    np.array(c, dtype=np.int64),
-                    np.array(k, dtype=np.int8),
-                    np.array(f, dtype=np.float64),
-                )
-            )
-            for lst in self._lists:
-                lst.clear()
-
-    def _pack(self) -> None:
-        self._lists_to_pending()
-        if self._pending:
-            self._chunks.append(
-                tuple(np.concatenate(col) for col in zip(*self._pending, strict=True))
-            )
-            self._pending.clear()
-            self._n_pending = 0
+        k = t.size
+        self._room(k)
+        for col, v in zip(self._cols, (t, contact, ev.FORCE_MAXIMUM, force), strict=True):
+            col[self._n : self._n + k] = v
+        self._n += k
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Times (s), contacts, kinds (int8) and forces (N) of all events, in order."""
-        self._pack()
-        if not self._chunks:
-            return (
-                np.empty(0),
-                np.empty(0, dtype=np.int64),
-                np.empty(0, dtype=np.int8),
-                np.empty(0),
-            )
-        return tuple(np.concatenate(col) for col in zip(*self._chunks, strict=True))
+        return tuple(col[: self._n].copy() for col in self._cols)
 
     def trim(self, t_max: float) -> None:
         """Drop the events after ``t_max`` (a run cut short ends there)."""
-        t, c, k, f = self.arrays()
-        keep = t <= t_max
-        self._chunks = [(t[keep], c[keep], k[keep], f[keep])]
-        self._n = int(keep.sum())
+        keep = self._cols[0][: self._n] <= t_max
+        kept = int(keep.sum())
+        for col in self._cols:
+            col[:kept] = col[: self._n][keep]
         if self.states is not None:
-            self.states = [y for y, kept in zip(self.states, keep, strict=True) if kept]
+            self.states = [y for y, k in zip(self.states, keep, strict=True) if k]
+        self._n = kept
 
     def __len__(self) -> int:
         return self._n
@@ -330,6 +298,9 @@ class _SundaeStepper:
 
     def interp(self, t: float) -> np.ndarray:
         return self._check(self.solver.step(t, method="normal")).y
+
+    #: the SUNDIALS call behind a negative flag of :meth:`advance`
+    failed_in = "CVode"
 
     def locate_maxima_here(self, enabled: bool, t_limit: float = math.inf) -> bool:
         """Force maxima are always located by the Python driver here: False."""
@@ -578,8 +549,7 @@ def integrate_reference(
                 log.extend_maxima(m_t, m_j, m_f)
                 counters["interpolations"] += m_interp
             if flag < 0:
-                where = getattr(stepper, "failed_in", "CVode")
-                raise failed(RuntimeError(f"{where} returned flag {flag}"))
+                raise failed(RuntimeError(f"{stepper.failed_in} returned flag {flag}"))
             counters["steps"] += steps
             t_step_start, y_last_good, t_last_good = t_start, y_start, t_start
             if nc:
@@ -794,6 +764,7 @@ def solve_reference(
         raw, complete = stop.result, False
     raw.solve_seconds += first_seconds
     cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, case.reference)
+    solver = resolve_nonlinear_solver(case.reference)
     attrs = {
         "rtol": case.reference.rtol,
         "cvode_method": case.reference.method,
@@ -803,10 +774,8 @@ def solve_reference(
         "cvode_atol_velocity": atol_v,
         "cvode_atol_impulse": atol_j,
         "cvode_max_order": case.reference.order,
-        "cvode_nonlinear_solver": resolve_nonlinear_solver(case.reference),
-        "cvode_nonlinear_solver_description": _NONLINEAR_SOLVER_TEXT[
-            resolve_nonlinear_solver(case.reference)
-        ],
+        "cvode_nonlinear_solver": solver,
+        "cvode_nonlinear_solver_description": _NONLINEAR_SOLVER_TEXT[solver],
         "event_open_threshold": atol_z,
         "event_force_maximum_threshold": 100.0 * atol_z,
         "event_force_maximum_speed_threshold": atol_v,
