@@ -32,8 +32,10 @@ What is measured
   difference per right-hand-side call is the cost of crossing from C into Python, and
   its share of the scikit-sundae time is printed.
 * Summary: for each N, the fastest run of each method family reaching 1e-10 v0 and the
-  ratio to hertzode's; and the best error scipy reaches in the time hertzode needs for
-  1e-12 v0.  scipy rows slower than ``--budget`` seconds stop that method's sweep of
+  ratio to hertzode's; the same ratio with each method's time at exactly 1e-10 v0,
+  interpolated log-log between the two runs of its sweep that bracket it (tolerance grids
+  are a decade or half a decade apart, so the first figure depends on where the grid
+  falls); and the best error scipy reaches in the time hertzode needs for 1e-12 v0.  scipy rows slower than ``--budget`` seconds stop that method's sweep of
   tighter tolerances (noted in the table).
 * Cost per step against N: the default settings on chains of 50 to 3200 grains over a
   fixed simulated time, fitted as time ~ N^p over all sizes and from N = 400 on.
@@ -246,6 +248,40 @@ def work_precision(
     return rows
 
 
+def time_at(curve: list[dict], tol: float) -> float | None:
+    """Seconds one method needs for an error of exactly ``tol``, interpolated log-log
+    between the two runs of its sweep that bracket ``tol`` (None if none do).
+
+    ``curve`` is one method's rows (one configuration, with or without restarts) in the
+    order of its tolerance sweep.  The runs are ordered by error; the first pair with
+    errors on both sides of ``tol`` is used, as in a work-precision diagram.
+    """
+    pts = sorted(
+        (r["error"], r["seconds"])
+        for r in curve
+        if np.isfinite(r["error"]) and np.isfinite(r["seconds"]) and r["error"] > 0
+    )
+    for (e_lo, s_lo), (e_hi, s_hi) in zip(pts[:-1], pts[1:], strict=True):
+        if e_lo <= tol <= e_hi:
+            if e_hi == e_lo:
+                return min(s_lo, s_hi)
+            w = np.log(tol / e_lo) / np.log(e_hi / e_lo)
+            return float(np.exp((1 - w) * np.log(s_lo) + w * np.log(s_hi)))
+    return None
+
+
+def interpolated(mine: list[dict], prefix: str, tol: float) -> tuple[str, float] | None:
+    """The method of family ``prefix`` with the smallest interpolated time at ``tol``."""
+    best = None
+    for key in sorted({(r["method"], r["restarts"]) for r in mine if r["method"].startswith(prefix)}):
+        curve = [r for r in mine if (r["method"], r["restarts"]) == key]
+        sec = time_at(curve, tol)
+        if sec is not None and (best is None or sec < best[1]):
+            label = key[0] + (" with restarts" if key[1] and prefix == "scipy" else "")
+            best = (label, sec)
+    return best
+
+
 def summary(rows):
     """Equal-accuracy ratios and the crossing cost, per N, from the table's rows."""
     out = {}
@@ -264,6 +300,9 @@ def summary(rows):
             "ratio_1e-10": (s10["seconds"] / h10["seconds"]) if h10 and s10 else None,
             "hertzode_1e-12": h12,
         }
+        hi, si = interpolated(mine, "hertzode", 1e-10), interpolated(mine, "scipy", 1e-10)
+        res["interpolated_1e-10"] = {"hertzode": hi, "scipy": si}
+        res["interpolated_ratio_1e-10"] = si[1] / hi[1] if hi and si else None
         if h12:
             limit = h12["seconds"]
             within = [r for r in mine if r["method"].startswith("scipy") and r["seconds"] <= limit]
@@ -280,6 +319,12 @@ def summary(rows):
             )
         else:
             print("  1e-10 v0: not reached by one of the two")
+        if hi and si:
+            print(
+                f"  1e-10 v0 interpolated on each method's curve: hertzode {hi[1]:.4f} s "
+                f"({hi[0]}), fastest scipy {si[0]} {si[1]:.4f} s: ratio "
+                f"{res['interpolated_ratio_1e-10']:.2f}"
+            )
         if h12:
             best = res["scipy_best_error_in_that_time"]
             print(
@@ -470,8 +515,8 @@ def main() -> None:
         print(json.dumps(dict(seconds=sec, v=v.tolist(), calls=calls)))
         return None
     sizes = [20] if args.quick else [20, 200]
-    rtols = [1e-8, 1e-10, 1e-11, 1e-12, 1e-13]
-    scipy_rtols = [1e-10, 1e-12, 1e-13] if args.quick else [1e-8, 1e-10, 1e-12, 1e-13]
+    rtols = [1e-8, 1e-10, 3e-11, 1e-11, 1e-12, 1e-13]
+    scipy_rtols = [1e-10, 1e-12, 1e-13] if args.quick else [1e-8, 1e-10, 1e-12, 3e-13, 1e-13]
     methods = ["DOP853", "LSODA", "Radau"]
     print("work-precision (final-velocity error over v0 against hertzode at rtol 1e-13,")
     print("Newton, order 12)")

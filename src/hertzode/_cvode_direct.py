@@ -309,7 +309,7 @@ class DirectCVODE:
         self.y_view[:] = y0
         self._check(self.lib["CVodeReInit"](self.mem, t0, self.y), "CVodeReInit")
 
-    def advance(self, t_start, t_out, t_stop, max_steps, scan):
+    def advance(self, t_start, t_out, t_stop, max_steps, drift_limit, scan):
         """Steps in compiled code (see :func:`_advance`) with the scan buffers ``scan``
         (:class:`hertzode.events.Scan`).
 
@@ -325,6 +325,7 @@ class DirectCVODE:
             t_out,
             t_stop,
             max_steps,
+            drift_limit,
             *scan,
             self._out,
             np.uint64(self.dky),
@@ -484,6 +485,7 @@ def _advance(
     t_out,
     t_stop,
     max_steps,
+    drift_limit,
     zbuf,
     sbuf,
     closed,
@@ -510,11 +512,13 @@ def _advance(
     """CVODE steps without leaving compiled code, until something needs Python.
 
     Takes one-step CVode calls until a contact candidate appears in a step
-    (:func:`hertzode.events.scan_step`), the step ends at or past ``t_stop``, or
-    ``max_steps`` were taken.  With ``m_n[2] = 1``, steps whose only candidates are
-    force maxima do not return: the maxima are located here (:func:`_locate_maxima`,
-    those after ``t_limit`` dropped) into the buffers ``m_t``, ``m_j``, ``m_f`` (count
-    ``m_n[0]``), and the loop returns when another step could overflow them.
+    (:func:`hertzode.events.scan_step`), the step ends at or past ``t_stop``, a
+    velocity component of the state exceeds ``drift_limit`` in size (m/s; ``inf``
+    turns the test off), or ``max_steps`` were taken.  With ``m_n[2] = 1``, steps
+    whose only candidates are force maxima do not return: the maxima are located here
+    (:func:`_locate_maxima`, those after ``t_limit`` dropped) into the buffers ``m_t``,
+    ``m_j``, ``m_f`` (count ``m_n[0]``), and the loop returns when another step could
+    overflow them.
 
     On return ``y`` (CVODE's own vector) is the state at ``tbuf[1]``, ``y_start``
     the state at ``tbuf[0]`` (the start of the last step), and ``zbuf``/``sbuf`` hold
@@ -578,6 +582,12 @@ def _advance(
                 break  # the driver empties the buffers (and moves the step on)
         if t >= t_stop:
             break
+        if drift_limit < np.inf:
+            drift = 0.0
+            for j in range(n):
+                drift = max(drift, abs(y[2 + 2 * j]))
+            if drift > drift_limit:
+                break
         zbuf[0, :] = zbuf[1]
         sbuf[0, :] = sbuf[1]
     out[0] = steps

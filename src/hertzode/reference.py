@@ -242,8 +242,10 @@ class _SundaeStepper:
 
     def __init__(self, system: System, options: ReferenceOptions, rtol, atol) -> None:
         self.closed = initial_closed(system)
+        #: the velocity anchor the state is measured from (see :func:`integrate_reference`)
+        self.velocity0 = system.velocity0.copy()
         self._calls = 0
-        mass, stiffness, v0, g = system.mass, system.stiffness, system.velocity0, system.gravity
+        mass, stiffness, v0, g = system.mass, system.stiffness, self.velocity0, system.gravity
         closed = self.closed
 
         def rhsfn(t, y, yp):
@@ -271,8 +273,9 @@ class _SundaeStepper:
         self._check(self.solver.init_step(t, y))
         self._t, self._y = float(t), np.array(y, dtype=np.float64)
 
-    def advance(self, t_start, t_out, t_stop, max_steps, scan: ev.Scan):
-        """One-step CVODE calls until a candidate, ``t_stop`` or ``max_steps``.
+    def advance(self, t_start, t_out, t_stop, max_steps, drift_limit, scan: ev.Scan):
+        """One-step CVODE calls until a candidate, ``t_stop``, a velocity component
+        larger than ``drift_limit`` or ``max_steps``.
 
         The Python twin of :meth:`hertzode._cvode_direct.DirectCVODE.advance`; same
         arguments, same return value (steps, candidates, flag, start of the last step,
@@ -290,7 +293,7 @@ class _SundaeStepper:
             scan.z[1] = r.y[1::2]
             closing_speeds(self._t, r.y, scan.velocity0, scan.gravity, scan.s[1])
             nc = scan.run()
-            if nc or self._t >= t_stop:
+            if nc or self._t >= t_stop or np.abs(r.y[2::2]).max() > drift_limit:
                 break
             scan.z[0] = scan.z[1]
             scan.s[0] = scan.s[1]
@@ -333,6 +336,8 @@ class _DirectStepper:
             ]
         )
         self.closed = self.params[1 + 2 * n : 1 + 3 * n]
+        #: the velocity anchor the right-hand side reads (a view into ``params``)
+        self.velocity0 = self.params[1 + 3 * n : 1 + 4 * n]
         self.cv = DirectCVODE(
             self.params,
             system.n_state,
@@ -433,8 +438,10 @@ def integrate_reference(
     eps_track = 100.0 * atol_z
     eps_speed = atol_v
 
-    mass, stiffness, v0, g = system.mass, system.stiffness, system.velocity0, system.gravity
+    mass, stiffness, g = system.mass, system.stiffness, system.gravity
     counters = {"steps": 0, "rhs_calls": 0, "restarts": 0, "interpolations": 0}
+    if g > 0.0:
+        counters["reanchors"] = 0
     backend = resolve_backend(options.backend)
     if backend == "direct":
         stepper = _DirectStepper(system, options, cvode_rtol, atol)
@@ -446,12 +453,23 @@ def integrate_reference(
     else:
         stepper = _SundaeStepper(system, options, cvode_rtol, atol)
     closed = stepper.closed  # writing a mode here switches it in the right-hand side
+    # The velocity state is measured from the anchor v0 - g t (grains that no contact has
+    # touched keep it exactly).  Under gravity the wall's impulses make that difference
+    # grow as g t while the velocities stay small, and CVODE's relative tolerance, which
+    # weighs |y|, would let the velocity errors grow with it.  So under gravity the
+    # anchor moves to the current velocities at every restart (``reanchor``); states
+    # leave this function measured from the system's own anchor (``to_user``).
+    v0 = stepper.velocity0  # writing here changes the anchor the right-hand side uses
+    # Under gravity the steppers also stop at the first step after which a velocity has
+    # drifted more than `drift_limit` from the anchor (then |y| would loosen CVODE's
+    # relative tolerance on it), and the driver restarts there with the anchor moved.
+    drift_limit = system.v_ref if g > 0.0 else math.inf
 
     # A run without a natural end must stop somewhere: far beyond any collision.  The
     # same far target is handed to every CVODE step (it sets CVODE's first step after
     # each restart), so that a given end time changes nothing but where the run stops.
     gaps = -np.minimum(system.overlap0, 0.0).sum()
-    slowest = np.abs(v0).min()
+    slowest = np.abs(system.velocity0).min()
     t_cap = 1e4 * (n + 10) * max(system.time_scale, system.wall_length_scale / system.v_ref)
     t_cap += 100.0 * gaps / slowest
     if end_time is not None:
@@ -478,6 +496,26 @@ def integrate_reference(
             return stepper.interp(t)
         except RuntimeError as err:
             raise failed(err) from err
+
+    def to_user(yy: np.ndarray) -> np.ndarray:
+        """A state measured from the system's own velocity anchor."""
+        if g == 0.0:
+            return yy
+        out = np.array(yy, dtype=np.float64)
+        out[2::2] += v0 - system.velocity0
+        return out
+
+    def reanchor(yy: np.ndarray) -> np.ndarray:
+        """Move the anchor onto the velocities of ``yy`` (under gravity only)."""
+        if g == 0.0:
+            return yy
+        v0[:] += yy[2::2]
+        out = np.array(yy, dtype=np.float64)
+        out[2::2] = 0.0
+        return out
+
+    def interp_user(t: float) -> np.ndarray:
+        return to_user(interp(t))
 
     wall_clock = _time.perf_counter()
     y = initial_state(system)
@@ -540,7 +578,7 @@ def integrate_reference(
             t_stop = min(samples.next_time(), math.inf if end_time is None else end_time)
             try:
                 steps, nc, flag, t_start, t_now, y_start, y_new = stepper.advance(
-                    t_step_start, t_cap, t_stop, 20_000, scan
+                    t_step_start, t_cap, t_stop, 20_000, drift_limit, scan
                 )
             except RuntimeError as err:
                 raise failed(err) from err
@@ -551,12 +589,13 @@ def integrate_reference(
             if flag < 0:
                 raise failed(RuntimeError(f"{stepper.failed_in} returned flag {flag}"))
             counters["steps"] += steps
-            t_step_start, y_last_good, t_last_good = t_start, y_start, t_start
+            # (y_last_good is kept measured from the system's anchor, for an interrupt)
+            t_step_start, y_last_good, t_last_good = t_start, to_user(y_start), t_start
             if nc:
                 roots = []
                 for c in range(nc):
                     j, kind, which = int(scan.contact[c]), int(scan.kind[c]), int(scan.root[c])
-                    fa, da = value_and_slope(t_step_start, y_last_good, j, which)
+                    fa, da = value_and_slope(t_step_start, y_start, j, which)
                     fb, db = value_and_slope(t_now, y_new, j, which)
 
                     def f(t, j=j, which=which):
@@ -574,35 +613,37 @@ def integrate_reference(
                 tol = 8.0 * np.spacing(max(t_switch, 1e-300)) if terminal else 0.0
                 for tr, kind, j, ye in roots:
                     if kind == ev.FORCE_MAXIMUM and tr <= t_switch:
-                        log.add(tr, j, kind, hertz_force(stiffness[j], ye[1 + 2 * j]), ye)
+                        log.add(tr, j, kind, hertz_force(stiffness[j], ye[1 + 2 * j]), to_user(ye))
                         scan.armed[j] = 0
                 if terminal:
-                    emit_samples_until(t_switch, interp)
+                    emit_samples_until(t_switch, interp_user)
                     y_sw = interp(t_switch)
+                    y_sw_user = to_user(y_sw)
                     for tr, kind, j, _ in terminal:
                         if tr <= t_switch + tol:
                             closed[j] = 1 if kind == ev.CLOSE else 0
-                            log.add(tr, j, kind, 0.0, y_sw)
+                            log.add(tr, j, kind, 0.0, y_sw_user)
                     t_now = t_switch
                     if collision_over(y_sw, t_switch):
                         ended = True
-                        y_end = y_sw
+                        y_end = y_sw_user
                         break
+                    y_sw = reanchor(y_sw)
                     stepper.init(t_switch, y_sw)
                     counters["restarts"] += 1
                     zbuf[0] = y_sw[1::2]
                     closing_speeds(t_switch, y_sw, v0, g, sbuf[0])
                     t_step_start = t_switch
-                    y_last_good, t_last_good = y_sw, t_switch
+                    y_last_good, t_last_good = y_sw_user, t_switch
                     if len(log) > options.max_events:
                         raise ReferenceSolverError(
                             f"more than max_events = {options.max_events} events; "
                             + status_text(t_now)
                         )
                     continue
-            emit_samples_until(t_now if end_time is None else min(t_now, end_time), interp)
+            emit_samples_until(t_now if end_time is None else min(t_now, end_time), interp_user)
             if end_time is not None and t_now >= end_time:
-                y_end = interp(end_time) if t_now > end_time else y_new
+                y_end = to_user(interp(end_time) if t_now > end_time else y_new)
                 t_now = end_time
                 break
             if t_now >= t_cap:
@@ -612,7 +653,11 @@ def integrate_reference(
                 )
             zbuf[0], sbuf[0] = zbuf[1], sbuf[1]
             t_step_start = t_now
-            y_last_good, t_last_good = y_new, t_now
+            y_last_good, t_last_good = to_user(y_new), t_now
+            if np.abs(y_new[2::2]).max() > drift_limit:
+                # under gravity the velocities drift from the anchor between events too
+                stepper.init(t_now, reanchor(y_new))
+                counters["reanchors"] += 1
             if progress is not None:
                 now = _time.perf_counter()
                 if now - last_progress > 0.5:

@@ -1,0 +1,258 @@
+"""An independent integrator of the Hertz chain, for tests only (not part of hertzode).
+
+Written apart from :mod:`hertzode.model` and :mod:`hertzode.reference` so that the two
+can be checked against each other: another state (overlaps and closing speeds of every
+contact, and the wall impulse), another method (scipy's explicit DOP853, or Radau), its
+own event scan and root location (Brent on the step's dense output) and its own
+treatment of the precursor ahead of the wave (a contact is armed for an opening only
+once its overlap has exceeded ``arm_frac`` L).  Grain velocities (positive away from the
+wall) are recovered as v_1 = -s_0, v_(j+1) = v_j - s_j.
+
+At rtol 3e-14 its final velocities on the paper's 20-grain chain change by 1.6e-13 v0
+when rtol or atol change, and DOP853 and Radau agree to 2.3e-13 v0.
+"""
+
+import math
+
+import numpy as np
+from scipy.integrate import DOP853
+from scipy.optimize import brentq
+
+
+class Oracle:
+    """A chain: masses (kg), radii (m), stiffnesses k_j (N/m^1.5; j = 0 the wall),
+    initial velocities (m/s, positive away from the wall), initial overlaps (m) and
+    gravity toward the wall (m/s^2)."""
+
+    def __init__(self, m, R, k, v_init, z_init, g=0.0):
+        self.m = np.asarray(m, float)
+        self.R = np.asarray(R, float)
+        self.k = np.asarray(k, float)
+        self.v_init = np.asarray(v_init, float)  # positive away from wall
+        self.z_init = np.asarray(z_init, float)
+        self.g = float(g)
+        self.n = len(self.m)
+        n = self.n
+        kg = np.median(self.k[1:]) if n > 1 else None
+        self.vref = np.max(np.abs(self.v_init))
+        mref = np.median(self.m)
+        kk = kg if kg is not None else self.k[0]
+        self.L = (5 * mref * self.vref**2 / (4 * kk)) ** 0.4
+        self.T = self.L / self.vref
+
+    def forces(self, z, closed):
+        zp = np.where(closed & (z > 0), z, 0.0)
+        return self.k * zp * np.sqrt(zp)
+
+    def rhs_factory(self, closed):
+        n, m, g = self.n, self.m, self.g
+        k = self.k
+
+        def f(t, y):
+            z = y[1 : n + 1]
+            s = y[n + 1 :]
+            zp = np.where(closed & (z > 0), z, 0.0)
+            F = k * zp * np.sqrt(zp)
+            Fn = np.empty(n)
+            Fn[:-1] = F[1:]
+            Fn[-1] = 0.0
+            a = (F - Fn) / m  # acceleration without gravity
+            dy = np.empty(2 * n + 1)
+            dy[0] = F[0]
+            dy[1 : n + 1] = s
+            ds = np.empty(n)
+            ds[0] = -a[0] + g
+            ds[1:] = a[:-1] - a[1:]
+            dy[n + 1 :] = ds
+            return dy
+
+        return f
+
+    def velocities(self, y):
+        s = y[self.n + 1 :]
+        return -np.cumsum(s)  # v_1 = -s_0, v_{j+1} = v_j - s_j
+
+    def positions(self, y):
+        z = y[1 : self.n + 1]
+        sp = np.empty(self.n)
+        sp[0] = self.R[0] - z[0]
+        sp[1:] = self.R[:-1] + self.R[1:] - z[1:]
+        return np.cumsum(sp)
+
+    def energy(self, y):
+        v = self.velocities(y)
+        z = y[1 : self.n + 1]
+        zp = np.maximum(z, 0)
+        return (
+            0.5 * np.sum(self.m * v**2)
+            + np.sum(0.4 * self.k * zp**2.5)
+            + self.g * np.sum(self.m * self.positions(y))
+        )
+
+    def initial_y(self):
+        n = self.n
+        y = np.zeros(2 * n + 1)
+        y[1 : n + 1] = self.z_init
+        v = self.v_init
+        y[n + 1] = -v[0]
+        y[n + 2 :] = v[:-1] - v[1:]
+        return y
+
+    def solve(
+        self,
+        rtol=1e-13,
+        atol_fac=1e-3,
+        t_end=None,
+        sample_times=None,
+        method=DOP853,
+        arm_frac=1e-6,
+        gap_frac=1e-9,
+        max_track=1e-10,
+        t_max=None,
+    ):
+        n = self.n
+        L, vref = self.L, self.vref
+        atol = np.empty(2 * n + 1)
+        atol[0] = rtol * atol_fac * np.max(self.m) * vref
+        atol[1 : n + 1] = rtol * atol_fac * L
+        atol[n + 1 :] = rtol * atol_fac * vref
+        closed = self.z_init >= 0
+        y = self.initial_y()
+        t = 0.0
+        armed = self.z_init > arm_frac * L  # precompressed contacts armed
+        zpeak = np.maximum(self.z_init, 0.0)
+        events = []  # (t, contact, kind) kind 1 close 2 open 3 max
+        fmax = []  # (t, contact, force)
+        samples = {}
+        st = np.array([] if sample_times is None else sample_times, float)
+        isamp = 0
+        if t_max is None:
+            t_max = 1e5 * self.T * (n + 10)
+        t_bound = t_end if t_end is not None else t_max
+        nsteps = 0
+        ended = False
+        if st.size and st[0] == 0.0:
+            samples[0] = y.copy()
+            isamp = 1
+        while True:
+            solver = method(self.rhs_factory(closed), t, y, t_bound, rtol=rtol, atol=atol)
+            restart = False
+            while solver.status == "running":
+                t_old, y_old = solver.t, solver.y.copy()
+                msg = solver.step()
+                if solver.status == "failed":
+                    raise RuntimeError(msg)
+                nsteps += 1
+                t_new, y_new = solver.t, solver.y
+                z0, z1 = y_old[1 : n + 1], y_new[1 : n + 1]
+                s0, s1 = y_old[n + 1 :], y_new[n + 1 :]
+                opening = closed & armed & (z0 > 0) & (z1 <= 0)
+                closing = (~closed) & (z0 < 0) & (z1 >= 0)
+                maxc = closed & (s0 > 0) & (s1 <= 0) & (np.maximum(z0, z1) > max_track * L)
+                sol = None
+                t_term = math.inf
+                term = []
+                if opening.any() or closing.any():
+                    sol = solver.dense_output()
+                    for j in np.flatnonzero(opening | closing):
+
+                        def fz(tt, j=j, sol=sol):
+                            return sol(tt)[1 + j]
+
+                        tr = brentq(fz, t_old, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
+                        term.append((tr, j, 2 if opening[j] else 1))
+                    term.sort()
+                    t_term = term[0][0]
+                if maxc.any():
+                    if sol is None:
+                        sol = solver.dense_output()
+                    for j in np.flatnonzero(maxc):
+
+                        def fs(tt, j=j, sol=sol):
+                            return sol(tt)[n + 1 + j]
+
+                        tr = brentq(fs, t_old, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
+                        if tr <= t_term:
+                            yy = sol(tr)
+                            zz = max(yy[1 + j], 0.0)
+                            fmax.append((tr, j, self.k[j] * zz**1.5))
+                            events.append((tr, j, 3))
+                t_lim = min(t_term, t_new)
+                while isamp < st.size and st[isamp] <= t_lim:
+                    if sol is None:
+                        sol = solver.dense_output()
+                    samples[isamp] = sol(st[isamp]) if st[isamp] < t_new else y_new.copy()
+                    isamp += 1
+                if term:
+                    tr = t_term
+                    y = sol(tr)
+                    t = tr
+                    for tt, j, kind in term:
+                        if tt <= tr * (1 + 1e-15):
+                            closed[j] = kind == 1
+                            events.append((tt, j, kind))
+                            armed[j] = False
+                            zpeak[j] = 0.0
+                    restart = True
+                    break
+                zpeak = np.maximum(zpeak, z1)
+                armed |= closed & (zpeak > arm_frac * L)
+                # unarmed closed contact now clearly separated: switch to open (force 0 anyway)
+                conv = closed & (~armed) & (z1 < -gap_frac * L)
+                if conv.any():
+                    closed = closed & ~conv
+                    y = y_new.copy()
+                    t = t_new
+                    restart = True
+                    break
+            if not restart:
+                # reached t_bound
+                t = solver.t
+                y = solver.y.copy()
+                break
+            # end condition (no gravity): all contacts unloaded/open & separating
+            z = y[1 : n + 1]
+            s = y[n + 1 :]
+            if self.g == 0 and np.all(z <= 1e-12 * L) and np.all(s <= 0):
+                ended = True
+                break
+            if t_end is not None and t >= t_end:
+                break
+        # free flight extrapolation for samples after end
+        t_fin, y_fin = t, y.copy()
+        if ended:
+            while isamp < st.size:
+                yy = y_fin.copy()
+                yy[1 : n + 1] += y_fin[n + 1 :] * (st[isamp] - t_fin)
+                samples[isamp] = yy
+                isamp += 1
+            if t_end is not None and t_end > t_fin:
+                y_fin = y_fin.copy()
+                y_fin[1 : n + 1] += y_fin[n + 1 :] * (t_end - t_fin)
+                t_fin = t_end
+        samp = (
+            np.array([samples[i] for i in range(len(samples))])
+            if samples
+            else np.zeros((0, 2 * n + 1))
+        )
+        E0 = self.energy(self.initial_y())
+        return dict(
+            t_end=t_fin,
+            y_end=y_fin,
+            v_end=self.velocities(y_fin),
+            x_end=self.positions(y_fin),
+            events=events,
+            fmax=fmax,
+            ended=ended,
+            nsteps=nsteps,
+            samples=samp,
+            energy_err=(self.energy(y_fin) - E0) / E0,
+            J=y_fin[0],
+            momentum_err=(
+                np.sum(self.m * self.velocities(y_fin))
+                - np.sum(self.m * self.v_init)
+                - y_fin[0]
+                + (self.g * np.sum(self.m) * t_fin)
+            )
+            / (np.sum(self.m) * self.vref),
+        )

@@ -1,0 +1,113 @@
+"""hertzode's reference against an independent integrator (``tests/oracle.py``).
+
+The oracle shares nothing with hertzode but the chain's parameters (masses, radii,
+stiffnesses, initial state from :func:`hertzode.model.build_system`, whose formulas
+``tests/test_validation.py`` checks): another state, another method (explicit DOP853),
+its own event location and precursor handling.  Its own error, measured by changing its
+rtol and atol and by running Radau instead, is quoted with each test; every bound below
+is the sum of both errors with a margin of about 1.5 to 3, and each was chosen so that
+the failure it guards against (quoted) would fail it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from oracle import Oracle
+
+from hertzode.model import build_system
+from hertzode.params import (
+    STEEL,
+    Case,
+    Chain,
+    InitialState,
+    OutputOptions,
+    ReferenceOptions,
+    Wall,
+)
+from hertzode.reference import solve_reference
+
+
+def oracle_of(case: Case) -> Oracle:
+    s = build_system(case)
+    return Oracle(s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0, s.gravity)
+
+
+def final_error(case: Case, ds, **solve) -> float:
+    """Largest final-velocity difference from the oracle, in units of the largest
+    initial speed."""
+    s = build_system(case)
+    got = oracle_of(case).solve(**solve)
+    return float(np.abs(ds.final_velocity.values - got["v_end"]).max() / s.v_ref)
+
+
+def test_paper_chain_default_tolerance():
+    """20 barely touching grains, steel wall, the default rtol 1e-12: measured 3.4e-12
+    v0 from the oracle (whose own error is 1.6e-13).  CVODE runs at its floor (rtol
+    1e-15) here, so this is as close as hertzode gets; README, "Accuracy"."""
+    case = Case(
+        chain=Chain.mono(20, 5e-3, STEEL),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=0.1),
+        output=OutputOptions(times=(0.0,)),
+    )
+    ds = solve_reference(case)
+    assert final_error(case, ds, rtol=3e-14, atol_fac=1e-5) < 6e-12
+
+
+@pytest.mark.parametrize(
+    ("label", "case", "bound"),
+    [
+        (
+            # measured 2.0e-12 (the oracle's own: 2.4e-13)
+            "impurity-light",
+            Case(
+                chain=Chain.mono(10, 5e-3, STEEL).with_impurity(4, mass_ratio=0.3),
+                wall=Wall(stiffness=2e9),
+                initial=InitialState(velocity=0.1),
+                output=OutputOptions(times=(0.0,)),
+            ),
+            6e-12,
+        ),
+        (
+            # gaps and per-grain speeds: measured 1.4e-12 (the oracle's own: 6.9e-13)
+            "gapped-speeds",
+            Case(
+                chain=Chain.mono(6, 5e-3, STEEL).with_impurity(2, mass_ratio=3.0),
+                wall=Wall(rigid=True),
+                initial=InitialState(velocity=(0.1, 0.12, 0.1, 0.05, 0.3, 0.1), gap=1e-7),
+                output=OutputOptions(times=(0.0,)),
+            ),
+            5e-12,
+        ),
+    ],
+)
+def test_other_chains(label, case, bound):
+    ds = solve_reference(case)
+    assert final_error(case, ds, rtol=3e-14, atol_fac=1e-4) < bound, label
+
+
+def test_gravity_many_bounces():
+    """Three grains bouncing on a wall under strong gravity for 57 time scales.
+
+    Before the velocity anchor moved with the motion (hertzode.reference,
+    ``reanchor``), the velocity state grew as g t while the velocities stayed small,
+    CVODE's relative tolerance loosened with it, and the error was 8.4e-10 v0; it is
+    6.8e-11 now (the oracle's own error: 3.6e-12, DOP853 against Radau).  This run
+    amplifies a change of 1e-12 in v0 into 2.8e-11 in the final velocities, which is
+    why it stays above rtol.
+    """
+    case = Case(
+        chain=Chain.mono(3, 5e-3, STEEL),
+        wall=Wall(stiffness=1e9),
+        initial=InitialState(velocity=0.01, overlap=1e-8),
+        gravity=1e3,
+        end_time=1e-3,
+        output=OutputOptions(times=(0.0,)),
+    )
+    ds = solve_reference(case)
+    assert ds.attrs["count_reanchors"] > 0
+    assert final_error(case, ds, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) < 2e-10
+    # and the error shrinks with rtol
+    loose = solve_reference(case.replace(reference=ReferenceOptions(rtol=1e-10)))
+    assert final_error(case, loose, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) > 3e-10
