@@ -35,7 +35,8 @@ What is measured
   ratio to hertzode's; the same ratio with each method's time at exactly 1e-10 v0,
   interpolated log-log between the two runs of its sweep that bracket it (tolerance grids
   are a decade or half a decade apart, so the first figure depends on where the grid
-  falls); and the best error scipy reaches in the time hertzode needs for 1e-12 v0.  scipy rows slower than ``--budget`` seconds stop that method's sweep of
+  falls); and the best error scipy reaches in the time hertzode needs for 1e-12 v0.
+  scipy rows slower than ``--budget`` seconds stop that method's sweep of
   tighter tolerances (noted in the table).
 * Cost per step against N: the default settings on chains of 50 to 3200 grains over a
   fixed simulated time, fitted as time ~ N^p over all sizes and from N = 400 on.
@@ -44,6 +45,7 @@ What is measured
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import subprocess
@@ -261,7 +263,7 @@ def time_at(curve: list[dict], tol: float) -> float | None:
         for r in curve
         if np.isfinite(r["error"]) and np.isfinite(r["seconds"]) and r["error"] > 0
     )
-    for (e_lo, s_lo), (e_hi, s_hi) in zip(pts[:-1], pts[1:], strict=True):
+    for (e_lo, s_lo), (e_hi, s_hi) in itertools.pairwise(pts):
         if e_lo <= tol <= e_hi:
             if e_hi == e_lo:
                 return min(s_lo, s_hi)
@@ -273,7 +275,8 @@ def time_at(curve: list[dict], tol: float) -> float | None:
 def interpolated(mine: list[dict], prefix: str, tol: float) -> tuple[str, float] | None:
     """The method of family ``prefix`` with the smallest interpolated time at ``tol``."""
     best = None
-    for key in sorted({(r["method"], r["restarts"]) for r in mine if r["method"].startswith(prefix)}):
+    keys = {(r["method"], r["restarts"]) for r in mine if r["method"].startswith(prefix)}
+    for key in sorted(keys):
         curve = [r for r in mine if (r["method"], r["restarts"]) == key]
         sec = time_at(curve, tol)
         if sec is not None and (best is None or sec < best[1]):

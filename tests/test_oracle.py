@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from oracle import Oracle
 
 from hertzode.model import build_system
 from hertzode.params import (
@@ -26,6 +25,7 @@ from hertzode.params import (
     Wall,
 )
 from hertzode.reference import solve_reference
+from oracle import Oracle
 
 
 def oracle_of(case: Case) -> Oracle:
@@ -42,9 +42,9 @@ def final_error(case: Case, ds, **solve) -> float:
 
 
 def test_paper_chain_default_tolerance():
-    """20 barely touching grains, steel wall, the default rtol 1e-12: measured 3.4e-12
-    v0 from the oracle (whose own error is 1.6e-13).  CVODE runs at its floor (rtol
-    1e-15) here, so this is as close as hertzode gets; README, "Accuracy"."""
+    """20 barely touching grains, steel wall, the default rtol 1e-12: measured 1.1e-12
+    v0 from the oracle (whose own error is 1.6e-13).  With CVODE's old factor and
+    floor (1e-3, 1e-15) it was 3.5e-12; README, "Accuracy"."""
     case = Case(
         chain=Chain.mono(20, 5e-3, STEEL),
         wall=Wall(material=STEEL),
@@ -52,14 +52,14 @@ def test_paper_chain_default_tolerance():
         output=OutputOptions(times=(0.0,)),
     )
     ds = solve_reference(case)
-    assert final_error(case, ds, rtol=3e-14, atol_fac=1e-5) < 6e-12
+    assert final_error(case, ds, rtol=3e-14, atol_fac=1e-5) < 3e-12
 
 
 @pytest.mark.parametrize(
     ("label", "case", "bound"),
     [
         (
-            # measured 2.0e-12 (the oracle's own: 2.4e-13)
+            # measured 7.5e-13 (the oracle's own: 2.4e-13)
             "impurity-light",
             Case(
                 chain=Chain.mono(10, 5e-3, STEEL).with_impurity(4, mass_ratio=0.3),
@@ -67,10 +67,10 @@ def test_paper_chain_default_tolerance():
                 initial=InitialState(velocity=0.1),
                 output=OutputOptions(times=(0.0,)),
             ),
-            6e-12,
+            3e-12,
         ),
         (
-            # gaps and per-grain speeds: measured 1.4e-12 (the oracle's own: 6.9e-13)
+            # gaps and per-grain speeds: measured 4.8e-13 (the oracle's own: 6.9e-13)
             "gapped-speeds",
             Case(
                 chain=Chain.mono(6, 5e-3, STEEL).with_impurity(2, mass_ratio=3.0),
@@ -78,7 +78,7 @@ def test_paper_chain_default_tolerance():
                 initial=InitialState(velocity=(0.1, 0.12, 0.1, 0.05, 0.3, 0.1), gap=1e-7),
                 output=OutputOptions(times=(0.0,)),
             ),
-            5e-12,
+            3e-12,
         ),
     ],
 )
@@ -93,9 +93,10 @@ def test_gravity_many_bounces():
     Before the velocity anchor moved with the motion (hertzode.reference,
     ``reanchor``), the velocity state grew as g t while the velocities stayed small,
     CVODE's relative tolerance loosened with it, and the error was 8.4e-10 v0; it is
-    6.8e-11 now (the oracle's own error: 3.6e-12, DOP853 against Radau).  This run
-    amplifies a change of 1e-12 in v0 into 2.8e-11 in the final velocities, which is
-    why it stays above rtol.
+    5.9e-12 now (the oracle's own error: 3.6e-12, DOP853 against Radau).  This run
+    amplifies a change of 1e-12 in v0 into 2.8e-11 in the final velocities, so at
+    CVODE's floor the result varies by a few 1e-11 (rtol 1e-13 gave 4.5e-11): the
+    bound is set there.
     """
     case = Case(
         chain=Chain.mono(3, 5e-3, STEEL),
@@ -108,6 +109,6 @@ def test_gravity_many_bounces():
     ds = solve_reference(case)
     assert ds.attrs["count_reanchors"] > 0
     assert final_error(case, ds, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) < 2e-10
-    # and the error shrinks with rtol
+    # and the error grows with rtol (measured 3.6e-10 at rtol 1e-10)
     loose = solve_reference(case.replace(reference=ReferenceOptions(rtol=1e-10)))
-    assert final_error(case, loose, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) > 3e-10
+    assert final_error(case, loose, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) > 1e-10

@@ -158,19 +158,25 @@ def test_energy_and_momentum_impulse_balance(name):
 @pytest.mark.parametrize("n", [20, 100])
 def test_rtol_is_the_global_error(n):
     """``rtol`` is a target for the global error of the final velocities: at rtol 1e-6,
-    1e-8 and 1e-10 the error against a run at the CVODE floor with another solver
-    configuration (Newton, order 12) must lie within 5 x rtol v0 (measured: 0.4 to
-    2.4 x rtol), and must shrink as rtol does.  The default (1e-12) must be within
-    5e-12 v0 (measured 5.7e-13 at 20 grains, 2e-12 at 100)."""
-    ref = one_pass(
-        mono(n, reference=ReferenceOptions(rtol=1e-13, nonlinear_solver="newton", max_order=12))
-    ).final_velocity.values
+    1e-8, 1e-10 and the default 1e-12 the error against an independent integrator
+    (``tests/oracle.py``, DOP853 at rtol 3e-14; its own error 1.6e-13 v0 at 20 grains,
+    8.3e-13 at 100) must lie within 3 x rtol v0 plus the oracle's error, and must
+    shrink as rtol does.  Measured: 0.07 to 1.1 x rtol (20 grains), 0.16 to 2.5 x
+    (100).  With CVODE's old floor (1e-15) the default was 3.5 x and 8.2 x rtol."""
+    from oracle import Oracle
+
+    case = mono(n)
+    s = build_system(case)
+    ref = Oracle(s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0).solve(
+        rtol=3e-14, atol_fac=1e-5
+    )["v_end"]
+    oracle_error = 1.6e-13 if n == 20 else 8.3e-13
     errors = []
     for rtol in (1e-6, 1e-8, 1e-10, 1e-12):
         ds = one_pass(mono(n, reference=ReferenceOptions(rtol=rtol)))
         assert ds.attrs["collision_ended"] == 1
         err = np.max(np.abs(ds.final_velocity.values - ref)) / V0
-        assert err < 5 * rtol, (rtol, err)
+        assert err < 3 * rtol + oracle_error, (rtol, err)
         errors.append(err)
     assert errors == sorted(errors, reverse=True), errors
 

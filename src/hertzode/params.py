@@ -419,8 +419,10 @@ class ReferenceOptions:
     ----------
     rtol : float
         Relative tolerance (default 1e-12), in [1e-13, 1e-3].  A target for the global
-        error: CVODE is given ``rtol * 1e-3`` (see :data:`hertzode.reference.CVODE_SAFETY`),
-        never below 1e-15, so that below about 1e-12 tightening changes nothing.
+        error of the velocities in units of the largest initial speed: CVODE is given
+        ``rtol * 3e-4`` (:data:`hertzode.reference.CVODE_SAFETY`; less on chains longer
+        than 20 grains), never below 2.5e-16, so that tightening below about 1e-12
+        gains little (README, "Tolerances").
     atol_overlap : float, optional
         Absolute tolerance of the overlaps, m.  Default ``rtol * L`` with
         L = (5 m v0^2 / (4 k_g))^(2/5) the chain's overlap scale.

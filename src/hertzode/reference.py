@@ -77,18 +77,22 @@ class RunInterrupted(Exception):
 
 
 #: hertzode's tolerances are targets for the *global* error; CVODE's are local and are
-#: measured in a weighted RMS norm.  On these chains the global error of the final
-#: velocities (fixed point, order 8) is measured at 400-2400 times CVODE's local
-#: ``rtol`` (README, "Tolerances"), so CVODE is handed hertzode's tolerances times this
-#: factor: the achieved error is then within a few times ``rtol``.
-CVODE_SAFETY = 1e-3
+#: measured in a weighted RMS norm.  CVODE is handed hertzode's tolerances times this
+#: factor.  Measured against an independent integrator (DOP853 with its own events,
+#: ``tests/oracle.py``) on the paper's chain, the final-velocity errors are then 0.07 to
+#: 1.1 x rtol at 20 grains and 0.16 to 2.5 x rtol at 100, for rtol 1e-6 to 1e-12
+#: (README, "Tolerances").  With 1e-3 they were 0.2 to 3.5 x and 0.5 to 4.3 x.
+CVODE_SAFETY = 3e-4
 #: The RMS norm averages over all 2 N + 1 state components while only the few contacts
 #: carrying a wave have errors: the error allowed to those grows as sqrt(2 N + 1).
 #: Measured at rtol 1e-12 without this: 1.8e-11 v0 (N = 20), 5.8e-11 (100), 1.9e-10 (400).
 #: Beyond this many components CVODE's tolerances shrink as 1/sqrt(2 N + 1).
 RMS_REFERENCE_SIZE = 41
-#: CVODE's tolerances are not taken below this (round-off would dominate).
-CVODE_RTOL_FLOOR = 1e-15
+#: CVODE's rtol is not taken below this.  CVODE stops with "too much accuracy requested"
+#: when the unit round-off times the weighted norm of the state exceeds 1; that norm is
+#: at most 1 / rtol, so any rtol above 2.2e-16 is safe.  At 1e-15 (the floor until
+#: 2026-12) the default reached only 3.5e-12 v0 on 20 grains and 8.2e-12 on 100.
+CVODE_RTOL_FLOOR = 2.5e-16
 
 
 def cvode_factor(system: System, rtol: float) -> float:
