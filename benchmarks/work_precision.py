@@ -13,11 +13,13 @@ What is measured
 * Every method integrates the same right-hand side, :func:`hertzode.model.rhs` (the same
   state layout and contact law), for the paper's barely-touching steel chain on a steel
   wall (v0 = 0.1 m/s) until the collision is over.
-* Accuracy: the largest final-velocity error, over v0, against a tighter run: hertzode
-  at rtol 1e-13 with Newton and order 12, a different nonlinear solver and order than
-  the default (fixed point, order 8).  The default at rtol 1e-13 agrees with it to
-  ~6e-13 v0 at N = 20 (printed as the "hertzode" row at 1e-13), which bounds the
-  reference's own error.
+* Accuracy: the largest final-velocity error, over v0, against a reference solution.
+  Up to 200 grains it comes from an independent integrator (``tests/oracle.py``: scipy's
+  DOP853 at rtol 3e-14 in overlaps and closing speeds, with its own event location),
+  whose own error is printed: the change of its result from rtol 1e-13, atol x 100 to
+  rtol 3e-14 (1.6e-13 v0 at N = 20; 1.1e-11 at N = 200, so there errors below ~1e-11
+  are not resolved).  For 2000 grains the oracle is too slow (a Python event scan
+  every step) and the reference is hertzode at rtol 1e-13 with Newton and order 12.
 * scipy without restarts: one ``solve_ivp`` call with every contact closed (force
   k max(z, 0)^(3/2): continuous, but with the z^(3/2) kink inside steps).  scipy with
   restarts: the same contact state machine as hertzode (terminal events on overlap
@@ -186,11 +188,33 @@ def scipy_run_limited(n, method, rtol, restarts, t_end):
 _REFERENCES: dict[int, tuple[np.ndarray, float]] = {}
 
 
+ORACLE_MAX_N = 200
+_ORACLE_ERRORS: dict[int, float] = {}
+
+
 def reference_run(n: int) -> tuple[np.ndarray, float]:
-    """Final velocities and end time of the tight reference run for N grains (cached)."""
+    """Final velocities and end time of the reference solution for N grains (cached):
+    the independent oracle up to ``ORACLE_MAX_N`` grains, else hertzode's tightest run."""
     if n not in _REFERENCES:
-        ref = solve_reference(chain_case(n, 1e-13, **REFERENCE))
-        _REFERENCES[n] = (ref["final_velocity"].values, float(ref.attrs["end_time"]))
+        if n <= ORACLE_MAX_N:
+            sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+            from oracle import Oracle
+
+            s = build_system(chain_case(n))
+            o = Oracle(s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0)
+            tight = o.solve(rtol=3e-14, atol_fac=1e-5)
+            loose = o.solve(rtol=1e-13, atol_fac=1e-3)
+            _ORACLE_ERRORS[n] = float(np.abs(tight["v_end"] - loose["v_end"]).max() / V0)
+            print(
+                f"  reference for N = {n}: the oracle (DOP853, rtol 3e-14), its own error "
+                f"{_ORACLE_ERRORS[n]:.1e} v0",
+                flush=True,
+            )
+            _REFERENCES[n] = (tight["v_end"], float(tight["t_end"]))
+        else:
+            ref = solve_reference(chain_case(n, 1e-13, **REFERENCE))
+            print(f"  reference for N = {n}: hertzode, rtol 1e-13, Newton, order 12")
+            _REFERENCES[n] = (ref["final_velocity"].values, float(ref.attrs["end_time"]))
     return _REFERENCES[n]
 
 
@@ -325,7 +349,7 @@ def summary(rows):
         if hi and si:
             print(
                 f"  1e-10 v0 interpolated on each method's curve: hertzode {hi[1]:.4f} s "
-                f"({hi[0]}), fastest scipy {si[0]} {si[1]:.4f} s: ratio "
+                f"({hi[0]}), fastest scipy method {si[0]} {si[1]:.4f} s: ratio "
                 f"{res['interpolated_ratio_1e-10']:.2f}"
             )
         if h12:
@@ -521,8 +545,8 @@ def main() -> None:
     rtols = [1e-8, 1e-10, 3e-11, 1e-11, 1e-12, 1e-13]
     scipy_rtols = [1e-10, 1e-12, 1e-13] if args.quick else [1e-8, 1e-10, 1e-12, 3e-13, 1e-13]
     methods = ["DOP853", "LSODA", "Radau"]
-    print("work-precision (final-velocity error over v0 against hertzode at rtol 1e-13,")
-    print("Newton, order 12)")
+    print("work-precision (final-velocity error over v0 against the independent oracle up")
+    print("to 200 grains, hertzode at rtol 1e-13, Newton, order 12 beyond)")
     print(
         f"{'N':>5} {'method':<20} {'rst':<4} {'rtol':>8} {'seconds':>10} {'rhs calls':>10} "
         f"{'error':>10}"
@@ -567,6 +591,7 @@ def main() -> None:
                 cpus=os.cpu_count(),
                 work_precision=rows,
                 summary={str(k): v for k, v in summ.items()},
+                reference_own_error={str(k): v for k, v in _ORACLE_ERRORS.items()},
                 crossing=cross,
                 scaling=scale_rows,
                 cost_exponent=exponent,
