@@ -32,8 +32,9 @@ from hertzode.archive import (
 from hertzode.audit import audit_archive
 from hertzode.cases import case_to_json, load_case
 from hertzode.cli import main
+from hertzode.model import build_system
 from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
-from hertzode.reference import RunInterrupted, solve_reference
+from hertzode.reference import RunInterrupted, solve_reference, tolerances
 from hertzode.trajectory import SAMPLE_DIMS, SampleStream
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -189,7 +190,9 @@ def test_cf_acdd_and_provenance_attributes(archive, case_path, case):
     for key in ("cvode_method", "cvode_rtol", "cvode_atol_overlap", "cvode_atol_velocity"):
         assert key in a, key
     assert a["cvode_method"] == "Adams"
-    assert a["cvode_rtol"] == pytest.approx(1e-14)
+    # CVODE's rtol is hertzode's times the documented factor (exactly)
+    assert a["cvode_rtol"] == tolerances(build_system(case), case.reference)[0]
+    assert a["cvode_rtol"] < 1e-15
     for key in VERSION_KEYS:
         value = a[f"version_{key}"]
         assert isinstance(value, str) and value and value not in ("unknown", "not installed"), key

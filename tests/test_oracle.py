@@ -112,3 +112,20 @@ def test_gravity_many_bounces():
     # and the error grows with rtol (measured 3.6e-10 at rtol 1e-10)
     loose = solve_reference(case.replace(reference=ReferenceOptions(rtol=1e-10)))
     assert final_error(case, loose, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) > 1e-10
+
+
+def test_grains_at_rest_and_moving_away():
+    """Per-grain speeds of 0 (at rest) and < 0 (moving away from the wall), touching
+    and gapped: measured 1e-12 order from the oracle.  The touching pair whose grains
+    move apart starts open, so no opening is logged at t ~ 0 (it was, at 2.9e-20 s)."""
+    case = Case(
+        chain=Chain.mono(5, 5e-3, STEEL),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=(0.1, 0.1, -0.05, 0.0, 0.1), gap=(0.0, 0.0, 2e-7, 0.0)),
+        output=OutputOptions(times=(0.0,)),
+    )
+    ds = solve_reference(case)
+    assert ds.attrs["collision_ended"] == 1
+    early = ds.event_time.values < 1e-9
+    assert not early.any(), ds.event_time.values[early]
+    assert final_error(case, ds, rtol=3e-14, atol_fac=1e-4) < 3e-12

@@ -1,7 +1,7 @@
 """Property tests: conservation laws and the end of the collision on random short chains.
 
-Tolerances.  The reference integrator hands CVODE ``1e-3 * rtol`` (CVODE_SAFETY) and its
-global error is measured at ~1e-12 relative at the default rtol = 1e-12.  Energy and
+Tolerances.  The reference integrator hands CVODE ``3e-4 * rtol`` (CVODE_SAFETY) and its
+global error is measured at 1e-12 to 4e-12 relative at the default rtol = 1e-12.  Energy and
 momentum are not built into the method, so their drift is of the size of that error;
 every check below allows 1e-9 (relative to the initial energy, the initial momentum or
 the largest initial speed): far above the expected error, so the tests do not flake
@@ -23,7 +23,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hertzode.events import CLOSE, FORCE_MAXIMUM, OPEN
-from hertzode.model import build_system
+from hertzode.model import build_system, initial_closed
 from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.reference import solve_reference
 
@@ -66,6 +66,12 @@ def cases(draw) -> Case:
         output=OutputOptions(samples=50),
         title="hypothesis",
     )
+
+
+def closing_speeds0(system) -> np.ndarray:
+    """dz_j/dt at t = 0, written out here: -v_1 for the wall, v_(j-1) - v_j between grains."""
+    v = system.velocity0
+    return np.concatenate([[-v[0]], v[:-1] - v[1:]])
 
 
 def elastic_energy(stiffness: np.ndarray, overlap: np.ndarray) -> np.ndarray:
@@ -125,15 +131,19 @@ def test_conservation_and_end_of_collision(case):
     assert np.all(np.diff(vf) >= -TOL * v_max)
 
     # the event table: in time order, and per contact open/close alternate, starting
-    # closed (every overlap starts at exactly 0) and ending open
+    # closed where the grains touch (every overlap starts at exactly 0) and do not move
+    # apart, open where they do (such a pair is never loaded: no event at t = 0+), and
+    # ending open
     t_ev = ds.event_time.values
     kinds = ds.event_kind.values
     contacts = ds.event_contact.values
     assert np.all(np.diff(t_ev) >= 0.0)
     assert np.all((t_ev >= 0.0) & (t_ev <= ds.attrs["end_time"]))
     assert set(np.unique(kinds)) <= {CLOSE, OPEN, FORCE_MAXIMUM}
+    start_closed = initial_closed(system)
+    assert np.array_equal(start_closed, (closing_speeds0(system) >= 0.0).astype(np.int8))
     for j in range(system.n):
-        closed = True
+        closed = bool(start_closed[j])
         for kind in kinds[contacts == j]:
             if kind == OPEN:
                 assert closed, f"contact {j} opened twice"

@@ -389,8 +389,10 @@ def test_direct_backend_is_bit_identical(case):
     a, b = out["sksundae"], out["direct"]
     for name in ("final_velocity", "event_time", "event_force", "velocity", "overlap"):
         np.testing.assert_array_equal(a[name].values, b[name].values)
-    for key in ("count_steps", "count_rhs_calls", "count_restarts"):
-        assert a.attrs[key] == b.attrs[key]
+    for key in ("count_steps", "count_rhs_calls", "count_restarts", "count_reanchors"):
+        assert a.attrs.get(key) == b.attrs.get(key), key
+    if case.gravity > 0:
+        assert a.attrs["count_reanchors"] > 0  # the anchor moved in this run
 
 
 @pytest.mark.parametrize(
@@ -509,3 +511,32 @@ def test_interrupt_after_maxima_are_logged_keeps_events_within_the_run(monkeypat
         np.testing.assert_array_equal(cut[name].values, full[name].values[:k], err_msg=name)
     # and nothing of the full run up to that end is missing
     assert full["event_time"].values[k] > end
+
+
+@pytest.mark.parametrize(
+    ("speeds", "expected"),
+    [
+        # grain 1 at rest on the wall, grain 2 leaving: nothing can ever happen
+        ((0.0, -0.1), (0.0, 0.1)),
+        # every grain moving away
+        ((-0.1, -0.1), (0.1, 0.1)),
+        # a Newton's cradle: grain 1 bounces off the wall and hands its speed to grain 2,
+        # which then moves as fast as grain 3; exactly (0, 0.1, 0.1) in exact arithmetic,
+        # and the end must not hang on grain 1's round-off speed (-1.3e-14 m/s)
+        ((0.1, 0.0, -0.1), (0.0, 0.1, 0.1)),
+    ],
+    ids=["at-rest-and-leaving", "all-leaving", "cradle"],
+)
+def test_runs_end_when_nothing_can_meet(speeds, expected):
+    case = Case(
+        chain=Chain.mono(len(speeds), D, STEEL),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=speeds),
+    )
+    ds = one_pass(case)
+    assert ds.attrs["collision_ended"] == 1
+    if speeds[0] <= 0.0:
+        assert ds.attrs["end_time"] == 0.0
+        assert ds.sizes["event"] == 0
+    # equal masses exchange speeds: the final velocities are exact to the tolerance
+    np.testing.assert_allclose(ds.final_velocity.values, expected, rtol=0, atol=1e-12 * V0)

@@ -114,12 +114,18 @@ BAD = [
             lambda v=v: InitialState(velocity=(0.1, v, 0.1)),
             re.escape("`velocity` of grain 2") + ".*" + re.escape(f"got {v!r}"),
         )
-        for v in (0.0, -0.1, NAN, INF)
+        for v in (NAN, INF, "fast")
     ],
     (
         "speed-grain-2-names-grain",
-        lambda: InitialState(velocity=[0.1, -0.2, 0.1]),
-        re.escape("`velocity` of grain 2 must be finite and > 0, got -0.2"),
+        lambda: InitialState(velocity=[0.1, NAN, 0.1]),
+        re.escape("`velocity` of grain 2 must be finite, got nan"),
+    ),
+    (
+        # per grain, 0 (at rest) and < 0 (moving away) are allowed, but not all 0
+        "speed-all-grains-at-rest",
+        lambda: InitialState(velocity=[0.0, 0.0, 0.0]),
+        re.escape("`velocity` must be nonzero for at least one grain"),
     ),
     (
         "impurity-mass-ratio-negative",
@@ -412,3 +418,27 @@ def test_impurity_changes_only_its_grain():
     expected[4] = 0.5 * m
     np.testing.assert_allclose(s.mass, expected, rtol=1e-14)
     np.testing.assert_allclose(s.stiffness[1:], KG_STEEL, rtol=1e-14)
+
+
+def test_impurity_radius_keeps_density():
+    """A new radius without a mass keeps the replaced grain's density (mass ~ r^3); with
+    a mass or mass ratio the mass is the one given."""
+    chain = Chain.mono(3, D, STEEL)
+    old = chain.grains[1]
+    bigger = chain.with_impurity(2, radius=D).grains[1]  # twice the radius
+    assert bigger.radius == D
+    assert bigger.mass == pytest.approx(8.0 * old.mass, rel=1e-15)
+    given = chain.with_impurity(2, radius=D, mass=1e-3).grains[1]
+    assert given.mass == 1e-3
+    ratio = chain.with_impurity(2, radius=D, mass_ratio=2.0).grains[1]
+    assert ratio.mass == pytest.approx(2.0 * old.mass, rel=1e-15)
+
+
+def test_top_level_names():
+    import hertzode as hz
+    from hertzode import reference
+
+    assert hz.solve_reference is reference.solve_reference
+    assert {"Case", "Chain", "solve", "solve_verlet", "load_case"} <= set(dir(hz))
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        hz.nope  # noqa: B018

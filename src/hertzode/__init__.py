@@ -1,4 +1,14 @@
-"""hertzode: event-located CVODE reference solutions for Hertzian chains on a wall."""
+"""hertzode: event-located CVODE reference solutions for Hertzian chains on a wall.
+
+The names most scripts need are available here and load on first use, so that
+``import hertzode`` stays light::
+
+    import hertzode as hz
+
+    case = hz.Case(chain=hz.Chain.mono(20, 5e-3, hz.STEEL), wall=hz.Wall(material=hz.STEEL),
+                   initial=hz.InitialState(velocity=0.1))
+    ds = hz.solve_reference(case)
+"""
 
 from importlib.metadata import PackageNotFoundError, version
 
@@ -7,11 +17,37 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0+unknown"
 
+#: public name -> the submodule that defines it (loaded on first use)
+_LAZY = {
+    "Case": "params",
+    "Chain": "params",
+    "Grain": "params",
+    "InitialState": "params",
+    "Material": "params",
+    "OutputOptions": "params",
+    "ReferenceOptions": "params",
+    "STEEL": "params",
+    "Wall": "params",
+    "load_case": "cases",
+    "solve": "api",
+    "run_to_archive": "api",
+    "solve_reference": "reference",
+    "solve_verlet": "verlet",
+}
+
+__all__ = ["__version__", *sorted(_LAZY)]
+
 
 def __getattr__(name: str):
+    import importlib
+
+    if name in _LAZY:
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
     # Submodules with heavy optional imports load on first use: ``hertzode.sweep``.
     if name == "sweep":
-        import importlib
-
         return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY, "sweep"})

@@ -87,8 +87,9 @@ def _compare(report: AuditReport, ds, new, name: str, scale: float, rtol: float)
         return
     diff = np.abs(a - b)
     est = _error_estimate(ds, name)
-    # without a stored estimate: 100 rtol of the quantity's scale (the measured global
-    # error of the reference is 10-100 rtol)
+    # without a stored estimate: 100 rtol of the quantity's scale (the reference's
+    # global error is measured at 0.1 to 3 rtol on single collisions, more on long runs
+    # that amplify errors)
     bound = 2.0 * est + 1e-3 * rtol * scale if est is not None else 100.0 * rtol * scale
     ok = bool(np.all(diff <= bound))
     src = "stored error estimate" if est is not None else f"100 rtol x {scale:.3g}"

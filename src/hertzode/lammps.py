@@ -80,7 +80,7 @@ from . import __version__
 from .cases import case_to_json
 from .contact import hertz_force
 from .events import CLOSE, FORCE_MAXIMUM, OPEN
-from .model import System, build_system
+from .model import System, build_system, collision_over
 from .params import Case
 from .trajectory import RawRun, build_dataset
 from .verlet import DEFAULT_DT, EVENT_THRESHOLD, _hermite, _hermite_root, integrate_verlet
@@ -891,10 +891,6 @@ def _sample_events(t, Z, S, C, stiffness, eps, closed0, ended):
     return ev_t[:m], ev_c[:m], ev_k[:m], ev_f[:m]
 
 
-def _collision_over(v: np.ndarray, z: np.ndarray) -> bool:
-    return bool(v[0] >= 0.0 and (z <= 0.0).all() and (np.diff(v) >= 0.0).all())
-
-
 def read_run(directory: str | Path, case: Case | None = None) -> xr.Dataset:
     """Read a LAMMPS run of a deck written by :func:`write_deck` into a result Dataset.
 
@@ -1006,8 +1002,10 @@ def read_run(directory: str | Path, case: Case | None = None) -> xr.Dataset:
     xpair[0] = xa[0]
     xpair[1:] = np.maximum(xa[:-1], xa[1:])
     eps = np.maximum(EVENT_THRESHOLD * system.length_scale, _ULP_FACTOR * xpair)
-    ended = g == 0.0 and _collision_over(v[-1], z[-1])
-    closed0 = (z[0] >= -eps).astype(np.int8)
+    ended = g == 0.0 and collision_over(v[-1], z[-1])
+    # contact modes at t = 0 as the reference's (model.initial_closed), within eps: a
+    # touching pair whose grains move apart starts open
+    closed0 = ((z[0] > eps) | ((z[0] >= -eps) & (s[0] >= 0.0))).astype(np.int8)
     et, ec, ek, ef = _sample_events(
         t, np.ascontiguousarray(z), s, c, system.stiffness, eps, closed0, ended
     )

@@ -149,7 +149,53 @@ def build_system(case: Case) -> System:
         gravity=float(case.gravity),
         k_grain=k_grain,
         m_ref=float(np.median(mass)),
-        v_ref=float(speeds.max()),
+        v_ref=float(np.abs(speeds).max()),
+    )
+
+
+def time_cap(system: System) -> float:
+    """Where a run without an end time gives up, s: far beyond any collision.
+
+    10^4 (N + 10) times the longer of the chain's and the wall's time scales, plus 100
+    times the time the slowest moving grain needs to cross all the gaps.
+    """
+    gaps = -np.minimum(system.overlap0, 0.0).sum()
+    speeds = np.abs(system.velocity0)
+    slowest = speeds[speeds > 0.0].min()
+    scale = max(system.time_scale, system.wall_length_scale / system.v_ref)
+    return 1e4 * (system.n + 10) * scale + 100.0 * gaps / slowest
+
+
+def collision_over(
+    velocity: np.ndarray,
+    overlap: np.ndarray,
+    speed_tol: float = 0.0,
+    closed: np.ndarray | None = None,
+) -> bool:
+    """True when no contact can ever be loaded again (no gravity): no closed contact's
+    overlap is positive, grain 1 does not move toward the wall and the velocities do not
+    decrease away from it, the last two within ``speed_tol`` (m/s).
+
+    A pair approaching at less than ``speed_tol`` could still meet, but what it could
+    exchange is bounded by that speed: hertzode's reference passes its velocity
+    tolerance, so that the end is not decided by round-off (three equal grains at 0.1,
+    0 and -0.1 m/s end with grain 1 at -1.3e-14 m/s and would otherwise never end).
+
+    Parameters
+    ----------
+    velocity : ndarray, shape (N,)
+        Grain velocities, m/s, positive away from the wall.
+    overlap : ndarray, shape (N,)
+        Contact overlaps, m (contact 0 = the wall).
+    speed_tol : float
+        m/s (>= 0).
+    closed : ndarray of int8, shape (N,), optional
+        Contact modes; an open contact's overlap does not count (it is zero at the
+        located opening).  Default: every contact counts.
+    """
+    loaded = overlap > 0.0 if closed is None else (closed != 0) & (overlap > 0.0)
+    return bool(
+        velocity[0] >= -speed_tol and not loaded.any() and (np.diff(velocity) >= -speed_tol).all()
     )
 
 
@@ -163,10 +209,15 @@ def initial_state(system: System) -> np.ndarray:
 def initial_closed(system: System) -> np.ndarray:
     """Contact modes at t = 0 (1 = closed), shape (N,), int8.
 
-    A contact that starts touching (overlap exactly 0) is closed: in exact arithmetic
-    it is loaded the moment the motion starts.  A gap starts open.
+    A contact that starts touching (overlap exactly 0) is closed if its grains approach
+    or move together (closing speed >= 0): in exact arithmetic it is loaded the moment
+    the motion starts.  If they move apart it starts open, as does a gap: it would
+    open at t = 0 anyway, and no opening event is logged for it.
     """
-    return (system.overlap0 >= 0.0).astype(np.int8)
+    s = np.empty(system.n)
+    closing_speeds(0.0, initial_state(system), system.velocity0, system.gravity, s)
+    z = system.overlap0
+    return ((z > 0.0) | ((z == 0.0) & (s >= 0.0))).astype(np.int8)
 
 
 @numba.njit(cache=True)

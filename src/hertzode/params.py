@@ -48,6 +48,19 @@ def _check_positive(value: float, name: str, where: str = "") -> float:
     return v
 
 
+def _check_finite(value: float, name: str, where: str = "") -> float:
+    """Return ``float(value)`` if it is a finite number, else raise ValueError."""
+    if isinstance(value, bool | np.bool_):
+        raise ValueError(f"`{name}`{where} must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"`{name}`{where} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"`{name}`{where} must be finite, got {value!r}")
+    return v
+
+
 def _check_nonnegative(value: float, name: str, where: str = "") -> float:
     if isinstance(value, bool | np.bool_):
         raise ValueError(f"`{name}`{where} must be a number, got {value!r}")
@@ -206,7 +219,9 @@ class Chain:
 
         Give the new mass either absolutely (``mass``, kg) or relative to the grain it
         replaces (``mass_ratio``).  Radius and elastic constants stay those of the
-        replaced grain unless given: the paper changes the mass only.
+        replaced grain unless given: the paper changes the mass only.  A new ``radius``
+        without a mass keeps the replaced grain's density: the mass scales as
+        (radius / old radius)^3.
         """
         n = len(self.grains)
         if isinstance(position, bool) or not isinstance(position, int):
@@ -230,6 +245,8 @@ class Chain:
         changes: dict[str, float] = {"mass": new_mass}
         if radius is not None:
             changes["radius"] = _check_positive(radius, "radius", where)
+            if mass is None and mass_ratio is None:
+                changes["mass"] = old.mass * (changes["radius"] / old.radius) ** 3
         if youngs_modulus is not None:
             changes["youngs_modulus"] = _check_positive(youngs_modulus, "youngs_modulus", where)
         if poisson_ratio is not None:
@@ -309,8 +326,9 @@ class InitialState:
     Parameters
     ----------
     velocity : float or sequence of float
-        Speed toward the wall, m/s (> 0): one value for every grain, or one per grain
-        (grain 1 first).
+        Speed toward the wall, m/s: one value for every grain (> 0), or one per grain
+        (grain 1 first; finite, 0 for a grain at rest, negative for one moving away
+        from the wall, not all 0).
     gap : float or sequence of float
         Gap between neighbouring grains, m (>= 0): one value, or N - 1 values (the gap
         between grains i and i+1 at index i-1).  Default 0: barely touching.
@@ -339,8 +357,15 @@ class InitialState:
         if isinstance(self.velocity, tuple):
             if len(self.velocity) == 0:
                 raise ValueError("`velocity` must hold at least one value")
-            for i, v in enumerate(self.velocity, 1):
-                _check_positive(v, "velocity", f" of grain {i}")
+            speeds = [
+                _check_finite(v, "velocity", f" of grain {i}")
+                for i, v in enumerate(self.velocity, 1)
+            ]
+            if not any(speeds):
+                raise ValueError(
+                    f"`velocity` must be nonzero for at least one grain (a chain at rest "
+                    f"has no velocity scale), got {self.velocity!r}"
+                )
         else:
             _check_positive(self.velocity, "velocity")
         if isinstance(self.gap, tuple):
@@ -385,6 +410,8 @@ class InitialState:
 
     def speeds(self, n: int) -> tuple[float, ...]:
         """Speeds toward the wall of the ``n`` grains, m/s."""
+        if isinstance(self.velocity, tuple):
+            return _per_item(self.velocity, n, "velocity", _check_finite, "grain")
         return _per_item(self.velocity, n, "velocity", _check_positive, "grain")
 
     def contact_overlaps(self, n: int) -> tuple[float, ...]:

@@ -43,7 +43,9 @@ from .model import (
     initial_closed,
     initial_state,
     rhs,
+    time_cap,
 )
+from .model import collision_over as model_collision_over
 from .params import Case, ReferenceOptions
 from .trajectory import RawRun, SampleStream, build_dataset
 
@@ -297,7 +299,9 @@ class _SundaeStepper:
             scan.z[1] = r.y[1::2]
             closing_speeds(self._t, r.y, scan.velocity0, scan.gravity, scan.s[1])
             nc = scan.run()
-            if nc or self._t >= t_stop or np.abs(r.y[2::2]).max() > drift_limit:
+            if nc or self._t >= t_stop:
+                break
+            if drift_limit < math.inf and np.abs(r.y[2::2]).max() > drift_limit:
                 break
             scan.z[0] = scan.z[1]
             scan.s[0] = scan.s[1]
@@ -472,10 +476,7 @@ def integrate_reference(
     # A run without a natural end must stop somewhere: far beyond any collision.  The
     # same far target is handed to every CVODE step (it sets CVODE's first step after
     # each restart), so that a given end time changes nothing but where the run stops.
-    gaps = -np.minimum(system.overlap0, 0.0).sum()
-    slowest = np.abs(system.velocity0).min()
-    t_cap = 1e4 * (n + 10) * max(system.time_scale, system.wall_length_scale / system.v_ref)
-    t_cap += 100.0 * gaps / slowest
+    t_cap = time_cap(system)
     if end_time is not None:
         t_cap = max(t_cap, 2.0 * end_time)
 
@@ -562,24 +563,29 @@ def integrate_reference(
             samples.take(ts, state_at(ts))
             ts = samples.next_time()
 
+    # the end test allows hertzode's own velocity tolerance (model.collision_over)
+    end_speed_tol = options.rtol * system.v_ref
+    if options.atol_velocity is not None:
+        end_speed_tol = float(options.atol_velocity)
+
     def collision_over(yy: np.ndarray, t: float) -> bool:
-        if g > 0 or closed.any():
+        if g > 0:
             return False
-        v = v0 - g * t + yy[2::2]
-        return bool(v[0] >= 0.0 and np.all(np.diff(v) >= 0.0))
+        return model_collision_over(v0 + yy[2::2], yy[1::2], end_speed_tol, closed)
 
     y_end = y
     try:
         if samples.next_time() == 0.0:
             samples.take(0.0, y)
+        # grains that start apart and never meet (all moving away, or at rest)
+        ended = collision_over(y, 0.0)
         last_progress = wall_clock
         y_last_good, t_last_good = y, 0.0
-        ended = False
         t_step_start = 0.0
-        while True:
+        while not ended:
             # no tstop: CVODE's first step depends on it; the end is interpolated instead.
             # Steps until a contact candidate, a sample or the end needs Python.
-            t_stop = min(samples.next_time(), math.inf if end_time is None else end_time)
+            t_stop = min(samples.next_time(), t_cap if end_time is None else end_time)
             try:
                 steps, nc, flag, t_start, t_now, y_start, y_new = stepper.advance(
                     t_step_start, t_cap, t_stop, 20_000, drift_limit, scan
@@ -688,7 +694,7 @@ def integrate_reference(
     if ended and t_after is not None and t_after > t_end:
         # free flight after the collision is exact: extrapolate to the end time
         s_end = np.empty(n)
-        closing_speeds(t_end, y_end, v0, g, s_end)
+        closing_speeds(t_end, y_end, system.velocity0, g, s_end)
 
         y_last, t_last = y_end.copy(), t_end
 

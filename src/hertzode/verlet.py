@@ -81,7 +81,7 @@ import xarray as xr
 
 from .contact import hertz_force
 from .events import CLOSE, FORCE_MAXIMUM, OPEN
-from .model import System, build_system, closing_speeds
+from .model import System, build_system, closing_speeds, initial_closed, time_cap
 from .params import Case
 from .trajectory import RawRun, build_dataset
 
@@ -374,8 +374,8 @@ class _Buffers:
         self.S[0, 0] = -system.velocity0[0]
         self.S[0, 1:] = system.velocity0[:-1] - system.velocity0[1:]
         self.W[0] = f[0]
-        # contact modes as the reference's: touching or overlapping contacts start closed
-        self.state = (z >= 0.0).astype(np.int8)
+        # contact modes as the reference's
+        self.state = initial_closed(system)
         self.pending = np.full(n, np.nan)
         self.zpeak = np.maximum(z, 0.0)
         self.ints = np.zeros(4, dtype=np.int64)
@@ -387,14 +387,6 @@ class _Buffers:
         y[1::2] = self.Z[c]
         y[2::2] = self.V[c] - (system.velocity0 - system.gravity * t)
         return y
-
-
-def _time_cap(system: System) -> float:
-    """Where a run without an end time gives up (as the reference), s."""
-    gaps = -np.minimum(system.overlap0, 0.0).sum()
-    slowest = np.abs(system.velocity0).min()
-    t_cap = 1e4 * (system.n + 10) * max(system.time_scale, system.wall_length_scale / system.v_ref)
-    return t_cap + 100.0 * gaps / slowest
 
 
 def integrate_verlet(
@@ -459,7 +451,7 @@ def integrate_verlet(
             last_dt = 0.0
         k_total_cap = k_full
     else:
-        k_total_cap = math.ceil(_time_cap(system) / dt)
+        k_total_cap = math.ceil(time_cap(system) / dt)
         last_dt = 0.0
 
     t_list: list[np.ndarray] = []
