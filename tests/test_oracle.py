@@ -116,7 +116,7 @@ def test_gravity_many_bounces():
 
 def test_grains_at_rest_and_moving_away():
     """Per-grain speeds of 0 (at rest) and < 0 (moving away from the wall), touching
-    and gapped: measured 1e-12 order from the oracle.  The touching pair whose grains
+    and gapped: measured 9.9e-13 v0 from the oracle.  The touching pair whose grains
     move apart starts open, so no opening is logged at t ~ 0 (it was, at 2.9e-20 s)."""
     case = Case(
         chain=Chain.mono(5, 5e-3, STEEL),
