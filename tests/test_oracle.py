@@ -129,3 +129,39 @@ def test_grains_at_rest_and_moving_away():
     early = ds.event_time.values < 1e-9
     assert not early.any(), ds.event_time.values[early]
     assert final_error(case, ds, rtol=3e-14, atol_fac=1e-4) < 3e-12
+
+
+def test_gravity_event_states_and_samples_use_the_system_anchor():
+    """Under gravity the driver moves its velocity anchor; every state it hands out
+    (samples, event states, the end) must be measured from the system's own.  A state
+    left in the moved anchor would be off by up to several v0 (the anchor moves by v0 at
+    a time), so energy (kinetic + elastic + m g x) at every sample and every event
+    state, recomputed from the Dataset, must stay within 1e-9 of the initial energy
+    (measured: 4.5e-16 and 3.0e-16; an event state left in the moved anchor fails this
+    by orders of magnitude, checked by mutation), and the event states must match the
+    run's own samples taken at the event times (measured: bit-identical)."""
+    from hertzode.model import energy
+
+    case = Case(
+        chain=Chain.mono(3, 5e-3, STEEL),
+        wall=Wall(stiffness=1e9),
+        initial=InitialState(velocity=0.01, overlap=1e-8),
+        gravity=1e3,
+        end_time=5e-4,
+        output=OutputOptions(samples=200, event_states=True),
+    )
+    s = build_system(case)
+    ds = solve_reference(case)
+    assert ds.attrs["count_reanchors"] > 5
+    e0 = float(ds.energy.values[0])
+    e_samples = energy(s, ds.velocity.values, ds.overlap.values, ds.position.values)
+    e_events = energy(
+        s, ds.event_velocity.values, ds.event_overlap.values, ds.event_position.values
+    )
+    assert np.max(np.abs(e_samples - e0)) < 1e-9 * abs(e0)
+    assert np.max(np.abs(e_events - e0)) < 1e-9 * abs(e0)
+    # the same run sampled at its own event times gives the event states
+    times = tuple(float(t) for t in ds.event_time.values[:20])
+    again = solve_reference(case.replace(output=OutputOptions(times=times)))
+    got = again.velocity.values
+    np.testing.assert_allclose(got, ds.event_velocity.values[:20], rtol=0, atol=1e-12 * 0.01)
