@@ -230,3 +230,16 @@ def test_analysis_needs_the_event_table(chain20):
         an.wall_maxima(chain20.drop_vars("event_time"))
     with pytest.raises(ValueError, match="first_contact = 15, last_contact = 16"):
         an.wave_speed(chain20, first_contact=15, last_contact=16)
+
+
+def test_restitution_needs_an_incoming_centre_of_mass():
+    # per-grain speeds: the centre of mass moves away (0.05 toward, 0.1 away)
+    leaving = Case(
+        chain=Chain.mono(2, 5e-3, STEEL),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=(0.05, -0.1)),
+        output=OutputOptions(times=(0.0,)),
+    )
+    ds = solve_reference(leaving)
+    with pytest.raises(ValueError, match="does not approach the wall"):
+        an.com_restitution(ds)

@@ -358,8 +358,11 @@ def com_restitution(ds: xr.Dataset) -> float:
     m = np.asarray(ds["mass"].values, dtype=np.float64)
     before = float((m * initial_velocity(ds)).sum() / m.sum())
     after = float((m * final_velocities(ds)).sum() / m.sum())
-    if before == 0.0:
-        raise ValueError("the centre of mass does not move at the start: no restitution")
+    if before >= 0.0:
+        raise ValueError(
+            f"the centre of mass does not approach the wall at the start (V = {before!r} "
+            "m/s, positive away from it): no restitution"
+        )
     return -after / before
 
 
