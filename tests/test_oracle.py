@@ -87,6 +87,19 @@ def test_other_chains(label, case, bound):
     assert final_error(case, ds, rtol=3e-14, atol_fac=1e-4) < bound, label
 
 
+def bouncing(end_time: float, output: OutputOptions) -> Case:
+    """Three grains on a soft wall under strong gravity (g = 1e3 m/s^2), slightly
+    precompressed, arriving at 0.01 m/s: many bounces."""
+    return Case(
+        chain=Chain.mono(3, 5e-3, STEEL),
+        wall=Wall(stiffness=1e9),
+        initial=InitialState(velocity=0.01, overlap=1e-8),
+        gravity=1e3,
+        end_time=end_time,
+        output=output,
+    )
+
+
 def test_gravity_many_bounces():
     """Three grains bouncing on a wall under strong gravity for 57 time scales.
 
@@ -98,14 +111,7 @@ def test_gravity_many_bounces():
     CVODE's floor the result varies by a few 1e-11 (rtol 1e-13 gave 4.5e-11): the
     bound is set there.
     """
-    case = Case(
-        chain=Chain.mono(3, 5e-3, STEEL),
-        wall=Wall(stiffness=1e9),
-        initial=InitialState(velocity=0.01, overlap=1e-8),
-        gravity=1e3,
-        end_time=1e-3,
-        output=OutputOptions(times=(0.0,)),
-    )
+    case = bouncing(1e-3, OutputOptions(times=(0.0,)))
     ds = solve_reference(case)
     assert ds.attrs["count_reanchors"] > 0
     assert final_error(case, ds, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) < 2e-10
@@ -142,14 +148,7 @@ def test_gravity_event_states_and_samples_use_the_system_anchor():
     run's own samples taken at the event times (measured: bit-identical)."""
     from hertzode.model import energy
 
-    case = Case(
-        chain=Chain.mono(3, 5e-3, STEEL),
-        wall=Wall(stiffness=1e9),
-        initial=InitialState(velocity=0.01, overlap=1e-8),
-        gravity=1e3,
-        end_time=5e-4,
-        output=OutputOptions(samples=200, event_states=True),
-    )
+    case = bouncing(5e-4, OutputOptions(samples=200, event_states=True))
     s = build_system(case)
     ds = solve_reference(case)
     assert ds.attrs["count_reanchors"] > 5

@@ -35,14 +35,20 @@ __all__ = [
 ]
 
 
-def _check_positive(value: float, name: str, where: str = "") -> float:
-    """Return ``float(value)`` if it is finite and > 0, else raise ValueError."""
+def _number(value, name: str, where: str) -> float:
+    """``float(value)`` if it is a finite number (not a bool), else raise ValueError."""
     if isinstance(value, bool | np.bool_):
         raise ValueError(f"`{name}`{where} must be a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"`{name}`{where} must be a number, got {value!r}") from None
+    return v
+
+
+def _check_positive(value: float, name: str, where: str = "") -> float:
+    """Return ``float(value)`` if it is finite and > 0, else raise ValueError."""
+    v = _number(value, name, where)
     if not math.isfinite(v) or v <= 0.0:
         raise ValueError(f"`{name}`{where} must be finite and > 0, got {value!r}")
     return v
@@ -50,24 +56,15 @@ def _check_positive(value: float, name: str, where: str = "") -> float:
 
 def _check_finite(value: float, name: str, where: str = "") -> float:
     """Return ``float(value)`` if it is a finite number, else raise ValueError."""
-    if isinstance(value, bool | np.bool_):
-        raise ValueError(f"`{name}`{where} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"`{name}`{where} must be a number, got {value!r}") from None
+    v = _number(value, name, where)
     if not math.isfinite(v):
         raise ValueError(f"`{name}`{where} must be finite, got {value!r}")
     return v
 
 
 def _check_nonnegative(value: float, name: str, where: str = "") -> float:
-    if isinstance(value, bool | np.bool_):
-        raise ValueError(f"`{name}`{where} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"`{name}`{where} must be a number, got {value!r}") from None
+    """Return ``float(value)`` if it is finite and >= 0, else raise ValueError."""
+    v = _number(value, name, where)
     if not math.isfinite(v) or v < 0.0:
         raise ValueError(f"`{name}`{where} must be finite and >= 0, got {value!r}")
     return v
