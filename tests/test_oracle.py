@@ -19,7 +19,9 @@ from hertzode.params import (
     STEEL,
     Case,
     Chain,
+    Grain,
     InitialState,
+    Material,
     OutputOptions,
     ReferenceOptions,
     Wall,
@@ -164,3 +166,68 @@ def test_gravity_event_states_and_samples_use_the_system_anchor():
     again = solve_reference(case.replace(output=OutputOptions(times=times)))
     got = again.velocity.values
     np.testing.assert_allclose(got, ds.event_velocity.values[:20], rtol=0, atol=1e-12 * 0.01)
+
+
+ALUMINIUM = Material(density=2.7e3, youngs_modulus=70e9, poisson_ratio=0.33, name="aluminium")
+BRASS = Material(density=8.5e3, youngs_modulus=100e9, poisson_ratio=0.34, name="brass")
+
+
+def random_case(rng: np.random.Generator, gravity: bool) -> Case:
+    """1 to 6 grains of mixed sizes (2-8 mm) and materials; steel, rigid or given walls
+    (1e8 to 3e10 N/m^1.5); per-grain speeds, half the time some at rest or moving away;
+    gaps, a wall gap or precompression; under gravity (1 to 1e3 m/s^2) an end time of 5
+    to 60 time scales."""
+    n = int(rng.integers(1, 7))
+    grains = tuple(
+        Grain.sphere(
+            float(rng.uniform(2e-3, 8e-3)), (STEEL, ALUMINIUM, BRASS)[int(rng.integers(3))]
+        )
+        for _ in range(n)
+    )
+    wall = (
+        Wall(material=STEEL),
+        Wall(rigid=True),
+        Wall(stiffness=float(10 ** rng.uniform(8, 10.5))),
+    )[int(rng.integers(3))]
+    speeds = rng.uniform(-0.05, 0.2, n)
+    if rng.random() < 0.5:
+        speeds = np.abs(speeds) + 0.01
+    speeds = tuple(float(v) for v in speeds)
+    if n > 1 and rng.random() < 0.3:
+        initial = InitialState(
+            velocity=speeds, overlap=tuple(float(o) for o in rng.uniform(0, 1e-7, n - 1))
+        )
+    else:
+        gaps = np.where(rng.random(n - 1) < 0.3, rng.uniform(0, 2e-7, n - 1), 0.0)
+        initial = InitialState(
+            velocity=speeds,
+            gap=tuple(float(g) for g in gaps) if n > 1 else 0.0,
+            wall_gap=float(rng.choice([0.0, 1e-7])),
+        )
+    case = Case(chain=Chain(grains), wall=wall, initial=initial, output=OutputOptions(times=(0.0,)))
+    if gravity:
+        scale = build_system(case).time_scale
+        case = case.replace(
+            gravity=float(10 ** rng.uniform(0, 3)), end_time=float(rng.uniform(5, 60)) * scale
+        )
+    return case
+
+
+@pytest.mark.parametrize("gravity", [False, True], ids=["free", "gravity"])
+def test_random_chains(gravity):
+    """12 random chains each (fixed seed; the generator is above).  The bound is 1e-11
+    v0 plus twice the oracle's own error (its change from rtol 1e-13, atol x 10 to the
+    run compared with).  Measured on 400 such chains without gravity: at most 8.0e-12
+    (the oracle's own there 4.8e-11); on 100 under gravity: at most 1.6e-11 (own
+    8.7e-12)."""
+    rng = np.random.default_rng(20261213 + gravity)
+    for k in range(12):
+        case = random_case(rng, gravity)
+        ds = solve_reference(case)
+        s = build_system(case)
+        oracle = oracle_of(case)
+        tight = oracle.solve(rtol=3e-14, atol_fac=1e-4, t_end=case.end_time)["v_end"]
+        loose = oracle.solve(rtol=1e-13, atol_fac=1e-3, t_end=case.end_time)["v_end"]
+        own = np.abs(tight - loose).max() / s.v_ref
+        err = np.abs(ds.final_velocity.values - tight).max() / s.v_ref
+        assert err < 1e-11 + 2 * own, (k, err, own, case)
