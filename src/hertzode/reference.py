@@ -19,9 +19,16 @@ interpolant (``CV_NORMAL`` output inside the last step) to a few ulps in time:
 Samples are interpolated the same way, so the sample times never change the step
 sequence: a run gives the same numbers whatever is sampled.
 
-The run ends at the user's end time, or by itself when the collision is over: every
-contact open, grain 1 moving away from the wall and velocities non-decreasing away
-from it (then no pair can ever meet again and the motion is free flight).
+The run ends at the user's end time, or by itself when the collision is over
+(:func:`hertzode.model.collision_over`): no closed contact loaded, grain 1 not moving
+toward the wall and velocities not decreasing away from it, within the velocity
+tolerance (then no pair can meet again, or only slower than that, and the motion is
+free flight).
+
+Under gravity the velocity state is measured from an anchor that moves with the motion
+(see :func:`integrate_reference`), so that CVODE's relative tolerance keeps weighing
+velocities of the size of the physical ones; every state handed out is measured from
+the system's own anchor.
 """
 
 from __future__ import annotations
