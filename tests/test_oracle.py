@@ -108,16 +108,17 @@ def test_gravity_many_bounces():
     Before the velocity anchor moved with the motion (hertzode.reference,
     ``reanchor``), the velocity state grew as g t while the velocities stayed small,
     CVODE's relative tolerance loosened with it, and the error was 8.4e-10 v0; it is
-    5.9e-12 now (the oracle's own error: 3.6e-12, DOP853 against Radau).  This run
-    amplifies a change of 1e-12 in v0 into 2.8e-11 in the final velocities, so at
-    CVODE's floor the result varies by a few 1e-11 (rtol 1e-13 gave 4.5e-11): the
-    bound is set there.
+    4.7e-11 now (the oracle's own error: 3.6e-12, DOP853 against Radau; restarting
+    CVODE at every anchor move instead of shifting its history gave 5.9e-12 at rtol
+    1e-12 and 4.5e-11 at 1e-13).  This run amplifies a change of 1e-12 in v0 into
+    2.8e-11 in the final velocities, so at CVODE's floor the result varies by a few
+    1e-11: the bound is set above that.
     """
     case = bouncing(1e-3, OutputOptions(times=(0.0,)))
     ds = solve_reference(case)
     assert ds.attrs["count_reanchors"] > 0
     assert final_error(case, ds, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) < 2e-10
-    # and the error grows with rtol (measured 3.6e-10 at rtol 1e-10)
+    # and the error grows with rtol (measured 1.0e-9 at rtol 1e-10)
     loose = solve_reference(case.replace(reference=ReferenceOptions(rtol=1e-10)))
     assert final_error(case, loose, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) > 1e-10
 

@@ -365,16 +365,9 @@ def test_end_time_inside_a_step_with_later_events():
             wall=Wall(stiffness=2e9),
             initial=InitialState(velocity=(0.1, 0.12, 0.1, 0.1, 0.3, 0.1), gap=1e-7),
         ),
-        Case(
-            chain=Chain.mono(4, D, STEEL),
-            wall=Wall(rigid=True),
-            initial=InitialState(velocity=1e-3, overlap=2e-7, wall_overlap=2e-7),
-            gravity=9.81,
-            end_time=2e-4,
-        ),
         mono(30),
     ],
-    ids=["single", "impure-gapped", "precompressed-gravity", "mono-30"],
+    ids=["single", "impure-gapped", "mono-30"],
 )
 def test_direct_backend_is_bit_identical(case):
     """The ctypes backend runs the same SUNDIALS library with the same settings and the
@@ -389,10 +382,40 @@ def test_direct_backend_is_bit_identical(case):
     a, b = out["sksundae"], out["direct"]
     for name in ("final_velocity", "event_time", "event_force", "velocity", "overlap"):
         np.testing.assert_array_equal(a[name].values, b[name].values)
-    for key in ("count_steps", "count_rhs_calls", "count_restarts", "count_reanchors"):
-        assert a.attrs.get(key) == b.attrs.get(key), key
-    if case.gravity > 0:
-        assert a.attrs["count_reanchors"] > 0  # the anchor moved in this run
+    for key in ("count_steps", "count_rhs_calls", "count_restarts"):
+        assert a.attrs[key] == b.attrs[key], key
+
+
+def test_backends_agree_under_gravity():
+    """Under gravity the velocity anchor moves when a velocity drifts v0 from it: the
+    direct backend shifts CVODE's solution in place, scikit-sundae (which gives no access
+    to CVODE's history) restarts, so the steps differ.  The results must agree to the
+    tolerance: measured 1.4e-13 v0 in the final velocities, 4.1e-13 in the samples,
+    2.5e-14 T in the event times, with the same events."""
+    case = Case(
+        chain=Chain.mono(4, D, STEEL),
+        wall=Wall(rigid=True),
+        initial=InitialState(velocity=1e-3, overlap=2e-7, wall_overlap=2e-7),
+        gravity=9.81,
+        end_time=2e-4,
+        output=OutputOptions(samples=50),
+    )
+    out = {
+        backend: solve_reference(
+            case.replace(reference=ReferenceOptions(backend=backend, nonlinear_solver="newton"))
+        )
+        for backend in ("sksundae", "direct")
+    }
+    a, b = out["sksundae"], out["direct"]
+    s = build_system(case)
+    assert a.attrs["count_reanchors"] > 10 and b.attrs["count_reanchors"] > 10
+    assert a.attrs["count_steps"] > b.attrs["count_steps"]  # the restarts cost steps
+    v = s.v_ref
+    np.testing.assert_allclose(a.final_velocity.values, b.final_velocity.values, atol=2e-12 * v)
+    np.testing.assert_allclose(a.velocity.values, b.velocity.values, atol=2e-12 * v)
+    np.testing.assert_array_equal(a.event_kind.values, b.event_kind.values)
+    np.testing.assert_array_equal(a.event_contact.values, b.event_contact.values)
+    np.testing.assert_allclose(a.event_time.values, b.event_time.values, atol=1e-12 * s.time_scale)
 
 
 @pytest.mark.parametrize(

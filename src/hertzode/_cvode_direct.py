@@ -44,6 +44,8 @@ CV_NORMAL, CV_ONE_STEP = 1, 2
 _real = ctypes.c_double
 _index = ctypes.c_int  # scikit-sundae's SUNDIALS is built with 32-bit sunindextype ("int")
 _ptr = ctypes.c_void_p
+_realp = ctypes.POINTER(_real)
+_ptrp = ctypes.POINTER(_ptr)
 
 
 def _libs():
@@ -93,6 +95,11 @@ def _lib():
                 [_ptr, _real, _ptr, ctypes.POINTER(_real), ctypes.c_int],
             ),
             ("cvode", "CVodeGetDky"): (ctypes.c_int, [_ptr, _real, ctypes.c_int, _ptr]),
+            # (mem, tcur, ypred = zn[0], yn, fn, gamma, rl1, zn1, user_data)
+            ("cvode", "CVodeGetNonlinearSystemData"): (
+                ctypes.c_int,
+                [_ptr, _realp, _ptrp, _ptrp, _ptrp, _realp, _realp, _ptrp, _ptrp],
+            ),
             ("cvode", "CVodeGetNumSteps"): (ctypes.c_int, [_ptr, ctypes.POINTER(ctypes.c_long)]),
             ("cvode", "CVodeGetNumRhsEvals"): (
                 ctypes.c_int,
@@ -308,6 +315,28 @@ class DirectCVODE:
         self._calls_before += self._calls_now()
         self.y_view[:] = y0
         self._check(self.lib["CVodeReInit"](self.mem, t0, self.y), "CVodeReInit")
+
+    def shift_state(self, delta: np.ndarray) -> None:
+        """Subtract ``delta`` (shape (n_state,)) from the solution without a restart.
+
+        CVODE's history is a Nordsieck array: zn[0] is y(tn), zn[j] are scaled
+        derivatives.  Changing variables by a constant (y -> y - delta, with the
+        right-hand side unchanged as a function of the new variables) moves zn[0] only;
+        the step size, order and history stay valid.  zn[0] is the ``ypred`` vector of
+        CVodeGetNonlinearSystemData between steps.
+        """
+        tcur, gamma, rl1 = _real(), _real(), _real()
+        zn0, yn, fn, zn1, ud = _ptr(), _ptr(), _ptr(), _ptr(), _ptr()
+        self._check(
+            self.lib["CVodeGetNonlinearSystemData"](
+                self.mem, ctypes.byref(tcur), ctypes.byref(zn0), ctypes.byref(yn),
+                ctypes.byref(fn), ctypes.byref(gamma), ctypes.byref(rl1), ctypes.byref(zn1),
+                ctypes.byref(ud),
+            ),
+            "CVodeGetNonlinearSystemData",
+        )  # fmt: skip
+        self._view(zn0.value)[:] -= delta
+        self.y_view[:] -= delta
 
     def advance(self, t_start, t_out, t_stop, max_steps, drift_limit, scan):
         """Steps in compiled code (see :func:`_advance`) with the scan buffers ``scan``

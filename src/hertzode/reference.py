@@ -257,6 +257,8 @@ class _SundaeStepper:
         self.closed = initial_closed(system)
         #: the velocity anchor the state is measured from (see :func:`integrate_reference`)
         self.velocity0 = system.velocity0.copy()
+        #: scikit-sundae gives no access to CVODE's history: a shift needs a restart
+        self.shifts_in_place = False
         self._calls = 0
         mass, stiffness, v0, g = system.mass, system.stiffness, self.velocity0, system.gravity
         closed = self.closed
@@ -353,6 +355,8 @@ class _DirectStepper:
         self.closed = self.params[1 + 2 * n : 1 + 3 * n]
         #: the velocity anchor the right-hand side reads (a view into ``params``)
         self.velocity0 = self.params[1 + 3 * n : 1 + 4 * n]
+        #: the anchor can move without a restart (:meth:`DirectCVODE.shift_state`)
+        self.shifts_in_place = True
         self.cv = DirectCVODE(
             self.params,
             system.n_state,
@@ -367,6 +371,10 @@ class _DirectStepper:
 
     def init(self, t: float, y: np.ndarray) -> None:
         self.cv.reinit(t, y)
+
+    def shift(self, delta: np.ndarray) -> None:
+        """Subtract ``delta`` from the solution, keeping CVODE's history."""
+        self.cv.shift_state(delta)
 
     def advance(self, *args):
         """Steps in compiled code: :meth:`DirectCVODE.advance`."""
@@ -477,7 +485,9 @@ def integrate_reference(
     v0 = stepper.velocity0  # writing here changes the anchor the right-hand side uses
     # Under gravity the steppers also stop at the first step after which a velocity has
     # drifted more than `drift_limit` from the anchor (then |y| would loosen CVODE's
-    # relative tolerance on it), and the driver restarts there with the anchor moved.
+    # relative tolerance on it, and y itself is only good to round-off times |y|), and
+    # the driver moves the anchor there: in place on the direct backend, by a restart
+    # through scikit-sundae.
     drift_limit = system.v_ref if g > 0.0 else math.inf
 
     # A run without a natural end must stop somewhere: far beyond any collision.  The
@@ -672,9 +682,17 @@ def integrate_reference(
             t_step_start = t_now
             y_last_good, t_last_good = to_user(y_new), t_now
             if np.abs(y_new[2::2]).max() > drift_limit:
-                # under gravity the velocities drift from the anchor between events too
-                stepper.init(t_now, reanchor(y_new))
+                # under gravity the velocities drift from the anchor between events too:
+                # the direct backend shifts CVODE's solution in place (the right-hand
+                # side, in the new variables, is the same), scikit-sundae restarts
                 counters["reanchors"] += 1
+                if stepper.shifts_in_place:
+                    delta = np.zeros(system.n_state)
+                    delta[2::2] = y_new[2::2]
+                    v0[:] += delta[2::2]
+                    stepper.shift(delta)
+                else:
+                    stepper.init(t_now, reanchor(y_new))
             if progress is not None:
                 now = _time.perf_counter()
                 if now - last_progress > 0.5:
