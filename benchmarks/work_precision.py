@@ -201,7 +201,7 @@ def reference_run(n: int) -> tuple[np.ndarray, float]:
             from oracle import Oracle
 
             s = build_system(chain_case(n))
-            o = Oracle(s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0)
+            o = Oracle.from_system(s)
             tight = o.solve(rtol=3e-14, atol_fac=1e-5)
             loose = o.solve(rtol=1e-13, atol_fac=1e-3)
             _ORACLE_ERRORS[n] = float(np.abs(tight["v_end"] - loose["v_end"]).max() / V0)

@@ -40,6 +40,12 @@ class Oracle:
         self.L = (5 * mref * self.vref**2 / (4 * kk)) ** 0.4
         self.T = self.L / self.vref
 
+    @classmethod
+    def from_system(cls, system) -> "Oracle":
+        """The chain of a :class:`hertzode.model.System` (parameters only)."""
+        s = system
+        return cls(s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0, s.gravity)
+
     def forces(self, z, closed):
         zp = np.where(closed & (z > 0), z, 0.0)
         return self.k * zp * np.sqrt(zp)

@@ -31,8 +31,7 @@ from oracle import Oracle
 
 
 def oracle_of(case: Case) -> Oracle:
-    s = build_system(case)
-    return Oracle(s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0, s.gravity)
+    return Oracle.from_system(build_system(case))
 
 
 def final_error(case: Case, ds, **solve) -> float:

@@ -167,9 +167,7 @@ def test_rtol_is_the_global_error(n):
 
     case = mono(n)
     s = build_system(case)
-    ref = Oracle(s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0).solve(
-        rtol=3e-14, atol_fac=1e-5
-    )["v_end"]
+    ref = Oracle.from_system(s).solve(rtol=3e-14, atol_fac=1e-5)["v_end"]
     oracle_error = 1.6e-13 if n == 20 else 8.3e-13
     errors = []
     for rtol in (1e-6, 1e-8, 1e-10, 1e-12):

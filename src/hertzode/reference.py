@@ -581,11 +581,9 @@ def integrate_reference(
             ts = samples.next_time()
 
     # the end test allows hertzode's own velocity tolerance (model.collision_over)
-    end_speed_tol = options.rtol * system.v_ref
-    if options.atol_velocity is not None:
-        end_speed_tol = float(options.atol_velocity)
+    end_speed_tol = atol_v / cvode_factor(system, options.rtol)
 
-    def collision_over(yy: np.ndarray, t: float) -> bool:
+    def collision_over(yy: np.ndarray) -> bool:
         if g > 0:
             return False
         return model_collision_over(v0 + yy[2::2], yy[1::2], end_speed_tol, closed)
@@ -595,7 +593,7 @@ def integrate_reference(
         if samples.next_time() == 0.0:
             samples.take(0.0, y)
         # grains that start apart and never meet (all moving away, or at rest)
-        ended = collision_over(y, 0.0)
+        ended = collision_over(y)
         last_progress = wall_clock
         y_last_good, t_last_good = y, 0.0
         t_step_start = 0.0
@@ -651,7 +649,7 @@ def integrate_reference(
                             closed[j] = 1 if kind == ev.CLOSE else 0
                             log.add(tr, j, kind, 0.0, y_sw_user)
                     t_now = t_switch
-                    if collision_over(y_sw, t_switch):
+                    if collision_over(y_sw):
                         ended = True
                         y_end = y_sw_user
                         break
@@ -681,18 +679,16 @@ def integrate_reference(
             zbuf[0], sbuf[0] = zbuf[1], sbuf[1]
             t_step_start = t_now
             y_last_good, t_last_good = to_user(y_new), t_now
-            if np.abs(y_new[2::2]).max() > drift_limit:
+            if drift_limit < math.inf and np.abs(y_new[2::2]).max() > drift_limit:
                 # under gravity the velocities drift from the anchor between events too:
                 # the direct backend shifts CVODE's solution in place (the right-hand
                 # side, in the new variables, is the same), scikit-sundae restarts
                 counters["reanchors"] += 1
+                y_moved = reanchor(y_new)
                 if stepper.shifts_in_place:
-                    delta = np.zeros(system.n_state)
-                    delta[2::2] = y_new[2::2]
-                    v0[:] += delta[2::2]
-                    stepper.shift(delta)
+                    stepper.shift(y_new - y_moved)
                 else:
-                    stepper.init(t_now, reanchor(y_new))
+                    stepper.init(t_now, y_moved)
             if progress is not None:
                 now = _time.perf_counter()
                 if now - last_progress > 0.5:
