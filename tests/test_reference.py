@@ -498,6 +498,69 @@ def test_maxima_located_in_compiled_code_match_the_python_driver(monkeypatch):
         assert other.attrs["count_steps"] == plain.attrs["count_steps"]
 
 
+def test_maxima_on_a_few_rows_of_the_interpolant_are_bit_identical(monkeypatch):
+    """The compiled loop interpolates only the five state components a force maximum
+    reads, straight from CVODE's Nordsieck array (O(q), not O(q N)), with CVodeGetDky's
+    own operations in its order.  The check that this matches CVodeGetDky must pass here
+    (else the fast path is silently off), and a run on it must give the very same event
+    log, interpolation count and steps as a run on CVodeGetDky of the whole state."""
+    import hertzode._cvode_direct as direct
+
+    assert direct.local_interp_ok()
+    case = Case(
+        chain=Chain.mono(40, D, STEEL).with_impurity(7, mass_ratio=0.3),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=V0),
+        reference=ReferenceOptions(backend="direct"),
+        output=OutputOptions(times=(0.0,)),
+    )
+    fast = solve_reference(case)
+    monkeypatch.setattr(direct, "local_interp_ok", lambda: False)
+    slow = solve_reference(case)
+    n_max = int((fast["event_kind"].values == FORCE_MAXIMUM).sum())
+    assert n_max > 500
+    for name in ("event_time", "event_contact", "event_kind", "event_force", "final_velocity"):
+        np.testing.assert_array_equal(fast[name].values, slow[name].values, err_msg=name)
+    for key in ("count_steps", "count_interpolations", "count_rhs_calls"):
+        assert fast.attrs[key] == slow.attrs[key], key
+
+
+@pytest.mark.parametrize("solver", ["fixedpoint", "newton"])
+def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver):
+    """CVODE's prediction (36 passes over the state at order 8) runs as one pass on the
+    direct backend, with the same additions in the same order: a run must be bit for
+    bit the run without it, and the fused prediction must have run at every step."""
+    import hertzode._cvode_direct as direct
+
+    assert direct.fused_prediction_ok()
+    made = []
+    original = direct.DirectCVODE.close
+
+    def counting_close(self):
+        if self.zn_state is not None:
+            made.append(int(self.zn_state[direct._ZN_COUNT]))
+        original(self)
+
+    monkeypatch.setattr(direct.DirectCVODE, "close", counting_close)
+    case = Case(
+        chain=Chain.mono(25, D, STEEL).with_impurity(4, mass_ratio=3.0),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=V0, gap=2e-8),
+        reference=ReferenceOptions(backend="direct", nonlinear_solver=solver),
+        output=OutputOptions(samples=40),
+    )
+    fast = solve_reference(case)  # (samples at fractions of the end: two passes)
+    assert made and min(made) >= fast.attrs["count_steps"]
+    runs = len(made)
+    monkeypatch.setattr(direct, "fused_prediction_ok", lambda: False)
+    slow = solve_reference(case)
+    assert len(made) == runs  # the second run had no fused prediction
+    for name in ("final_velocity", "velocity", "overlap", "event_time", "event_force"):
+        np.testing.assert_array_equal(fast[name].values, slow[name].values, err_msg=name)
+    for key in ("count_steps", "count_rhs_calls", "count_restarts"):
+        assert fast.attrs[key] == slow.attrs[key], key
+
+
 def test_interrupt_after_maxima_are_logged_keeps_events_within_the_run(monkeypatch):
     """A KeyboardInterrupt just after the compiled loop's maxima entered the event log
     (before the driver moved its last good time on): the partial run must hold exactly

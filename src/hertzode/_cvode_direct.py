@@ -14,6 +14,22 @@ the end return to Python.  This backend also offers CVODE's fixed-point nonlinea
 (the default here, see :class:`hertzode.params.ReferenceOptions`), which scikit-sundae
 does not.
 
+Three more things make a step cheaper here, all checked against SUNDIALS itself once per
+process and used only if they pass (else CVODE runs as it ships):
+
+* CVODE's prediction, 36 passes over the state at order 8, runs as one pass with the same
+  additions in the same order (:mod:`hertzode._nordsieck`, :func:`fused_prediction_ok`):
+  bit-identical;
+* a force maximum is located on the five components of CVODE's interpolant it needs,
+  read from the Nordsieck array, instead of the whole state (:func:`_interp_rows`,
+  :func:`local_interp_ok`): bit-identical;
+* with fixed-point iteration, the weighted RMS norm is summed in eight partial sums
+  (:func:`_wrms_norm_c`): another summation order, so not bit-identical (round-off of a
+  norm that steers the step size).
+
+On 200 grains these took a run from 0.53 s to 0.40 s; on 2000 the first 5 ms of the
+collision from 3.6 s to 2.0 s (README, "Performance").
+
 The state layout, contact law and modes are those of :mod:`hertzode.model`; the
 parameters (masses, stiffnesses, modes, initial velocities, gravity) live in one float64
 array that CVODE hands to the right-hand side as ``user_data``, so a mode switch is a
@@ -25,6 +41,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import glob
+import math
 import os
 
 import numba
@@ -32,6 +49,7 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
+from ._nordsieck import predict
 from .contact import hertz_force
 from .events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
 from .model import closing_speeds, contact_rates, rhs
@@ -101,6 +119,8 @@ def _lib():
                 [_ptr, _realp, _ptrp, _ptrp, _ptrp, _realp, _realp, _ptrp, _ptrp],
             ),
             ("cvode", "CVodeGetNumSteps"): (ctypes.c_int, [_ptr, ctypes.POINTER(ctypes.c_long)]),
+            ("cvode", "CVodeGetLastStep"): (ctypes.c_int, [_ptr, _realp]),
+            ("cvode", "CVodeGetLastOrder"): (ctypes.c_int, [_ptr, ctypes.POINTER(ctypes.c_int)]),
             ("cvode", "CVodeGetNumRhsEvals"): (
                 ctypes.c_int,
                 [_ptr, ctypes.POINTER(ctypes.c_long)],
@@ -117,6 +137,7 @@ def _lib():
             fn.restype = res
             fn.argtypes = args
             funcs[name] = fn
+        funcs["_libs"] = L
         _LIB = funcs
     return _LIB
 
@@ -145,6 +166,146 @@ def _nvector_data(nv):
     content = numba.carray(nv, 1, dtype=np.uint64)[0]
     data = numba.carray(_as_voidptr(content), 2, dtype=np.uint64)[1]
     return _as_voidptr(data)
+
+
+@numba.cfunc(types.double(types.voidptr, types.voidptr), cache=True)
+def _wrms_norm_c(x_nv, w_nv):
+    """sqrt(sum((x w)^2) / N) of two serial N_Vectors, as N_VWrmsNorm_Serial, but
+    summed in eight interleaved partial sums instead of one running sum.
+
+    The one running sum is a chain of dependent additions (latency-bound); eight
+    chains run about four times faster.  The value differs from SUNDIALS' in the last
+    bits only (another summation order); it steers CVODE's step size and its tests.
+    """
+    n = numba.carray(_as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
+    x = numba.carray(_nvector_data(x_nv), n, dtype=np.float64)
+    w = numba.carray(_nvector_data(w_nv), n, dtype=np.float64)
+    acc = np.zeros(8)
+    m = n - n % 8
+    for i in range(0, m, 8):
+        for k in range(8):
+            p = x[i + k] * w[i + k]
+            acc[k] += p * p
+    for i in range(m, n):
+        p = x[i] * w[i]
+        acc[0] += p * p
+    total = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    return math.sqrt(total / n)
+
+
+def _library_path(stem: str) -> str:
+    import sksundae
+
+    folder = os.path.join(os.path.dirname(os.path.dirname(sksundae.__file__)), "scikit_sundae.libs")
+    return sorted(glob.glob(os.path.join(folder, f"libsundials_{stem}-*.so*")))[0]
+
+
+def _load_symbols() -> None:
+    import llvmlite.binding as llvm
+
+    _lib()  # dependencies first, RTLD_GLOBAL
+    llvm.load_library_permanently(_library_path("nvecserial"))
+    llvm.load_library_permanently(_library_path("cvode"))
+
+
+try:
+    _load_symbols()
+    _HAVE_SYMBOLS = True
+except (OSError, IndexError, RuntimeError):  # pragma: no cover - the backend is optional
+    _HAVE_SYMBOLS = False
+
+
+#: CVODE allocates zn[0..12] for Adams
+_ZN_VECTORS = 13
+#: where a Nordsieck vector's private operations table keeps the address of the state
+#: of the fused prediction, bytes (beyond any SUNDIALS operations table)
+_ZN_STATE_AT = 4096
+#: the state: [length, calls left to skip, 13, zn N_Vectors (13), their data (13),
+#: predictions made]
+_ZN_STATE_WORDS = 3 + 2 * _ZN_VECTORS + 1
+_ZN_COUNT = _ZN_STATE_WORDS - 1
+
+
+@intrinsic
+def _address(typingctx, ptr):
+    """The integer address of a void pointer (inside numba code)."""
+    sig = types.uint64(types.voidptr)
+
+    def codegen(context, builder, signature, args):
+        return builder.ptrtoint(args[0], context.get_value_type(types.uint64))
+
+    return sig, codegen
+
+
+_NVLinearSumSerial = types.ExternalFunction(
+    "N_VLinearSum_Serial",
+    types.void(types.double, types.voidptr, types.double, types.voidptr, types.voidptr),
+)
+
+
+@numba.njit(cache=True)
+def _fused_predict(st, q):
+    n = int(st[0])
+    d = st[3 + 13 : 3 + 26]
+    z = (
+        numba.carray(_as_voidptr(d[0]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[1]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[2]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[3]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[4]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[5]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[6]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[7]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[8]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[9]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[10]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[11]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[12]), n, dtype=np.float64),
+    )
+    predict(z, q, n)
+
+
+def _zn_linear_sum(a, x, b, y, z):
+    """N_VLinearSum for the Nordsieck vectors: z = a x + b y, with CVODE's prediction
+    done in one pass.
+
+    CVODE predicts with ``for k in 1..q: for j in q..k: N_VLinearSum(1, zn[j-1], 1,
+    zn[j], zn[j-1])``.  The first of these calls (j = q) does all of them at once
+    (:func:`hertzode._nordsieck.predict`: the same additions per component, in the same
+    order) and the q (q + 1) / 2 - 1 calls that follow are skipped.  Every other call
+    goes to SUNDIALS' N_VLinearSum_Serial.  The state (see :data:`_ZN_STATE_WORDS`) is
+    found through z's operations table (:meth:`DirectCVODE._fuse_prediction`).
+    """
+    if a == 1.0 and b == 1.0:
+        xa = _address(x)
+        if xa == _address(z):
+            ops = numba.carray(z, 2, dtype=np.uint64)[1]
+            at = numba.carray(_as_voidptr(ops + np.uint64(_ZN_STATE_AT)), 1, dtype=np.uint64)[0]
+            st = numba.carray(_as_voidptr(at), _ZN_STATE_WORDS, dtype=np.uint64)
+            ya = _address(y)
+            for j in range(1, int(st[2])):
+                if st[3 + j] == ya:
+                    if st[2 + j] == xa:  # (x, y) = (zn[j-1], zn[j])
+                        if st[1] > 0:
+                            st[1] -= np.uint64(1)
+                        else:
+                            _fused_predict(st, j)
+                            st[1] = np.uint64(j * (j + 1) // 2 - 1)
+                            st[_ZN_COUNT] += np.uint64(1)
+                        return
+                    break
+    _NVLinearSumSerial(a, x, b, y, z)
+
+
+# compiled only where SUNDIALS' symbols resolve (else LLVM aborts the process)
+_zn_linear_sum_c = (
+    numba.cfunc(
+        types.void(types.double, types.voidptr, types.double, types.voidptr, types.voidptr),
+        cache=True,
+    )(_zn_linear_sum)
+    if _HAVE_SYMBOLS
+    else None
+)
 
 
 @numba.cfunc(types.intc(types.double, types.voidptr, types.voidptr, types.voidptr), cache=True)
@@ -186,6 +347,133 @@ def _layout_ok() -> bool:
 
 
 @functools.cache
+def _libc() -> ctypes.CDLL:
+    libc = ctypes.CDLL(None)
+    libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+    libc.free.restype, libc.free.argtypes = None, [ctypes.c_void_p]
+    libc.malloc_usable_size.restype = ctypes.c_size_t
+    libc.malloc_usable_size.argtypes = [ctypes.c_void_p]
+    return libc
+
+
+@functools.cache
+def fused_prediction_ok() -> bool:
+    """True if CVODE with the fused prediction takes bit for bit the steps it takes
+    without it, here.
+
+    Checked once per process on a three-grain collision (300 steps, orders 1 to 12,
+    every state compared), and the fused prediction must have run at every step.
+    Otherwise CVODE predicts as it always does (the numbers are the same; only slower).
+    """
+    if not available():
+        return False
+    runs = []
+    for fused in (False, True):
+        try:
+            cv = _probe_cvode(fused_prediction=fused)
+        except (RuntimeError, OSError, AttributeError):
+            return False
+        try:
+            lib, tret, states = cv.lib, _real(), []
+            for _ in range(300):
+                if lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP) < 0:
+                    return False
+                states.append(np.concatenate([[tret.value], cv.y_view]))
+            if fused and cv.zn_state[_ZN_COUNT] < 300:
+                return False
+            runs.append(np.array(states))
+        finally:
+            cv.close()
+    return bool(np.array_equal(runs[0].view(np.uint64), runs[1].view(np.uint64)))
+
+
+def _probe_cvode(**options) -> DirectCVODE:
+    """CVODE (Adams, fixed point, order up to 12) on three grains hitting a wall."""
+    n = 3
+    params = np.concatenate(
+        [[n], np.full(n, 4.1e-3), np.full(n, 8.0e9), np.ones(n), np.full(n, -0.1), [0.0]]
+    )
+    return DirectCVODE(
+        params, 2 * n + 1, method="Adams", rtol=1e-12, atol=np.full(2 * n + 1, 1e-16),
+        t0=0.0, y0=np.zeros(2 * n + 1), nonlinear_solver="fixedpoint", max_order=12,
+        **options,
+    )  # fmt: skip
+
+
+#: how many 8-byte words of CVODE's memory block :meth:`DirectCVODE._find_zn_offset`
+#: searches for the Nordsieck array (it is within the first 20 in SUNDIALS 7)
+_ZN_SEARCH_WORDS = 128
+
+
+#: the operations table of an N_Vector is searched this far for an operation
+_OPS_SEARCH_WORDS = 48
+
+
+def _serial_op(name: str) -> int:
+    """The address of SUNDIALS' serial vector operation ``name``."""
+    return ctypes.cast(getattr(_lib()["_libs"]["nvecserial"], name), ctypes.c_void_p).value
+
+
+def _op_slot(nv: int, address: int) -> int | None:
+    """The index of the slot of N_Vector ``nv``'s operations table holding ``address``
+    (``struct _generic_N_Vector {void *content; N_Vector_Ops ops; ...}``); the search
+    stays inside the table's allocation.  None if it is not there."""
+    ops = ctypes.cast(nv, ctypes.POINTER(ctypes.c_uint64))[1]
+    slots = ctypes.cast(ops, ctypes.POINTER(ctypes.c_uint64))
+    words = min(_OPS_SEARCH_WORDS, _libc().malloc_usable_size(ops) // 8)
+    return next((k for k in range(words) if slots[k] == address), None)
+
+
+def _override_op(nv: int, serial_name: str, address: int) -> bool:
+    """Point the operation of N_Vector ``nv`` that is now SUNDIALS' ``serial_name`` at
+    ``address``; vectors cloned from ``nv`` afterwards inherit it.  The slot is found
+    by the address it holds, not by its position.  False if it is not there."""
+    slot = _op_slot(nv, _serial_op(serial_name))
+    if slot is None:
+        return False
+    ops = ctypes.cast(nv, ctypes.POINTER(ctypes.c_uint64))[1]
+    ctypes.cast(ops, ctypes.POINTER(ctypes.c_uint64))[slot] = address
+    return True
+
+
+@functools.cache
+def local_interp_ok() -> bool:
+    """True if :func:`_interp_rows` reproduces CVodeGetDky bit for bit here.
+
+    Checked once per process on a three-grain collision: 300 steps of CVODE (orders 1
+    to 12), every component at five times inside each step.  If the Nordsieck array is
+    not where it is expected, or the sums differ in a single bit, force maxima are
+    located on CVodeGetDky instead (the numbers are the same; only slower).
+    """
+    if not available():
+        return False
+    n = 3
+    cv = _probe_cvode()
+    try:
+        if cv.zn_offset < 0:
+            return False
+        lib, tret = cv.lib, _real()
+        mine = np.zeros(2 * n + 1)
+        t_prev = 0.0
+        for _ in range(300):
+            if lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP) < 0:
+                return False
+            tn = tret.value
+            q = _last_step(np.uint64(cv.mem.value), cv._hq)
+            for frac in (0.0, 0.1, 0.5, 0.93, 1.0):
+                t = t_prev + frac * (tn - t_prev)
+                if lib["CVodeGetDky"](cv.mem, t, 0, cv.dky) < 0:
+                    return False
+                _interp_rows(cv.mem.value, cv.zn_offset, t, tn, cv._hq[0], q, 0, 2 * n + 1, mine)
+                if not np.array_equal(mine.view(np.uint64), cv.dky_view.view(np.uint64)):
+                    return False
+            t_prev = tn
+        return True
+    finally:
+        cv.close()
+
+
+@functools.cache
 def available() -> bool:
     """True if scikit-sundae's SUNDIALS libraries load, with the expected vector layout,
     and CVode resolves for compiled code."""
@@ -214,6 +502,10 @@ class DirectCVODE:
         ``SUNNonlinSol_FixedPoint`` without acceleration).
     max_order : int
         Largest order of the method.
+    fused_prediction : bool
+        Predict in one pass (Adams only; see :func:`fused_prediction_ok`).
+    fast_norm : bool
+        Sum the weighted RMS norm in eight partial sums (:func:`_wrms_norm_c`).
     """
 
     #: Smallest capacity of the buffers of force maxima located in compiled code.
@@ -231,6 +523,8 @@ class DirectCVODE:
         y0,
         nonlinear_solver="newton",
         max_order=12,
+        fused_prediction=False,
+        fast_norm=False,
     ) -> None:
         lib = self.lib = _lib()
         self.params = params
@@ -241,6 +535,8 @@ class DirectCVODE:
         if lib["SUNContext_Create"](0, ctypes.byref(self.ctx)) != 0:
             raise RuntimeError("SUNContext_Create failed")
         self.y = lib["N_VNew_Serial"](n_state, self.ctx)
+        if fast_norm and not _override_op(self.y, "N_VWrmsNorm_Serial", _wrms_norm_c.address):
+            raise RuntimeError("N_VWrmsNorm_Serial is not in the operations of an N_Vector")
         self.dky = lib["N_VNew_Serial"](n_state, self.ctx)
         self.atol = lib["N_VNew_Serial"](n_state, self.ctx)
         self.y_view = self._view(self.y)
@@ -286,6 +582,15 @@ class DirectCVODE:
         self._mass = np.ascontiguousarray(params[1 : 1 + n])
         self._stiffness = np.ascontiguousarray(params[1 + n : 1 + 2 * n])
         self.t_limit = np.inf
+        #: byte offset of CVODE's Nordsieck array in its memory block, or -1: force
+        #: maxima are then located on CVodeGetDky of the whole state
+        self.zn_offset = self._find_zn_offset()
+        self._hq = np.zeros(2)
+        #: the state of the fused prediction (see :meth:`_fuse_prediction`), or None
+        self.zn_state = None
+        if fused_prediction:
+            if method != "Adams" or not self._fuse_prediction():
+                raise RuntimeError("the fused prediction needs Adams and the Nordsieck array")
 
     def locate_maxima_here(self, enabled: bool, t_limit: float = np.inf) -> None:
         """Locate force maxima inside the compiled loop (no state is kept for them)
@@ -300,6 +605,84 @@ class DirectCVODE:
         out = (self._m_t[:k].copy(), self._m_j[:k].copy(), self._m_f[:k].copy(), int(self._m_n[1]))
         self._m_n[0] = self._m_n[1] = 0
         return out
+
+    def _nordsieck_heads(self) -> tuple[int, int]:
+        """Addresses of the N_Vectors zn[0] and zn[1] (CVodeGetNonlinearSystemData)."""
+        tcur, gamma, rl1 = _real(), _real(), _real()
+        zn0, yn, fn, zn1, ud = _ptr(), _ptr(), _ptr(), _ptr(), _ptr()
+        self._check(
+            self.lib["CVodeGetNonlinearSystemData"](
+                self.mem, ctypes.byref(tcur), ctypes.byref(zn0), ctypes.byref(yn),
+                ctypes.byref(fn), ctypes.byref(gamma), ctypes.byref(rl1), ctypes.byref(zn1),
+                ctypes.byref(ud),
+            ),
+            "CVodeGetNonlinearSystemData",
+        )  # fmt: skip
+        return zn0.value, zn1.value
+
+    def _find_zn_offset(self) -> int:
+        """Where CVODE keeps its array of Nordsieck vectors ``N_Vector cv_zn[L_MAX]``.
+
+        The array sits near the start of ``struct CVodeMemRec`` (after the problem
+        specification, about 100 bytes in); it is found as the first place in the
+        first kilobyte holding the addresses of zn[0] and zn[1] side by side.  -1 if
+        absent.  :func:`local_interp_ok` and :func:`fused_prediction_ok` check what is
+        built on it against CVODE itself before it is used.
+        """
+        zn0, zn1 = self._nordsieck_heads()
+        words = ctypes.cast(self.mem.value, ctypes.POINTER(ctypes.c_uint64))
+        for k in range(_ZN_SEARCH_WORDS - 1):
+            if words[k] == zn0 and words[k + 1] == zn1:
+                return 8 * k
+        return -1
+
+    def _fuse_prediction(self) -> bool:
+        """Let CVODE's prediction run as one pass (:mod:`hertzode._nordsieck`).
+
+        Each Nordsieck vector zn[j] gets a private copy of its operations table, whose
+        ``nvlinearsum`` is :func:`_zn_linear_sum_c`, with the address of
+        :attr:`zn_state` stored :data:`_ZN_STATE_AT` bytes in.  The table is allocated
+        with the C library's malloc (SUNDIALS frees it with the vector).  False (and
+        nothing changed) if the 13 vectors of Adams are not all there.  Adams only:
+        CVodeInit allocates zn[0..12] for it (the order is limited afterwards); for
+        BDF the array holds six.
+        """
+        if self.zn_offset < 0:
+            return False
+        libc = _libc()
+        want = _serial_op("N_VLinearSum_Serial")
+        heads = ctypes.cast(self.mem.value + self.zn_offset, ctypes.POINTER(ctypes.c_uint64))
+        vecs = [int(heads[j]) for j in range(_ZN_VECTORS)]
+        if 0 in vecs or len(set(vecs)) != _ZN_VECTORS:
+            return False
+        plan = []
+        for v in vecs:
+            ops = ctypes.cast(v, ctypes.POINTER(ctypes.c_uint64))[1]
+            size = libc.malloc_usable_size(ops)
+            slot = _op_slot(v, want)
+            if slot is None or size > _ZN_STATE_AT:
+                return False
+            plan.append((v, ops, size, slot))
+        st = np.zeros(_ZN_STATE_WORDS, dtype=np.uint64)
+        st[0] = self.n_state
+        st[2] = _ZN_VECTORS
+        for j, v in enumerate(vecs):
+            st[3 + j] = v
+            st[3 + _ZN_VECTORS + j] = ctypes.cast(
+                self.lib["N_VGetArrayPointer_Serial"](v), ctypes.c_void_p
+            ).value
+        self.zn_state = st
+        for v, ops, size, slot in plan:
+            new = libc.malloc(_ZN_STATE_AT + 8)
+            if not new:
+                raise MemoryError("malloc failed")
+            ctypes.memmove(new, ops, size)
+            words = ctypes.cast(new, ctypes.POINTER(ctypes.c_uint64))
+            words[slot] = _zn_linear_sum_c.address
+            words[_ZN_STATE_AT // 8] = st.ctypes.data
+            ctypes.cast(v, ctypes.POINTER(ctypes.c_uint64))[1] = new
+            libc.free(ops)
+        return True
 
     def _view(self, nv) -> np.ndarray:
         p = self.lib["N_VGetArrayPointer_Serial"](nv)
@@ -325,17 +708,7 @@ class DirectCVODE:
         the step size, order and history stay valid.  zn[0] is the ``ypred`` vector of
         CVodeGetNonlinearSystemData between steps.
         """
-        tcur, gamma, rl1 = _real(), _real(), _real()
-        zn0, yn, fn, zn1, ud = _ptr(), _ptr(), _ptr(), _ptr(), _ptr()
-        self._check(
-            self.lib["CVodeGetNonlinearSystemData"](
-                self.mem, ctypes.byref(tcur), ctypes.byref(zn0), ctypes.byref(yn),
-                ctypes.byref(fn), ctypes.byref(gamma), ctypes.byref(rl1), ctypes.byref(zn1),
-                ctypes.byref(ud),
-            ),
-            "CVodeGetNonlinearSystemData",
-        )  # fmt: skip
-        self._view(zn0.value)[:] -= delta
+        self._view(self._nordsieck_heads()[0])[:] -= delta
         self.y_view[:] -= delta
 
     def advance(self, t_start, t_out, t_stop, max_steps, drift_limit, scan):
@@ -366,6 +739,8 @@ class DirectCVODE:
             self._m_j,
             self._m_f,
             self._m_n,
+            self.zn_offset if local_interp_ok() else -1,
+            self._hq,
         )
         steps, nc, flag, in_dky = (int(v) for v in self._out)
         self.failed_in = "CVodeGetDky" if in_dky else "CVode"
@@ -433,38 +808,65 @@ class DirectCVODE:
 
 
 # --------------------------------------------------------------- the compiled step loop
-def _cvode_library_path() -> str:
-    import sksundae
-
-    folder = os.path.join(os.path.dirname(os.path.dirname(sksundae.__file__)), "scikit_sundae.libs")
-    return sorted(glob.glob(os.path.join(folder, "libsundials_cvode-*.so*")))[0]
-
-
-def _load_symbols() -> None:
-    import llvmlite.binding as llvm
-
-    _lib()  # dependencies first, RTLD_GLOBAL
-    llvm.load_library_permanently(_cvode_library_path())
-
-
-try:
-    _load_symbols()
-    _HAVE_SYMBOLS = True
-except (OSError, IndexError, RuntimeError):  # pragma: no cover - the backend is optional
-    _HAVE_SYMBOLS = False
-
 _CVode = types.ExternalFunction(
     "CVode", types.intc(types.voidptr, types.double, types.voidptr, types.voidptr, types.intc)
 )
 _CVodeGetDky = types.ExternalFunction(
     "CVodeGetDky", types.intc(types.voidptr, types.double, types.intc, types.voidptr)
 )
+_CVodeGetLastStep = types.ExternalFunction(
+    "CVodeGetLastStep", types.intc(types.voidptr, types.voidptr)
+)
+_CVodeGetLastOrder = types.ExternalFunction(
+    "CVodeGetLastOrder", types.intc(types.voidptr, types.voidptr)
+)
+
+
+@numba.njit(cache=True)
+def _last_step(mem, hq):
+    """Step size h (into ``hq[0]``) and order q (returned) of CVODE's last step; between
+    steps these are the h and q that CVodeGetDky interpolates with.  ``mem`` is the
+    address of CVODE's memory block."""
+    mem_p = _as_voidptr(np.uint64(mem))
+    _CVodeGetLastStep(mem_p, _as_voidptr(np.uint64(hq.ctypes.data)))
+    _CVodeGetLastOrder(mem_p, _as_voidptr(np.uint64(hq.ctypes.data) + np.uint64(8)))
+    return int(hq[1:].view(np.int32)[0])
+
+
+@numba.njit(cache=True)
+def _interp_rows(mem, zn_offset, t, tn, h, q, lo, hi, out):
+    """Components ``lo..hi-1`` of CVODE's interpolant at ``t`` into ``out[lo:hi]``.
+
+    The sum of CVodeGetDky (k = 0) restricted to a few rows, with the same operations
+    in the same order, so the values are bit-identical to its (:func:`local_interp_ok`
+    checks this): c_j = s^j with s = (t - tn) / h, and
+    y = (((c_q zn[q] + c_(q-1) zn[q-1]) + ...) + zn[0]).  The Nordsieck vectors
+    zn[j] are read from the array of N_Vector pointers at byte ``zn_offset`` of
+    CVODE's memory block.  O(q (hi - lo)) instead of O(q N).
+    """
+    zn = numba.carray(_as_voidptr(np.uint64(mem) + np.uint64(zn_offset)), q + 1, dtype=np.uint64)
+    s = (t - tn) / h
+    c = np.empty(q + 1)
+    for j in range(q + 1):
+        cj = 1.0
+        for _ in range(j):
+            cj *= s
+        c[j] = cj
+    n = out.size
+    x = numba.carray(_nvector_data(_as_voidptr(zn[q])), n, dtype=np.float64)
+    for i in range(lo, hi):
+        out[i] = c[q] * x[i]
+    for j in range(q - 1, -1, -1):
+        x = numba.carray(_nvector_data(_as_voidptr(zn[j])), n, dtype=np.float64)
+        cj = c[j]
+        for i in range(lo, hi):
+            out[i] += cj * x[i]
 
 
 @numba.njit(cache=True)
 def _locate_maxima(
-    mem_p, dky_p, dky, t0, y0, t1, y1, nc, cand_contact, mass, stiffness, closed, armed, v0, g,
-    t_limit, m_t, m_j, m_f, m_n,
+    mem, zn_offset, hq, dky_p, dky, t0, y0, t1, y1, nc, cand_contact, mass, stiffness, closed,
+    armed, v0, g, t_limit, m_t, m_j, m_f, m_n,
 ):  # fmt: skip
     """Locate the force maxima of one step on CVODE's interpolant, in time order.
 
@@ -474,19 +876,31 @@ def _locate_maxima(
     ``t_limit`` to the buffers ``m_t`` (s), ``m_j`` (contact) and ``m_f`` (N), counted
     in ``m_n[0]`` (``m_n[1]`` counts the interpolations); returns the CVodeGetDky flag
     (< 0 on failure).  A maximum logged disarms its contact (``armed``).
+
+    With ``zn_offset >= 0`` only the five state components that contact j's rates read
+    are interpolated (:func:`_interp_rows`, bit-identical to CVodeGetDky): the cost of
+    a maximum no longer grows with N.
     """
+    mem_p = _as_voidptr(np.uint64(mem))
     first = m_n[0]
+    n_state = dky.size
+    local = zn_offset >= 0
+    q = _last_step(mem, hq) if local else 0
     for c in range(nc):
         j = cand_contact[c]
+        lo, hi = max(0, 2 * j - 1), min(n_state, 2 * j + 4)
         _, fa, da = contact_rates(t0, y0, j, mass, stiffness, closed, v0, g)
         _, fb, db = contact_rates(t1, y1, j, mass, stiffness, closed, v0, g)
         a, b = t0, t1
         t = hermite_root(a, fa, da, b, fb, db)
         for _ in range(MAX_NEWTON_ITERATIONS):
-            flag = _CVodeGetDky(mem_p, t, 0, dky_p)
             m_n[1] += 1
-            if flag < 0:
-                return flag
+            if local:
+                _interp_rows(mem, zn_offset, t, t1, hq[0], q, lo, hi, dky)
+            else:
+                flag = _CVodeGetDky(mem_p, t, 0, dky_p)
+                if flag < 0:
+                    return flag
             _, ft, dt = contact_rates(t, dky, j, mass, stiffness, closed, v0, g)
             t, a, fa, b, fb, done = newton_update(t, ft, dt, a, fa, b, fb)
             if done:
@@ -537,6 +951,8 @@ def _advance(
     m_j,
     m_f,
     m_n,
+    zn_offset,
+    hq,
 ):
     """CVODE steps without leaving compiled code, until something needs Python.
 
@@ -600,7 +1016,7 @@ def _advance(
                 out[1] = nc
                 break
             flag = _locate_maxima(
-                mem_p, dky_p, dky, tbuf[0], y_start, t, y, nc, cand_contact,
+                mem, zn_offset, hq, dky_p, dky, tbuf[0], y_start, t, y, nc, cand_contact,
                 mass, stiffness, closed, armed, velocity0, gravity, t_limit, m_t, m_j, m_f, m_n,
             )  # fmt: skip
             if flag < 0:

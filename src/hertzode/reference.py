@@ -334,7 +334,7 @@ class _DirectStepper:
     """CVODE called through ctypes with a compiled right-hand side (backend "direct")."""
 
     def __init__(self, system: System, options: ReferenceOptions, rtol, atol) -> None:
-        from ._cvode_direct import DirectCVODE, available
+        from ._cvode_direct import DirectCVODE, available, fused_prediction_ok
 
         if not available():
             raise ReferenceSolverError(
@@ -367,6 +367,8 @@ class _DirectStepper:
             y0=np.zeros(system.n_state),
             nonlinear_solver=resolve_nonlinear_solver(options),
             max_order=options.order,
+            fused_prediction=options.method == "Adams" and fused_prediction_ok(),
+            fast_norm=resolve_nonlinear_solver(options) == "fixedpoint",
         )
 
     def init(self, t: float, y: np.ndarray) -> None:
