@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hertzode import _cvode_direct as direct
-from hertzode._nordsieck import Q_MAX, predict
+from hertzode._nordsieck import Q_FUSED, predict
 
 pytestmark = pytest.mark.skipif(not direct.available(), reason="the direct backend needs SUNDIALS")
 
@@ -22,18 +22,24 @@ def pascal_passes(z, q):
 
 @pytest.mark.parametrize("n", [1, 7, 401, 4001])
 def test_fused_prediction_is_cvodes_passes_bit_for_bit(n):
-    """Every order 1 to 12, components of widely different sizes and signs (as in a
-    Nordsieck array, where zn[j] ~ h^j y^(j) / j!): the one-pass kernel must give
-    exactly the floating-point numbers of the q (q + 1) / 2 passes."""
+    """Every order 1 to 8, components of widely different sizes and signs (as in a
+    Nordsieck array, where zn[j] ~ h^j y^(j) / j!), signed zeros among them: the
+    one-pass kernel (rows above q padded with -0.0) must give exactly the
+    floating-point numbers of CVODE's q (q + 1) / 2 passes, and leave zn[q] alone."""
     rng = np.random.default_rng(n)
-    for q in range(1, Q_MAX + 1):
-        z = rng.standard_normal((Q_MAX + 1, n)) * 10.0 ** rng.integers(-12, 3, (Q_MAX + 1, 1))
+    pad = np.full(n, -0.0)
+    for q in range(1, Q_FUSED + 1):
+        z = rng.standard_normal((q + 1, n)) * 10.0 ** rng.integers(-12, 3, (q + 1, 1))
+        z[:, ::5] = 0.0
+        z[:, 1::5] = -0.0
         want = z.copy()
         pascal_passes(want, q)
         got = z.copy()
-        predict(tuple(got), q, n)
+        predict(tuple(got) + (pad,) * (Q_FUSED - q), q, n)
         np.testing.assert_array_equal(got.view(np.uint64), want.view(np.uint64), err_msg=f"{q=}")
-        assert not np.array_equal(got[0], z[0])  # it did predict
+        assert np.array_equal(pad.view(np.uint64), np.full(n, -0.0).view(np.uint64))
+        if n > 1:
+            assert not np.array_equal(got[0], z[0])  # it did predict
 
 
 def test_fast_norm_agrees_with_sundials_to_round_off():

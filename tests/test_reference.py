@@ -525,11 +525,12 @@ def test_maxima_on_a_few_rows_of_the_interpolant_are_bit_identical(monkeypatch):
         assert fast.attrs[key] == slow.attrs[key], key
 
 
-@pytest.mark.parametrize("solver", ["fixedpoint", "newton"])
-def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver):
+@pytest.mark.parametrize("solver, order", [("fixedpoint", 8), ("newton", 8), ("fixedpoint", 12)])
+def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     """CVODE's prediction (36 passes over the state at order 8) runs as one pass on the
-    direct backend, with the same additions in the same order: a run must be bit for
-    bit the run without it, and the fused prediction must have run at every step."""
+    direct backend up to order 8, with the same additions in the same order (above it,
+    CVODE's own passes): a run must be bit for bit the run without it, and every
+    prediction must have gone through the interception."""
     import hertzode._cvode_direct as direct
 
     assert direct.fused_prediction_ok()
@@ -546,7 +547,7 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver):
         chain=Chain.mono(25, D, STEEL).with_impurity(4, mass_ratio=3.0),
         wall=Wall(material=STEEL),
         initial=InitialState(velocity=V0, gap=2e-8),
-        reference=ReferenceOptions(backend="direct", nonlinear_solver=solver),
+        reference=ReferenceOptions(backend="direct", nonlinear_solver=solver, max_order=order),
         output=OutputOptions(samples=40),
     )
     fast = solve_reference(case)  # (samples at fractions of the end: two passes)

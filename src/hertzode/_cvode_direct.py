@@ -18,8 +18,8 @@ Three more things make a step cheaper here, all checked against SUNDIALS itself 
 process and used only if they pass (else CVODE runs as it ships):
 
 * CVODE's prediction, 36 passes over the state at order 8, runs as one pass with the same
-  additions in the same order (:mod:`hertzode._nordsieck`, :func:`fused_prediction_ok`):
-  bit-identical;
+  additions in the same order, up to order 8 (:mod:`hertzode._nordsieck`,
+  :func:`fused_prediction_ok`): bit-identical;
 * a force maximum is located on the five components of CVODE's interpolant it needs,
   read from the Nordsieck array, instead of the whole state (:func:`_interp_rows`,
   :func:`local_interp_ok`): bit-identical;
@@ -49,7 +49,7 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
-from ._nordsieck import predict
+from ._nordsieck import Q_FUSED, predict
 from .contact import hertz_force
 from .events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
 from .model import closing_speeds, contact_rates, rhs
@@ -180,7 +180,7 @@ def _wrms_norm_c(x_nv, w_nv):
     n = numba.carray(_as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
     x = numba.carray(_nvector_data(x_nv), n, dtype=np.float64)
     w = numba.carray(_nvector_data(w_nv), n, dtype=np.float64)
-    acc = np.zeros(8)
+    acc = np.zeros(8)  # (an array: LLVM vectorizes the eight sums; scalars it does not)
     m = n - n % 8
     for i in range(0, m, 8):
         for k in range(8):
@@ -221,8 +221,10 @@ _ZN_VECTORS = 13
 #: of the fused prediction, bytes (beyond any SUNDIALS operations table)
 _ZN_STATE_AT = 4096
 #: the state: [length, calls left to skip, 13, zn N_Vectors (13), their data (13),
-#: predictions made]
-_ZN_STATE_WORDS = 3 + 2 * _ZN_VECTORS + 1
+#: data of a vector of -0.0, 1 while CVODE's own passes run, predictions made]
+_ZN_STATE_WORDS = 3 + 2 * _ZN_VECTORS + 3
+_ZN_PAD = _ZN_STATE_WORDS - 3
+_ZN_PASS = _ZN_STATE_WORDS - 2
 _ZN_COUNT = _ZN_STATE_WORDS - 1
 
 
@@ -245,22 +247,20 @@ _NVLinearSumSerial = types.ExternalFunction(
 
 @numba.njit(cache=True)
 def _fused_predict(st, q):
+    """The fused prediction of order q (<= Q_FUSED) on the vectors of state ``st``."""
     n = int(st[0])
-    d = st[3 + 13 : 3 + 26]
+    d = st[3 + _ZN_VECTORS : 3 + 2 * _ZN_VECTORS]
+    pad = st[_ZN_PAD]
     z = (
-        numba.carray(_as_voidptr(d[0]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[1]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[2]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[3]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[4]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[5]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[6]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[7]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[8]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[9]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[10]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[11]), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[12]), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[0] if 0 <= q else pad), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[1] if 1 <= q else pad), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[2] if 2 <= q else pad), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[3] if 3 <= q else pad), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[4] if 4 <= q else pad), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[5] if 5 <= q else pad), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[6] if 6 <= q else pad), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[7] if 7 <= q else pad), n, dtype=np.float64),
+        numba.carray(_as_voidptr(d[8] if 8 <= q else pad), n, dtype=np.float64),
     )
     predict(z, q, n)
 
@@ -270,11 +270,12 @@ def _zn_linear_sum(a, x, b, y, z):
     done in one pass.
 
     CVODE predicts with ``for k in 1..q: for j in q..k: N_VLinearSum(1, zn[j-1], 1,
-    zn[j], zn[j-1])``.  The first of these calls (j = q) does all of them at once
-    (:func:`hertzode._nordsieck.predict`: the same additions per component, in the same
-    order) and the q (q + 1) / 2 - 1 calls that follow are skipped.  Every other call
-    goes to SUNDIALS' N_VLinearSum_Serial.  The state (see :data:`_ZN_STATE_WORDS`) is
-    found through z's operations table (:meth:`DirectCVODE._fuse_prediction`).
+    zn[j], zn[j-1])``.  For q <= Q_FUSED (8) the first of these calls (j = q) does all
+    of them at once (:func:`hertzode._nordsieck.predict`: the same additions per
+    component, in the same order) and the q (q + 1) / 2 - 1 calls that follow are
+    skipped; above it they all go to SUNDIALS, as does every other call.  The state
+    (see :data:`_ZN_STATE_WORDS`) is found through z's operations table
+    (:meth:`DirectCVODE._fuse_prediction`).
     """
     if a == 1.0 and b == 1.0:
         xa = _address(x)
@@ -286,13 +287,18 @@ def _zn_linear_sum(a, x, b, y, z):
             for j in range(1, int(st[2])):
                 if st[3 + j] == ya:
                     if st[2 + j] == xa:  # (x, y) = (zn[j-1], zn[j])
-                        if st[1] > 0:
+                        if st[1] > 0:  # inside a prediction
                             st[1] -= np.uint64(1)
-                        else:
-                            _fused_predict(st, j)
+                            if st[_ZN_PASS] == 0:
+                                return  # done by the fused prediction
+                        else:  # the first call of a prediction: j = q
                             st[1] = np.uint64(j * (j + 1) // 2 - 1)
                             st[_ZN_COUNT] += np.uint64(1)
-                        return
+                            if j <= Q_FUSED:
+                                st[_ZN_PASS] = 0
+                                _fused_predict(st, j)
+                                return
+                            st[_ZN_PASS] = 1  # CVODE's own passes above Q_FUSED
                     break
     _NVLinearSumSerial(a, x, b, y, z)
 
@@ -361,8 +367,9 @@ def fused_prediction_ok() -> bool:
     """True if CVODE with the fused prediction takes bit for bit the steps it takes
     without it, here.
 
-    Checked once per process on a three-grain collision (300 steps, orders 1 to 12,
-    every state compared), and the fused prediction must have run at every step.
+    Checked once per process on a three-grain collision (300 steps, orders 1 to 12, so
+    CVODE's own passes above :data:`~hertzode._nordsieck.Q_FUSED` too; every state
+    compared), and the interception must have seen every prediction.
     Otherwise CVODE predicts as it always does (the numbers are the same; only slower).
     """
     if not available():
@@ -655,24 +662,30 @@ class DirectCVODE:
         vecs = [int(heads[j]) for j in range(_ZN_VECTORS)]
         if 0 in vecs or len(set(vecs)) != _ZN_VECTORS:
             return False
+        slot = _op_slot(vecs[0], want)  # clones of one template: the same layout
+        if slot is None:
+            return False
         plan = []
         for v in vecs:
             ops = ctypes.cast(v, ctypes.POINTER(ctypes.c_uint64))[1]
             size = libc.malloc_usable_size(ops)
-            slot = _op_slot(v, want)
-            if slot is None or size > _ZN_STATE_AT:
+            if ctypes.cast(ops, ctypes.POINTER(ctypes.c_uint64))[slot] != want:
                 return False
-            plan.append((v, ops, size, slot))
+            if size > _ZN_STATE_AT or 8 * slot >= size:
+                return False
+            plan.append((v, ops, size))
         st = np.zeros(_ZN_STATE_WORDS, dtype=np.uint64)
         st[0] = self.n_state
         st[2] = _ZN_VECTORS
+        self._zn_pad = np.full(self.n_state, -0.0)
+        st[_ZN_PAD] = self._zn_pad.ctypes.data
         for j, v in enumerate(vecs):
             st[3 + j] = v
             st[3 + _ZN_VECTORS + j] = ctypes.cast(
                 self.lib["N_VGetArrayPointer_Serial"](v), ctypes.c_void_p
             ).value
         self.zn_state = st
-        for v, ops, size, slot in plan:
+        for v, ops, size in plan:
             new = libc.malloc(_ZN_STATE_AT + 8)
             if not new:
                 raise MemoryError("malloc failed")
@@ -846,21 +859,18 @@ def _interp_rows(mem, zn_offset, t, tn, h, q, lo, hi, out):
     """
     zn = numba.carray(_as_voidptr(np.uint64(mem) + np.uint64(zn_offset)), q + 1, dtype=np.uint64)
     s = (t - tn) / h
-    c = np.empty(q + 1)
-    for j in range(q + 1):
-        cj = 1.0
+    n = out.size
+    for j in range(q, -1, -1):
+        cj = 1.0  # s^j as CVODE forms it (no array: no allocation per call)
         for _ in range(j):
             cj *= s
-        c[j] = cj
-    n = out.size
-    x = numba.carray(_nvector_data(_as_voidptr(zn[q])), n, dtype=np.float64)
-    for i in range(lo, hi):
-        out[i] = c[q] * x[i]
-    for j in range(q - 1, -1, -1):
         x = numba.carray(_nvector_data(_as_voidptr(zn[j])), n, dtype=np.float64)
-        cj = c[j]
-        for i in range(lo, hi):
-            out[i] += cj * x[i]
+        if j == q:
+            for i in range(lo, hi):
+                out[i] = cj * x[i]
+        else:
+            for i in range(lo, hi):
+                out[i] += cj * x[i]
 
 
 @numba.njit(cache=True)
