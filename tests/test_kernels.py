@@ -78,3 +78,37 @@ def test_the_checks_behind_the_fast_paths_pass_here():
     CVODE's) pass with the SUNDIALS scikit-sundae ships, so the fast paths are on."""
     assert direct.local_interp_ok()
     assert direct.fused_prediction_ok()
+
+
+def test_results_record_the_fast_paths_taken():
+    """A result says which fast paths produced it (attribute ``cvode_fast_paths``): all
+    three by default, two with Newton (the norm is only replaced under fixed point, so
+    that Newton stays bit-identical to scikit-sundae), none through scikit-sundae."""
+    from hertzode.params import (
+        STEEL,
+        Case,
+        Chain,
+        InitialState,
+        OutputOptions,
+        ReferenceOptions,
+        Wall,
+    )
+    from hertzode.reference import solve_reference
+
+    def paths(**options):
+        case = Case(
+            chain=Chain.mono(3, 5e-3, STEEL),
+            wall=Wall(material=STEEL),
+            initial=InitialState(velocity=0.1),
+            reference=ReferenceOptions(**options),
+            output=OutputOptions(times=(0.0,)),
+        )
+        return solve_reference(case).attrs["cvode_fast_paths"]
+
+    default = paths()
+    assert "fused Nordsieck prediction up to order 8" in default
+    assert "force maxima on five rows" in default
+    assert "eight partial sums" in default
+    newton = paths(backend="direct", nonlinear_solver="newton")
+    assert "fused Nordsieck" in newton and "partial sums" not in newton
+    assert paths(backend="sksundae") == "none"

@@ -54,7 +54,7 @@ from .contact import hertz_force
 from .events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
 from .model import closing_speeds, contact_rates, rhs
 
-__all__ = ["DirectCVODE", "available"]
+__all__ = ["DirectCVODE", "available", "fast_paths"]
 
 CV_ADAMS, CV_BDF = 1, 2
 CV_NORMAL, CV_ONE_STEP = 1, 2
@@ -363,6 +363,38 @@ def _libc() -> ctypes.CDLL:
 
 
 @functools.cache
+def fast_norm_ok() -> bool:
+    """True if the weighted RMS norm of a serial N_Vector can be replaced here (its slot
+    is found in the operations table); :class:`DirectCVODE` then does so for fixed point."""
+    if not available():
+        return False
+    lib, ctx = _lib(), _ptr()
+    if lib["SUNContext_Create"](0, ctypes.byref(ctx)) != 0:
+        return False
+    try:
+        nv = lib["N_VNew_Serial"](3, ctx)
+        try:
+            return _op_slot(nv, _serial_op("N_VWrmsNorm_Serial")) is not None
+        finally:
+            lib["N_VDestroy_Serial"](nv)
+    finally:
+        lib["SUNContext_Free"](ctypes.byref(ctx))
+
+
+def fast_paths(nonlinear_solver: str, method: str = "Adams") -> str:
+    """Which of the direct backend's fast paths a run with these settings takes here, as
+    recorded in a result (attribute ``cvode_fast_paths``); "none" if none."""
+    paths = []
+    if method == "Adams" and fused_prediction_ok():
+        paths.append(f"fused Nordsieck prediction up to order {Q_FUSED}")
+    if local_interp_ok():
+        paths.append("force maxima on five rows of the interpolant")
+    if nonlinear_solver == "fixedpoint" and fast_norm_ok():
+        paths.append("weighted RMS norm in eight partial sums")
+    return "; ".join(paths) or "none"
+
+
+@functools.cache
 def fused_prediction_ok() -> bool:
     """True if CVODE with the fused prediction takes bit for bit the steps it takes
     without it, here.
@@ -542,8 +574,10 @@ class DirectCVODE:
         if lib["SUNContext_Create"](0, ctypes.byref(self.ctx)) != 0:
             raise RuntimeError("SUNContext_Create failed")
         self.y = lib["N_VNew_Serial"](n_state, self.ctx)
-        if fast_norm and not _override_op(self.y, "N_VWrmsNorm_Serial", _wrms_norm_c.address):
-            raise RuntimeError("N_VWrmsNorm_Serial is not in the operations of an N_Vector")
+        #: the weighted RMS norm in eight partial sums is in use (see :func:`fast_norm_ok`)
+        self.fast_norm = bool(
+            fast_norm and _override_op(self.y, "N_VWrmsNorm_Serial", _wrms_norm_c.address)
+        )
         self.dky = lib["N_VNew_Serial"](n_state, self.ctx)
         self.atol = lib["N_VNew_Serial"](n_state, self.ctx)
         self.y_view = self._view(self.y)

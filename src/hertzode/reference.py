@@ -767,6 +767,15 @@ _NONLINEAR_SOLVER_TEXT = {
 }
 
 
+def _fast_paths(options: ReferenceOptions, solver: str) -> str:
+    """The direct backend's fast paths a run takes (``cvode_fast_paths``)."""
+    if resolve_backend(options.backend) != "direct":
+        return "none"
+    from ._cvode_direct import fast_paths
+
+    return fast_paths(solver, options.method)
+
+
 def solve_reference(
     case: Case,
     *,
@@ -854,6 +863,7 @@ def solve_reference(
         "cvode_max_order": case.reference.order,
         "cvode_nonlinear_solver": solver,
         "cvode_nonlinear_solver_description": _NONLINEAR_SOLVER_TEXT[solver],
+        "cvode_fast_paths": _fast_paths(case.reference, solver),
         "event_open_threshold": atol_z,
         "event_force_maximum_threshold": 100.0 * atol_z,
         "event_force_maximum_speed_threshold": atol_v,
