@@ -534,15 +534,14 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     import hertzode._cvode_direct as direct
 
     assert direct.fused_prediction_ok()
-    made = []
-    original = direct.DirectCVODE.close
+    solvers = []
+    original = direct.DirectCVODE.__init__
 
-    def counting_close(self):
-        if self.zn_state is not None:
-            made.append(int(self.zn_state[direct._ZN_COUNT]))
-        original(self)
+    def keeping_init(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        solvers.append(self)  # kept alive here, so their counters can be read
 
-    monkeypatch.setattr(direct.DirectCVODE, "close", counting_close)
+    monkeypatch.setattr(direct.DirectCVODE, "__init__", keeping_init)
     case = Case(
         chain=Chain.mono(25, D, STEEL).with_impurity(4, mass_ratio=3.0),
         wall=Wall(material=STEEL),
@@ -551,11 +550,18 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
         output=OutputOptions(samples=40),
     )
     fast = solve_reference(case)  # (samples at fractions of the end: two passes)
-    assert made and min(made) >= fast.attrs["count_steps"]
-    runs = len(made)
+    assert solvers and all(cv.zn_state is not None for cv in solvers)
+    for cv in solvers:
+        seen, fused = int(cv.zn_state[direct._ZN_COUNT]), int(cv.zn_state[direct._ZN_FUSED])
+        assert seen >= fast.attrs["count_steps"] // len(solvers) and fused > 0
+        if order <= 8:
+            assert fused == seen
+        else:
+            assert fused < seen  # orders 9 and up ran on CVODE's own passes
+    runs = len(solvers)
     monkeypatch.setattr(direct, "fused_prediction_ok", lambda: False)
     slow = solve_reference(case)
-    assert len(made) == runs  # the second run had no fused prediction
+    assert len(solvers) > runs and all(cv.zn_state is None for cv in solvers[runs:])
     for name in ("final_velocity", "velocity", "overlap", "event_time", "event_force"):
         np.testing.assert_array_equal(fast[name].values, slow[name].values, err_msg=name)
     for key in ("count_steps", "count_rhs_calls", "count_restarts"):

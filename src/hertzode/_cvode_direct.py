@@ -14,8 +14,10 @@ the end return to Python.  This backend also offers CVODE's fixed-point nonlinea
 (the default here, see :class:`hertzode.params.ReferenceOptions`), which scikit-sundae
 does not.
 
-Three more things make a step cheaper here, all checked against SUNDIALS itself once per
-process and used only if they pass (else CVODE runs as it ships):
+Three more things make a step cheaper here.  The first two are checked against SUNDIALS
+itself once per process and used only if the check passes (else CVODE runs as it ships);
+the third is used if its slot is found, and tested against SUNDIALS' norm in the test
+suite.  A result records which were taken (``cvode_fast_paths``):
 
 * CVODE's prediction, 36 passes over the state at order 8, runs as one pass with the same
   additions in the same order, up to order 8 (:mod:`hertzode._nordsieck`,
@@ -54,7 +56,7 @@ from .contact import hertz_force
 from .events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
 from .model import closing_speeds, contact_rates, rhs
 
-__all__ = ["DirectCVODE", "available", "fast_paths"]
+__all__ = ["DirectCVODE", "available"]
 
 CV_ADAMS, CV_BDF = 1, 2
 CV_NORMAL, CV_ONE_STEP = 1, 2
@@ -105,6 +107,13 @@ def _lib():
             ("cvode", "CVodeSetLinearSolver"): (ctypes.c_int, [_ptr, _ptr, _ptr]),
             ("cvode", "CVodeSetMaxNumSteps"): (ctypes.c_int, [_ptr, ctypes.c_long]),
             ("cvode", "CVodeSetMaxOrd"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+            ("cvode", "CVodeSetMaxNonlinIters"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+            ("cvode", "CVodeGetNumNonlinSolvConvFails"): (
+                ctypes.c_int,
+                [_ptr, ctypes.POINTER(ctypes.c_long)],
+            ),
+            ("core", "N_VClone"): (_ptr, [_ptr]),
+            ("core", "N_VDestroy"): (None, [_ptr]),
             ("cvode", "SUNNonlinSol_FixedPoint"): (_ptr, [_ptr, ctypes.c_int, _ptr]),
             ("cvode", "SUNNonlinSolFree"): (ctypes.c_int, [_ptr]),
             ("cvode", "CVodeSetNonlinearSolver"): (ctypes.c_int, [_ptr, _ptr]),
@@ -220,12 +229,17 @@ _ZN_VECTORS = 13
 #: where a Nordsieck vector's private operations table keeps the address of the state
 #: of the fused prediction, bytes (beyond any SUNDIALS operations table)
 _ZN_STATE_AT = 4096
-#: the state: [length, calls left to skip, 13, zn N_Vectors (13), their data (13),
-#: data of a vector of -0.0, 1 while CVODE's own passes run, predictions made]
-_ZN_STATE_WORDS = 3 + 2 * _ZN_VECTORS + 3
-_ZN_PAD = _ZN_STATE_WORDS - 3
-_ZN_PASS = _ZN_STATE_WORDS - 2
-_ZN_COUNT = _ZN_STATE_WORDS - 1
+#: the state: [length, calls left to skip, 13, zn N_Vectors (13), their data (13), then
+#: the named words below]
+_ZN_PAD = 3 + 2 * _ZN_VECTORS  #: data of a vector of -0.0
+_ZN_PASS = _ZN_PAD + 1  #: 1 while CVODE's own passes run (orders above Q_FUSED)
+_ZN_COUNT = _ZN_PAD + 2  #: predictions seen
+_ZN_FUSED = _ZN_PAD + 3  #: predictions fused
+_ZN_SLOTS = _ZN_PAD + 4  #: 3 slots of the operations table: nvlinearsum, nvclone, nvcloneempty
+_ZN_ORIGINAL = _ZN_SLOTS + 3  #: SUNDIALS' functions for those 3 slots
+_ZN_STATE_WORDS = _ZN_ORIGINAL + 3
+if Q_FUSED != 8:  # pragma: no cover - _fused_predict below hands over 9 rows
+    raise ImportError(f"_fused_predict expects Q_FUSED = 8, got {Q_FUSED}")
 
 
 @intrinsic
@@ -243,6 +257,41 @@ _NVLinearSumSerial = types.ExternalFunction(
     "N_VLinearSum_Serial",
     types.void(types.double, types.voidptr, types.double, types.voidptr, types.voidptr),
 )
+_NVCloneSerial = types.ExternalFunction("N_VClone_Serial", types.voidptr(types.voidptr))
+_NVCloneEmptySerial = types.ExternalFunction("N_VCloneEmpty_Serial", types.voidptr(types.voidptr))
+
+
+@numba.njit(cache=True)
+def _zn_state(nv):
+    """The state of the fused prediction, through Nordsieck vector ``nv``'s own table."""
+    ops = numba.carray(nv, 2, dtype=np.uint64)[1]
+    at = numba.carray(_as_voidptr(ops + np.uint64(_ZN_STATE_AT)), 1, dtype=np.uint64)[0]
+    return numba.carray(_as_voidptr(at), _ZN_STATE_WORDS, dtype=np.uint64)
+
+
+@numba.njit(cache=True)
+def _plain_clone(w, v):
+    """Give the clone ``v`` of Nordsieck vector ``w`` SUNDIALS' own operations back: it
+    copied w's patched slots but has no state behind them."""
+    if _address(v) == 0:
+        return v
+    st = _zn_state(w)
+    ops = numba.carray(v, 2, dtype=np.uint64)[1]
+    top = int(max(st[_ZN_SLOTS], max(st[_ZN_SLOTS + 1], st[_ZN_SLOTS + 2]))) + 1
+    slots = numba.carray(_as_voidptr(ops), top, dtype=np.uint64)
+    for k in range(3):
+        slots[st[_ZN_SLOTS + k]] = st[_ZN_ORIGINAL + k]
+    return v
+
+
+def _zn_clone(w):
+    """N_VClone for the Nordsieck vectors (no SUNDIALS 7 code path clones them)."""
+    return _plain_clone(w, _NVCloneSerial(w))
+
+
+def _zn_clone_empty(w):
+    """N_VCloneEmpty for the Nordsieck vectors."""
+    return _plain_clone(w, _NVCloneEmptySerial(w))
 
 
 @numba.njit(cache=True)
@@ -280,9 +329,7 @@ def _zn_linear_sum(a, x, b, y, z):
     if a == 1.0 and b == 1.0:
         xa = _address(x)
         if xa == _address(z):
-            ops = numba.carray(z, 2, dtype=np.uint64)[1]
-            at = numba.carray(_as_voidptr(ops + np.uint64(_ZN_STATE_AT)), 1, dtype=np.uint64)[0]
-            st = numba.carray(_as_voidptr(at), _ZN_STATE_WORDS, dtype=np.uint64)
+            st = _zn_state(z)
             ya = _address(y)
             for j in range(1, int(st[2])):
                 if st[3 + j] == ya:
@@ -296,6 +343,7 @@ def _zn_linear_sum(a, x, b, y, z):
                             st[_ZN_COUNT] += np.uint64(1)
                             if j <= Q_FUSED:
                                 st[_ZN_PASS] = 0
+                                st[_ZN_FUSED] += np.uint64(1)
                                 _fused_predict(st, j)
                                 return
                             st[_ZN_PASS] = 1  # CVODE's own passes above Q_FUSED
@@ -304,14 +352,15 @@ def _zn_linear_sum(a, x, b, y, z):
 
 
 # compiled only where SUNDIALS' symbols resolve (else LLVM aborts the process)
-_zn_linear_sum_c = (
-    numba.cfunc(
+if _HAVE_SYMBOLS:
+    _zn_linear_sum_c = numba.cfunc(
         types.void(types.double, types.voidptr, types.double, types.voidptr, types.voidptr),
         cache=True,
     )(_zn_linear_sum)
-    if _HAVE_SYMBOLS
-    else None
-)
+    _zn_clone_c = numba.cfunc(types.voidptr(types.voidptr), cache=True)(_zn_clone)
+    _zn_clone_empty_c = numba.cfunc(types.voidptr(types.voidptr), cache=True)(_zn_clone_empty)
+else:  # pragma: no cover
+    _zn_linear_sum_c = _zn_clone_c = _zn_clone_empty_c = None
 
 
 @numba.cfunc(types.intc(types.double, types.voidptr, types.voidptr, types.voidptr), cache=True)
@@ -363,78 +412,80 @@ def _libc() -> ctypes.CDLL:
 
 
 @functools.cache
-def fast_norm_ok() -> bool:
-    """True if the weighted RMS norm of a serial N_Vector can be replaced here (its slot
-    is found in the operations table); :class:`DirectCVODE` then does so for fixed point."""
-    if not available():
-        return False
-    lib, ctx = _lib(), _ptr()
-    if lib["SUNContext_Create"](0, ctypes.byref(ctx)) != 0:
-        return False
-    try:
-        nv = lib["N_VNew_Serial"](3, ctx)
-        try:
-            return _op_slot(nv, _serial_op("N_VWrmsNorm_Serial")) is not None
-        finally:
-            lib["N_VDestroy_Serial"](nv)
-    finally:
-        lib["SUNContext_Free"](ctypes.byref(ctx))
-
-
-def fast_paths(nonlinear_solver: str, method: str = "Adams") -> str:
-    """Which of the direct backend's fast paths a run with these settings takes here, as
-    recorded in a result (attribute ``cvode_fast_paths``); "none" if none."""
-    paths = []
-    if method == "Adams" and fused_prediction_ok():
-        paths.append(f"fused Nordsieck prediction up to order {Q_FUSED}")
-    if local_interp_ok():
-        paths.append("force maxima on five rows of the interpolant")
-    if nonlinear_solver == "fixedpoint" and fast_norm_ok():
-        paths.append("weighted RMS norm in eight partial sums")
-    return "; ".join(paths) or "none"
-
-
-@functools.cache
 def fused_prediction_ok() -> bool:
     """True if CVODE with the fused prediction takes bit for bit the steps it takes
     without it, here.
 
-    Checked once per process on a three-grain collision (300 steps, orders 1 to 12, so
-    CVODE's own passes above :data:`~hertzode._nordsieck.Q_FUSED` too; every state
-    compared), and the interception must have seen every prediction.
-    Otherwise CVODE predicts as it always does (the numbers are the same; only slower).
+    Checked once per process on a three-grain collision, 300 steps in each of three
+    settings: fixed point (orders 1 to 12, so CVODE's own passes above
+    :data:`~hertzode._nordsieck.Q_FUSED` too, with error-test failures and order
+    changes), fixed point limited to one iteration (convergence failures: CVODE's
+    restore, rescale and predict-again path) and Newton.  Every state is compared, the
+    fusion must have run, the convergence failures must have happened, and a clone of a
+    Nordsieck vector must get SUNDIALS' own operations back.  Otherwise CVODE predicts
+    as it always does (the numbers are the same; only slower).
     """
     if not available():
         return False
-    runs = []
-    for fused in (False, True):
-        try:
-            cv = _probe_cvode(fused_prediction=fused)
-        except (RuntimeError, OSError, AttributeError):
-            return False
-        try:
-            lib, tret, states = cv.lib, _real(), []
-            for _ in range(300):
-                if lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP) < 0:
-                    return False
-                states.append(np.concatenate([[tret.value], cv.y_view]))
-            if fused and cv.zn_state[_ZN_COUNT] < 300:
+    settings = (
+        {"nonlinear_solver": "fixedpoint"},
+        {"nonlinear_solver": "fixedpoint", "max_iterations": 1},
+        {"nonlinear_solver": "newton"},
+    )
+    try:
+        for setting in settings:
+            runs = [_probe_run(fused, **setting) for fused in (False, True)]
+            if not np.array_equal(runs[0][0].view(np.uint64), runs[1][0].view(np.uint64)):
                 return False
-            runs.append(np.array(states))
-        finally:
-            cv.close()
-    return bool(np.array_equal(runs[0].view(np.uint64), runs[1].view(np.uint64)))
+            fused_count, failures, clone_ok = runs[1][1:]
+            if fused_count == 0 or not clone_ok:
+                return False
+            if setting.get("max_iterations") == 1 and failures == 0:
+                return False
+    except (RuntimeError, OSError, AttributeError, ValueError):
+        return False
+    return True
 
 
-def _probe_cvode(**options) -> DirectCVODE:
-    """CVODE (Adams, fixed point, order up to 12) on three grains hitting a wall."""
+def _probe_run(fused: bool, *, nonlinear_solver: str, max_iterations: int | None = None):
+    """300 steps of :func:`_probe_cvode`: (states with times, fused predictions,
+    convergence failures, whether a clone of zn[3] has SUNDIALS' linear sum)."""
+    cv = _probe_cvode(fused_prediction=fused, nonlinear_solver=nonlinear_solver)
+    try:
+        lib, tret, states = cv.lib, _real(), []
+        if max_iterations is not None:
+            lib["CVodeSetMaxNonlinIters"](cv.mem, max_iterations)
+        for _ in range(300):
+            if lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP) < 0:
+                raise RuntimeError("the probe failed")
+            states.append(np.concatenate([[tret.value], cv.y_view]))
+        failures = ctypes.c_long()
+        lib["CVodeGetNumNonlinSolvConvFails"](cv.mem, ctypes.byref(failures))
+        clone_ok, fused_count = True, 0
+        if fused:
+            fused_count = int(cv.zn_state[_ZN_FUSED])
+            zn3 = ctypes.cast(cv.mem.value + cv.zn_offset, ctypes.POINTER(ctypes.c_uint64))[3]
+            clone = lib["N_VClone"](zn3)
+            try:
+                clone_ok = _op_slot(clone, _serial_op("N_VLinearSum_Serial")) == int(
+                    cv.zn_state[_ZN_SLOTS]
+                )
+            finally:
+                lib["N_VDestroy"](clone)
+        return np.array(states), fused_count, failures.value, clone_ok
+    finally:
+        cv.close()
+
+
+def _probe_cvode(nonlinear_solver: str = "fixedpoint", **options) -> DirectCVODE:
+    """CVODE (Adams, order up to 12) on three grains hitting a wall."""
     n = 3
     params = np.concatenate(
         [[n], np.full(n, 4.1e-3), np.full(n, 8.0e9), np.ones(n), np.full(n, -0.1), [0.0]]
     )
     return DirectCVODE(
         params, 2 * n + 1, method="Adams", rtol=1e-12, atol=np.full(2 * n + 1, 1e-16),
-        t0=0.0, y0=np.zeros(2 * n + 1), nonlinear_solver="fixedpoint", max_order=12,
+        t0=0.0, y0=np.zeros(2 * n + 1), nonlinear_solver=nonlinear_solver, max_order=12,
         **options,
     )  # fmt: skip
 
@@ -487,7 +538,10 @@ def local_interp_ok() -> bool:
     if not available():
         return False
     n = 3
-    cv = _probe_cvode()
+    try:
+        cv = _probe_cvode()
+    except (RuntimeError, OSError, AttributeError, ValueError):
+        return False
     try:
         if cv.zn_offset < 0:
             return False
@@ -633,6 +687,17 @@ class DirectCVODE:
             if method != "Adams" or not self._fuse_prediction():
                 raise RuntimeError("the fused prediction needs Adams and the Nordsieck array")
 
+    def fast_paths(self) -> str:
+        """Which fast paths this solver takes (a result's ``cvode_fast_paths``)."""
+        paths = []
+        if self.zn_state is not None:
+            paths.append(f"fused Nordsieck prediction up to order {Q_FUSED}")
+        if self.zn_offset >= 0 and local_interp_ok():
+            paths.append("force maxima on five rows of the interpolant")
+        if self.fast_norm:
+            paths.append("weighted RMS norm in eight partial sums")
+        return "; ".join(paths) or "none"
+
     def locate_maxima_here(self, enabled: bool, t_limit: float = np.inf) -> None:
         """Locate force maxima inside the compiled loop (no state is kept for them)
         and drop those after ``t_limit``; :meth:`take_maxima` hands them over."""
@@ -691,21 +756,24 @@ class DirectCVODE:
         if self.zn_offset < 0:
             return False
         libc = _libc()
-        want = _serial_op("N_VLinearSum_Serial")
+        names = ("N_VLinearSum_Serial", "N_VClone_Serial", "N_VCloneEmpty_Serial")
+        originals = [_serial_op(name) for name in names]
         heads = ctypes.cast(self.mem.value + self.zn_offset, ctypes.POINTER(ctypes.c_uint64))
         vecs = [int(heads[j]) for j in range(_ZN_VECTORS)]
         if 0 in vecs or len(set(vecs)) != _ZN_VECTORS:
             return False
-        slot = _op_slot(vecs[0], want)  # clones of one template: the same layout
-        if slot is None:
+        # clones of one template: the same layout
+        slot_list = [_op_slot(vecs[0], address) for address in originals]
+        if None in slot_list:
             return False
         plan = []
         for v in vecs:
             ops = ctypes.cast(v, ctypes.POINTER(ctypes.c_uint64))[1]
             size = libc.malloc_usable_size(ops)
-            if ctypes.cast(ops, ctypes.POINTER(ctypes.c_uint64))[slot] != want:
+            table = ctypes.cast(ops, ctypes.POINTER(ctypes.c_uint64))
+            if any(table[k] != a for k, a in zip(slot_list, originals, strict=True)):
                 return False
-            if size > _ZN_STATE_AT or 8 * slot >= size:
+            if size > _ZN_STATE_AT or 8 * max(slot_list) >= size:
                 return False
             plan.append((v, ops, size))
         st = np.zeros(_ZN_STATE_WORDS, dtype=np.uint64)
@@ -713,6 +781,8 @@ class DirectCVODE:
         st[2] = _ZN_VECTORS
         self._zn_pad = np.full(self.n_state, -0.0)
         st[_ZN_PAD] = self._zn_pad.ctypes.data
+        st[_ZN_SLOTS : _ZN_SLOTS + 3] = slot_list
+        st[_ZN_ORIGINAL : _ZN_ORIGINAL + 3] = originals
         for j, v in enumerate(vecs):
             st[3 + j] = v
             st[3 + _ZN_VECTORS + j] = ctypes.cast(
@@ -725,7 +795,9 @@ class DirectCVODE:
                 raise MemoryError("malloc failed")
             ctypes.memmove(new, ops, size)
             words = ctypes.cast(new, ctypes.POINTER(ctypes.c_uint64))
-            words[slot] = _zn_linear_sum_c.address
+            mine = (_zn_linear_sum_c.address, _zn_clone_c.address, _zn_clone_empty_c.address)
+            for k, address in zip(slot_list, mine, strict=True):
+                words[k] = address
             words[_ZN_STATE_AT // 8] = st.ctypes.data
             ctypes.cast(v, ctypes.POINTER(ctypes.c_uint64))[1] = new
             libc.free(ops)

@@ -326,6 +326,10 @@ class _SundaeStepper:
         """Force maxima are always located by the Python driver here: False."""
         return False
 
+    def fast_paths(self) -> str:
+        """None of the direct backend's fast paths: "none"."""
+        return "none"
+
     def rhs_calls(self) -> int:
         return self._calls
 
@@ -392,6 +396,10 @@ class _DirectStepper:
 
     def take_maxima(self):
         return self.cv.take_maxima()
+
+    def fast_paths(self) -> str:
+        """The fast paths this solver takes (:meth:`DirectCVODE.fast_paths`)."""
+        return self.cv.fast_paths()
 
     @property
     def failed_in(self) -> str:
@@ -707,7 +715,10 @@ def integrate_reference(
         counters["events"] = len(log)
         counters["rhs_calls"] = stepper.rhs_calls()
         seconds = _time.perf_counter() - wall_clock
-        raw = _raw(samples, log, system, t_last_good, y_last_good, False, counters, seconds)
+        raw = _raw(
+            samples, log, system, t_last_good, y_last_good, False, counters, seconds,
+            stepper.fast_paths(),
+        )  # fmt: skip
         raise RunInterrupted(raw) from None
 
     t_end = t_now
@@ -737,10 +748,12 @@ def integrate_reference(
     samples.flush()
     counters["events"] = len(log)
     counters["rhs_calls"] = stepper.rhs_calls()
-    return _raw(samples, log, system, t_end, y_end, ended, counters, solve_seconds)
+    return _raw(
+        samples, log, system, t_end, y_end, ended, counters, solve_seconds, stepper.fast_paths()
+    )
 
 
-def _raw(samples, log, system, t_end, y_end, ended, counters, seconds) -> RawRun:
+def _raw(samples, log, system, t_end, y_end, ended, counters, seconds, fast_paths) -> RawRun:
     nsamp = len(samples.t)
     event_time, event_contact, event_kind, event_force = log.arrays()
     return RawRun(
@@ -758,6 +771,7 @@ def _raw(samples, log, system, t_end, y_end, ended, counters, seconds) -> RawRun
         collision_ended=ended,
         counters=dict(counters),
         solve_seconds=seconds,
+        fast_paths=fast_paths,
     )
 
 
@@ -765,15 +779,6 @@ _NONLINEAR_SOLVER_TEXT = {
     "newton": "Newton, band linear solver (lband = uband = 1), difference-quotient Jacobian",
     "fixedpoint": "fixed-point iteration (SUNNonlinSol_FixedPoint, no acceleration)",
 }
-
-
-def _fast_paths(options: ReferenceOptions, solver: str) -> str:
-    """The direct backend's fast paths a run takes (``cvode_fast_paths``)."""
-    if resolve_backend(options.backend) != "direct":
-        return "none"
-    from ._cvode_direct import fast_paths
-
-    return fast_paths(solver, options.method)
 
 
 def solve_reference(
@@ -863,7 +868,7 @@ def solve_reference(
         "cvode_max_order": case.reference.order,
         "cvode_nonlinear_solver": solver,
         "cvode_nonlinear_solver_description": _NONLINEAR_SOLVER_TEXT[solver],
-        "cvode_fast_paths": _fast_paths(case.reference, solver),
+        "cvode_fast_paths": raw.fast_paths,
         "event_open_threshold": atol_z,
         "event_force_maximum_threshold": 100.0 * atol_z,
         "event_force_maximum_speed_threshold": atol_v,

@@ -75,6 +75,9 @@ class RawRun:
         Integer counters of the run.
     solve_seconds : float
         Wall-clock time of the integration alone.
+    fast_paths : str
+        The direct backend's fast paths the reference integrator took ("none" for the
+        others).
     """
 
     t: np.ndarray
@@ -89,6 +92,7 @@ class RawRun:
     collision_ended: bool
     counters: dict = field(default_factory=dict)
     solve_seconds: float = 0.0
+    fast_paths: str = "none"
 
 
 _VAR_ATTRS = {
