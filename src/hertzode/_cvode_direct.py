@@ -261,7 +261,7 @@ _NVCloneSerial = types.ExternalFunction("N_VClone_Serial", types.voidptr(types.v
 _NVCloneEmptySerial = types.ExternalFunction("N_VCloneEmpty_Serial", types.voidptr(types.voidptr))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _zn_state(nv):
     """The state of the fused prediction, through Nordsieck vector ``nv``'s own table."""
     ops = numba.carray(nv, 2, dtype=np.uint64)[1]
