@@ -401,7 +401,7 @@ def crossing_cost(n: int, repeat: int) -> dict:
         return calls[0]
 
     def via_c():
-        params = np.concatenate([[n], m, k, np.ones(n), v0, [g]])
+        params = cd.pack_params(m, k, np.ones(n), v0, g)
         cv = cd.DirectCVODE(
             params, s.n_state, method="Adams", rtol=rtol, atol=atol, t0=0.0,
             y0=initial_state(s), nonlinear_solver="newton", max_order=8,

@@ -56,7 +56,7 @@ from .contact import hertz_force
 from .events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
 from .model import closing_speeds, contact_rates, rhs
 
-__all__ = ["DirectCVODE", "available"]
+__all__ = ["DirectCVODE", "available", "pack_params"]
 
 CV_ADAMS, CV_BDF = 1, 2
 CV_NORMAL, CV_ONE_STEP = 1, 2
@@ -447,18 +447,24 @@ def fused_prediction_ok() -> bool:
     return True
 
 
+def _probe_steps(cv: DirectCVODE, count: int = 300):
+    """Take ``count`` one-step CVode calls on a probe solver, yielding each new time."""
+    tret = _real()
+    for _ in range(count):
+        if cv.lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP) < 0:
+            raise RuntimeError("the probe failed")
+        yield tret.value
+
+
 def _probe_run(fused: bool, *, nonlinear_solver: str, max_iterations: int | None = None):
     """300 steps of :func:`_probe_cvode`: (states with times, fused predictions,
     convergence failures, whether a clone of zn[3] has SUNDIALS' linear sum)."""
     cv = _probe_cvode(fused_prediction=fused, nonlinear_solver=nonlinear_solver)
     try:
-        lib, tret, states = cv.lib, _real(), []
+        lib = cv.lib
         if max_iterations is not None:
             lib["CVodeSetMaxNonlinIters"](cv.mem, max_iterations)
-        for _ in range(300):
-            if lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP) < 0:
-                raise RuntimeError("the probe failed")
-            states.append(np.concatenate([[tret.value], cv.y_view]))
+        states = [np.concatenate([[tn], cv.y_view]) for tn in _probe_steps(cv)]
         failures = ctypes.c_long()
         lib["CVodeGetNumNonlinSolvConvFails"](cv.mem, ctypes.byref(failures))
         clone_ok, fused_count = True, 0
@@ -477,12 +483,17 @@ def _probe_run(fused: bool, *, nonlinear_solver: str, max_iterations: int | None
         cv.close()
 
 
+def pack_params(mass, stiffness, closed, velocity0, gravity: float) -> np.ndarray:
+    """The parameter block CVODE hands to the compiled right-hand side as ``user_data``:
+    ``[n, mass (n), stiffness (n), closed (n), velocity0 (n), gravity]``, float64."""
+    closed = np.asarray(closed, dtype=np.float64)
+    return np.concatenate([[len(mass)], mass, stiffness, closed, velocity0, [gravity]])
+
+
 def _probe_cvode(nonlinear_solver: str = "fixedpoint", **options) -> DirectCVODE:
     """CVODE (Adams, order up to 12) on three grains hitting a wall."""
     n = 3
-    params = np.concatenate(
-        [[n], np.full(n, 4.1e-3), np.full(n, 8.0e9), np.ones(n), np.full(n, -0.1), [0.0]]
-    )
+    params = pack_params(np.full(n, 4.1e-3), np.full(n, 8.0e9), np.ones(n), np.full(n, -0.1), 0.0)
     return DirectCVODE(
         params, 2 * n + 1, method="Adams", rtol=1e-12, atol=np.full(2 * n + 1, 1e-16),
         t0=0.0, y0=np.zeros(2 * n + 1), nonlinear_solver=nonlinear_solver, max_order=12,
@@ -537,7 +548,6 @@ def local_interp_ok() -> bool:
     """
     if not available():
         return False
-    n = 3
     try:
         cv = _probe_cvode()
     except (RuntimeError, OSError, AttributeError, ValueError):
@@ -545,23 +555,21 @@ def local_interp_ok() -> bool:
     try:
         if cv.zn_offset < 0:
             return False
-        lib, tret = cv.lib, _real()
-        mine = np.zeros(2 * n + 1)
+        mine = np.zeros(cv.n_state)
         t_prev = 0.0
-        for _ in range(300):
-            if lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP) < 0:
-                return False
-            tn = tret.value
+        for tn in _probe_steps(cv):
             q = _last_step(np.uint64(cv.mem.value), cv._hq)
             for frac in (0.0, 0.1, 0.5, 0.93, 1.0):
                 t = t_prev + frac * (tn - t_prev)
-                if lib["CVodeGetDky"](cv.mem, t, 0, cv.dky) < 0:
+                if cv.lib["CVodeGetDky"](cv.mem, t, 0, cv.dky) < 0:
                     return False
-                _interp_rows(cv.mem.value, cv.zn_offset, t, tn, cv._hq[0], q, 0, 2 * n + 1, mine)
+                _interp_rows(cv.mem.value, cv.zn_offset, t, tn, cv._hq[0], q, 0, cv.n_state, mine)
                 if not np.array_equal(mine.view(np.uint64), cv.dky_view.view(np.uint64)):
                     return False
             t_prev = tn
         return True
+    except RuntimeError:  # a probe step failed
+        return False
     finally:
         cv.close()
 
@@ -583,8 +591,8 @@ class DirectCVODE:
     Parameters
     ----------
     params : ndarray
-        Packed parameters ``[n, mass(n), stiffness(n), closed(n), velocity0(n),
-        gravity]``; kept by reference, so writing ``closed`` into it switches modes.
+        Packed parameters (:func:`pack_params`); kept by reference, so writing
+        ``closed`` into it switches modes.
     n_state : int
         2 N + 1.
     method : {"Adams", "BDF"}

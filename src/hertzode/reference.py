@@ -338,7 +338,7 @@ class _DirectStepper:
     """CVODE called through ctypes with a compiled right-hand side (backend "direct")."""
 
     def __init__(self, system: System, options: ReferenceOptions, rtol, atol) -> None:
-        from ._cvode_direct import DirectCVODE, available, fused_prediction_ok
+        from ._cvode_direct import DirectCVODE, available, fused_prediction_ok, pack_params
 
         if not available():
             raise ReferenceSolverError(
@@ -346,21 +346,15 @@ class _DirectStepper:
                 "could not be loaded or have an unexpected layout; use backend = 'sksundae'"
             )
         n = system.n
-        self.params = np.concatenate(
-            [
-                [n],
-                system.mass,
-                system.stiffness,
-                initial_closed(system).astype(np.float64),
-                system.velocity0,
-                [system.gravity],
-            ]
+        self.params = pack_params(
+            system.mass, system.stiffness, initial_closed(system), system.velocity0, system.gravity
         )
         self.closed = self.params[1 + 2 * n : 1 + 3 * n]
         #: the velocity anchor the right-hand side reads (a view into ``params``)
         self.velocity0 = self.params[1 + 3 * n : 1 + 4 * n]
         #: the anchor can move without a restart (:meth:`DirectCVODE.shift_state`)
         self.shifts_in_place = True
+        solver = resolve_nonlinear_solver(options)
         self.cv = DirectCVODE(
             self.params,
             system.n_state,
@@ -369,10 +363,10 @@ class _DirectStepper:
             atol=atol,
             t0=0.0,
             y0=np.zeros(system.n_state),
-            nonlinear_solver=resolve_nonlinear_solver(options),
+            nonlinear_solver=solver,
             max_order=options.order,
             fused_prediction=options.method == "Adams" and fused_prediction_ok(),
-            fast_norm=resolve_nonlinear_solver(options) == "fixedpoint",
+            fast_norm=solver == "fixedpoint",
         )
 
     def init(self, t: float, y: np.ndarray) -> None:
