@@ -279,7 +279,8 @@ def test_verify_no_rerun_checks_checksums_only(copy_of_archive, monkeypatch, cap
     out = capsys.readouterr().out
     assert "checksums of all" in out and "verification passed" in out
     report = audit_archive(copy_of_archive, rerun=False)
-    assert report.ok and len(report.lines) == 1
+    # checksums, the inputs' hash and the units: nothing that needs a solve
+    assert report.ok and len(report.lines) == 3, str(report)
     tamper(copy_of_archive, "event_time", 5)
     assert main(["verify", "--no-rerun", str(copy_of_archive)]) == 1
     assert "`event_time`" in capsys.readouterr().out
@@ -291,6 +292,102 @@ def test_verify_a_file_that_is_not_netcdf_exits_2(tmp_path, capsys):
     assert main(["verify", str(junk)]) == 2
     assert "junk.nc" in capsys.readouterr().err
     assert main(["verify", "--no-rerun", str(junk)]) == 2
+
+
+def test_verify_detects_edited_attributes(copy_of_archive, capsys):
+    """Values untouched, metadata edited: the checksums cannot see it, the re-run can."""
+    with netCDF4.Dataset(copy_of_archive, "a") as nc:
+        nc.setncattr("k0", 1.0)
+        nc.setncattr("rtol", 1e-3)  # would widen the re-run's bound 1e9 times
+        nc.variables["stiffness"].setncattr("units", "kN")
+    report = audit_archive(copy_of_archive)
+    assert not report.ok
+    failed = " | ".join(text for ok, text in report.lines if not ok)
+    assert "`stiffness` in 'kN'" in failed and "N m-1.5" in failed, failed
+    assert "k0 = 1.0 stored" in failed and "rtol = 0.001 stored, 1e-12" in failed, failed
+    # the bound comes from the recorded case's rtol, not the edited attribute
+    bound_line = next(text for ok, text in report.lines if text.startswith("final_velocity"))
+    bound = float(bound_line.split("bound ")[1].split()[0])
+    assert bound <= 100 * 1e-12 * float(
+        np.abs(open_archive(copy_of_archive)["final_velocity"]).max()
+    )
+    assert main(["verify", str(copy_of_archive)]) == 1
+
+
+def test_verify_detects_an_edited_case(copy_of_archive):
+    with netCDF4.Dataset(copy_of_archive, "a") as nc:
+        nc.setncattr("case_json", nc.getncattr("case_json").replace('"rtol":1e-12', '"rtol":1e-11'))
+    report = audit_archive(copy_of_archive, rerun=False)
+    assert not report.ok
+    assert any("input_sha256 does not match" in t for ok, t in report.lines if not ok)
+
+
+def test_verify_says_a_partial_file_is_partial(tmp_path, capsys):
+    proc, out = _start_long_run(tmp_path)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    report = audit_archive(out, rerun=False)
+    assert report.ok, str(report)
+    assert any("a partial run (complete = 0)" in t for _, t in report.lines), str(report)
+
+
+def test_verify_refuses_a_file_that_is_not_a_result(ref, tmp_path, capsys):
+    """A comparison report is netCDF from hertzode, but not a result: exit 2, no traceback."""
+    report_nc = tmp_path / "report.nc"
+    assert (
+        main(["compare", str(MONO), "--dt", "2e-8", "--dt", "1e-8", "-o", str(report_nc), "-q"])
+        == 0
+    )
+    capsys.readouterr()
+    assert main(["verify", str(report_nc)]) == 2
+    err = capsys.readouterr().err
+    assert "is not a hertzode result" in err and "Traceback" not in err
+
+
+def test_git_commit_is_unknown_outside_hertzodes_own_repository(tmp_path, monkeypatch):
+    """A copy of the package inside another repository must not record that one's HEAD."""
+    import shutil
+
+    from hertzode import archive as archive_module
+
+    repo = tmp_path / "other"
+    pkg = repo / "site" / "hertzode_copy"
+    shutil.copytree(
+        Path(archive_module.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    env = {
+        "GIT_AUTHOR_NAME": "t",
+        "GIT_AUTHOR_EMAIL": "t@t",
+        "GIT_COMMITTER_NAME": "t",
+        "GIT_COMMITTER_EMAIL": "t@t",
+    }
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    (repo / "README").write_text("x", encoding="utf-8")
+    subprocess.run(["git", "-C", str(repo), "add", "README"], check=True)
+    subprocess.run(["git", "-C", str(repo), "commit", "-q", "-m", "x"], check=True)
+    monkeypatch.setattr(archive_module, "__file__", str(pkg / "archive.py"))
+    archive_module._git_commit.cache_clear()
+    try:
+        assert archive_module._git_commit() == "unknown"
+        # tracked and then changed: HEAD with -dirty
+        subprocess.run(["git", "-C", str(repo), "add", "site"], check=True)
+        subprocess.run(["git", "-C", str(repo), "commit", "-q", "-m", "pkg"], check=True)
+        archive_module._git_commit.cache_clear()
+        head = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        assert archive_module._git_commit() == head
+        (pkg / "archive.py").write_text("# changed\n", encoding="utf-8")
+        archive_module._git_commit.cache_clear()
+        assert archive_module._git_commit() == head + "-dirty"
+    finally:
+        archive_module._git_commit.cache_clear()
 
 
 def test_verify_a_missing_file_exits_2(tmp_path, capsys):

@@ -377,3 +377,35 @@ def test_sweep_summary_figure(tmp_path, scheduler):
     stars = [ln for ln in left.get_lines() if ln.get_gid() == "n-max-simulated"]
     n_sim = table["n_max_simulated"].values
     np.testing.assert_array_equal(stars[0].get_xdata(), n_sim[np.isfinite(n_sim)])
+
+
+def test_another_sweep_into_the_same_folder_is_refused(tmp_path, scheduler):
+    """A second, different sweep must not silently replace the first one's summary."""
+    out = tmp_path / "out"
+    first = sweep(spec(grains__count=[1, 2]), out, scheduler=scheduler)
+    before = (out / "summary.nc").read_bytes()
+    # the same sweep again resumes (nothing to run) and is accepted
+    again = sweep(spec(grains__count=[1, 2]), out, scheduler=scheduler)
+    np.testing.assert_array_equal(again["F_A"].values, first["F_A"].values)
+    with pytest.raises(SweepError, match="holds another sweep") as err:
+        sweep(spec(grains__count=[1, 3]), out, scheduler=scheduler)
+    assert "--overwrite" in str(err.value)
+    assert (out / "summary.nc").read_bytes() == before
+    replaced = sweep(spec(grains__count=[1, 3]), out, scheduler=scheduler, overwrite=True)
+    assert list(replaced["grains.count"].values) == [1, 3]
+    # the CLI: exit 2, the summary untouched
+    after = (out / "summary.nc").read_bytes()
+    other = write_sweep(tmp_path, [2, 5])
+    r = subprocess.run(cli_command(other, out, "-q"), capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "holds another sweep" in r.stderr, r.stderr
+    assert (out / "summary.nc").read_bytes() == after
+
+
+def test_summary_coordinates_carry_units(tmp_path, scheduler):
+    s = spec(initial__velocity=[0.1, 0.2], wall__stiffness=[7.2e9, 1e10])
+    s["mode"] = "zip"
+    ds = sweep(s, tmp_path / "out", scheduler=scheduler)
+    assert ds["wall.stiffness"].attrs["units"] == "N m-1.5"
+    assert ds["initial.velocity"].attrs["units"] == "m s-1"
+    counts = sweep(spec(grains__count=[1, 2]), tmp_path / "out2", scheduler=scheduler)
+    assert counts["grains.count"].attrs["units"] == "1"

@@ -4,14 +4,24 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
+import xarray as xr
 
+from hertzode.cases import load_case
 from hertzode.events import FORCE_MAXIMUM, OPEN
 from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.reference import solve_reference
-from hertzode.verify import compare, convergence, error_estimate
+from hertzode.verify import (
+    check_reference,
+    check_same_system,
+    compare,
+    convergence,
+    error_estimate,
+)
+from hertzode.verlet import solve_verlet
 
 V0 = 0.1
 
@@ -142,3 +152,111 @@ def test_compare_bad_inputs(ref, case):
         compare(ref, ref.drop_vars("final_velocity"))
     with pytest.raises(ValueError, match=re.escape("`factors` must be finite and > 1, got 0.5")):
         error_estimate(case, (0.5,))
+
+
+# ------------------------------------------------------------------ same system
+def _variants(case: Case) -> dict[str, tuple[Case, str]]:
+    """Cases that differ from ``case`` in one physical input, and the item that names it."""
+    n = len(case.chain)
+    speeds = [V0] * n
+    speeds[3] = 0.9 * V0
+    return {
+        "mass": (
+            case.replace(chain=case.chain.with_impurity(2, mass_ratio=0.5)),
+            "mass of grain 2",
+        ),
+        "wall": (case.replace(wall=Wall(rigid=True)), "stiffness of contact 0 (the wall)"),
+        "velocity": (
+            case.replace(initial=InitialState(tuple(speeds))),
+            "initial_velocity of grain 4",
+        ),
+        "gap": (
+            case.replace(initial=InitialState(V0, gap=(0.0, 1e-7, 0.0, 0.0))),
+            "initial_overlap of contact 2",
+        ),
+        "gravity": (case.replace(gravity=9.81, end_time=2e-4), "gravity"),
+    }
+
+
+@pytest.mark.parametrize("what", ["mass", "wall", "velocity", "gap", "gravity"])
+def test_compare_refuses_another_system(ref, case, what):
+    """Same number of grains, one physical input changed: compare must refuse, naming it.
+
+    Before this check a light-impurity run measured against a mono-dispersed reference
+    reported errors of 1e-1 and no complaint.
+    """
+    other_case, item = _variants(case)[what]
+    other = solve_reference(other_case)
+    with pytest.raises(ValueError, match=re.escape(item)):
+        compare(ref, other)
+    with pytest.raises(ValueError, match=re.escape(item)):
+        check_reference(ref, other_case)
+    with pytest.raises(ValueError, match=re.escape(item)):
+        convergence(other_case, (2e-8, 1e-8), reference=ref)
+
+
+def test_compare_accepts_the_same_system_from_another_integrator(ref, case):
+    """Verlet on the same case is the same system: the check lets it through."""
+    run = solve_verlet(case.replace(output=OutputOptions(times=tuple(ref["time"].values))), 1e-8)
+    check_same_system(ref, run)
+    check_reference(ref, case)
+    assert float(compare(ref, run)["largest_final_velocity_error"]) < 1e-4
+
+
+def test_check_reference_refuses_verlet_and_partial_runs(ref, case):
+    run = solve_verlet(case, 1e-8)
+    with pytest.raises(ValueError, match="got method 'verlet'"):
+        check_reference(run, case)
+    partial = ref.copy()
+    partial.attrs = {**ref.attrs, "complete": 0}
+    with pytest.raises(ValueError, match="partial run"):
+        check_reference(partial, case)
+
+
+def test_cli_compare_refuses_mismatched_files(ref, case, tmp_path, capsys):
+    from hertzode.archive import write_archive
+    from hertzode.cli import main
+
+    root = Path(__file__).resolve().parents[1] / "cases" / "paper"
+    mono = tmp_path / "mono.nc"
+    write_archive(solve_reference(load_case(root / "mono-steel.toml")), mono)
+    light = tmp_path / "light.nc"
+    write_archive(solve_reference(load_case(root / "light-impurity.toml")), light)
+    verlet = tmp_path / "verlet.nc"
+    write_archive(solve_verlet(load_case(root / "mono-steel.toml"), 1e-8), verlet)
+    for argv, words in [
+        (["--against", str(light)], "mass of grain"),
+        (["--against", str(verlet), "--reference", str(verlet)], "got method 'verlet'"),
+        (["--dt", "2e-8", "--dt", "1e-8", "--reference", str(light)], "mass of grain"),
+    ]:
+        assert main(["compare", str(root / "mono-steel.toml"), *argv]) == 2, argv
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err, err
+    rigid = root / "mono-rigid.toml"
+    assert (
+        main(["compare", str(rigid), "--dt", "2e-8", "--dt", "1e-8", "--reference", str(mono)]) == 2
+    )
+    assert "stiffness of contact 0 (the wall)" in capsys.readouterr().err
+    # the right pair is accepted, and the report records what it compared
+    out = tmp_path / "report.nc"
+    assert (
+        main(
+            [
+                "compare",
+                str(root / "mono-steel.toml"),
+                "--against",
+                str(verlet),
+                "--reference",
+                str(mono),
+                "-o",
+                str(out),
+                "-q",
+            ]
+        )
+        == 0
+    )
+    with xr.open_dataset(out) as rep:
+        a = rep.attrs
+        assert a["reference_input_sha256"] == xr.open_dataset(mono).attrs["input_sha256"]
+        assert a["other_input_sha256"] == xr.open_dataset(verlet).attrs["input_sha256"]
+        assert "case_json" in a

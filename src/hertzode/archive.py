@@ -7,7 +7,10 @@ attributes, ``units``/``long_name`` on every variable, and time as float64 secon
 * provenance: the case as written (``case_toml``) and fully resolved (``case_json``),
   solver settings, versions of hertzode, scikit-sundae, SUNDIALS, numpy, scipy, numba,
   xarray, netCDF4 and Python, the platform, the git commit of hertzode's source where
-  there is one, and ``input_sha256``, a hash of the inputs;
+  its files are tracked by one (``-dirty`` with local changes; otherwise "unknown"),
+  and ``input_sha256``, a hash of the inputs;
+* the system itself as variables: masses, radii, stiffnesses and the initial state
+  (``initial_velocity``, ``initial_overlap``), which ``hertzode compare`` checks;
 * a SHA-256 checksum of every variable's stored values (attribute ``checksum_sha256``);
 * ``complete = 1``, or ``0`` for a run cut short (SIGINT/SIGTERM).
 
@@ -22,6 +25,7 @@ HDF5 layouts).
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import hashlib
 import os
 import platform
@@ -45,6 +49,7 @@ __all__ = [
     "ArchiveWriter",
     "checksum",
     "global_attributes",
+    "input_hash",
     "open_archive",
     "read_checksums",
     "to_archive_dataset",
@@ -79,19 +84,36 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _git_commit() -> str:
-    here = Path(__file__).resolve().parent
+def _git(here: Path, *args: str) -> subprocess.CompletedProcess | None:
     try:
-        r = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"],
+        return subprocess.run(
+            ["git", "-C", str(here), *args],
             capture_output=True,
             text=True,
             timeout=5,
             check=False,
         )
     except (OSError, subprocess.SubprocessError):
+        return None
+
+
+@functools.cache
+def _git_commit() -> str:
+    """The commit of the hertzode source in use: ``HEAD``, ``-dirty`` with local changes.
+
+    "unknown" unless this package's own files are tracked by the repository around
+    them (an installed copy inside some other repository is not that repository's).
+    """
+    here = Path(__file__).resolve().parent
+    tracked = _git(here, "ls-files", "--error-unmatch", Path(__file__).name)
+    if tracked is None or tracked.returncode != 0:
         return "unknown"
-    return r.stdout.strip() if r.returncode == 0 else "unknown"
+    head = _git(here, "rev-parse", "HEAD")
+    if head is None or head.returncode != 0:
+        return "unknown"
+    status = _git(here, "status", "--porcelain", "--untracked-files=no", "--", ".")
+    dirty = status is not None and status.returncode == 0 and status.stdout.strip() != ""
+    return head.stdout.strip() + ("-dirty" if dirty else "")
 
 
 def _reproducible() -> bool:
@@ -107,10 +129,15 @@ def _now() -> str:
     return when.isoformat().replace("+00:00", "Z")
 
 
-def _input_hash(attrs: Mapping) -> str:
+def input_hash(attrs: Mapping) -> str:
+    """``input_sha256`` of a result with global attributes ``attrs``: a hash of its inputs."""
     h = hashlib.sha256()
     for key in ("method", "case_json", "dt"):
         h.update(f"{key}={attrs.get(key, '')!r};".encode())
+    # a comparison report's inputs are the two results it compares
+    for key in ("reference_input_sha256", "other_input_sha256", "other_dts"):
+        if key in attrs:
+            h.update(f"{key}={attrs[key]!r};".encode())
     return h.hexdigest()
 
 
@@ -139,7 +166,7 @@ def global_attributes(attrs: Mapping) -> dict:
     for key, value in attrs.items():
         if key not in out or key in ("title",):
             out[key] = value
-    out["input_sha256"] = _input_hash(out)
+    out["input_sha256"] = input_hash(out)
     if _reproducible():
         for key in TIMING_ATTRS:
             out.pop(key, None)
@@ -414,5 +441,8 @@ def open_archive(path: str | Path) -> xr.Dataset:
             ds = ds.load()
     except (OSError, ValueError) as err:
         raise ArchiveError(f"{path} is not a readable netCDF file: {err}") from err
-    check_layout(ds, what=str(path))
+    try:
+        check_layout(ds, what=str(path))
+    except ValueError as err:
+        raise ArchiveError(str(err)) from None
     return ds

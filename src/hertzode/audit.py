@@ -11,9 +11,33 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .archive import open_archive, read_checksums
+from .archive import input_hash, open_archive, read_checksums
 from .cases import case_from_json
 from .params import OutputOptions
+from .trajectory import variable_attrs
+
+#: Global attributes that the case determines: a re-run must give them again.
+DERIVED_ATTRS = (
+    "method",
+    "n_grains",
+    "k0",
+    "k_grain",
+    "k0_over_kg",
+    "gravity",
+    "initial_energy",
+    "length_scale",
+    "time_scale",
+    "force_scale",
+    "rtol",
+    "dt",
+    "cvode_method",
+    "cvode_rtol",
+    "cvode_atol_overlap",
+    "cvode_atol_velocity",
+    "cvode_atol_impulse",
+    "cvode_max_order",
+    "cvode_nonlinear_solver",
+)
 
 __all__ = ["AuditReport", "audit_archive", "case_from_archive"]
 
@@ -98,22 +122,86 @@ def _compare(report: AuditReport, ds, new, name: str, scale: float, rtol: float)
     )
 
 
+def _check_metadata(report: AuditReport, ds: xr.Dataset) -> None:
+    """The hash of the inputs and the units of the standard variables."""
+    stored = ds.attrs.get("input_sha256")
+    if stored is not None:
+        ok = stored == input_hash(ds.attrs)
+        report.add(
+            ok,
+            "input_sha256 matches the recorded case"
+            if ok
+            else "input_sha256 does not match the recorded case, method or dt: the "
+            "inputs were changed after the run",
+        )
+    wrong = []
+    for name in ds.variables:
+        try:
+            expected = variable_attrs(str(name))["units"]
+        except KeyError:
+            continue
+        got = ds[name].attrs.get("units")
+        if got != expected:
+            wrong.append(f"`{name}` in {got!r} (hertzode writes {expected!r})")
+    report.add(
+        not wrong,
+        "units of the standard variables are hertzode's"
+        if not wrong
+        else "units changed: " + ", ".join(wrong),
+    )
+
+
+def _check_derived(report: AuditReport, ds: xr.Dataset, new: xr.Dataset) -> None:
+    """Global attributes that follow from the case, stored against re-computed."""
+    wrong = []
+    for key in DERIVED_ATTRS:
+        a, b = ds.attrs.get(key), new.attrs.get(key)
+        a, b = (v.item() if isinstance(v, np.generic) else v for v in (a, b))
+        if a is None and b is None:
+            continue
+        try:
+            same = np.isclose(float(a), float(b), rtol=1e-12, atol=0.0)
+        except (TypeError, ValueError):
+            same = str(a) == str(b)
+        if not same:
+            wrong.append(f"{key} = {a!r} stored, {b!r} from the case")
+    report.add(
+        not wrong,
+        "attributes derived from the case agree"
+        if not wrong
+        else "attributes disagree with the case: " + "; ".join(wrong),
+    )
+
+
 def audit_archive(path: str | Path, *, rerun: bool = True) -> AuditReport:
     """Verify an archive.
 
     1. Every variable's stored SHA-256 checksum against its values (catches any changed
        value); a variable without a checksum fails.
-    2. With ``rerun``: the embedded case is solved again (same method, same sample
+    2. ``input_sha256`` against the recorded case, method and step, and the units of the
+       standard variables against hertzode's.
+    3. With ``rerun``: the embedded case is solved again (same method, same sample
        times, and for a run cut short the same end) and the final velocities, event
        times and sampled wall force are compared within the stored error estimates
-       (``ancillary_variables``), or within 100 rtol of their scale without them.
+       (``ancillary_variables``), or within 100 rtol of their scale without them (rtol
+       from the recorded case); the attributes that follow from the case
+       (:data:`DERIVED_ATTRS`: stiffnesses, scales, tolerances) must come out the same.
+
+    A partial run (``complete = 0``) is re-run to the same end and says so.
 
     Returns
     -------
     AuditReport
+
+    Raises
+    ------
+    ArchiveError
+        If the file cannot be read or is not a hertzode result (a comparison report, a
+        sweep summary and the paper's tables are not).
     """
     path = Path(path)
     report = AuditReport(path)
+    ds = open_archive(path)
     sums = read_checksums(path)
     bad = [n for n, (stored, new) in sums.items() if stored != new]
     for name in bad:
@@ -126,9 +214,16 @@ def audit_archive(path: str | Path, *, rerun: bool = True) -> AuditReport:
         report.add(False, f"variable `{name}` {what}: its values were changed")
     if not bad:
         report.add(True, f"checksums of all {len(sums)} variables match")
+    _check_metadata(report, ds)
+    complete = int(ds.attrs.get("complete", 1))
+    if not complete:
+        report.add(
+            True,
+            f"a partial run (complete = 0): it stops at t = {float(ds.attrs['end_time'])!r} s, "
+            "before the collision's end",
+        )
     if not rerun:
         return report
-    ds = open_archive(path)
     method = ds.attrs.get("method", "reference")
     if method not in ("reference", "verlet"):
         report.add(
@@ -137,8 +232,11 @@ def audit_archive(path: str | Path, *, rerun: bool = True) -> AuditReport:
             "(compare it with `hertzode compare CASE --against FILE`)",
         )
         return report
-    case = pin_solver(case_from_archive(ds), ds)
-    complete = int(ds.attrs.get("complete", 1))
+    try:
+        case = pin_solver(case_from_archive(ds), ds)
+    except ValueError as err:
+        report.add(False, f"no re-run: {err}")
+        return report
     case = case.replace(
         output=OutputOptions(
             times=tuple(ds["time"].values.tolist()), event_states=case.output.event_states
@@ -150,7 +248,9 @@ def audit_archive(path: str | Path, *, rerun: bool = True) -> AuditReport:
     from .api import solve
 
     new = solve(case, method=method, dt=ds.attrs.get("dt"))
-    rtol = float(ds.attrs.get("rtol", 1e-12))
+    _check_derived(report, ds, new)
+    # the tolerance the case asked for, not the stored attribute (which could be edited)
+    rtol = float(case.reference.rtol)
     v_scale = float(np.max(np.abs(ds["final_velocity"].values))) or 1.0
     f_scale = float(ds.attrs.get("force_scale", 1.0))
     t_scale = float(ds.attrs.get("end_time", 1.0))

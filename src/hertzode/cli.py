@@ -69,7 +69,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("case", nargs="?", help="case file (TOML), e.g. cases/paper/mono-steel.toml")
     run.add_argument(
-        "--from-archive", metavar="FILE.nc", help="re-run the case recorded in an archive"
+        "--from-archive",
+        metavar="FILE.nc",
+        help="re-run the case recorded in an archive, as recorded (with --method: the "
+        "reference by default)",
     )
     run.add_argument("-o", "--output", required=True, help="netCDF file to write")
     run.add_argument("--overwrite", action="store_true", help="replace an existing output")
@@ -191,6 +194,11 @@ def _parser() -> argparse.ArgumentParser:
     swp_where = swp.add_mutually_exclusive_group()
     swp_where.add_argument("--workers", type=int, help="local worker processes (default: cores)")
     swp_where.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler")
+    swp.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the summary of another sweep in the output folder",
+    )
     swp.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary")
     _add_lammps_parser(sub)
     return p
@@ -230,6 +238,8 @@ def _load(args: argparse.Namespace):
     if args.case is not None:
         return load_case(args.case)
     try:
+        # the case exactly as recorded (its case_json and input_sha256 stay the same);
+        # settings it left to hertzode ("auto") are resolved again where it runs
         return case_from_archive(open_archive(args.from_archive))
     except ValueError as err:
         raise _BadInput(f"{args.from_archive}: {err}") from err
@@ -373,7 +383,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .archive import open_archive
     from .cases import load_case
     from .reference import solve_reference
-    from .verify import compare, convergence
+    from .verify import check_reference, compare, convergence
 
     if (args.dt is None) == (args.against is None):
         raise _BadInput("give either --dt (one or more) or --against RESULT.nc")
@@ -382,6 +392,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     case = load_case(args.case)
     try:
         ref = open_archive(args.reference) if args.reference else None
+        if ref is not None:
+            check_reference(ref, case)
         if args.against is not None:
             other = open_archive(args.against)
             if ref is None:
@@ -486,6 +498,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             workers=args.workers,
             scheduler=args.scheduler,
             progress=False if args.quiet else None,
+            overwrite=args.overwrite,
         )
     except ValueError as err:
         raise _BadInput(str(err)) from err

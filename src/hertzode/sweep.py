@@ -812,6 +812,7 @@ def sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool | None = None,
+    overwrite: bool = False,
 ) -> xr.Dataset:
     """Run a parameter sweep on Dask and write its summary.
 
@@ -832,6 +833,11 @@ def sweep(
         the same path.
     progress : bool, optional
         Draw a progress line on stderr; default: when stderr is a terminal.
+    overwrite : bool
+        Replace a ``summary.nc`` of another sweep in ``output_dir``.  Without it such a
+        folder is refused before anything runs (a folder holding this same sweep is
+        resumed).  The points of both sweeps stay in ``points/``, each named by the
+        hash of its case, so a point common to both is not run twice.
 
     Returns
     -------
@@ -865,6 +871,8 @@ def sweep(
     out = Path(output_dir)
     if out.exists() and not out.is_dir():
         raise SweepError(f"`output_dir` {out} exists and is not a folder")
+    if not overwrite:
+        _check_same_sweep(spec, out / "summary.nc")
     points_dir = out / "points"
     points_dir.mkdir(parents=True, exist_ok=True)
     for stale in points_dir.glob(".*.part"):  # left by a killed worker
@@ -891,6 +899,85 @@ def sweep(
 
 
 # ------------------------------------------------------------------ summary
+#: Units (UDUNITS) of the numeric case keys a sweep may vary, by their last name.
+_KEY_UNITS = {
+    "count": "1",
+    "diameter": "m",
+    "density": "kg m-3",
+    "youngs_modulus": "Pa",
+    "poisson_ratio": "1",
+    "position": "1",
+    "mass_ratio": "1",
+    "mass": "kg",
+    "stiffness": "N m-1.5",
+    "velocity": "m s-1",
+    "gap": "m",
+    "wall_gap": "m",
+    "overlap": "m",
+    "wall_overlap": "m",
+    "gravity": "m s-2",
+    "end": "s",
+    "rtol": "1",
+    "atol_overlap": "m",
+    "atol_velocity": "m s-1",
+    "max_events": "1",
+    "max_order": "1",
+    "samples": "1",
+    "interval": "s",
+}
+
+
+def _coord_attrs(axis: Axis, values: np.ndarray) -> dict[str, str]:
+    """CF attributes of a swept key's coordinate (numbers get their units)."""
+    attrs = {"long_name": f"swept case key {axis.key}"}
+    units = _KEY_UNITS.get(str(axis.path[-1]))
+    if units is not None and values.dtype.kind in "iuf":
+        attrs["units"] = units
+    return attrs
+
+
+def sweep_digest(spec: SweepSpec) -> str:
+    """SHA-256 of what a sweep computes: its mode, its axes and their values, its base.
+
+    Recorded in the summary (``sweep_sha256``); another sweep into the same folder is
+    refused unless it is this one.
+    """
+    text = json.dumps(
+        {
+            "mode": spec.mode,
+            "axes": [[a.key, [_fmt(v) for v in a.values]] for a in spec.axes],
+            "base": _base_case_json(spec),
+        },
+        sort_keys=True,
+    )
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _check_same_sweep(spec: SweepSpec, summary_path: Path) -> None:
+    """Raise SweepError if ``summary_path`` holds the summary of another sweep."""
+    if not summary_path.exists():
+        return
+    try:
+        with xr.open_dataset(summary_path, engine="netcdf4") as old:
+            recorded = old.attrs.get("sweep_sha256")
+            title = old.attrs.get("title", "")
+            # summaries written before the digest was recorded: the same sweep file
+            # text and base case
+            same_text = recorded is None and (
+                old.attrs.get("sweep_toml") == spec.text
+                and old.attrs.get("base_case_json") == _base_case_json(spec)
+            )
+    except (OSError, ValueError):
+        recorded, title, same_text = None, "", False
+    if same_text or recorded == sweep_digest(spec):
+        return
+    what = f"another sweep ({title!r})" if recorded else "a file that is not this sweep's summary"
+    raise SweepError(
+        f"--output {summary_path.parent} holds {what} in {summary_path.name}; "
+        "choose another folder, or pass --overwrite to replace that summary"
+    )
+
+
 def _coord(axis: Axis) -> np.ndarray:
     vals = axis.values
     if any(isinstance(v, list) for v in vals):
@@ -909,12 +996,14 @@ def _summary(spec: SweepSpec, points: list[Point], results: dict[str, dict]) -> 
         dims: tuple[str, ...] = ("point",)
         coords: dict[str, Any] = {"point": np.arange(shape[0])}
         for a in spec.axes:
-            coords[a.key] = ("point", _coord(a), {"long_name": f"swept case key {a.key}"})
+            c = _coord(a)
+            coords[a.key] = ("point", c, _coord_attrs(a, c))
     else:
         dims = tuple(a.key for a in spec.axes)
-        coords = {
-            a.key: (a.key, _coord(a), {"long_name": f"swept case key {a.key}"}) for a in spec.axes
-        }
+        coords = {}
+        for a in spec.axes:
+            c = _coord(a)
+            coords[a.key] = (a.key, c, _coord_attrs(a, c))
     scal = {k: np.full(shape, np.nan) for k in _SCALARS}
     status = np.full(shape, MISSING, dtype=np.int8)
     message = np.full(shape, "", dtype=object)
@@ -996,6 +1085,7 @@ def _summary(spec: SweepSpec, points: list[Point], results: dict[str, dict]) -> 
         "base_case": spec.base_path,
         "base_toml": spec.base_text,
         "base_case_json": _base_case_json(spec),
+        "sweep_sha256": sweep_digest(spec),
         "hertzode_version": __version__,
         "n_points": int(status.size),
         "n_ok": counts["ok"],

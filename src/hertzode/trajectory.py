@@ -19,6 +19,8 @@ variable                  dims                   meaning
 ``mass``                  (grain,)               kg
 ``radius``                (grain,)               m
 ``stiffness``             (contact,)             N/m^1.5
+``initial_velocity``      (grain,)               velocity at t = 0, m/s
+``initial_overlap``       (contact,)             overlap at t = 0, m (negative = gap)
 ``event_time``            (event,)               s
 ``event_contact``         (event,)               contact index
 ``event_kind``            (event,)               flags: 1 close, 2 open, 3 force_maximum
@@ -113,6 +115,8 @@ _VAR_ATTRS = {
     "mass": ("kg", "grain mass"),
     "radius": ("m", "grain radius"),
     "stiffness": ("N m-1.5", "Hertz stiffness k of each contact, F = k z^(3/2)"),
+    "initial_velocity": ("m s-1", "grain velocity at t = 0"),
+    "initial_overlap": ("m", "contact overlap at t = 0, negative for a gap"),
     "event_time": ("s", "time of the event"),
     "event_contact": ("1", "contact of the event"),
     "event_kind": ("1", "kind of event"),
@@ -256,6 +260,8 @@ def build_dataset(
             "mass": (("grain",), system.mass.copy()),
             "radius": (("grain",), system.radius.copy()),
             "stiffness": (("contact",), system.stiffness.copy()),
+            "initial_velocity": (("grain",), system.velocity0.copy()),
+            "initial_overlap": (("contact",), system.overlap0.copy()),
             "event_time": (("event",), raw.event_time),
             "event_contact": (("event",), raw.event_contact.astype(np.int32)),
             "event_kind": (("event",), raw.event_kind.astype(np.int8)),

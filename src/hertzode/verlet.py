@@ -79,6 +79,7 @@ import numba
 import numpy as np
 import xarray as xr
 
+from .cases import case_to_json
 from .contact import hertz_force
 from .events import CLOSE, FORCE_MAXIMUM, OPEN
 from .model import System, build_system, closing_speeds, initial_closed, time_cap
@@ -663,7 +664,8 @@ def solve_verlet(
     -------
     xarray.Dataset
         The standard result layout (:mod:`hertzode.trajectory`), ``method = "verlet"``,
-        with attributes ``dt``, ``interpolation`` and ``event_threshold``.
+        with attributes ``dt``, ``interpolation``, ``event_threshold`` and the case
+        (``case_json``, ``case_toml``).
 
     Notes
     -----
@@ -710,5 +712,7 @@ def solve_verlet(
         "event_threshold": EVENT_THRESHOLD * system.length_scale,
         "event_threshold_relative": EVENT_THRESHOLD,
         "passes": passes,
+        "case_json": case_to_json(case),
+        "case_toml": case.source_text,
     }
     return build_dataset(system, raw, method="verlet", title=case.title, solver_attrs=attrs)
