@@ -153,7 +153,9 @@ class Oracle:
                 z0, z1 = y_old[1 : n + 1], y_new[1 : n + 1]
                 s0, s1 = y_old[n + 1 :], y_new[n + 1 :]
                 opening = closed & armed & (z0 > 0) & (z1 <= 0)
-                closing = (~closed) & (z0 < 0) & (z1 >= 0)
+                # z can be a hair above 0 right after an opening (the restart state is
+                # interpolated, and is clipped below): a closing starts from z <= 0
+                closing = (~closed) & (z0 <= 0) & (z1 > 0)
                 maxc = closed & (s0 > 0) & (s1 <= 0) & (np.maximum(z0, z1) > max_track * L)
                 sol = None
                 t_term = math.inf
@@ -197,6 +199,10 @@ class Oracle:
                         if tt <= tr * (1 + 1e-15):
                             closed[j] = kind == 1
                             events.append((tt, j, kind))
+                            if kind == 2:
+                                # an opened contact starts at z <= 0, so that its next
+                                # closing is seen as a sign change
+                                y[1 + j] = min(y[1 + j], 0.0)
                             armed[j] = False
                             zpeak[j] = 0.0
                     restart = True

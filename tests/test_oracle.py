@@ -88,6 +88,66 @@ def test_other_chains(label, case, bound):
     assert final_error(case, ds, rtol=3e-14, atol_fac=1e-4) < bound, label
 
 
+def test_contacts_that_close_again_after_opening():
+    """100 grains, a 1000-times heavier grain at the wall and a 1000-times lighter one at
+    the free end, rigid wall: 4616 events, many contacts opening and closing again.
+
+    Measured 7.3e-12 v0 from the oracle (its own error 3e-12), the same 4616 events and
+    the same end.  The oracle once missed a closing right after an opening (its restart
+    state had z a hair above 0): it let two grains pass through each other, never ended
+    and was 2.1 v0 off, a failure this test guards against on both sides.
+    """
+    chain = (
+        Chain.mono(100, 5e-3, STEEL)
+        .with_impurity(1, mass_ratio=1e3)
+        .with_impurity(100, mass_ratio=1e-3)
+    )
+    case = Case(
+        chain=chain,
+        wall=Wall(rigid=True),
+        initial=InitialState(velocity=0.1),
+        output=OutputOptions(times=(0.0,)),
+    )
+    ds = solve_reference(case)
+    s = build_system(case)
+    got = oracle_of(case).solve(rtol=3e-14, atol_fac=1e-4)
+    assert got["ended"] and ds.attrs["collision_ended"] == 1
+    assert len(got["events"]) == ds.sizes["event"]
+    assert abs(got["t_end"] - ds.attrs["end_time"]) < 1e-9 * ds.attrs["end_time"]
+    assert float(np.abs(ds.final_velocity.values - got["v_end"]).max() / s.v_ref) < 2e-11
+
+
+def test_rtol_below_the_default_tightens_the_absolute_tolerances():
+    """CVODE's rtol sits on its floor (2.5e-16) from 21 grains at the default rtol, so an
+    rtol of 1e-13 once changed nothing there: on 30 grains with a 1000-times lighter
+    grain at the free end and a soft wall (k0 = 1e-3 k_g), both gave 1.56e-9 v0 from
+    the oracle.  The absolute tolerances now go on shrinking with rtol below the default:
+    measured 7.7e-10 at rtol 1e-13 (the oracle's own error 5.5e-11; the chain amplifies a
+    1e-12 v0 change of one initial speed to 4.4e-9 v0)."""
+    from hertzode.reference import CVODE_RTOL_FLOOR, tolerances
+
+    kg = build_system(
+        Case(chain=Chain.mono(2, 5e-3, STEEL), wall=Wall(rigid=True), initial=InitialState(0.1))
+    ).k_grain
+    case = Case(
+        chain=Chain.mono(30, 5e-3, STEEL).with_impurity(30, mass_ratio=1e-3),
+        wall=Wall(stiffness=1e-3 * kg),
+        initial=InitialState(velocity=0.1),
+        output=OutputOptions(times=(0.0,)),
+    )
+    s = build_system(case)
+    tight = case.replace(reference=ReferenceOptions(rtol=1e-13))
+    r12, r13 = tolerances(s, case.reference), tolerances(s, tight.reference)
+    assert r12[0] == r13[0] == CVODE_RTOL_FLOOR
+    np.testing.assert_allclose(np.array(r13[1:]), np.array(r12[1:]) / 10, rtol=1e-12)
+    got = oracle_of(case).solve(rtol=3e-14, atol_fac=1e-4)
+    errors = [
+        float(np.abs(solve_reference(c).final_velocity.values - got["v_end"]).max() / s.v_ref)
+        for c in (case, tight)
+    ]
+    assert errors[1] < 1.1e-9 and errors[1] < 0.7 * errors[0], errors
+
+
 def bouncing(end_time: float, output: OutputOptions) -> Case:
     """Three grains on a soft wall under strong gravity (g = 1e3 m/s^2), slightly
     precompressed, arriving at 0.01 m/s: many bounces."""

@@ -60,6 +60,7 @@ __all__ = [
     "CVODE_SAFETY",
     "ReferenceSolverError",
     "RunInterrupted",
+    "cvode_abs_factor",
     "cvode_factor",
     "integrate_reference",
     "resolve_backend",
@@ -102,12 +103,20 @@ RMS_REFERENCE_SIZE = 41
 #: at most 1 / rtol, so any rtol above 2.2e-16 is safe.  At 1e-15 (the floor until
 #: 2026-12) the default reached only 3.5e-12 v0 on 20 grains and 8.2e-12 on 100.
 CVODE_RTOL_FLOOR = 2.5e-16
+#: hertzode's default rtol (:class:`hertzode.params.ReferenceOptions`).
+DEFAULT_RTOL = 1e-12
 
 
 def cvode_factor(system: System, rtol: float) -> float:
     """The factor from hertzode's tolerances to CVODE's for this chain and ``rtol``."""
     f = CVODE_SAFETY * min(1.0, math.sqrt(RMS_REFERENCE_SIZE / system.n_state))
     return max(f, CVODE_RTOL_FLOOR / rtol)
+
+
+def cvode_abs_factor(system: System, rtol: float) -> float:
+    """The factor from hertzode's absolute tolerances to CVODE's: :func:`cvode_factor` at
+    ``rtol``, but at the default rtol for any ``rtol`` below it (see :func:`tolerances`)."""
+    return cvode_factor(system, max(rtol, DEFAULT_RTOL))
 
 
 def tolerances(system: System, options: ReferenceOptions) -> tuple[float, float, float, float]:
@@ -119,9 +128,11 @@ def tolerances(system: System, options: ReferenceOptions) -> tuple[float, float,
         CVODE's relative tolerance and absolute tolerances (m, m/s, N s): hertzode's
         values times :func:`cvode_factor` (:data:`CVODE_SAFETY`, times
         sqrt(41 / (2 N + 1)) for chains longer than 20 grains, and never below
-        :data:`CVODE_RTOL_FLOOR` in rtol).  hertzode's default absolute tolerances are
-        ``rtol`` times the smaller of the grain and wall overlap scales, ``rtol`` times
-        the largest initial speed, and ``rtol`` times m_ref v_ref.
+        :data:`CVODE_RTOL_FLOOR` in rtol).  Below the default rtol (1e-12) the floor
+        holds CVODE's rtol only: the absolute tolerances take the factor of the default
+        rtol and so keep shrinking in proportion to ``rtol``.  hertzode's default
+        absolute tolerances are ``rtol`` times the smaller of the grain and wall overlap
+        scales, ``rtol`` times the largest initial speed, and ``rtol`` times m_ref v_ref.
     """
     rtol = options.rtol
     atol_z = options.atol_overlap
@@ -132,7 +143,11 @@ def tolerances(system: System, options: ReferenceOptions) -> tuple[float, float,
         atol_v = rtol * system.v_ref
     atol_j = rtol * system.m_ref * system.v_ref
     s = cvode_factor(system, rtol)
-    return s * rtol, s * float(atol_z), s * float(atol_v), s * float(atol_j)
+    # CVODE's rtol stops at its floor; below the default rtol the absolute tolerances go
+    # on shrinking with rtol, so that asking for less than the default still tightens
+    # something (on chains longer than 20 grains the default already sits on the floor)
+    s_abs = cvode_abs_factor(system, rtol)
+    return s * rtol, s_abs * float(atol_z), s_abs * float(atol_v), s_abs * float(atol_j)
 
 
 class _EventLog:
@@ -585,7 +600,7 @@ def integrate_reference(
             ts = samples.next_time()
 
     # the end test allows hertzode's own velocity tolerance (model.collision_over)
-    end_speed_tol = atol_v / cvode_factor(system, options.rtol)
+    end_speed_tol = atol_v / cvode_abs_factor(system, options.rtol)
 
     def collision_over(yy: np.ndarray) -> bool:
         if g > 0:
