@@ -211,12 +211,12 @@ BAD = [
     (
         "wall-stiffness-and-rigid",
         lambda: Wall(stiffness=1e9, rigid=True),
-        r"exactly one way.*\['stiffness', 'rigid'\]",
+        r"exactly one way.*got `stiffness` and `rigid`",
     ),
     (
         "wall-material-and-rigid",
         lambda: Wall(material=STEEL, rigid=True),
-        r"exactly one way.*\['material', 'rigid'\]",
+        r"exactly one way.*got `material` and `rigid`",
     ),
     ("wall-none", lambda: Wall(), r"exactly one way.*got none"),
     ("wall-rigid-false-only", lambda: Wall(rigid=False), r"exactly one way.*got none"),
@@ -270,7 +270,7 @@ BAD = [
     (
         "samples-and-interval",
         lambda: OutputOptions(samples=10, interval=1e-6),
-        r"`samples`.*`interval`.*\['samples', 'interval'\]",
+        r"`samples`.*`interval`.*got `samples` and `interval`",
     ),
     # --- the case as a whole
     (
@@ -342,6 +342,31 @@ GOOD = [
 @pytest.mark.parametrize("make", [g[1] for g in GOOD], ids=[g[0] for g in GOOD])
 def test_valid_configurations_build(make):
     make()
+
+
+@pytest.mark.parametrize(
+    ("make", "text"),
+    [
+        (lambda: grain(mass=np.float64(-1.0)), "`mass` must be finite and > 0, got -1.0"),
+        (lambda: material(poisson_ratio=np.float64(0.7)), "got 0.7"),
+        (
+            lambda: InitialState(velocity=np.float64(NAN)),
+            "`velocity` must be finite and > 0, got nan",
+        ),
+        (lambda: OutputOptions(samples=np.int64(1)), "`samples` must be an integer >= 2, got 1"),
+        (lambda: OutputOptions(times=(np.float64(2e-6), 1e-6)), "got 2e-06 then 1e-06"),
+        (lambda: InitialState(velocity=(0.0, np.float64(0.0))), "got [0.0, 0.0]"),
+        (lambda: Wall(stiffness=1e9, rigid=np.bool_(True)), "got `stiffness` and `rigid`"),
+    ],
+    ids=["mass", "poisson", "speed", "samples", "times", "speeds", "wall-ways"],
+)
+def test_messages_show_plain_numbers_and_names(make, text):
+    """Values as the user wrote them, not ``np.float64(...)``; names, not list reprs."""
+    with pytest.raises(ValueError) as info:
+        make()
+    message = str(info.value)
+    assert text in message
+    assert "np." not in message and "float64" not in message and "['" not in message
 
 
 def test_default_output_is_1000_samples():

@@ -165,16 +165,24 @@ def _section(data: dict, name: str, required: bool = False) -> dict:
     return _check_table(table, name, f"[{name}]")
 
 
+def _keys(names: list[str]) -> str:
+    """```a`, `b` and `c```: key names as written in a case file (no list repr)."""
+    quoted = [f"`{n}`" for n in names]
+    return quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " and " + quoted[-1]
+
+
 def _material(table: dict, where: str, need_density: bool) -> Material:
     props = [k for k in ("density", "youngs_modulus", "poisson_ratio") if k in table]
     if "material" in table:
         if props:
-            raise CaseError(f"{where}: give `material` or {props}, not both")
+            raise CaseError(f"{where}: give `material` or {_keys(props)}, not both")
         return material_preset(table["material"])
     needed = ["youngs_modulus", "poisson_ratio"] + (["density"] if need_density else [])
     missing = [k for k in needed if k not in table]
     if missing:
-        raise CaseError(f"{where}: give `material` or all of {needed}; missing {missing}")
+        raise CaseError(
+            f"{where}: give `material` or all of {_keys(needed)}; missing {_keys(missing)}"
+        )
     return Material(
         density=table.get("density", 1.0),
         youngs_modulus=table["youngs_modulus"],

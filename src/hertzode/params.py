@@ -35,14 +35,33 @@ __all__ = [
 ]
 
 
+def _show(value) -> str:
+    """``value`` as a user wrote it: plain numbers (no ``np.float64(...)``), else repr."""
+    if isinstance(value, bool | np.bool_):
+        return repr(bool(value))
+    if isinstance(value, numbers.Integral):
+        return repr(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    if isinstance(value, tuple | list | np.ndarray):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    return repr(value)
+
+
+def _names(names: Sequence[str]) -> str:
+    """```a`, `b` and `c``` (field names as the user writes them, no list repr)."""
+    quoted = [f"`{n}`" for n in names]
+    return quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " and " + quoted[-1]
+
+
 def _number(value, name: str, where: str) -> float:
     """``float(value)`` if it is a finite number (not a bool), else raise ValueError."""
     if isinstance(value, bool | np.bool_):
-        raise ValueError(f"`{name}`{where} must be a number, got {value!r}")
+        raise ValueError(f"`{name}`{where} must be a number, got {_show(value)}")
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"`{name}`{where} must be a number, got {value!r}") from None
+        raise ValueError(f"`{name}`{where} must be a number, got {_show(value)}") from None
     return v
 
 
@@ -50,7 +69,7 @@ def _check_positive(value: float, name: str, where: str = "") -> float:
     """Return ``float(value)`` if it is finite and > 0, else raise ValueError."""
     v = _number(value, name, where)
     if not math.isfinite(v) or v <= 0.0:
-        raise ValueError(f"`{name}`{where} must be finite and > 0, got {value!r}")
+        raise ValueError(f"`{name}`{where} must be finite and > 0, got {_show(value)}")
     return v
 
 
@@ -58,7 +77,7 @@ def _check_finite(value: float, name: str, where: str = "") -> float:
     """Return ``float(value)`` if it is a finite number, else raise ValueError."""
     v = _number(value, name, where)
     if not math.isfinite(v):
-        raise ValueError(f"`{name}`{where} must be finite, got {value!r}")
+        raise ValueError(f"`{name}`{where} must be finite, got {_show(value)}")
     return v
 
 
@@ -66,17 +85,14 @@ def _check_nonnegative(value: float, name: str, where: str = "") -> float:
     """Return ``float(value)`` if it is finite and >= 0, else raise ValueError."""
     v = _number(value, name, where)
     if not math.isfinite(v) or v < 0.0:
-        raise ValueError(f"`{name}`{where} must be finite and >= 0, got {value!r}")
+        raise ValueError(f"`{name}`{where} must be finite and >= 0, got {_show(value)}")
     return v
 
 
 def _check_poisson(value: float, where: str = "") -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"`poisson_ratio`{where} must be a number, got {value!r}") from None
+    v = _number(value, "poisson_ratio", where)
     if not (-1.0 < v < 0.5):
-        raise ValueError(f"`poisson_ratio`{where} must lie in (-1, 0.5), got {value!r}")
+        raise ValueError(f"`poisson_ratio`{where} must lie in (-1, 0.5), got {_show(value)}")
     return v
 
 
@@ -125,7 +141,9 @@ def material_preset(name: str) -> Material:
     try:
         return _PRESETS[name]
     except KeyError:
-        raise ValueError(f"`material` must be one of {sorted(_PRESETS)}, got {name!r}") from None
+        raise ValueError(
+            f"`material` must be one of {_names(sorted(_PRESETS))}, got {_show(name)}"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -196,7 +214,7 @@ class Chain:
     def mono(cls, count: int, diameter: float, material: Material = STEEL) -> Chain:
         """``count`` identical spheres of ``diameter`` (m) and ``material``."""
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-            raise ValueError(f"`count` must be an integer >= 1, got {count!r}")
+            raise ValueError(f"`count` must be an integer >= 1, got {_show(count)}")
         return cls((Grain.sphere(diameter, material),) * count)
 
     def __len__(self) -> int:
@@ -222,7 +240,7 @@ class Chain:
         """
         n = len(self.grains)
         if isinstance(position, bool) or not isinstance(position, int):
-            raise ValueError(f"impurity `position` must be an integer, got {position!r}")
+            raise ValueError(f"impurity `position` must be an integer, got {_show(position)}")
         if not 1 <= position <= n:
             raise ValueError(
                 f"impurity `position` must lie in 1..{n} (1 = the grain at the wall), "
@@ -276,7 +294,7 @@ class Wall:
 
     def __post_init__(self) -> None:
         if not isinstance(self.rigid, bool | np.bool_):
-            raise ValueError(f"`rigid` of the wall must be true or false, got {self.rigid!r}")
+            raise ValueError(f"`rigid` of the wall must be true or false, got {_show(self.rigid)}")
         given = [
             name
             for name, v in (
@@ -289,7 +307,7 @@ class Wall:
         if len(given) != 1:
             raise ValueError(
                 "the wall must be given exactly one way (`stiffness`, `material` or "
-                f"`rigid = true`), got {given if given else 'none'}"
+                f"`rigid = true`), got {_names(given) if given else 'none'}"
             )
         if self.stiffness is not None:
             object.__setattr__(
@@ -361,7 +379,7 @@ class InitialState:
             if not any(speeds):
                 raise ValueError(
                     f"`velocity` must be nonzero for at least one grain (a chain at rest "
-                    f"has no velocity scale), got {self.velocity!r}"
+                    f"has no velocity scale), got {_show(self.velocity)}"
                 )
         else:
             _check_positive(self.velocity, "velocity")
@@ -378,7 +396,7 @@ class InitialState:
             ):
                 raise ValueError(
                     f"give `gap` or `overlap` between neighbours, not both; got gap = "
-                    f"{self.gap!r} and overlap = {self.overlap!r}"
+                    f"{_show(self.gap)} and overlap = {_show(self.overlap)}"
                 )
             vals = self.overlap if isinstance(self.overlap, tuple) else (self.overlap,)
             for i, v in enumerate(vals, 1):
@@ -395,12 +413,12 @@ class InitialState:
         try:
             v = float(value)
         except (TypeError, ValueError):
-            raise ValueError(f"`{name}`{where} must be a number, got {value!r}") from None
+            raise ValueError(f"`{name}`{where} must be a number, got {_show(value)}") from None
         if not math.isfinite(v):
-            raise ValueError(f"`{name}`{where} must be finite, got {value!r}")
+            raise ValueError(f"`{name}`{where} must be finite, got {_show(value)}")
         if v < 0:
             raise ValueError(
-                f"`{name}`{where} must be >= 0, got {value!r}; an overlap (precompression) "
+                f"`{name}`{where} must be >= 0, got {_show(value)}; an overlap (precompression) "
                 f"is only set when asked for: give it as "
                 f"`{'wall_overlap' if name == 'wall_gap' else 'overlap'}`"
             )
@@ -490,7 +508,7 @@ class ReferenceOptions:
     def __post_init__(self) -> None:
         r = _check_positive(self.rtol, "rtol")
         if not 1e-13 <= r <= 1e-3:
-            raise ValueError(f"`rtol` must lie in [1e-13, 1e-3], got {self.rtol!r}")
+            raise ValueError(f"`rtol` must lie in [1e-13, 1e-3], got {_show(self.rtol)}")
         object.__setattr__(self, "rtol", r)
         for name in ("atol_overlap", "atol_velocity"):
             v = getattr(self, name)
@@ -498,20 +516,20 @@ class ReferenceOptions:
                 object.__setattr__(self, name, _check_positive(v, name))
         if self.backend not in ("auto", "sksundae", "direct"):
             raise ValueError(
-                f"`backend` must be 'auto', 'sksundae' or 'direct', got {self.backend!r}"
+                f"`backend` must be 'auto', 'sksundae' or 'direct', got {_show(self.backend)}"
             )
         if self.method not in ("Adams", "BDF"):
-            raise ValueError(f"`method` must be 'Adams' or 'BDF', got {self.method!r}")
+            raise ValueError(f"`method` must be 'Adams' or 'BDF', got {_show(self.method)}")
         if (
             isinstance(self.max_events, bool)
             or not isinstance(self.max_events, int)
             or (self.max_events < 1)
         ):
-            raise ValueError(f"`max_events` must be an integer >= 1, got {self.max_events!r}")
+            raise ValueError(f"`max_events` must be an integer >= 1, got {_show(self.max_events)}")
         if self.nonlinear_solver not in ("auto", "fixedpoint", "newton"):
             raise ValueError(
                 "`nonlinear_solver` must be 'auto', 'fixedpoint' or 'newton', "
-                f"got {self.nonlinear_solver!r}"
+                f"got {_show(self.nonlinear_solver)}"
             )
         if self.nonlinear_solver == "fixedpoint" and self.backend == "sksundae":
             raise ValueError(
@@ -526,7 +544,7 @@ class ReferenceOptions:
         ):
             raise ValueError(
                 f"`max_order` must be an integer in [1, {top}] for {self.method}, "
-                f"got {self.max_order!r}"
+                f"got {_show(self.max_order)}"
             )
 
     @property
@@ -564,7 +582,7 @@ class OutputOptions:
     def __post_init__(self) -> None:
         given = [n for n in ("samples", "interval", "times") if getattr(self, n) is not None]
         if len(given) > 1:
-            raise ValueError(f"give one of `samples`, `interval`, `times`, got {given}")
+            raise ValueError(f"give one of `samples`, `interval`, `times`, got {_names(given)}")
         if not given:
             object.__setattr__(self, "samples", 1000)
         if self.samples is not None and (
@@ -572,28 +590,29 @@ class OutputOptions:
             or not isinstance(self.samples, numbers.Integral)
             or self.samples < 2
         ):
-            raise ValueError(f"`samples` must be an integer >= 2, got {self.samples!r}")
+            raise ValueError(f"`samples` must be an integer >= 2, got {_show(self.samples)}")
         if self.interval is not None:
             object.__setattr__(self, "interval", _check_positive(self.interval, "interval"))
         if self.times is not None:
             if isinstance(self.times, np.ndarray):
                 object.__setattr__(self, "times", tuple(self.times.tolist()))
             if not isinstance(self.times, Sequence) or isinstance(self.times, str):
-                raise ValueError(f"`times` must be a list of times in s, got {self.times!r}")
+                raise ValueError(f"`times` must be a list of times in s, got {_show(self.times)}")
             t = []
             for i, x in enumerate(self.times):
                 if isinstance(x, bool) or not isinstance(x, numbers.Real):
-                    raise ValueError(f"`times` entry {i} must be a number, got {x!r}")
+                    raise ValueError(f"`times` entry {i} must be a number, got {_show(x)}")
                 t.append(float(x))
             t = tuple(t)
             if len(t) == 0:
                 raise ValueError("`times` must hold at least one time")
             for i, x in enumerate(t):
                 if not math.isfinite(x) or x < 0:
-                    raise ValueError(f"`times` entry {i} must be finite and >= 0, got {x!r}")
+                    raise ValueError(f"`times` entry {i} must be finite and >= 0, got {_show(x)}")
                 if i and x <= t[i - 1]:
                     raise ValueError(
-                        f"`times` must be strictly increasing, got {t[i - 1]!r} then {x!r}"
+                        "`times` must be strictly increasing, got "
+                        f"{_show(t[i - 1])} then {_show(x)}"
                     )
             object.__setattr__(self, "times", t)
 
@@ -635,8 +654,8 @@ class Case:
             object.__setattr__(self, "end_time", _check_positive(self.end_time, "end"))
         if self.gravity > 0 and self.end_time is None:
             raise ValueError(
-                f"`gravity` = {self.gravity!r} > 0: grains fall back forever, so the collision "
-                "has no natural end; give `[time] end`"
+                f"`gravity` = {_show(self.gravity)} > 0: grains fall back forever, so the "
+                "collision has no natural end; give `[time] end`"
             )
         n = len(self.chain)
         self.initial.speeds(n)  # validates lengths
@@ -647,8 +666,8 @@ class Case:
             and (self.output.times[-1] > self.end_time)
         ):
             raise ValueError(
-                f"`times` must not pass the end time {self.end_time!r}, "
-                f"got {self.output.times[-1]!r}"
+                f"`times` must not pass the end time {_show(self.end_time)}, "
+                f"got {_show(self.output.times[-1])}"
             )
 
     def replace(self, **changes) -> Case:

@@ -677,8 +677,8 @@ def integrate_reference(
                 break
             if t_now >= t_cap:
                 raise ReferenceSolverError(
-                    f"the collision did not end by t = {t_cap!r} s (no end time was given); "
-                    "give `[time] end`. " + status_text(t_now)
+                    f"the collision did not end by t = {float(t_cap):.9g} s (no end time was "
+                    "given); give `[time] end`. " + status_text(t_now)
                 )
             zbuf[0], sbuf[0] = zbuf[1], sbuf[1]
             t_step_start = t_now

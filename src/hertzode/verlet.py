@@ -572,7 +572,7 @@ def integrate_verlet(
             progress(t_now, n_events + int(b.ints[1]), end_time)
     if not ended and end_time is None:
         raise RuntimeError(
-            f"the collision did not end by t = {t_now!r} s (no end time was given); "
+            f"the collision did not end by t = {float(t_now):.9g} s (no end time was given); "
             "give `[time] end`"
         )
     if not ended and last_dt > 0.0:
