@@ -420,6 +420,26 @@ def test_wall_moduli():
     assert s.stiffness[0] == pytest.approx(k0, rel=1e-14)
 
 
+def test_wall_moduli_record_no_made_up_density():
+    # A wall needs no density; its record used to say density = 1.0, which nobody wrote.
+    import json
+
+    from hertzode.cases import case_from_json, case_to_json
+
+    case, _ = system_of(wall="[wall]\nyoungs_modulus = 7e10\npoisson_ratio = 0.33\n")
+    assert case.wall.material.density is None
+    text = case_to_json(case)
+    assert json.loads(text)["wall"]["material"]["density"] is None
+    assert case_to_json(case_from_json(text)) == text
+
+
+def test_grains_of_a_material_without_density_are_rejected():
+    from hertzode.params import Grain, Material
+
+    with pytest.raises(ValueError, match=r"need a `density`.*got none"):
+        Grain.sphere(5e-3, Material(None, 7e10, 0.33))
+
+
 def test_steel_wall_material():
     _, s = system_of(wall='[wall]\nmaterial = "steel"\n')
     assert s.stiffness[0] == pytest.approx(math.sqrt(2.0) * KG_STEEL, rel=1e-14)

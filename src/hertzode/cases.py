@@ -183,8 +183,9 @@ def _material(table: dict, where: str, need_density: bool) -> Material:
         raise CaseError(
             f"{where}: give `material` or all of {_keys(needed)}; missing {_keys(missing)}"
         )
+    # a wall needs no density: none is recorded rather than a made-up one
     return Material(
-        density=table.get("density", 1.0),
+        density=table.get("density"),
         youngs_modulus=table["youngs_modulus"],
         poisson_ratio=table["poisson_ratio"],
     )

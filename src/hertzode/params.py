@@ -102,8 +102,9 @@ class Material:
 
     Parameters
     ----------
-    density : float
-        Mass density, kg/m^3 (> 0).
+    density : float or None
+        Mass density, kg/m^3 (> 0).  None for a material that only makes a wall (its
+        density plays no part); grains need one.
     youngs_modulus : float
         Young's modulus E, Pa (> 0).
     poisson_ratio : float
@@ -112,13 +113,14 @@ class Material:
         A label recorded in results.
     """
 
-    density: float
+    density: float | None
     youngs_modulus: float
     poisson_ratio: float
     name: str = "custom"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "density", _check_positive(self.density, "density"))
+        if self.density is not None:
+            object.__setattr__(self, "density", _check_positive(self.density, "density"))
         object.__setattr__(
             self, "youngs_modulus", _check_positive(self.youngs_modulus, "youngs_modulus")
         )
@@ -176,6 +178,11 @@ class Grain:
     def sphere(cls, diameter: float, material: Material) -> Grain:
         """A full sphere of ``material``: mass = rho * pi * d^3 / 6."""
         d = _check_positive(diameter, "diameter")
+        if material.density is None:
+            raise ValueError(
+                f"grains of material {material.name!r} need a `density` "
+                "(their mass is rho pi d^3 / 6), got none"
+            )
         return cls(
             mass=material.density * math.pi * d**3 / 6.0,
             radius=0.5 * d,
