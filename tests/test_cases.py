@@ -520,3 +520,89 @@ def test_output_section_maps_to_case(output, expected):
     if case.output.times is not None:
         assert isinstance(case.output.times, tuple)
         assert all(isinstance(t, float) for t in case.output.times)
+
+
+# ---------------------------------------------------------------------------
+# Messages name the key the user wrote, with the value written, and which impurity or
+# grain it belongs to.
+
+
+@pytest.mark.parametrize(
+    ("extra", "blocks", "message"),
+    [
+        (
+            "[[impurity]]\nposition = 2\ndiameter = -1.0\n",
+            {},
+            "`diameter` of the impurity at position 2 must be finite and > 0, got -1.0",
+        ),
+        (
+            "[[impurity]]\nposition = 2\ndiameter = 1e-300\n",
+            {},
+            "`diameter` = 1e-300 m of the impurity at position 2 gives it a mass of 0.0 kg",
+        ),
+        (
+            "[[impurity]]\nposition = 3\nmass_ratio = 1e-322\n",
+            {},
+            "`mass_ratio` = 1e-322 of the impurity at position 3 gives a mass of 0.0 kg",
+        ),
+        (
+            "[[impurity]]\nposition = 2\n",
+            {},
+            "[[impurity]] number 1 (position 2) changes nothing: give at least one of "
+            "`mass_ratio`, `mass`, `diameter`, `youngs_modulus` and `poisson_ratio`",
+        ),
+        (
+            "",
+            {"grains": GRAINS.replace("diameter = 5.0e-3", "diameter = 1e-300")},
+            "`diameter` = 1e-300 m with `density` = 7900.0 kg/m^3 gives a grain mass",
+        ),
+        (
+            "",
+            {"grains": GRAINS.replace("count = 3", "count = 100000000000")},
+            "`count` in [grains] must be <= 1000000 (memory; see hertzode.params.MAX_GRAINS), "
+            "got 100000000000",
+        ),
+    ],
+    ids=[
+        "impurity-diameter-negative",
+        "impurity-diameter-tiny",
+        "impurity-mass-ratio-tiny",
+        "impurity-changes-nothing",
+        "grain-diameter-tiny",
+        "count-huge",
+    ],
+)
+def test_messages_name_the_key_written(extra, blocks, message):
+    with pytest.raises(CaseError) as info:
+        case_from_text(text(extra, **blocks))
+    assert message in str(info.value)
+    assert "`radius`" not in str(info.value) and "`mass` must" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("radius", -1.0, "`radius` of grain 3 must be finite and > 0, got -1.0"),
+        ("mass", 0.0, "`mass` of grain 3 must be finite and > 0, got 0.0"),
+        ("poisson_ratio", 0.5, "`poisson_ratio` of grain 3 must lie in (-1, 0.5), got 0.5"),
+        ("colour", 1, "grain 3 must give exactly `mass`, `radius`, `youngs_modulus` and"),
+    ],
+    ids=["radius", "mass", "poisson-ratio", "unknown-key"],
+)
+def test_case_record_names_the_grain(field, value, message):
+    import json
+
+    from hertzode.cases import case_from_json, case_to_json
+
+    record = json.loads(case_to_json(case_from_text(text())))
+    record["chain"]["grains"][2][field] = value
+    with pytest.raises(CaseError) as info:
+        case_from_json(json.dumps(record))
+    assert message in str(info.value)
+
+
+def test_case_record_missing_key_is_named():
+    from hertzode.cases import case_from_json
+
+    with pytest.raises(CaseError, match=r"not a hertzode case record: it has no key 'wall'"):
+        case_from_json("{}")

@@ -467,3 +467,70 @@ def test_top_level_names():
     assert {"Case", "Chain", "solve", "solve_verlet", "load_case"} <= set(dir(hz))
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         hz.nope  # noqa: B018
+
+
+# ---------------------------------------------------------------------------
+# Impurities and grains: the field the user gave, an impurity that changes nothing, and
+# the longest chain.
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (
+            lambda: chain3().with_impurity(2, diameter=-1.0),
+            "`diameter` of the impurity at position 2 must be finite and > 0, got -1.0",
+        ),
+        (
+            lambda: chain3().with_impurity(2, diameter=1e-300),
+            "`diameter` = 1e-300 m of the impurity at position 2 gives it a mass of 0.0 kg",
+        ),
+        (
+            lambda: chain3().with_impurity(2, radius=-1.0),
+            "`radius` of the impurity at position 2 must be finite and > 0, got -1.0",
+        ),
+        (
+            lambda: chain3().with_impurity(2, radius=1e-3, diameter=2e-3),
+            "impurity at position 2: give `radius` or `diameter`, not both",
+        ),
+        (lambda: chain3().with_impurity(2), "the impurity at position 2 changes nothing"),
+        (
+            lambda: Grain.sphere(1e-300, STEEL),
+            "`diameter` = 1e-300 m with `density` = 7900.0 kg/m^3 gives a grain mass",
+        ),
+        (lambda: Chain.mono(10**6 + 1, D, STEEL), "`count` must be <= 1000000"),
+        (
+            lambda: Chain((grain(),) * (10**6 + 1)),
+            "`grains` must hold at most 1000000 grains (memory; see "
+            "hertzode.params.MAX_GRAINS), got 1000001",
+        ),
+        (
+            lambda: Grain.from_record(
+                {"mass": 1e-3, "radius": -1.0, "youngs_modulus": 2e11, "poisson_ratio": 0.3}, 3
+            ),
+            "`radius` of grain 3 must be finite and > 0, got -1.0",
+        ),
+    ],
+    ids=[
+        "impurity-diameter-negative",
+        "impurity-diameter-tiny",
+        "impurity-radius-negative",
+        "impurity-radius-and-diameter",
+        "impurity-nothing",
+        "sphere-mass-underflow",
+        "mono-too-long",
+        "chain-too-long",
+        "record-names-grain",
+    ],
+)
+def test_impurity_and_grain_messages(make, message):
+    with pytest.raises(ValueError) as info:
+        make()
+    assert message in str(info.value)
+
+
+def test_impurity_diameter_keeps_density():
+    old = chain3().grains[1]
+    bigger = chain3().with_impurity(2, diameter=2 * D).grains[1]
+    assert bigger.radius == D
+    assert bigger.mass == pytest.approx(8.0 * old.mass, rel=1e-15)

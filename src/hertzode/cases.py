@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from .params import (
+    MAX_GRAINS,
     Case,
     Chain,
     Grain,
@@ -212,6 +213,11 @@ def case_from_dict(data: dict[str, Any], source_text: str = "") -> Case:
         count = grains["count"]
         if count < 1:
             raise CaseError(f"`count` in [grains] must be >= 1, got {count}")
+        if count > MAX_GRAINS:
+            raise CaseError(
+                f"`count` in [grains] must be <= {MAX_GRAINS} (memory; see "
+                f"hertzode.params.MAX_GRAINS), got {count}"
+            )
         chain = Chain((Grain.sphere(grains["diameter"], material),) * count)
         impurities = data.get("impurity", [])
         if isinstance(impurities, dict):
@@ -230,12 +236,17 @@ def case_from_dict(data: dict[str, Any], source_text: str = "") -> Case:
                     f"[[impurity]] number {k}: position {imp['position']} is given twice"
                 )
             seen.add(imp["position"])
-            radius = imp["diameter"] / 2 if "diameter" in imp else None
+            changes = [key for key in _SCHEMA["impurity"] if key != "position"]
+            if not any(key in imp for key in changes):
+                raise CaseError(
+                    f"[[impurity]] number {k} (position {imp['position']}) changes nothing: "
+                    f"give at least one of {_keys(changes)}"
+                )
             chain = chain.with_impurity(
                 imp["position"],
                 mass=imp.get("mass"),
                 mass_ratio=imp.get("mass_ratio"),
-                radius=radius,
+                diameter=imp.get("diameter"),
                 youngs_modulus=imp.get("youngs_modulus"),
                 poisson_ratio=imp.get("poisson_ratio"),
             )
@@ -349,8 +360,11 @@ def case_from_json(text: str, source_text: str = "") -> Case:
         out = dict(d["output"])
         if out.get("times") is not None:
             out["times"] = tuple(out["times"])
+        grains = d["chain"]["grains"]
+        if not isinstance(grains, list):
+            raise ValueError("`chain.grains` must be a list of grain records")
         return Case(
-            chain=Chain(tuple(Grain(**g) for g in d["chain"]["grains"])),
+            chain=Chain(tuple(Grain.from_record(g, i) for i, g in enumerate(grains, 1))),
             wall=Wall(stiffness=wall["stiffness"], material=material, rigid=wall["rigid"]),
             initial=InitialState(**init),
             gravity=d["gravity"],
@@ -360,5 +374,7 @@ def case_from_json(text: str, source_text: str = "") -> Case:
             title=d["title"],
             source_text=source_text,
         )
-    except (KeyError, TypeError, ValueError) as err:
+    except KeyError as err:
+        raise CaseError(f"not a hertzode case record: it has no key {err}") from err
+    except (TypeError, ValueError) as err:
         raise CaseError(f"not a hertzode case record: {err}") from err

@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 __all__ = [
+    "MAX_GRAINS",
     "STEEL",
     "Case",
     "Chain",
@@ -33,6 +34,13 @@ __all__ = [
     "Wall",
     "material_preset",
 ]
+
+#: The longest chain, grains.  Memory sets it: CVODE keeps up to 13 Nordsieck vectors
+#: of 2 N + 1 doubles (0.2 GB at 10^6 grains) and every sample stores four doubles per
+#: grain (32 MB a sample at 10^6); a tuple of 10^11 grains does not fit at all.  The
+#: cost grows as N^2 (the wave crosses N grains; every step costs O(N)), so chains this
+#: long are a question of budget, not of validity.
+MAX_GRAINS = 1_000_000
 
 
 def _show(value) -> str:
@@ -176,18 +184,61 @@ class Grain:
 
     @classmethod
     def sphere(cls, diameter: float, material: Material) -> Grain:
-        """A full sphere of ``material``: mass = rho * pi * d^3 / 6."""
+        """A full sphere of ``material``: mass = rho * pi * d^3 / 6.
+
+        Raises
+        ------
+        ValueError
+            For a bad ``diameter``, a material without density, or a mass that
+            underflows to 0 or overflows (``diameter = 1e-300``): the message names
+            ``diameter`` and ``density``, the fields the user wrote.
+        """
         d = _check_positive(diameter, "diameter")
         if material.density is None:
             raise ValueError(
                 f"grains of material {material.name!r} need a `density` "
                 "(their mass is rho pi d^3 / 6), got none"
             )
+        mass = material.density * math.pi * d**3 / 6.0
+        if not (math.isfinite(mass) and mass > 0.0):
+            raise ValueError(
+                f"`diameter` = {_show(diameter)} m with `density` = "
+                f"{_show(material.density)} kg/m^3 gives a grain mass rho pi d^3 / 6 of "
+                f"{mass!r} kg, which must be finite and > 0"
+            )
         return cls(
-            mass=material.density * math.pi * d**3 / 6.0,
+            mass=mass,
             radius=0.5 * d,
             youngs_modulus=material.youngs_modulus,
             poisson_ratio=material.poisson_ratio,
+        )
+
+    @classmethod
+    def from_record(cls, record: Mapping[str, float], index: int) -> Grain:
+        """A grain from its record in :func:`hertzode.cases.case_to_json`.
+
+        Parameters
+        ----------
+        record : mapping
+            ``mass``, ``radius``, ``youngs_modulus``, ``poisson_ratio``.
+        index : int
+            The grain's number (1 = at the wall), named in every error message.
+        """
+        where = f" of grain {index}"
+        fields = ("mass", "radius", "youngs_modulus", "poisson_ratio")
+        if not isinstance(record, Mapping):
+            raise ValueError(f"grain {index} must be a record of {_names(fields)}")
+        unknown = sorted(set(record) - set(fields))
+        missing = [f for f in fields if f not in record]
+        if unknown or missing:
+            raise ValueError(
+                f"grain {index} must give exactly {_names(fields)}"
+                + (f"; unknown {_names(unknown)}" if unknown else "")
+                + (f"; missing {_names(missing)}" if missing else "")
+            )
+        return cls(
+            **{f: _check_positive(record[f], f, where) for f in fields[:3]},
+            poisson_ratio=_check_poisson(record["poisson_ratio"], where),
         )
 
     @property
@@ -212,6 +263,11 @@ class Chain:
         grains = tuple(self.grains)
         if len(grains) == 0:
             raise ValueError("`grains` must hold at least one grain, got an empty chain")
+        if len(grains) > MAX_GRAINS:
+            raise ValueError(
+                f"`grains` must hold at most {MAX_GRAINS} grains (memory; see "
+                f"hertzode.params.MAX_GRAINS), got {len(grains)}"
+            )
         for i, g in enumerate(grains, start=1):
             if not isinstance(g, Grain):
                 raise TypeError(f"grain {i} must be a Grain, got {type(g).__name__}")
@@ -219,9 +275,17 @@ class Chain:
 
     @classmethod
     def mono(cls, count: int, diameter: float, material: Material = STEEL) -> Chain:
-        """``count`` identical spheres of ``diameter`` (m) and ``material``."""
+        """``count`` identical spheres of ``diameter`` (m) and ``material``.
+
+        ``count`` is an integer in 1..:data:`MAX_GRAINS`.
+        """
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
             raise ValueError(f"`count` must be an integer >= 1, got {_show(count)}")
+        if count > MAX_GRAINS:
+            raise ValueError(
+                f"`count` must be <= {MAX_GRAINS} (memory; see hertzode.params.MAX_GRAINS), "
+                f"got {count}"
+            )
         return cls((Grain.sphere(diameter, material),) * count)
 
     def __len__(self) -> int:
@@ -236,14 +300,17 @@ class Chain:
         radius: float | None = None,
         youngs_modulus: float | None = None,
         poisson_ratio: float | None = None,
+        diameter: float | None = None,
     ) -> Chain:
         """Return a copy with grain ``position`` (1 = at the wall) changed.
 
         Give the new mass either absolutely (``mass``, kg) or relative to the grain it
         replaces (``mass_ratio``).  Radius and elastic constants stay those of the
         replaced grain unless given: the paper changes the mass only.  A new ``radius``
-        without a mass keeps the replaced grain's density: the mass scales as
-        (radius / old radius)^3.
+        (or ``diameter``, m; not both) without a mass keeps the replaced grain's
+        density: the mass scales as (radius / old radius)^3.  At least one property
+        must be given: an impurity that changes nothing is a mistake (a misspelt or
+        forgotten key), not a no-op.
         """
         n = len(self.grains)
         if isinstance(position, bool) or not isinstance(position, int):
@@ -257,6 +324,23 @@ class Chain:
             raise ValueError(
                 f"impurity at position {position}: give `mass` or `mass_ratio`, not both"
             )
+        if radius is not None and diameter is not None:
+            raise ValueError(
+                f"impurity at position {position}: give `radius` or `diameter`, not both"
+            )
+        given = {
+            "mass": mass,
+            "mass_ratio": mass_ratio,
+            "diameter": diameter,
+            "radius": radius,
+            "youngs_modulus": youngs_modulus,
+            "poisson_ratio": poisson_ratio,
+        }
+        if all(v is None for v in given.values()):
+            raise ValueError(
+                f"the impurity at position {position} changes nothing: give at least one "
+                f"of {_names(given)}"
+            )
         old = self.grains[position - 1]
         where = f" of the impurity at position {position}"
         new_mass = old.mass
@@ -264,11 +348,26 @@ class Chain:
             new_mass = _check_positive(mass, "mass", where)
         elif mass_ratio is not None:
             new_mass = old.mass * _check_positive(mass_ratio, "mass_ratio", where)
+            if not (math.isfinite(new_mass) and new_mass > 0.0):
+                raise ValueError(
+                    f"`mass_ratio` = {_show(mass_ratio)}{where} gives a mass of {new_mass!r} "
+                    f"kg ({old.mass!r} kg times the ratio), which must be finite and > 0"
+                )
         changes: dict[str, float] = {"mass": new_mass}
-        if radius is not None:
-            changes["radius"] = _check_positive(radius, "radius", where)
+        size_name = "diameter" if diameter is not None else "radius"
+        size = diameter if diameter is not None else radius
+        if size is not None:
+            size_value = _check_positive(size, size_name, where)
+            changes["radius"] = size_value / 2.0 if diameter is not None else size_value
             if mass is None and mass_ratio is None:
                 changes["mass"] = old.mass * (changes["radius"] / old.radius) ** 3
+                if not (math.isfinite(changes["mass"]) and changes["mass"] > 0.0):
+                    raise ValueError(
+                        f"`{size_name}` = {_show(size)} m{where} gives it a mass of "
+                        f"{changes['mass']!r} kg (the replaced grain's density, "
+                        f"{old.mass!r} kg x (new / old radius)^3), which must be finite "
+                        "and > 0; give its `mass` too"
+                    )
         if youngs_modulus is not None:
             changes["youngs_modulus"] = _check_positive(youngs_modulus, "youngs_modulus", where)
         if poisson_ratio is not None:
