@@ -213,3 +213,125 @@ def test_subprocess_exit_codes(small_case, tmp_path):
     assert again.returncode == 2
     assert "exists" in again.stderr and "--overwrite" in again.stderr
     assert "Traceback" not in again.stderr
+
+
+# ---------------------------------------------------------------------------
+# Hostile and impossible case files (the review's /tmp/ux5/bad): exit 2 before any
+# solve, the message on stderr naming the field, the value written and the rule.
+
+BASE = """title = "t"
+[grains]
+count = 5
+diameter = 5.0e-3
+material = "steel"
+[wall]
+material = "steel"
+[initial]
+velocity = 0.1
+[output]
+samples = 50
+"""
+
+# (id, old text, new text, what stderr must contain)
+HOSTILE = [
+    (
+        "overlap-huge",
+        "velocity = 0.1",
+        "velocity = 0.1\noverlap = 1e-2",
+        "`overlap` between grains 1 and 2 must be < R_1 + R_2 = 0.005 m (their centres would "
+        "meet or cross), got 0.01",
+    ),
+    (
+        "wall-overlap-huge",
+        "velocity = 0.1",
+        "velocity = 0.1\nwall_overlap = 3e-3",
+        "`wall_overlap` must be < the radius of grain 1, 0.0025 m",
+    ),
+    ("vel-huge", "velocity = 0.1", "velocity = 1e300", "`velocity` = 1e+300 m/s"),
+    ("vel-tiny", "velocity = 0.1", "velocity = 1e-300", "`velocity` = 1e-300 m/s"),
+    (
+        "E-tiny",
+        'material = "steel"\n[wall]',
+        "density = 7900\nyoungs_modulus = 1e-300\npoisson_ratio = 0.3\n[wall]",
+        "`youngs_modulus` 1e-300 Pa",
+    ),
+    ("count-huge", "count = 5", "count = 100000000000", "`count` in [grains] must be <= 1000000"),
+    (
+        "samples-huge",
+        "samples = 50",
+        "samples = 1000000000000",
+        "`samples` must be <= 200000000 for 5 grains",
+    ),
+    (
+        "k0-huge",
+        '[wall]\nmaterial = "steel"',
+        "[wall]\nstiffness = 1e300",
+        "`stiffness` of the wall must lie in [1e-100, 1e+100] N/m^1.5",
+    ),
+    (
+        "k0-tiny",
+        '[wall]\nmaterial = "steel"',
+        "[wall]\nstiffness = 1e-300",
+        "`stiffness` of the wall must lie in [1e-100, 1e+100] N/m^1.5",
+    ),
+    ("end-huge", "[output]", "[time]\nend = 1e300\n[output]", "`end` must be <= 1e+12"),
+    (
+        "gravity-huge",
+        "[output]",
+        "[forces]\ngravity = 1e300\n[time]\nend = 1e-4\n[output]",
+        "`gravity` = 1e+300 m/s^2 is too strong",
+    ),
+    (
+        "interval-tiny",
+        "samples = 50",
+        "interval = 1e-300",
+        "`interval` must be >= 1e-06 collision times",
+    ),
+    (
+        "atol-huge",
+        "[output]",
+        "[reference]\natol_overlap = 1e300\n[output]",
+        "`atol_overlap` must be <= 0.001 of the overlap scale",
+    ),
+    (
+        "impurity-diameter-negative",
+        "[wall]",
+        "[[impurity]]\nposition = 2\ndiameter = -1.0\n[wall]",
+        "`diameter` of the impurity at position 2 must be finite and > 0, got -1.0",
+    ),
+    (
+        "impurity-diameter-tiny",
+        "[wall]",
+        "[[impurity]]\nposition = 2\ndiameter = 1e-300\n[wall]",
+        "`diameter` = 1e-300 m of the impurity at position 2",
+    ),
+    (
+        "impurity-nothing",
+        "[wall]",
+        "[[impurity]]\nposition = 2\n[wall]",
+        "changes nothing: give at least one of `mass_ratio`, `mass`, `diameter`",
+    ),
+    (
+        "diameter-tiny",
+        "diameter = 5.0e-3",
+        "diameter = 1e-300",
+        "`diameter` = 1e-300 m with `density` = 7900.0 kg/m^3",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"), [h[1:] for h in HOSTILE], ids=[h[0] for h in HOSTILE]
+)
+def test_hostile_case_exits_2_naming_the_field(tmp_path, capsys, old, new, message):
+    assert old in BASE
+    case = tmp_path / "bad.toml"
+    case.write_text(BASE.replace(old, new), encoding="utf-8")
+    out = tmp_path / "x.nc"
+    assert main(["run", "-q", str(case), "-o", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.startswith("hertzode: error: ")
+    assert message in captured.err, captured.err
+    assert "np.float64" not in captured.err and "['" not in captured.err
+    assert not out.exists()

@@ -534,3 +534,236 @@ def test_impurity_diameter_keeps_density():
     bigger = chain3().with_impurity(2, diameter=2 * D).grains[1]
     assert bigger.radius == D
     assert bigger.mass == pytest.approx(8.0 * old.mass, rel=1e-15)
+
+
+# ---------------------------------------------------------------------------
+# The case as a whole: geometry, representable scales, time resolution, memory and
+# tolerances (hertzode.params, "Limits").  Each message names the field, the value
+# written and the rule.
+
+R = D / 2
+
+
+def wall_stiffness_case(k0: float, **kw) -> Case:
+    return case(3, wall=Wall(stiffness=k0), **kw)
+
+
+PHYSICS = [
+    (
+        "overlap-beyond-centres",
+        lambda: case(3, initial=InitialState(velocity=0.1, overlap=1e-2)),
+        "`overlap` between grains 1 and 2 must be < R_1 + R_2 = 0.005 m (their centres "
+        "would meet or cross), got 0.01",
+    ),
+    (
+        "overlap-list-beyond-centres",
+        lambda: case(3, initial=InitialState(velocity=0.1, overlap=(1e-7, 5e-3))),
+        "`overlap` between grains 2 and 3 must be < R_2 + R_3 = 0.005 m",
+    ),
+    (
+        "wall-overlap-behind-wall",
+        lambda: case(3, initial=InitialState(velocity=0.1, wall_overlap=R)),
+        "`wall_overlap` must be < the radius of grain 1, 0.0025 m (its centre would be at or "
+        "behind the wall), got 0.0025",
+    ),
+    (
+        "velocity-huge",
+        lambda: case(3, initial=InitialState(velocity=1e300)),
+        "would be compressed by more than a grain radius",
+    ),
+    (
+        "velocity-huge-names-velocity",
+        lambda: case(3, initial=InitialState(velocity=1e300)),
+        "`velocity` = 1e+300 m/s",
+    ),
+    (
+        "velocity-list-huge",
+        lambda: case(3, initial=InitialState(velocity=(0.1, 1e10, 0.0))),
+        "the largest `velocity`, 1e+10 m/s",
+    ),
+    (
+        "velocity-tiny",
+        lambda: case(3, initial=InitialState(velocity=1e-300)),
+        "from `velocity` = 1e-300 m/s",
+    ),
+    (
+        "velocity-tiny-rule",
+        lambda: case(3, initial=InitialState(velocity=1e-300)),
+        "each must lie in [1e-100, 1e+100] (SI units)",
+    ),
+    (
+        "youngs-modulus-tiny",
+        lambda: case(3, chain=Chain.mono(3, D, material(youngs_modulus=1e-300))),
+        "`youngs_modulus` 1e-300 Pa",
+    ),
+    (
+        "diameter-huge",
+        lambda: case(3, chain=Chain.mono(3, 1e100, STEEL)),
+        "the mass of grain 1, 4.13643e+303 kg (from its `diameter`, `density` or `mass`), "
+        "must lie in [1e-100, 1e+100] kg",
+    ),
+    *[
+        (
+            f"wall-stiffness-{k!r}",
+            lambda k=k: wall_stiffness_case(k),
+            f"`stiffness` of the wall must lie in [1e-100, 1e+100] N/m^1.5 (no material is "
+            f"that far out, and the solver's products of it would over- or underflow), "
+            f"got {k!r}",
+        )
+        for k in (1e300, 1e-300)
+    ],
+    (
+        "wall-stiffness-too-soft",
+        lambda: wall_stiffness_case(1e-90),
+        "the wall contact would be compressed by more than a grain radius",
+    ),
+    (
+        "gravity-crushes",
+        lambda: case(3, gravity=1e300, end_time=1e-4),
+        "`gravity` = 1e+300 m/s^2 is too strong for these grains: the weight of the whole chain",
+    ),
+    (
+        "end-huge",
+        lambda: case(3, end_time=1e300),
+        "`end` must be <= 1e+12 collision times T = 9.56e-06 s",
+    ),
+    (
+        "end-huge-value",
+        lambda: case(3, end_time=1e300),
+        "got 1e+300",
+    ),
+    (
+        "times-far",
+        lambda: case(3, output=OutputOptions(times=(0.0, 1e300))),
+        "`times` must stay <= 1e+12 collision times",
+    ),
+    (
+        "wall-gap-far",
+        lambda: case(3, initial=InitialState(velocity=0.1, wall_gap=1e30)),
+        "`wall_gap` must be <= ",
+    ),
+    (
+        "gap-far",
+        lambda: case(3, initial=InitialState(velocity=0.1, gap=(0.0, 1e30))),
+        "`gap` between grains 2 and 3 must be <= ",
+    ),
+    (
+        "interval-tiny",
+        lambda: case(3, output=OutputOptions(interval=1e-300)),
+        "`interval` must be >= 1e-06 collision times T = 9.56e-06 s",
+    ),
+    (
+        "interval-beyond-end",
+        lambda: case(3, end_time=1e-4, output=OutputOptions(interval=1e-3)),
+        "`interval` must not exceed the end time 0.0001 s (only t = 0 would be sampled), got 0.001",
+    ),
+    (
+        "interval-too-many-samples",
+        lambda: case(3, end_time=1.0, output=OutputOptions(interval=1e-10)),
+        "`interval` must be >= 3e-09 s for 3 grains and the end time 1.0 s",
+    ),
+    (
+        "samples-huge",
+        lambda: case(5, output=OutputOptions(samples=10**12)),
+        "`samples` must be <= 200000000 for 5 grains (samples x grains must be <= 1e+09",
+    ),
+    (
+        "times-too-many",
+        lambda: Case(
+            chain=Chain.mono(10**5, D, STEEL),
+            wall=Wall(material=STEEL),
+            initial=InitialState(velocity=0.1),
+            output=OutputOptions(times=tuple(1e-6 * i for i in range(10001))),
+        ),
+        "`times` must hold at most 10000 times for 100000 grains",
+    ),
+    (
+        "atol-overlap-huge",
+        lambda: case(3, reference=ReferenceOptions(atol_overlap=1e300)),
+        "`atol_overlap` must be <= 0.001 of the overlap scale min(L, delta_max), 9.56e-07 m",
+    ),
+    (
+        "atol-velocity-huge",
+        lambda: case(3, reference=ReferenceOptions(atol_velocity=1.0)),
+        "`atol_velocity` must be <= 0.001 of the largest initial speed, 0.1 m/s, i.e. <= "
+        "0.0001 m/s",
+    ),
+]
+
+
+@pytest.mark.parametrize(("make", "message"), [p[1:] for p in PHYSICS], ids=[p[0] for p in PHYSICS])
+def test_case_rejects_what_the_model_cannot_describe(make, message):
+    with pytest.raises(ValueError) as info:
+        make()
+    assert message in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (
+            lambda: case(3, initial=InitialState(velocity=0.1, overlap=(1e-7, 5e-4))),
+            "`overlap` between grains 2 and 3 = 0.0005 m is 0.2 of their smaller radius",
+        ),
+        (
+            lambda: case(3, initial=InitialState(velocity=0.1, wall_overlap=1e-3)),
+            "`wall_overlap` = 0.001 m is 0.4 of the radius of grain 1",
+        ),
+        (
+            lambda: case(3, initial=InitialState(velocity=1e3)),
+            "the collision compresses the wall contact by about 1.52e-03 m",
+        ),
+        (
+            lambda: case(3, gravity=3e7, end_time=1e-4),
+            "under `gravity` = 30000000.0 m/s^2 the weight of the whole chain",
+        ),
+    ],
+    ids=["overlap", "wall-overlap", "velocity", "gravity"],
+)
+def test_overlaps_beyond_a_tenth_of_the_radius_warn(make, message):
+    from hertzode.params import HertzValidityWarning
+
+    with pytest.warns(HertzValidityWarning) as record:
+        make()
+    texts = [str(w.message) for w in record]
+    assert any(message in t for t in texts), texts
+    assert all("Hertz theory assumes overlaps of a small fraction of the radii" in t for t in texts)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: case(3, initial=InitialState(velocity=1e-6)),
+        lambda: case(3, initial=InitialState(velocity=30.0)),
+        lambda: case(3, initial=InitialState(velocity=0.1, overlap=2e-4, wall_overlap=2e-4)),
+        lambda: wall_stiffness_case(1e3 * KG_STEEL),
+        lambda: wall_stiffness_case(1e-3 * KG_STEEL),
+        lambda: case(3, gravity=9.81, end_time=10.0),
+        lambda: case(3, end_time=1e6),
+        lambda: case(3, output=OutputOptions(interval=1e-10)),
+        lambda: case(3, end_time=1e-3, output=OutputOptions(interval=1e-3)),
+        lambda: case(3, initial=InitialState(velocity=0.1, wall_gap=1.0)),
+        lambda: case(3, reference=ReferenceOptions(atol_overlap=1e-18, atol_velocity=1e-13)),
+        lambda: case(5, output=OutputOptions(samples=2 * 10**8)),
+    ],
+    ids=[
+        "slow",
+        "fast",
+        "precompressed",
+        "stiff-wall",
+        "soft-wall",
+        "gravity",
+        "long-end",
+        "fine-interval",
+        "interval-equals-end",
+        "wall-gap",
+        "tolerances",
+        "many-samples",
+    ],
+)
+def test_case_accepts_sound_extremes(make):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        make()

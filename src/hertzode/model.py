@@ -38,9 +38,11 @@ from .contact import (
 from .params import Case
 
 __all__ = [
+    "ContactScales",
     "System",
     "build_system",
     "contact_forces",
+    "contact_scales",
     "energy",
     "from_state",
     "initial_state",
@@ -150,6 +152,72 @@ def build_system(case: Case) -> System:
         k_grain=k_grain,
         m_ref=float(np.median(mass)),
         v_ref=float(np.abs(speeds).max()),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class ContactScales:
+    """Every contact's Hertz scales, as base-10 logarithms (they cannot overflow).
+
+    For contact j with stiffness k_j, the lighter of its grains' masses m_j (grain 1's
+    for the wall) and a speed v: the compression z_j = (5 m_j v^2 / (4 k_j))^(2/5), the
+    time z_j / v and the force k_j z_j^(3/2).  For a mono-dispersed chain these are the
+    L, T and F* of physics.md for every grain contact and delta_max, its time and force
+    for the wall; a light impurity has shorter ones, as its motion is faster.
+
+    Attributes
+    ----------
+    speed : float
+        v, m/s.
+    log_compression, log_time, log_force : ndarray, shape (N,)
+        log10 of z_j (m), z_j / v (s) and k_j z_j^(3/2) (N); index 0 is the wall.
+    log_radius : ndarray, shape (N,)
+        log10 of the smaller radius of each contact's grains (R_1 for the wall), m.
+    lighter_mass : ndarray, shape (N,)
+        m_j, kg.
+    """
+
+    speed: float
+    log_compression: np.ndarray
+    log_time: np.ndarray
+    log_force: np.ndarray
+    log_radius: np.ndarray
+    lighter_mass: np.ndarray
+
+    @property
+    def shortest_time(self) -> tuple[float, int]:
+        """The shortest contact time scale (s) and its contact."""
+        j = int(np.argmin(self.log_time))
+        return float(10.0 ** self.log_time[j]), j
+
+
+def contact_scales(system: System, speed: float | None = None) -> ContactScales:
+    """The Hertz scales of every contact (:class:`ContactScales`).
+
+    Parameters
+    ----------
+    system : System
+        Stiffnesses must be finite and > 0.
+    speed : float, optional
+        v, m/s (> 0); default the largest initial speed ``system.v_ref``.
+    """
+    v = system.v_ref if speed is None else float(speed)
+    m = np.empty(system.n)
+    m[0] = system.mass[0]
+    m[1:] = np.minimum(system.mass[:-1], system.mass[1:])
+    r = np.empty(system.n)
+    r[0] = system.radius[0]
+    r[1:] = np.minimum(system.radius[:-1], system.radius[1:])
+    log_v = math.log10(v)
+    log_k = np.log10(system.stiffness)
+    log_z = 0.4 * (math.log10(1.25) + np.log10(m) - log_k) + 0.8 * log_v
+    return ContactScales(
+        speed=v,
+        log_compression=log_z,
+        log_time=log_z - log_v,
+        log_force=log_k + 1.5 * log_z,
+        log_radius=np.log10(r),
+        lighter_mass=m,
     )
 
 

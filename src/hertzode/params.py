@@ -10,23 +10,47 @@ Conventions
 * Contact 0 is the wall and grain 1; contact ``i`` (1 <= i < N) is grains ``i`` and ``i+1``.
 * Speeds given here are *toward the wall* (positive numbers); every output velocity is
   positive *away from* the wall.
+
+Limits
+------
+Besides each field's own rule, :class:`Case` checks that the problem as a whole is one
+the Hertz model describes and double precision can represent, before anything is
+solved (the constants below; :meth:`Case.__post_init__` gives the reasons):
+
+* at most :data:`MAX_GRAINS` grains;
+* every contact stiffness and every contact's compression, time and force scales
+  (physics.md: L, T = L / v0, F* = k L^(3/2)) within :data:`SCALE_RANGE` in SI units;
+* no contact compressed, initially or by the collision, by a grain radius or more
+  (:class:`HertzValidityWarning` above :data:`HERTZ_OVERLAP_WARNING` of it);
+* end time, sample times and gaps within :data:`MAX_SCALE_TIMES` collision times,
+  sample interval at least :data:`MIN_INTERVAL_FRACTION` of one;
+* at most :data:`MAX_SAMPLE_VALUES` stored values (samples x grains);
+* absolute tolerances below :data:`MAX_ATOL_FRACTION` of their scales.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 __all__ = [
+    "HERTZ_OVERLAP_WARNING",
+    "MAX_ATOL_FRACTION",
     "MAX_GRAINS",
+    "MAX_SAMPLE_VALUES",
+    "MAX_SCALE_TIMES",
+    "MIN_INTERVAL_FRACTION",
+    "SCALE_RANGE",
     "STEEL",
     "Case",
     "Chain",
     "Grain",
+    "HertzValidityWarning",
     "InitialState",
     "Material",
     "OutputOptions",
@@ -41,6 +65,42 @@ __all__ = [
 #: cost grows as N^2 (the wave crosses N grains; every step costs O(N)), so chains this
 #: long are a question of budget, not of validity.
 MAX_GRAINS = 1_000_000
+#: Bounds, SI units, of every contact stiffness (N/m^1.5) and of every contact's
+#: compression (m), time (s) and force (N) scale.  They hold any granular system from
+#: nanoparticles to boulders by dozens of decades, and keep the products and powers the
+#: solver forms of them (energies m v^2, forces k z^(3/2), tolerances 1e-16 L) far from
+#: the limits of double precision (1e-308, 1e308), where they would underflow to 0 or
+#: overflow to inf (velocity = 1e300 or 1e-300, youngs_modulus = 1e-300).
+SCALE_RANGE = (1e-100, 1e100)
+#: Above this fraction of a grain radius an overlap (initial, or the compression scale
+#: the collision reaches) raises :class:`HertzValidityWarning`: Hertz theory assumes a
+#: contact radius sqrt(R z) small against R.  At a whole radius (or, initially, when
+#: the centres would cross) the case is rejected: that is geometry, not theory.
+HERTZ_OVERLAP_WARNING = 0.1
+#: End time, sample times and the time to close a gap must stay below this many
+#: collision times T (the shortest contact's).  A double carries 16 digits: at
+#: t = 10^12 T it still resolves T to 2e-4, at 4.5e15 T not at all (t + T == t), and
+#: CVODE's first step, set from the far end, fails long before (end = 1e50 s).
+MAX_SCALE_TIMES = 1e12
+#: The smallest sample interval, in collision times T.  Contact events and force
+#: maxima are located, not sampled, so finer samples resolve nothing new; they would
+#: make over a million samples per collision time (interval = 1e-300 s would make
+#: about 1e297 and run until killed).
+MIN_INTERVAL_FRACTION = 1e-6
+#: The most stored sample values, samples x grains: each stores four doubles (position,
+#: velocity, overlap, force), 32 GB at this limit, in memory for Verlet and in the
+#: archive for the reference (samples = 1e12 asked numpy for 7.3 TiB at once).
+MAX_SAMPLE_VALUES = 10**9
+#: Absolute tolerances must stay below this fraction of their scale (overlaps: the
+#: smaller of L and the wall's delta_max; velocities: the largest initial speed), as
+#: ``rtol`` stays <= 1e-3: a tolerance as large as the overlaps themselves leaves
+#: nothing of them (atol_overlap = 1e300 ran until the time cap).
+MAX_ATOL_FRACTION = 1e-3
+
+
+class HertzValidityWarning(UserWarning):
+    """An overlap that Hertz theory does not describe well (more than
+    :data:`HERTZ_OVERLAP_WARNING` of a grain radius), though geometry allows it."""
 
 
 def _show(value) -> str:
@@ -457,9 +517,16 @@ class InitialState:
         Gap between the wall and grain 1, m (>= 0).  Default 0: grain 1 touches the wall.
     overlap : float or sequence of float, optional
         Initial overlap (precompression) between neighbours, m (>= 0); replaces ``gap``.
-        Overlaps are only ever set when asked for here.
+        Overlaps are only ever set when asked for here.  :class:`Case` requires each to
+        be below R_i + R_(i+1) and warns above a tenth of the smaller radius.
     wall_overlap : float
-        Initial overlap between the wall and grain 1, m (>= 0).
+        Initial overlap between the wall and grain 1, m (>= 0); :class:`Case` requires
+        it below R_1 and warns above R_1 / 10.
+
+    Notes
+    -----
+    Rules that need the grains (radii, the number of values in a list) are checked by
+    :class:`Case`, which knows them.
     """
 
     velocity: float | tuple[float, ...]
@@ -723,6 +790,344 @@ class OutputOptions:
             object.__setattr__(self, "times", t)
 
 
+def _pow10(log10: float, unit: str = "") -> str:
+    """10**log10 written like ``1.2e+305`` even where a double would overflow."""
+    if not math.isfinite(log10):
+        return ("inf" if log10 > 0 else "0") + unit
+    e = math.floor(log10)
+    mantissa = f"{10.0 ** (log10 - e):.3g}"
+    if mantissa == "10":
+        mantissa, e = "1", e + 1
+    return f"{mantissa}e{e:+03d}{unit}"
+
+
+def _range_text(unit: str) -> str:
+    lo, hi = SCALE_RANGE
+    return f"[{lo:g}, {hi:g}] {unit}".rstrip()
+
+
+def _contact_name(j: int) -> str:
+    return "the wall contact" if j == 0 else f"the contact of grains {j} and {j + 1}"
+
+
+def _radius_name(j: int) -> str:
+    return "the radius of grain 1" if j == 0 else f"the smaller radius of grains {j} and {j + 1}"
+
+
+def _grain_text(g: Grain) -> str:
+    return (
+        f"`youngs_modulus` {g.youngs_modulus:.6g} Pa, `poisson_ratio` {g.poisson_ratio:.6g}, "
+        f"radius {g.radius:.6g} m"
+    )
+
+
+def _stiffness_source(case: Case, j: int) -> str:
+    """Which fields the user wrote make the stiffness of contact ``j``."""
+    grains = case.chain.grains
+    if j > 0:
+        return f"grains {j} ({_grain_text(grains[j - 1])}) and {j + 1} ({_grain_text(grains[j])})"
+    wall = case.wall
+    if wall.kind == "stiffness":
+        return f"`stiffness` = {_show(wall.stiffness)} of the wall"
+    if wall.kind == "rigid":
+        return f"a rigid wall and grain 1 ({_grain_text(grains[0])})"
+    w = wall.material
+    return (
+        f"the wall's `youngs_modulus` {w.youngs_modulus:.6g} Pa and `poisson_ratio` "
+        f"{w.poisson_ratio:.6g} and grain 1 ({_grain_text(grains[0])})"
+    )
+
+
+def _stiffness_origin(case: Case, j: int) -> str:
+    """A short form of :func:`_stiffness_source`."""
+    if j > 0:
+        return f"the materials and radii of grains {j} and {j + 1}"
+    kind = case.wall.kind
+    if kind == "stiffness":
+        return "`stiffness` of the wall"
+    return "a rigid wall and grain 1" if kind == "rigid" else "the wall's material and grain 1's"
+
+
+def _hertz_warning(text: str) -> None:
+    warnings.warn(
+        f"{text}: Hertz theory assumes overlaps of a small fraction of the radii (here "
+        f"above {HERTZ_OVERLAP_WARNING:g}); the results are those of the Hertz law, not "
+        "of real spheres",
+        HertzValidityWarning,
+        stacklevel=4,
+    )
+
+
+def _check_initial_overlaps(case: Case, system) -> None:
+    """Initial overlaps: the geometric limit (error) and Hertz's (warning)."""
+    radius = system.radius
+    z = system.overlap0
+    if z[0] >= radius[0]:
+        raise ValueError(
+            f"`wall_overlap` must be < the radius of grain 1, {radius[0]:.6g} m (its centre "
+            f"would be at or behind the wall), got {_show(case.initial.wall_overlap)}"
+        )
+    reach = radius[:-1] + radius[1:]
+    bad = np.flatnonzero(z[1:] >= reach)
+    if bad.size:
+        j = int(bad[0]) + 1
+        raise ValueError(
+            f"`overlap` between grains {j} and {j + 1} must be < R_{j} + R_{j + 1} = "
+            f"{reach[j - 1]:.6g} m (their centres would meet or cross), got {_show(z[j])}"
+        )
+    smaller = np.minimum(radius[:-1], radius[1:])
+    if z[0] > HERTZ_OVERLAP_WARNING * radius[0]:
+        _hertz_warning(
+            f"`wall_overlap` = {_show(z[0])} m is {z[0] / radius[0]:.3g} of the radius of "
+            f"grain 1 ({radius[0]:.6g} m)"
+        )
+    big = np.flatnonzero(z[1:] > HERTZ_OVERLAP_WARNING * smaller)
+    if big.size:
+        j = int(big[0]) + 1
+        _hertz_warning(
+            f"`overlap` between grains {j} and {j + 1} = {_show(z[j])} m is "
+            f"{z[j] / smaller[j - 1]:.3g} of their smaller radius ({smaller[j - 1]:.6g} m)"
+        )
+
+
+def _check_grains(case: Case, system) -> None:
+    """Grain masses and radii within SCALE_RANGE (diameter = 1e100 m, mass = 1e-300 kg)."""
+    lo, hi = SCALE_RANGE
+    for name, values, unit in (("mass", system.mass, "kg"), ("radius", system.radius, "m")):
+        bad = np.flatnonzero((values < lo) | (values > hi))
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(
+                f"the {name} of grain {i + 1}, {values[i]:.6g} {unit} (from its "
+                f"{'`diameter`, `density`' if name == 'mass' else '`diameter`'} or `{name}`), "
+                f"must lie in {_range_text(unit)} (far beyond any grain, and the solver's "
+                "products of it would over- or underflow)"
+            )
+
+
+def _check_stiffnesses(case: Case, system) -> None:
+    """Every contact stiffness (and k_g, the reference) finite and within SCALE_RANGE."""
+    lo, hi = SCALE_RANGE
+    k = system.stiffness
+    bad = np.flatnonzero(~(np.isfinite(k) & (k >= lo) & (k <= hi)))
+    if bad.size:
+        j = int(bad[0])
+        rule = (
+            f"must lie in {_range_text('N/m^1.5')} (no material is that far out, and the "
+            "solver's products of it would over- or underflow)"
+        )
+        if j == 0 and case.wall.kind == "stiffness":
+            raise ValueError(f"`stiffness` of the wall {rule}, got {_show(case.wall.stiffness)}")
+        raise ValueError(
+            f"the stiffness of {_contact_name(j)}, {k[j]:.6g} N/m^1.5 from "
+            f"{_stiffness_source(case, j)}, {rule}"
+        )
+    kg = system.k_grain
+    if not (math.isfinite(kg) and lo <= kg <= hi):
+        raise ValueError(
+            f"the reference stiffness of grain 1 against its own kind, {kg:.6g} N/m^1.5 from "
+            f"{_grain_text(case.chain.grains[0])}, must lie in {_range_text('N/m^1.5')}"
+        )
+
+
+def _speed_text(case: Case, system, speed: float, height: float) -> str:
+    if isinstance(case.initial.velocity, tuple):
+        v0 = f"the largest `velocity`, {system.v_ref:.6g} m/s"
+    else:
+        v0 = f"`velocity` = {_show(case.initial.velocity)} m/s"
+    if case.gravity == 0.0:
+        return v0
+    return (
+        f"the speed sqrt(v0^2 + 2 g h) = {speed:.6g} m/s ({v0}, `gravity` = "
+        f"{_show(case.gravity)} m/s^2 over the chain's height h = {height:.6g} m)"
+    )
+
+
+def _check_gravity(case: Case, system) -> None:
+    """The chain's own weight must not crush a contact by a radius (Hertz: warn at 0.1)."""
+    g = case.gravity
+    if g == 0.0:
+        return
+    carried = np.cumsum(system.mass[::-1])[::-1]  # contact j carries grains j+1..N
+    radius = np.empty(system.n)
+    radius[0] = system.radius[0]
+    radius[1:] = np.minimum(system.radius[:-1], system.radius[1:])
+    log_z = (2.0 / 3.0) * (math.log10(g) + np.log10(carried) - np.log10(system.stiffness))
+    ratio = log_z - np.log10(radius)
+    for limit, fail in ((0.0, True), (math.log10(HERTZ_OVERLAP_WARNING), False)):
+        over = np.flatnonzero(ratio >= limit if fail else ratio > limit)
+        if not over.size:
+            continue
+        j = int(over[0])
+        carried_text = "the whole chain" if j == 0 else f"grains {j + 1} to {system.n}"
+        text = (
+            f"the weight of {carried_text}, {g * carried[j]:.3g} N, compresses "
+            f"{_contact_name(j)} by (g M / k)^(2/3) = {_pow10(log_z[j], ' m')}, "
+            f"{_pow10(ratio[j])} of {_radius_name(j)} ({radius[j]:.6g} m)"
+        )
+        if fail:
+            raise ValueError(
+                f"`gravity` = {_show(g)} m/s^2 is too strong for these grains: {text}; that "
+                "compression must be less than one radius"
+            )
+        _hertz_warning(f"under `gravity` = {_show(g)} m/s^2 {text}")
+        return
+
+
+def _check_compression(case: Case, system, scales) -> None:
+    """Compression, time and force scales: geometry (error), range (error), Hertz (warn)."""
+
+    def origin(j: int) -> str:
+        return (
+            f"from {_speed_text(case, system, scales.speed, _height(system))}, "
+            f"m = {scales.lighter_mass[j]:.6g} kg (the lighter grain) and "
+            f"k = {system.stiffness[j]:.6g} N/m^1.5 (from {_stiffness_origin(case, j)})"
+        )
+
+    z, r = scales.log_compression, scales.log_radius
+    bad = np.flatnonzero(z >= r)
+    if bad.size:
+        j = int(bad[0])
+        raise ValueError(
+            f"{_contact_name(j)} would be compressed by more than a grain radius: its Hertz "
+            f"compression scale (5 m v^2 / (4 k))^(2/5) = {_pow10(z[j], ' m')} must be < "
+            f"{_radius_name(j)} ({10.0 ** r[j]:.6g} m), {origin(j)}; lower `velocity` or "
+            "make the contact stiffer"
+        )
+    lo, hi = (math.log10(x) for x in SCALE_RANGE)
+    logs = np.stack([z, scales.log_time, scales.log_force])
+    out = np.flatnonzero(((logs < lo) | (logs > hi)).any(axis=0))
+    if out.size:
+        j = int(out[0])
+        raise ValueError(
+            f"{_contact_name(j)} has a compression scale {_pow10(z[j], ' m')}, a time scale "
+            f"{_pow10(scales.log_time[j], ' s')} and a force scale "
+            f"{_pow10(scales.log_force[j], ' N')} {origin(j)}; each must lie in "
+            f"{_range_text('(SI units)')} for double precision to represent the collision"
+        )
+    big = np.flatnonzero(z > r + math.log10(HERTZ_OVERLAP_WARNING))
+    if big.size:
+        j = int(big[0])
+        _hertz_warning(
+            f"the collision compresses {_contact_name(j)} by about {_pow10(z[j], ' m')} (its "
+            f"Hertz compression scale {origin(j)}), {10.0 ** (z[j] - r[j]):.3g} of "
+            f"{_radius_name(j)}"
+        )
+
+
+def _height(system) -> float:
+    """Height of the top grain's centre above the wall at t = 0, m."""
+    r, z = system.radius, system.overlap0
+    return float(r[0] - z[0] + (r[:-1] + r[1:] - z[1:]).sum())
+
+
+def _check_times(case: Case, system, scales) -> None:
+    """End, sample times, gaps and the sample interval against the collision time T."""
+    t_min, j = scales.shortest_time
+    tau = f"collision times T = {t_min:.3g} s (the shortest contact time scale, {_contact_name(j)})"
+    why = "double-precision times resolve T no further"
+    far = MAX_SCALE_TIMES * t_min
+    end = case.end_time
+    if end is not None and end > far:
+        raise ValueError(
+            f"`end` must be <= {MAX_SCALE_TIMES:g} {tau}, i.e. <= {far:.3g} s ({why}), "
+            f"got {_show(end)}"
+        )
+    out = case.output
+    if out.times is not None and out.times[-1] > far:
+        raise ValueError(
+            f"`times` must stay <= {MAX_SCALE_TIMES:g} {tau}, i.e. <= {far:.3g} s ({why}), "
+            f"got {_show(out.times[-1])}"
+        )
+    reach = far * system.v_ref
+    gaps = -system.overlap0
+    if gaps.max() > reach:
+        k = int(np.argmax(gaps > reach))
+        name = "`wall_gap`" if k == 0 else f"`gap` between grains {k} and {k + 1}"
+        raise ValueError(
+            f"{name} must be <= {reach:.3g} m: closing it at the largest `velocity`, "
+            f"{system.v_ref:.6g} m/s, must take at most {MAX_SCALE_TIMES:g} {tau} ({why}), "
+            f"got {_show(gaps[k])}"
+        )
+    if out.interval is not None:
+        fine = MIN_INTERVAL_FRACTION * t_min
+        if out.interval < fine:
+            raise ValueError(
+                f"`interval` must be >= {MIN_INTERVAL_FRACTION:g} {tau}, i.e. >= "
+                f"{fine:.3g} s (contact events and force maxima are located, not sampled: "
+                f"finer samples resolve nothing and make millions per T), got "
+                f"{_show(out.interval)}"
+            )
+        if end is not None and out.interval > end:
+            raise ValueError(
+                f"`interval` must not exceed the end time {_show(end)} s (only t = 0 would "
+                f"be sampled), got {_show(out.interval)}"
+            )
+    n = system.n
+    most = MAX_SAMPLE_VALUES // n
+    rule = (
+        f"samples x grains must be <= {MAX_SAMPLE_VALUES:.0e}: four doubles each, "
+        f"{32 * MAX_SAMPLE_VALUES / 1e9:g} GB"
+    )
+    if out.samples is not None and out.samples > most:
+        raise ValueError(
+            f"`samples` must be <= {most} for {n} grains ({rule}), got {_show(out.samples)}"
+        )
+    if out.times is not None and len(out.times) > most:
+        raise ValueError(
+            f"`times` must hold at most {most} times for {n} grains ({rule}), got {len(out.times)}"
+        )
+    if out.interval is not None and end is not None and end / out.interval + 1 > most:
+        raise ValueError(
+            f"`interval` must be >= {end / max(most - 1, 1):.3g} s for {n} grains and the end "
+            f"time {_show(end)} s ({rule}; it would make {end / out.interval + 1:.3g} "
+            f"samples), got {_show(out.interval)}"
+        )
+
+
+def _check_tolerances(case: Case, system, scales) -> None:
+    """Absolute tolerances well below the overlaps and speeds they measure."""
+    ref = case.reference
+    # the scales of reference.tolerances' defaults: L (median mass, k_g) and delta_max
+    log_v = math.log10(system.v_ref)
+    log_l = 0.4 * (math.log10(1.25) + math.log10(system.m_ref) - math.log10(system.k_grain))
+    overlap_scale = 10.0 ** min(log_l + 0.8 * log_v, float(scales.log_compression[0]))
+    for name, value, scale, unit, what in (
+        (
+            "atol_overlap",
+            ref.atol_overlap,
+            overlap_scale,
+            "m",
+            "the overlap scale min(L, delta_max)",
+        ),
+        ("atol_velocity", ref.atol_velocity, system.v_ref, "m/s", "the largest initial speed"),
+    ):
+        if value is not None and value > MAX_ATOL_FRACTION * scale:
+            raise ValueError(
+                f"`{name}` must be <= {MAX_ATOL_FRACTION:g} of {what}, {scale:.3g} {unit}, "
+                f"i.e. <= {MAX_ATOL_FRACTION * scale:.3g} {unit} (a tolerance as large as the "
+                f"values themselves leaves nothing of them), got {_show(value)}"
+            )
+
+
+def _check_physics(case: Case) -> None:
+    """The rules of the case as a whole (module docstring, "Limits")."""
+    from .model import build_system, contact_scales
+
+    system = build_system(case)
+    _check_initial_overlaps(case, system)
+    _check_grains(case, system)
+    _check_stiffnesses(case, system)
+    _check_gravity(case, system)
+    speed = system.v_ref
+    if case.gravity > 0.0:
+        speed = math.hypot(speed, math.sqrt(2.0 * case.gravity * max(_height(system), 0.0)))
+    _check_compression(case, system, contact_scales(system, speed))
+    scales = contact_scales(system)
+    _check_times(case, system, scales)
+    _check_tolerances(case, system, scales)
+
+
 @dataclass(frozen=True)
 class Case:
     """A complete, validated collision problem.
@@ -742,6 +1147,47 @@ class Case:
     title : str
     source_text : str
         The case file as written, if it came from one (recorded in archives).
+
+    Raises
+    ------
+    ValueError
+        For every field's own rule, and for a problem that is not, as a whole, one the
+        Hertz model describes and double precision represents.  Those rules, checked
+        here so that no solve starts on them (constants in the module docstring):
+
+        * **Geometry.**  An initial ``overlap`` of grains i and i+1 must be below
+          R_i + R_(i+1) (else their centres meet or cross), a ``wall_overlap`` below
+          R_1 (else grain 1's centre is at or behind the wall): ``overlap = 1e-2`` on
+          5 mm grains started the grains behind the wall, which left at 11 km/s.
+          Likewise the collision must not compress a contact by a grain radius: its
+          Hertz compression scale (5 m v^2 / (4 k))^(2/5) (m the lighter grain's mass,
+          v the largest initial speed, with the fall from the chain's height under
+          gravity) must be below the smaller radius, and so must the static compression
+          (g M / k)^(2/3) by the weight M of the grains a contact carries.
+        * **Hertz theory.**  Above a tenth of the radius (:data:`HERTZ_OVERLAP_WARNING`)
+          any of these only warns (:class:`HertzValidityWarning`): the Hertz law is
+          then a poor model of real spheres (the contact radius sqrt(R z) is no longer
+          small against R), yet still a well-posed problem whose reference solution
+          may be wanted, e.g. to test an integrator.  The geometric limit is a hard one.
+        * **Representable scales.**  Every contact stiffness and every contact's
+          compression, time and force scales lie within :data:`SCALE_RANGE`: this
+          rejects ``velocity = 1e-300`` (L underflows), ``youngs_modulus = 1e-300`` and
+          ``stiffness = 1e300``, which gave ZeroDivisionError, OverflowError or CVODE
+          failures.
+        * **Time resolution.**  ``end``, the last of ``times`` and the time to close any
+          gap at the largest speed stay within :data:`MAX_SCALE_TIMES` collision times T
+          (the shortest contact's); ``interval`` is at least
+          :data:`MIN_INTERVAL_FRACTION` T and at most ``end``.
+        * **Memory.**  Samples x grains at most :data:`MAX_SAMPLE_VALUES`, whether from
+          ``samples``, ``times`` or ``interval`` and ``end``.
+        * **Tolerances.**  ``atol_overlap`` and ``atol_velocity`` at most
+          :data:`MAX_ATOL_FRACTION` of the overlap scale min(L, delta_max) and of the
+          largest initial speed.
+
+    Warns
+    -----
+    HertzValidityWarning
+        For an overlap or compression above a tenth of a grain radius (see above).
     """
 
     chain: Chain
@@ -775,6 +1221,7 @@ class Case:
                 f"`times` must not pass the end time {_show(self.end_time)}, "
                 f"got {_show(self.output.times[-1])}"
             )
+        _check_physics(self)
 
     def replace(self, **changes) -> Case:
         """A copy with fields replaced (validated again)."""
