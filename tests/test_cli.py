@@ -335,3 +335,43 @@ def test_hostile_case_exits_2_naming_the_field(tmp_path, capsys, old, new, messa
     assert message in captured.err, captured.err
     assert "np.float64" not in captured.err and "['" not in captured.err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["run", "{case}", "-o", "{out}", "--method", "verlet", "--dt", "1e-5"],
+            "--dt 1e-05: `dt` must be < T/10 = 9.56e-07 s, where T = 9.56e-06 s",
+        ),
+        (
+            ["run", "{case}", "-o", "{out}", "--method", "verlet", "--dt", "1.0"],
+            "--dt 1.0: `dt` must be < T/10 = 9.56e-07 s",
+        ),
+        (
+            ["compare", "{case}", "--dt", "1e-5", "--dt", "2e-5"],
+            "--dt 1e-05: `dt` must be < T/10 = 9.56e-07 s",
+        ),
+        (
+            ["compare", "{case}", "--dt", "1e-8"],
+            "`--dt` must be given at least twice (a convergence study needs two or more "
+            "steps), got it once: --dt 1e-08",
+        ),
+        (
+            ["compare", "{case}", "--dt", "1e-8", "--dt", "1e-8"],
+            "`--dt` must be given distinct steps, got --dt 1e-08 --dt 1e-08",
+        ),
+    ],
+    ids=["run-dt-1e-5", "run-dt-1", "compare-dt-too-large", "compare-one-dt", "compare-same-dt"],
+)
+def test_verlet_step_checked_before_any_solve(tmp_path, capsys, argv, message):
+    # These gave a RuntimeError traceback, for compare after solving the reference.
+    case = tmp_path / "base.toml"
+    case.write_text(BASE, encoding="utf-8")
+    out = tmp_path / "x.nc"
+    assert main([a.format(case=case, out=out) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hertzode: error: ")
+    assert message in err, err
+    assert "dts" not in err
+    assert not out.exists()

@@ -369,6 +369,8 @@ def test_refused_old_version_bad_dt_bad_every(tmp_path):
         write_deck(case, tmp_path / "d", lammps_version="7Aug2019")
     with pytest.raises(LammpsExportError, match=re.escape("`dt` must be finite and > 0, got -1.0")):
         write_deck(case, tmp_path / "d", dt=-1.0, lammps_version="29 Sep 2021")
+    with pytest.raises(LammpsExportError, match=re.escape("`dt` must be < T/10 = 9.56e-07 s")):
+        write_deck(case, tmp_path / "d", dt=1e-5, lammps_version="29 Sep 2021")
     with pytest.raises(LammpsExportError, match="`every` must be an integer >= 1"):
         write_deck(case, tmp_path / "d", every=0, lammps_version="29 Sep 2021")
     with pytest.raises(LammpsError, match="cannot read a LAMMPS version"):

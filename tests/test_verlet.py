@@ -199,3 +199,24 @@ def test_no_events_ahead_of_the_wave():
 def test_bad_dt(dt, match):
     with pytest.raises(ValueError, match=re.escape(match)):
         solve_verlet(mono(2), dt)
+
+
+@pytest.mark.parametrize("dt", [1e-5, 1.0, 9.56e-7])
+def test_dt_too_large_for_the_chain_is_refused_before_any_step(dt):
+    # 5 steel grains on a steel wall: T = 9.56e-6 s (the wall contact's delta_max / v0);
+    # at dt = 1e-5 s the collision never ended and solve_verlet raised RuntimeError.
+    with pytest.raises(ValueError) as info:
+        solve_verlet(mono(5), dt)
+    message = str(info.value)
+    assert message.startswith("`dt` must be < T/10 = 9.56e-07 s, where T = 9.56e-06 s")
+    assert message.endswith(f"got {dt!r}")
+
+
+def test_dt_limit_follows_the_lightest_contact():
+    from hertzode.verlet import check_dt
+
+    light = mono(5).replace(chain=Chain.mono(5, D, STEEL).with_impurity(3, mass_ratio=0.01))
+    system = build_system(light)
+    assert check_dt(1e-8, system) == 1e-8
+    with pytest.raises(ValueError, match=r"here of the contact of grains 2 and 3.*got 5e-07"):
+        check_dt(5e-7, system)  # below T/10 of the steel contacts, not of the light grain's

@@ -265,6 +265,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise _BadInput("--dt applies to --method verlet only")
     if dt is not None and not (np.isfinite(dt) and dt > 0):
         raise _BadInput(f"`dt` must be finite and > 0, got {dt!r}")
+    if method == "verlet":
+        _check_verlet_steps(case, [dt], given=dt is not None)
     if estimate and method != "reference":
         raise _BadInput("--error-estimate applies to --method reference only")
     progress = Progress(enabled=False if args.quiet else None)
@@ -302,6 +304,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
         print(f"written          {out}")
     return 0
+
+
+def _check_verlet_steps(case, dts, *, given: bool = True) -> None:
+    """Every Verlet step against the case's collision time scale, before any solve."""
+    from .model import build_system
+    from .verlet import DEFAULT_DT, check_dt
+
+    system = build_system(case)
+    for dt in dts:
+        try:
+            check_dt(DEFAULT_DT if dt is None else dt, system)
+        except ValueError as err:
+            where = f"--dt {dt!r}" if given else f"the default --dt ({DEFAULT_DT!r} s)"
+            raise _BadInput(f"{where}: {err}") from err
 
 
 def _run_error_estimate(case, out, overwrite: bool):
@@ -376,10 +392,21 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .verify import compare, convergence
 
     if (args.dt is None) == (args.against is None):
-        raise _BadInput("give either --dt (one or more) or --against RESULT.nc")
+        raise _BadInput("give either --dt (two or more) or --against RESULT.nc")
+    if args.dt is not None and len(args.dt) < 2:
+        raise _BadInput(
+            "`--dt` must be given at least twice (a convergence study needs two or more "
+            f"steps), got it once: --dt {args.dt[0]:g}"
+        )
+    if args.dt is not None and len(set(args.dt)) != len(args.dt):
+        raise _BadInput(
+            "`--dt` must be given distinct steps, got " + " ".join(f"--dt {dt:g}" for dt in args.dt)
+        )
     if args.output and Path(args.output).exists() and not args.overwrite:
         raise _BadInput(f"{args.output} exists; pass --overwrite to replace it")
     case = load_case(args.case)
+    if args.dt is not None:
+        _check_verlet_steps(case, args.dt)
     try:
         ref = open_archive(args.reference) if args.reference else None
         if args.against is not None:
@@ -619,6 +646,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .archive import ArchiveError
     from .cases import CaseError
     from .reference import ReferenceSolverError
+    from .verlet import VerletError
 
     parser = _parser()
     args = parser.parse_args(argv)
@@ -639,7 +667,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CaseError, ArchiveError, _BadInput) as err:
         print(f"hertzode: error: {err}", file=sys.stderr)
         return 2
-    except ReferenceSolverError as err:
+    except (ReferenceSolverError, VerletError) as err:
         print(f"hertzode: the run failed: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

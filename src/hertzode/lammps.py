@@ -83,7 +83,14 @@ from .events import CLOSE, FORCE_MAXIMUM, OPEN
 from .model import System, build_system, collision_over
 from .params import Case
 from .trajectory import RawRun, build_dataset
-from .verlet import DEFAULT_DT, EVENT_THRESHOLD, _hermite, _hermite_root, integrate_verlet
+from .verlet import (
+    DEFAULT_DT,
+    EVENT_THRESHOLD,
+    _hermite,
+    _hermite_root,
+    check_dt,
+    integrate_verlet,
+)
 
 __all__ = [
     "DECK_FILES",
@@ -389,6 +396,10 @@ def write_deck(
     dt = _check_dt(dt)
     version = _target_version(lammps_version, lmp)
     system = build_system(case)
+    try:
+        check_dt(dt, system)  # LAMMPS runs the same Verlet: the same step limit
+    except ValueError as err:
+        raise LammpsExportError(str(err)) from None
     n = system.n
     steps, end_source = _run_steps(case, system, dt)
     if every is None:

@@ -81,11 +81,26 @@ import xarray as xr
 
 from .contact import hertz_force
 from .events import CLOSE, FORCE_MAXIMUM, OPEN
-from .model import System, build_system, closing_speeds, initial_closed, time_cap
+from .model import (
+    System,
+    build_system,
+    closing_speeds,
+    contact_scales,
+    initial_closed,
+    time_cap,
+)
 from .params import Case
 from .trajectory import RawRun, build_dataset
 
-__all__ = ["DEFAULT_DT", "EVENT_THRESHOLD", "integrate_verlet", "solve_verlet"]
+__all__ = [
+    "DEFAULT_DT",
+    "EVENT_THRESHOLD",
+    "MAX_DT_FRACTION",
+    "VerletError",
+    "check_dt",
+    "integrate_verlet",
+    "solve_verlet",
+]
 
 #: The paper's step, s.
 DEFAULT_DT = 1.0e-8
@@ -103,6 +118,20 @@ _EVENTS_FULL = 2
 _ENDED = 3
 
 
+#: Verlet's step must stay below this fraction of the shortest contact time scale T
+#: (:func:`hertzode.model.contact_scales`; physics.md's T = L / v0 for the grain
+#: contacts of a mono-dispersed chain).  A contact is loaded and unloaded in about
+#: 3 T, and a second-order step must resolve that: measured on 5 grains of the paper's
+#: steel (rigid and steel walls, a light impurity), the final velocities are off by
+#: 0.5-2 % of v0 at T/10, by 12-16 % at T/2, and at T grains pass through each other
+#: or the wall and the collision never ends ("did not end by t = ...").
+MAX_DT_FRACTION = 0.1
+
+
+class VerletError(RuntimeError):
+    """A Verlet run that did not finish (the collision did not end by the time cap)."""
+
+
 def _check_dt(dt: float) -> float:
     try:
         v = float(dt)
@@ -110,6 +139,28 @@ def _check_dt(dt: float) -> float:
         raise ValueError(f"`dt` must be a number, got {dt!r}") from None
     if not math.isfinite(v) or v <= 0.0:
         raise ValueError(f"`dt` must be finite and > 0, got {dt!r}")
+    return v
+
+
+def check_dt(dt: float, system: System) -> float:
+    """``float(dt)`` if velocity Verlet can integrate ``system`` with that step.
+
+    Raises
+    ------
+    ValueError
+        Naming ``dt``, its value and the rule: finite, > 0 and below
+        :data:`MAX_DT_FRACTION` of the shortest contact time scale T, printed.
+    """
+    v = _check_dt(dt)
+    t_min, j = contact_scales(system).shortest_time
+    if not v < MAX_DT_FRACTION * t_min:
+        contact = "the wall contact" if j == 0 else f"the contact of grains {j} and {j + 1}"
+        raise ValueError(
+            f"`dt` must be < T/{1 / MAX_DT_FRACTION:g} = {MAX_DT_FRACTION * t_min:.3g} s, "
+            f"where T = {t_min:.3g} s is the shortest contact time scale (5 m v0^2 / (4 k))"
+            f"^(2/5) / v0, here of {contact}: a contact lasts about 3 T, and coarser steps "
+            f"miss it (at dt = T grains pass through each other), got {float(dt)!r}"
+        )
     return v
 
 
@@ -428,11 +479,11 @@ def integrate_verlet(
     Raises
     ------
     ValueError
-        For a bad ``dt`` or a run under gravity without an end time.
-    RuntimeError
+        For a bad ``dt`` (:func:`check_dt`) or a run under gravity without an end time.
+    VerletError
         If the collision does not end by a generous time cap.
     """
-    dt = _check_dt(dt)
+    dt = check_dt(dt, system)
     if system.gravity > 0 and end_time is None:
         raise ValueError("a run under gravity needs an end time")
     n = system.n
@@ -571,9 +622,10 @@ def integrate_verlet(
         if progress is not None:
             progress(t_now, n_events + int(b.ints[1]), end_time)
     if not ended and end_time is None:
-        raise RuntimeError(
-            f"the collision did not end by t = {float(t_now):.9g} s (no end time was given); "
-            "give `[time] end`"
+        raise VerletError(
+            f"the collision did not end by t = {float(t_now):.9g} s (no end time was given) "
+            f"with dt = {dt:.6g} s; give `[time] end`, or a smaller `dt` if the grains "
+            "passed through each other"
         )
     if not ended and last_dt > 0.0:
         run_kernel(k_done * dt, last_dt, 1, False)
@@ -665,16 +717,24 @@ def solve_verlet(
         The standard result layout (:mod:`hertzode.trajectory`), ``method = "verlet"``,
         with attributes ``dt``, ``interpolation`` and ``event_threshold``.
 
+    Raises
+    ------
+    ValueError
+        For a ``dt`` Verlet cannot integrate the case with (:func:`check_dt`), before
+        any step is taken, or for ``event_states``.
+    VerletError
+        If the collision does not end by the time cap.
+
     Notes
     -----
     ``[output] samples = n`` without an end time spreads the samples over the whole
     collision, whose end is known only once it is reached: the run is then made twice,
     identically step for step.
     """
-    dt = _check_dt(dt)
     if case.output.event_states:
         raise ValueError("`event_states` is not supported by the Verlet integrator")
     system = build_system(case)
+    dt = check_dt(dt, system)
     out = case.output
     end = case.end_time
     times = None
