@@ -375,3 +375,21 @@ def test_verlet_step_checked_before_any_solve(tmp_path, capsys, argv, message):
     assert message in err, err
     assert "dts" not in err
     assert not out.exists()
+
+
+def test_hertz_validity_warning_is_one_line_on_stderr(tmp_path, capsys):
+    case = tmp_path / "squeezed.toml"
+    case.write_text(
+        BASE.replace("count = 5", "count = 2").replace(
+            "velocity = 0.1", "velocity = 0.1\nwall_overlap = 1e-3"
+        ),
+        encoding="utf-8",
+    )
+    assert main(["run", "-q", str(case), "-o", str(tmp_path / "x.nc")]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith(
+        "hertzode: warning: `wall_overlap` = 0.001 m is 0.4 of the radius of grain 1"
+    ), err
+    assert "Hertz theory assumes overlaps of a small fraction of the radii" in err
+    assert "HertzValidityWarning" not in err and "warnings.warn" not in err
+    assert err.count("hertzode: warning:") == 1

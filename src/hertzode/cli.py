@@ -641,6 +641,26 @@ def _cmd_lammps(args: argparse.Namespace) -> int:
     return 0
 
 
+def _show_case_warnings() -> None:
+    """Print warnings about the case (HertzValidityWarning) as one line each on stderr,
+    ``hertzode: warning: ...``, once, whatever filter is in force: they are messages to
+    the user, not source locations.  Other warnings keep Python's display."""
+    import warnings
+
+    from .params import HertzValidityWarning
+
+    show_other = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, HertzValidityWarning):
+            print(f"hertzode: warning: {message}", file=sys.stderr)
+        else:
+            show_other(message, category, filename, lineno, file, line)
+
+    warnings.simplefilter("default", HertzValidityWarning)
+    warnings.showwarning = show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hertzode`` console script."""
     from .archive import ArchiveError
@@ -654,6 +674,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     np.seterr(all="ignore")
+    _show_case_warnings()
     try:
         return {
             "run": _cmd_run,
