@@ -393,3 +393,14 @@ def test_hertz_validity_warning_is_one_line_on_stderr(tmp_path, capsys):
     assert "Hertz theory assumes overlaps of a small fraction of the radii" in err
     assert "HertzValidityWarning" not in err and "warnings.warn" not in err
     assert err.count("hertzode: warning:") == 1
+
+
+def test_sweep_output_that_is_a_file_names_the_option(tmp_path, capsys):
+    sweep_file = Path(__file__).resolve().parents[1] / "cases" / "sweeps" / "first-maximum.toml"
+    out = tmp_path / "file"
+    out.write_bytes(b"x")
+    assert main(["sweep", str(sweep_file), "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert f"the output folder {out} (--output) exists and is not a folder" in err, err
+    assert "output_dir" not in err
+    assert out.read_bytes() == b"x"

@@ -864,7 +864,7 @@ def sweep(
     points = spec.points()
     out = Path(output_dir)
     if out.exists() and not out.is_dir():
-        raise SweepError(f"`output_dir` {out} exists and is not a folder")
+        raise SweepError(f"the output folder {out} (--output) exists and is not a folder")
     points_dir = out / "points"
     points_dir.mkdir(parents=True, exist_ok=True)
     for stale in points_dir.glob(".*.part"):  # left by a killed worker
