@@ -112,3 +112,51 @@ def test_results_record_the_fast_paths_taken():
     newton = paths(backend="direct", nonlinear_solver="newton")
     assert "fused Nordsieck" in newton and "partial sums" not in newton
     assert paths(backend="sksundae") == "none"
+
+
+def _three_grains():
+    from hertzode.model import build_system
+    from hertzode.params import STEEL, Case, Chain, InitialState, Wall
+
+    case = Case(
+        chain=Chain.mono(3, 5e-3, STEEL), wall=Wall(material=STEEL), initial=InitialState(0.1)
+    )
+    return build_system(case)
+
+
+def test_sundials_errors_are_recorded_not_printed(capfd):
+    """SUNDIALS' own handler printed ``[ERROR][rank 0][.../cvode.c:2039]...`` on stderr;
+    the direct backend records the message and names it in the exception instead."""
+    from hertzode.model import initial_closed
+
+    s = _three_grains()
+    params = direct.pack_params(s.mass, s.stiffness, initial_closed(s), s.velocity0, s.gravity)
+    cv = direct.DirectCVODE(
+        params, s.n_state, method="Adams", rtol=1e-10, atol=np.full(s.n_state, 1e-20),
+        t0=0.0, y0=np.zeros(s.n_state),
+    )  # fmt: skip
+    try:
+        with pytest.raises(RuntimeError, match=r"CVodeGetDky failed with flag -25 .*Illegal value"):
+            cv.interp(1.0)  # outside the (empty) last step
+    finally:
+        cv.close()
+    captured = capfd.readouterr()
+    assert "[ERROR]" not in captured.err and "[ERROR]" not in captured.out
+
+
+def test_cvode_failure_names_sundials_message_and_what_to_change(capfd):
+    """A system that bypassed Case's checks (v0 = 1e-300: its time scale is 0, every
+    output time 'too close' to t = 0) fails in CVODE with its reason in the message."""
+    import dataclasses
+
+    from hertzode.params import ReferenceOptions
+    from hertzode.reference import ReferenceSolverError, integrate_reference
+
+    s = dataclasses.replace(_three_grains(), velocity0=np.full(3, -1e-300), v_ref=1e-300)
+    with pytest.raises(ReferenceSolverError) as info:
+        integrate_reference(s, ReferenceOptions(backend="direct"), end_time=None)
+    message = str(info.value)
+    assert "CVode returned flag -27 (cvInitialSetup: tout too close to t0" in message
+    assert "What to change:" in message
+    captured = capfd.readouterr()
+    assert "[ERROR]" not in captured.err and "[ERROR]" not in captured.out

@@ -68,6 +68,33 @@ _realp = ctypes.POINTER(_real)
 _ptrp = ctypes.POINTER(_ptr)
 
 
+#: SUNErrHandlerFn (SUNDIALS 7): (line, func, file, msg, err_code, user_data, sunctx)
+_ERR_HANDLER = ctypes.CFUNCTYPE(
+    None,
+    ctypes.c_int,
+    ctypes.c_char_p,
+    ctypes.c_char_p,
+    ctypes.c_char_p,
+    ctypes.c_int,
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+)
+
+
+def _error_recorder(errors: list[str]):
+    """A SUNDIALS error handler that appends ``"function: message"`` to ``errors``
+    (the last ten kept) instead of printing ``[ERROR][rank 0][file:line]...`` on stderr:
+    the caller names the message in the exception it raises."""
+
+    def record(line, func, file, msg, code, data, ctx):
+        name = (func or b"?").decode("utf-8", "replace")
+        text = (msg or b"").decode("utf-8", "replace").strip()
+        errors.append(f"{name}: {text}")
+        del errors[:-10]
+
+    return _ERR_HANDLER(record)
+
+
 def _libs():
     import sksundae
 
@@ -92,6 +119,8 @@ def _lib():
         sig = {
             ("core", "SUNContext_Create"): (ctypes.c_int, [ctypes.c_int, ctypes.POINTER(_ptr)]),
             ("core", "SUNContext_Free"): (ctypes.c_int, [ctypes.POINTER(_ptr)]),
+            ("core", "SUNContext_ClearErrHandlers"): (ctypes.c_int, [_ptr]),
+            ("core", "SUNContext_PushErrHandler"): (ctypes.c_int, [_ptr, _ERR_HANDLER, _ptr]),
             ("nvecserial", "N_VNew_Serial"): (_ptr, [_index, _ptr]),
             ("nvecserial", "N_VDestroy_Serial"): (None, [_ptr]),
             ("nvecserial", "N_VGetArrayPointer_Serial"): (ctypes.POINTER(_real), [_ptr]),
@@ -635,6 +664,11 @@ class DirectCVODE:
         self.ctx = _ptr()
         if lib["SUNContext_Create"](0, ctypes.byref(self.ctx)) != 0:
             raise RuntimeError("SUNContext_Create failed")
+        #: SUNDIALS' error messages, most recent last (:func:`_error_recorder`)
+        self.errors: list[str] = []
+        self._error_handler = _error_recorder(self.errors)  # kept alive with the context
+        lib["SUNContext_ClearErrHandlers"](self.ctx)
+        lib["SUNContext_PushErrHandler"](self.ctx, self._error_handler, None)
         self.y = lib["N_VNew_Serial"](n_state, self.ctx)
         #: the weighted RMS norm in eight partial sums is in use (see :func:`fast_norm_ok`)
         self.fast_norm = bool(
@@ -815,10 +849,13 @@ class DirectCVODE:
         p = self.lib["N_VGetArrayPointer_Serial"](nv)
         return np.ctypeslib.as_array(p, shape=(self.n_state,))
 
-    @staticmethod
-    def _check(flag: int, what: str) -> None:
+    def _check(self, flag: int, what: str) -> None:
         if flag < 0:
-            raise RuntimeError(f"{what} failed with flag {flag}")
+            raise RuntimeError(f"{what} failed with flag {flag}{self.last_error_text()}")
+
+    def last_error_text(self) -> str:
+        """``" (function: SUNDIALS' message)"`` of the last error, or ``""``."""
+        return f" ({self.errors[-1]})" if self.errors else ""
 
     def reinit(self, t0: float, y0: np.ndarray) -> None:
         """Restart from (t0, y0): order 1, a new first step."""
@@ -885,7 +922,9 @@ class DirectCVODE:
         """The state at ``t`` inside the last step (CVODE's interpolant), a copy."""
         flag = self.lib["CVodeGetDky"](self.mem, t, 0, self.dky)
         if flag < 0:
-            raise RuntimeError(f"CVodeGetDky failed with flag {flag} at t = {t!r}")
+            raise RuntimeError(
+                f"CVodeGetDky failed with flag {flag} at t = {t!r}{self.last_error_text()}"
+            )
         return self.dky_view.copy()
 
     def rhs_calls(self) -> int:

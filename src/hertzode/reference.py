@@ -322,6 +322,10 @@ class _SundaeStepper:
     #: the SUNDIALS call behind a negative flag of :meth:`advance`
     failed_in = "CVode"
 
+    def last_error_text(self) -> str:
+        """``""``: scikit-sundae prints SUNDIALS' messages itself (on stdout)."""
+        return ""
+
     def locate_maxima_here(self, enabled: bool, t_limit: float = math.inf) -> bool:
         """Force maxima are always located by the Python driver here: False."""
         return False
@@ -399,6 +403,10 @@ class _DirectStepper:
     def failed_in(self) -> str:
         """Which SUNDIALS call set the last negative flag of :meth:`advance`."""
         return self.cv.failed_in
+
+    def last_error_text(self) -> str:
+        """SUNDIALS' last error message, recorded instead of printed (or ``""``)."""
+        return self.cv.last_error_text()
 
     def rhs_calls(self) -> int:
         return self.cv.rhs_calls()
@@ -514,7 +522,11 @@ def integrate_reference(
         )
 
     def failed(err: Exception) -> ReferenceSolverError:
-        return ReferenceSolverError(f"CVODE failed: {err}; {status_text(t_now)}")
+        return ReferenceSolverError(
+            f"CVODE failed: {err}; {status_text(t_now)}. What to change: check that the "
+            "case's velocities, stiffnesses and times are the ones meant, then try a looser "
+            '`rtol`, `method = "BDF"` or `nonlinear_solver = "newton"` in [reference]'
+        )
 
     def interp(t: float) -> np.ndarray:
         counters["interpolations"] += 1
@@ -616,7 +628,11 @@ def integrate_reference(
                 log.extend_maxima(m_t, m_j, m_f)
                 counters["interpolations"] += m_interp
             if flag < 0:
-                raise failed(RuntimeError(f"{stepper.failed_in} returned flag {flag}"))
+                raise failed(
+                    RuntimeError(
+                        f"{stepper.failed_in} returned flag {flag}{stepper.last_error_text()}"
+                    )
+                )
             counters["steps"] += steps
             # (y_last_good is kept measured from the system's anchor, for an interrupt)
             t_step_start, y_last_good, t_last_good = t_start, to_user(y_start), t_start
