@@ -404,3 +404,25 @@ def test_sweep_output_that_is_a_file_names_the_option(tmp_path, capsys):
     assert f"the output folder {out} (--output) exists and is not a folder" in err, err
     assert "output_dir" not in err
     assert out.read_bytes() == b"x"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "extra", "message"),
+    [
+        ("velocity = 0.1", "velocity = 1e300", [], "`velocity` = 1e+300 m/s"),
+        ("velocity = 0.1", "velocity = 1e-300", [], "`velocity` = 1e-300 m/s"),
+        ("samples = 50", "samples = 1000000000000", [], "`samples` must be <= 200000000"),
+        ("samples = 50", "samples = 50", ["--method", "verlet", "--dt", "1e-5"], "--dt 1e-05"),
+    ],
+    ids=["velocity-huge", "velocity-tiny", "samples-huge", "verlet-dt"],
+)
+def test_subprocess_hostile_input_exits_2_without_traceback(tmp_path, old, new, extra, message):
+    case = tmp_path / "bad.toml"
+    case.write_text(BASE.replace(old, new), encoding="utf-8")
+    result = _cli("run", "-q", str(case), "-o", str(tmp_path / "x.nc"), *extra)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.startswith("hertzode: error: ")
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr and "[ERROR]" not in result.stderr
+    assert result.stdout == ""
+    assert not (tmp_path / "x.nc").exists()
