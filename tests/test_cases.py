@@ -606,3 +606,15 @@ def test_case_record_missing_key_is_named():
 
     with pytest.raises(CaseError, match=r"not a hertzode case record: it has no key 'wall'"):
         case_from_json("{}")
+
+
+def test_module_docstring_lists_every_key():
+    # The reviewer found wall_overlap, atol_overlap, atol_velocity, method, max_events,
+    # backend, nonlinear_solver and max_order missing from it.
+    import hertzode.cases as cases
+
+    for section, keys in cases._SCHEMA.items():
+        for key in keys:
+            assert re.search(rf"\b{key}\b", cases.__doc__), (section, key)
+        if section:
+            assert f"[{section}]" in cases.__doc__ or f"[[{section}]]" in cases.__doc__

@@ -4,31 +4,57 @@ A case file (``[grains]``, ``[wall]`` and ``[initial]`` are required)::
 
     title = "Mono-dispersed steel chain on a steel wall"
     [grains]
-    count = 20
-    diameter = 5.0e-3            # m
-    material = "steel"           # or density, youngs_modulus, poisson_ratio
-    [[impurity]]                 # optional, repeatable
-    position = 5                 # 1 = the grain at the wall
-    mass_ratio = 0.5             # or mass = 2.585e-4 (kg)
-    [wall]
-    material = "steel"           # or stiffness = 7.2e9 (N/m^1.5), or rigid = true,
+    count = 20                   # 1 .. 1000000 (hertzode.params.MAX_GRAINS)
+    diameter = 5.0e-3            # m, > 0
+    material = "steel"           # or all of density (kg/m^3, > 0),
+                                 # youngs_modulus (Pa, > 0), poisson_ratio (-1 .. 0.5)
+    [[impurity]]                 # optional, repeatable; changes one grain
+    position = 5                 # required: 1 .. count (1 = the grain at the wall)
+    mass_ratio = 0.5             # > 0, or mass = 2.585e-4 (kg, > 0); not both
+    # diameter = 6e-3            # m, > 0 (without a mass: the grain's density is kept)
+    # youngs_modulus = 1e11      # Pa, > 0;  poisson_ratio = 0.3 (-1 .. 0.5)
+    [wall]                       # exactly one of:
+    material = "steel"           # or stiffness = 7.2e9 (N/m^1.5, > 0), or rigid = true,
                                  # or youngs_modulus + poisson_ratio (Pa, 1)
     [initial]
-    velocity = 0.1               # m/s toward the wall, or one value per grain
-    gap = 0.0                    # m between neighbours (or a list of N - 1)
-    wall_gap = 0.0               # m between the wall and grain 1
-    # overlap = 1e-7             # precompression, m: only when asked for
+    velocity = 0.1               # m/s toward the wall, > 0; or one finite value per
+                                 # grain (0 at rest, < 0 moving away; not all 0)
+    gap = 0.0                    # m between neighbours, >= 0 (or a list of N - 1)
+    wall_gap = 0.0               # m between the wall and grain 1, >= 0
+    # overlap = 1e-7             # precompression between neighbours, m, >= 0 (or a
+                                 # list of N - 1); instead of gap; only when asked for
+    # wall_overlap = 0.0         # m, >= 0, between the wall and grain 1; not with wall_gap
     [forces]
-    gravity = 0.0                # m/s^2 toward the wall
+    gravity = 0.0                # m/s^2 toward the wall, >= 0 (> 0 needs [time] end)
     [time]
-    end = 1.0e-3                 # s; default: the end of the collision
+    end = 1.0e-3                 # s, > 0; default: the end of the collision
     [reference]
-    rtol = 1e-12
-    [output]
-    samples = 2000               # or interval = 1e-7, or times = [...]
-    event_states = false
+    rtol = 1e-12                 # 1e-13 .. 1e-3
+    # atol_overlap = 1e-18       # m, > 0; default rtol x the overlap scale
+    # atol_velocity = 1e-13      # m/s, > 0; default rtol x the largest initial speed
+    # method = "Adams"           # "Adams" or "BDF"
+    # max_events = 10000000      # integer >= 1: the run stops with an error beyond it
+    # backend = "auto"           # "auto", "sksundae" or "direct"
+    # nonlinear_solver = "auto"  # "auto", "fixedpoint" (not with "sksundae") or "newton"
+    # max_order = 8              # integer, 1 .. 12 for Adams, 1 .. 5 for BDF
+    [output]                     # one of samples, interval, times (default 1000 samples)
+    samples = 2000               # integer >= 2, evenly spaced over the run
+    # interval = 1e-7            # s, > 0, from t = 0
+    # times = [0.0, 1e-5]        # s, >= 0, strictly increasing, not past [time] end
+    event_states = false         # true: also store the full state at every event
 
 Unknown keys and wrong types are rejected with the list of known keys.
+
+Besides each key's own rule, the case as a whole must make sense (see
+:mod:`hertzode.params`, "Limits"): no contact compressed by a grain radius or more,
+initially (``overlap`` < R_i + R_(i+1), ``wall_overlap`` < R_1) or by the collision
+(the Hertz compression scale (5 m v0^2 / (4 k))^(2/5) < R), nor by the chain's weight
+under ``gravity``; a :class:`~hertzode.params.HertzValidityWarning` above a tenth of a
+radius; stiffnesses and the compression, time and force scales within 1e-100 .. 1e100
+(SI); ``end``, ``times`` and the time to close a gap within 1e12 collision times T,
+``interval`` at least 1e-6 T and not past ``end``; samples x grains <= 1e9;
+``atol_overlap`` and ``atol_velocity`` <= 1e-3 of the overlap scale and of the largest
+initial speed.
 """
 
 from __future__ import annotations
