@@ -278,13 +278,13 @@ def test_load_case_not_utf8_is_a_case_error(tmp_path):
         ),
         (dict(wall="[wall]\nrigid = false\n"), r"\[wall\] must give the wall one way"),
         (dict(wall=""), r"\[wall\] must give the wall one way"),
-        (dict(wall="[wall]\nyoungs_modulus = 1e9\n"), r"missing \['poisson_ratio'\]"),
+        (dict(wall="[wall]\nyoungs_modulus = 1e9\n"), r"missing `poisson_ratio`"),
         (dict(grains="[grains]\ncount = 3\n"), r"`count` and `diameter`"),
         (
             dict(grains="[grains]\ncount = 3\ndiameter = 5e-3\n"),
-            r"missing \['youngs_modulus', 'poisson_ratio', 'density'\]",
+            r"missing `youngs_modulus`, `poisson_ratio` and `density`",
         ),
-        (dict(grains=GRAINS + "density = 7.9e3\n"), r"`material` or \['density'\], not both"),
+        (dict(grains=GRAINS + "density = 7.9e3\n"), r"`material` or `density`, not both"),
         (dict(grains=GRAINS.replace("count = 3", "count = 0")), r"`count`.*>= 1, got 0"),
         (dict(grains=GRAINS.replace('"steel"', '"unobtainium"')), r"`material`.*'unobtainium'"),
         (dict(grains=""), r"no \[grains\] section"),
@@ -420,6 +420,26 @@ def test_wall_moduli():
     assert s.stiffness[0] == pytest.approx(k0, rel=1e-14)
 
 
+def test_wall_moduli_record_no_made_up_density():
+    # A wall needs no density; its record used to say density = 1.0, which nobody wrote.
+    import json
+
+    from hertzode.cases import case_from_json, case_to_json
+
+    case, _ = system_of(wall="[wall]\nyoungs_modulus = 7e10\npoisson_ratio = 0.33\n")
+    assert case.wall.material.density is None
+    text = case_to_json(case)
+    assert json.loads(text)["wall"]["material"]["density"] is None
+    assert case_to_json(case_from_json(text)) == text
+
+
+def test_grains_of_a_material_without_density_are_rejected():
+    from hertzode.params import Grain, Material
+
+    with pytest.raises(ValueError, match=r"need a `density`.*got none"):
+        Grain.sphere(5e-3, Material(None, 7e10, 0.33))
+
+
 def test_steel_wall_material():
     _, s = system_of(wall='[wall]\nmaterial = "steel"\n')
     assert s.stiffness[0] == pytest.approx(math.sqrt(2.0) * KG_STEEL, rel=1e-14)
@@ -500,3 +520,101 @@ def test_output_section_maps_to_case(output, expected):
     if case.output.times is not None:
         assert isinstance(case.output.times, tuple)
         assert all(isinstance(t, float) for t in case.output.times)
+
+
+# ---------------------------------------------------------------------------
+# Messages name the key the user wrote, with the value written, and which impurity or
+# grain it belongs to.
+
+
+@pytest.mark.parametrize(
+    ("extra", "blocks", "message"),
+    [
+        (
+            "[[impurity]]\nposition = 2\ndiameter = -1.0\n",
+            {},
+            "`diameter` of the impurity at position 2 must be finite and > 0, got -1.0",
+        ),
+        (
+            "[[impurity]]\nposition = 2\ndiameter = 1e-300\n",
+            {},
+            "`diameter` = 1e-300 m of the impurity at position 2 gives it a mass of 0.0 kg",
+        ),
+        (
+            "[[impurity]]\nposition = 3\nmass_ratio = 1e-322\n",
+            {},
+            "`mass_ratio` = 1e-322 of the impurity at position 3 gives a mass of 0.0 kg",
+        ),
+        (
+            "[[impurity]]\nposition = 2\n",
+            {},
+            "[[impurity]] number 1 (position 2) changes nothing: give at least one of "
+            "`mass_ratio`, `mass`, `diameter`, `youngs_modulus` and `poisson_ratio`",
+        ),
+        (
+            "",
+            {"grains": GRAINS.replace("diameter = 5.0e-3", "diameter = 1e-300")},
+            "`diameter` = 1e-300 m with `density` = 7900.0 kg/m^3 gives a grain mass",
+        ),
+        (
+            "",
+            {"grains": GRAINS.replace("count = 3", "count = 100000000000")},
+            "`count` in [grains] must be <= 1000000 (memory; see hertzode.params.MAX_GRAINS), "
+            "got 100000000000",
+        ),
+    ],
+    ids=[
+        "impurity-diameter-negative",
+        "impurity-diameter-tiny",
+        "impurity-mass-ratio-tiny",
+        "impurity-changes-nothing",
+        "grain-diameter-tiny",
+        "count-huge",
+    ],
+)
+def test_messages_name_the_key_written(extra, blocks, message):
+    with pytest.raises(CaseError) as info:
+        case_from_text(text(extra, **blocks))
+    assert message in str(info.value)
+    assert "`radius`" not in str(info.value) and "`mass` must" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("radius", -1.0, "`radius` of grain 3 must be finite and > 0, got -1.0"),
+        ("mass", 0.0, "`mass` of grain 3 must be finite and > 0, got 0.0"),
+        ("poisson_ratio", 0.5, "`poisson_ratio` of grain 3 must lie in (-1, 0.5), got 0.5"),
+        ("colour", 1, "grain 3 must give exactly `mass`, `radius`, `youngs_modulus` and"),
+    ],
+    ids=["radius", "mass", "poisson-ratio", "unknown-key"],
+)
+def test_case_record_names_the_grain(field, value, message):
+    import json
+
+    from hertzode.cases import case_from_json, case_to_json
+
+    record = json.loads(case_to_json(case_from_text(text())))
+    record["chain"]["grains"][2][field] = value
+    with pytest.raises(CaseError) as info:
+        case_from_json(json.dumps(record))
+    assert message in str(info.value)
+
+
+def test_case_record_missing_key_is_named():
+    from hertzode.cases import case_from_json
+
+    with pytest.raises(CaseError, match=r"not a hertzode case record: it has no key 'wall'"):
+        case_from_json("{}")
+
+
+def test_module_docstring_lists_every_key():
+    # The reviewer found wall_overlap, atol_overlap, atol_velocity, method, max_events,
+    # backend, nonlinear_solver and max_order missing from it.
+    import hertzode.cases as cases
+
+    for section, keys in cases._SCHEMA.items():
+        for key in keys:
+            assert re.search(rf"\b{key}\b", cases.__doc__), (section, key)
+        if section:
+            assert f"[{section}]" in cases.__doc__ or f"[[{section}]]" in cases.__doc__

@@ -213,3 +213,216 @@ def test_subprocess_exit_codes(small_case, tmp_path):
     assert again.returncode == 2
     assert "exists" in again.stderr and "--overwrite" in again.stderr
     assert "Traceback" not in again.stderr
+
+
+# ---------------------------------------------------------------------------
+# Hostile and impossible case files (the review's /tmp/ux5/bad): exit 2 before any
+# solve, the message on stderr naming the field, the value written and the rule.
+
+BASE = """title = "t"
+[grains]
+count = 5
+diameter = 5.0e-3
+material = "steel"
+[wall]
+material = "steel"
+[initial]
+velocity = 0.1
+[output]
+samples = 50
+"""
+
+# (id, old text, new text, what stderr must contain)
+HOSTILE = [
+    (
+        "overlap-huge",
+        "velocity = 0.1",
+        "velocity = 0.1\noverlap = 1e-2",
+        "`overlap` between grains 1 and 2 must be < R_1 + R_2 = 0.005 m (their centres would "
+        "meet or cross), got 0.01",
+    ),
+    (
+        "wall-overlap-huge",
+        "velocity = 0.1",
+        "velocity = 0.1\nwall_overlap = 3e-3",
+        "`wall_overlap` must be < the radius of grain 1, 0.0025 m",
+    ),
+    ("vel-huge", "velocity = 0.1", "velocity = 1e300", "`velocity` = 1e+300 m/s"),
+    ("vel-tiny", "velocity = 0.1", "velocity = 1e-300", "`velocity` = 1e-300 m/s"),
+    (
+        "E-tiny",
+        'material = "steel"\n[wall]',
+        "density = 7900\nyoungs_modulus = 1e-300\npoisson_ratio = 0.3\n[wall]",
+        "`youngs_modulus` 1e-300 Pa",
+    ),
+    ("count-huge", "count = 5", "count = 100000000000", "`count` in [grains] must be <= 1000000"),
+    (
+        "samples-huge",
+        "samples = 50",
+        "samples = 1000000000000",
+        "`samples` must be <= 200000000 for 5 grains",
+    ),
+    (
+        "k0-huge",
+        '[wall]\nmaterial = "steel"',
+        "[wall]\nstiffness = 1e300",
+        "`stiffness` of the wall must lie in [1e-100, 1e+100] N/m^1.5",
+    ),
+    (
+        "k0-tiny",
+        '[wall]\nmaterial = "steel"',
+        "[wall]\nstiffness = 1e-300",
+        "`stiffness` of the wall must lie in [1e-100, 1e+100] N/m^1.5",
+    ),
+    ("end-huge", "[output]", "[time]\nend = 1e300\n[output]", "`end` must be <= 1e+12"),
+    (
+        "gravity-huge",
+        "[output]",
+        "[forces]\ngravity = 1e300\n[time]\nend = 1e-4\n[output]",
+        "`gravity` = 1e+300 m/s^2 is too strong",
+    ),
+    (
+        "interval-tiny",
+        "samples = 50",
+        "interval = 1e-300",
+        "`interval` must be >= 1e-06 collision times",
+    ),
+    (
+        "atol-huge",
+        "[output]",
+        "[reference]\natol_overlap = 1e300\n[output]",
+        "`atol_overlap` must be <= 0.001 of the overlap scale",
+    ),
+    (
+        "impurity-diameter-negative",
+        "[wall]",
+        "[[impurity]]\nposition = 2\ndiameter = -1.0\n[wall]",
+        "`diameter` of the impurity at position 2 must be finite and > 0, got -1.0",
+    ),
+    (
+        "impurity-diameter-tiny",
+        "[wall]",
+        "[[impurity]]\nposition = 2\ndiameter = 1e-300\n[wall]",
+        "`diameter` = 1e-300 m of the impurity at position 2",
+    ),
+    (
+        "impurity-nothing",
+        "[wall]",
+        "[[impurity]]\nposition = 2\n[wall]",
+        "changes nothing: give at least one of `mass_ratio`, `mass`, `diameter`",
+    ),
+    (
+        "diameter-tiny",
+        "diameter = 5.0e-3",
+        "diameter = 1e-300",
+        "`diameter` = 1e-300 m with `density` = 7900.0 kg/m^3",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"), [h[1:] for h in HOSTILE], ids=[h[0] for h in HOSTILE]
+)
+def test_hostile_case_exits_2_naming_the_field(tmp_path, capsys, old, new, message):
+    assert old in BASE
+    case = tmp_path / "bad.toml"
+    case.write_text(BASE.replace(old, new), encoding="utf-8")
+    out = tmp_path / "x.nc"
+    assert main(["run", "-q", str(case), "-o", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.startswith("hertzode: error: ")
+    assert message in captured.err, captured.err
+    assert "np.float64" not in captured.err and "['" not in captured.err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["run", "{case}", "-o", "{out}", "--method", "verlet", "--dt", "1e-5"],
+            "--dt 1e-05: `dt` must be < T/10 = 9.56e-07 s, where T = 9.56e-06 s",
+        ),
+        (
+            ["run", "{case}", "-o", "{out}", "--method", "verlet", "--dt", "1.0"],
+            "--dt 1.0: `dt` must be < T/10 = 9.56e-07 s",
+        ),
+        (
+            ["compare", "{case}", "--dt", "1e-5", "--dt", "2e-5"],
+            "--dt 1e-05: `dt` must be < T/10 = 9.56e-07 s",
+        ),
+        (
+            ["compare", "{case}", "--dt", "1e-8"],
+            "`--dt` must be given at least twice (a convergence study needs two or more "
+            "steps), got it once: --dt 1e-08",
+        ),
+        (
+            ["compare", "{case}", "--dt", "1e-8", "--dt", "1e-8"],
+            "`--dt` must be given distinct steps, got --dt 1e-08 --dt 1e-08",
+        ),
+    ],
+    ids=["run-dt-1e-5", "run-dt-1", "compare-dt-too-large", "compare-one-dt", "compare-same-dt"],
+)
+def test_verlet_step_checked_before_any_solve(tmp_path, capsys, argv, message):
+    # These gave a RuntimeError traceback, for compare after solving the reference.
+    case = tmp_path / "base.toml"
+    case.write_text(BASE, encoding="utf-8")
+    out = tmp_path / "x.nc"
+    assert main([a.format(case=case, out=out) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hertzode: error: ")
+    assert message in err, err
+    assert "dts" not in err
+    assert not out.exists()
+
+
+def test_hertz_validity_warning_is_one_line_on_stderr(tmp_path, capsys):
+    case = tmp_path / "squeezed.toml"
+    case.write_text(
+        BASE.replace("count = 5", "count = 2").replace(
+            "velocity = 0.1", "velocity = 0.1\nwall_overlap = 1e-3"
+        ),
+        encoding="utf-8",
+    )
+    assert main(["run", "-q", str(case), "-o", str(tmp_path / "x.nc")]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith(
+        "hertzode: warning: `wall_overlap` = 0.001 m is 0.4 of the radius of grain 1"
+    ), err
+    assert "Hertz theory assumes overlaps of a small fraction of the radii" in err
+    assert "HertzValidityWarning" not in err and "warnings.warn" not in err
+    assert err.count("hertzode: warning:") == 1
+
+
+def test_sweep_output_that_is_a_file_names_the_option(tmp_path, capsys):
+    sweep_file = Path(__file__).resolve().parents[1] / "cases" / "sweeps" / "first-maximum.toml"
+    out = tmp_path / "file"
+    out.write_bytes(b"x")
+    assert main(["sweep", str(sweep_file), "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert f"the output folder {out} (--output) exists and is not a folder" in err, err
+    assert "output_dir" not in err
+    assert out.read_bytes() == b"x"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "extra", "message"),
+    [
+        ("velocity = 0.1", "velocity = 1e300", [], "`velocity` = 1e+300 m/s"),
+        ("velocity = 0.1", "velocity = 1e-300", [], "`velocity` = 1e-300 m/s"),
+        ("samples = 50", "samples = 1000000000000", [], "`samples` must be <= 200000000"),
+        ("samples = 50", "samples = 50", ["--method", "verlet", "--dt", "1e-5"], "--dt 1e-05"),
+    ],
+    ids=["velocity-huge", "velocity-tiny", "samples-huge", "verlet-dt"],
+)
+def test_subprocess_hostile_input_exits_2_without_traceback(tmp_path, old, new, extra, message):
+    case = tmp_path / "bad.toml"
+    case.write_text(BASE.replace(old, new), encoding="utf-8")
+    result = _cli("run", "-q", str(case), "-o", str(tmp_path / "x.nc"), *extra)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.startswith("hertzode: error: ")
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr and "[ERROR]" not in result.stderr
+    assert result.stdout == ""
+    assert not (tmp_path / "x.nc").exists()

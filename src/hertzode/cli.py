@@ -275,6 +275,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise _BadInput("--dt applies to --method verlet only")
     if dt is not None and not (np.isfinite(dt) and dt > 0):
         raise _BadInput(f"`dt` must be finite and > 0, got {dt!r}")
+    if method == "verlet":
+        _check_verlet_steps(case, [dt], given=dt is not None)
     if estimate and method != "reference":
         raise _BadInput("--error-estimate applies to --method reference only")
     progress = Progress(enabled=False if args.quiet else None)
@@ -312,6 +314,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
         print(f"written          {out}")
     return 0
+
+
+def _check_verlet_steps(case, dts, *, given: bool = True) -> None:
+    """Every Verlet step against the case's collision time scale, before any solve."""
+    from .model import build_system
+    from .verlet import DEFAULT_DT, check_dt
+
+    system = build_system(case)
+    for dt in dts:
+        try:
+            check_dt(DEFAULT_DT if dt is None else dt, system)
+        except ValueError as err:
+            where = f"--dt {dt!r}" if given else f"the default --dt ({DEFAULT_DT!r} s)"
+            raise _BadInput(f"{where}: {err}") from err
 
 
 def _run_error_estimate(case, out, overwrite: bool):
@@ -386,10 +402,21 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .verify import check_reference, compare, convergence
 
     if (args.dt is None) == (args.against is None):
-        raise _BadInput("give either --dt (one or more) or --against RESULT.nc")
+        raise _BadInput("give either --dt (two or more) or --against RESULT.nc")
+    if args.dt is not None and len(args.dt) < 2:
+        raise _BadInput(
+            "`--dt` must be given at least twice (a convergence study needs two or more "
+            f"steps), got it once: --dt {args.dt[0]:g}"
+        )
+    if args.dt is not None and len(set(args.dt)) != len(args.dt):
+        raise _BadInput(
+            "`--dt` must be given distinct steps, got " + " ".join(f"--dt {dt:g}" for dt in args.dt)
+        )
     if args.output and Path(args.output).exists() and not args.overwrite:
         raise _BadInput(f"{args.output} exists; pass --overwrite to replace it")
     case = load_case(args.case)
+    if args.dt is not None:
+        _check_verlet_steps(case, args.dt)
     try:
         ref = open_archive(args.reference) if args.reference else None
         if ref is not None:
@@ -627,11 +654,32 @@ def _cmd_lammps(args: argparse.Namespace) -> int:
     return 0
 
 
+def _show_case_warnings() -> None:
+    """Print warnings about the case (HertzValidityWarning) as one line each on stderr,
+    ``hertzode: warning: ...``, once, whatever filter is in force: they are messages to
+    the user, not source locations.  Other warnings keep Python's display."""
+    import warnings
+
+    from .params import HertzValidityWarning
+
+    show_other = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, HertzValidityWarning):
+            print(f"hertzode: warning: {message}", file=sys.stderr)
+        else:
+            show_other(message, category, filename, lineno, file, line)
+
+    warnings.simplefilter("default", HertzValidityWarning)
+    warnings.showwarning = show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hertzode`` console script."""
     from .archive import ArchiveError
     from .cases import CaseError
     from .reference import ReferenceSolverError
+    from .verlet import VerletError
 
     parser = _parser()
     args = parser.parse_args(argv)
@@ -639,6 +687,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     np.seterr(all="ignore")
+    _show_case_warnings()
     try:
         return {
             "run": _cmd_run,
@@ -652,7 +701,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CaseError, ArchiveError, _BadInput) as err:
         print(f"hertzode: error: {err}", file=sys.stderr)
         return 2
-    except ReferenceSolverError as err:
+    except (ReferenceSolverError, VerletError) as err:
         print(f"hertzode: the run failed: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

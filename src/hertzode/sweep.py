@@ -870,7 +870,7 @@ def sweep(
     points = spec.points()
     out = Path(output_dir)
     if out.exists() and not out.is_dir():
-        raise SweepError(f"`output_dir` {out} exists and is not a folder")
+        raise SweepError(f"the output folder {out} (--output) exists and is not a folder")
     if not overwrite:
         _check_same_sweep(spec, out / "summary.nc")
     points_dir = out / "points"
