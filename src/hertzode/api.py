@@ -10,7 +10,7 @@ from pathlib import Path
 
 import xarray as xr
 
-from .archive import ArchiveWriter, write_archive
+from .archive import ArchiveWriter, check_output, write_archive
 from .model import build_system
 from .params import Case
 from .reference import RunInterrupted, solve_reference
@@ -48,6 +48,7 @@ def run_to_archive(
 ) -> xr.Dataset:
     """Solve ``case`` and write it to ``path``; reference samples stream to the file.
 
+    ``path`` is checked before the run starts (:func:`hertzode.archive.check_output`).
     With the reference integrator the samples are appended to the file while the run
     goes on, so memory does not grow with the number of samples.  An interruption
     (KeyboardInterrupt: SIGINT, or SIGTERM as the CLI maps it) still leaves a valid file
@@ -61,6 +62,7 @@ def run_to_archive(
         final state.
     """
     if method != "reference":
+        check_output(path, overwrite=overwrite)
         ds = solve(case, method=method, dt=dt, progress=progress)
         write_archive(ds, path, overwrite=overwrite)
         return ds

@@ -25,11 +25,12 @@ import datetime as _dt
 import hashlib
 import os
 import platform
+import secrets
 import signal
+import stat
 import subprocess
-import tempfile
 import threading
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -42,13 +43,18 @@ from .trajectory import check_layout
 
 __all__ = [
     "ArchiveError",
+    "ArchiveWriteError",
     "ArchiveWriter",
+    "check_output",
+    "check_output_folder",
     "checksum",
     "global_attributes",
     "open_archive",
     "read_checksums",
     "to_archive_dataset",
     "write_archive",
+    "write_atomic",
+    "write_netcdf",
 ]
 
 REFERENCES = (
@@ -62,7 +68,268 @@ _TIME_CHUNK = 1024
 
 
 class ArchiveError(OSError):
-    """An archive that cannot be written or read."""
+    """An archive that cannot be written or read, or an output that must not be written."""
+
+
+class ArchiveWriteError(ArchiveError):
+    """Writing failed part-way (disk full, I/O error): nothing was left under the name.
+
+    An existing file under the name is unchanged; the message says so.
+    """
+
+
+# ------------------------------------------------------------------ safe outputs
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _label(path: Path, option: str) -> str:
+    return f"{option} {path}" if option else str(path)
+
+
+def _kind(mode: int) -> str:
+    for test, name in _KINDS:
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _probe(path: Path, what: str) -> None:
+    """Create and remove a temporary file for ``path``: raises if its folder is not writable."""
+    try:
+        tmp = _new_temp(path)
+    except OSError as err:
+        raise ArchiveError(
+            f"{what}: folder {path.parent} is not writable ({err.strerror or err})"
+        ) from None
+    tmp.unlink(missing_ok=True)
+
+
+def check_output(
+    path: str | Path,
+    *,
+    overwrite: bool = False,
+    option: str = "",
+    inputs: Iterable[str | Path | None] = (),
+    probe: bool = True,
+) -> Path:
+    """Check that a result file may be written to ``path``; call it before computing.
+
+    The rules: an existing ``path`` must be a regular file (not a folder, a device, a
+    FIFO or a socket) and not a symbolic link (hertzode neither replaces a link nor
+    writes through it: give the link's target, or a new name), must not be one of
+    ``inputs``, and is replaced only with ``overwrite``.  Its folder must exist, be a
+    folder and be writable (``probe``: a temporary file is created there and removed).
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    overwrite : bool
+        An existing regular file may be replaced.
+    option : str
+        How the caller names the output (e.g. ``"--output"``), put before the path in
+        messages.
+    inputs : iterable of str or Path
+        Files the run reads (``None`` entries are skipped); ``path`` must be none of them.
+    probe : bool
+        Check the folder is writable by creating a file in it.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ArchiveError
+        Naming ``option``, the path and the rule broken.
+    """
+    path = Path(path)
+    what = _label(path, option)
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        st = None
+    except OSError as err:  # e.g. a component of the path is a file
+        if not path.parent.is_dir():
+            st = None  # reported below, with the folder
+        else:
+            raise ArchiveError(f"{what}: cannot be used: {err.strerror or err}") from None
+    if st is not None:
+        if stat.S_ISLNK(st.st_mode):
+            raise ArchiveError(
+                f"{what} is a symbolic link (to {os.readlink(path)}); hertzode neither "
+                "replaces a link nor writes through it: give its target or a new name"
+            )
+        if not stat.S_ISREG(st.st_mode):
+            raise ArchiveError(
+                f"{what} exists and is {_kind(st.st_mode)}; an output must be a new name "
+                "or a regular file"
+            )
+        for other in inputs:
+            if other is not None and Path(other).exists() and os.path.samefile(path, other):
+                raise ArchiveError(
+                    f"{what} is an input of this run ({other}); write the output to another file"
+                )
+        if not overwrite:
+            raise ArchiveError(f"{what} exists; pass --overwrite to replace it")
+    folder = path.parent
+    if not folder.exists():
+        raise ArchiveError(f"cannot write {what}: folder {folder} does not exist")
+    if not folder.is_dir():
+        raise ArchiveError(f"cannot write {what}: {folder} is not a folder")
+    if probe:
+        _probe(path, f"cannot write {what}")
+    return path
+
+
+def check_output_folder(path: str | Path, *, option: str = "") -> Path:
+    """Check that files may be written into the folder ``path`` (created if missing).
+
+    An existing ``path`` (a link to a folder is followed) must be a writable folder;
+    otherwise its parent must be an existing, writable folder.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder.
+    option : str
+        How the caller names it (e.g. ``"--output"``), put before the path in messages.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ArchiveError
+        Naming ``option``, the path and the rule broken.
+    """
+    path = Path(path)
+    what = _label(path, option)
+    if path.exists():
+        if not path.is_dir():
+            raise ArchiveError(f"{what} exists and is not a folder; give a folder")
+        _probe(path / ".hertzode-probe", f"cannot write into {what}")
+        return path
+    if path.is_symlink():
+        raise ArchiveError(f"{what} is a broken symbolic link (to {os.readlink(path)})")
+    parent = path.parent
+    if not parent.exists():
+        raise ArchiveError(f"cannot create {what}: folder {parent} does not exist")
+    if not parent.is_dir():
+        raise ArchiveError(f"cannot create {what}: {parent} is not a folder")
+    _probe(parent / ".hertzode-probe", f"cannot create {what}")
+    return path
+
+
+def _new_temp(path: Path) -> Path:
+    """Create an empty temporary file ``.NAME.XXXXXXXX.part`` for ``path`` in its folder.
+
+    Its mode is 0o666 & ~umask, as for any new file (``tempfile.mkstemp`` makes 0o600).
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(100):
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.part")
+        try:
+            fd = os.open(tmp, flags, 0o666)  # the umask applies, as for any new file
+        except FileExistsError:  # pragma: no cover - 2**32 names
+            continue
+        os.close(fd)
+        return tmp
+    raise FileExistsError(f"no free temporary name for {path}")  # pragma: no cover
+
+
+def _write_failed(path: Path, existed: bool, err: BaseException) -> ArchiveWriteError:
+    kept = "the previous file is unchanged" if existed else "nothing was written"
+    reason = getattr(err, "strerror", None) or str(err) or type(err).__name__
+    if isinstance(err, RuntimeError):  # netCDF4's message for HDF5 failures
+        reason += " (disk full or an I/O error?)"
+    return ArchiveWriteError(f"cannot write {path}: {reason}; {kept}")
+
+
+def _commit(tmp: Path, path: Path, *, overwrite: bool, existed: bool) -> None:
+    """Rename the complete ``tmp`` to ``path``, checking ``path`` again first.
+
+    The run may have lasted hours since :func:`check_output`: something that must not
+    be replaced may have appeared under the name.
+    """
+    try:
+        check_output(path, overwrite=overwrite, probe=False)
+    except ArchiveError as err:
+        raise ArchiveWriteError(f"{err}; the result was not written") from None
+    try:
+        os.replace(tmp, path)
+    except OSError as err:
+        raise _write_failed(path, existed, err) from None
+
+
+def write_atomic(
+    path: str | Path, write: Callable[[Path], object], *, overwrite: bool = False
+) -> Path:
+    """Write a file atomically: ``write(tmp)`` fills a temporary file, renamed to ``path``.
+
+    The temporary file is in the folder of ``path`` and has the mode
+    ``0o666 & ~umask``.  On any exception, KeyboardInterrupt included, it is removed and
+    an existing ``path`` is left as it was.
+
+    Parameters
+    ----------
+    path : str or Path
+        Final name (checked with :func:`check_output`).
+    write : callable
+        Takes the temporary file's path and writes the whole content to it.
+    overwrite : bool
+        Replace an existing regular file.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ArchiveError
+        ``path`` may not be written (:func:`check_output`).
+    ArchiveWriteError
+        The writing failed: an OSError, or the RuntimeError netCDF4 raises for an HDF5
+        failure such as a full disk.
+    """
+    path = check_output(path, overwrite=overwrite, probe=False)
+    existed = path.exists()
+    try:
+        tmp = _new_temp(path)
+    except OSError as err:
+        raise _write_failed(path, existed, err) from None
+    try:
+        try:
+            write(tmp)
+        except ArchiveError:
+            raise
+        except (OSError, RuntimeError) as err:
+            raise _write_failed(path, existed, err) from None
+        _commit(tmp, path, overwrite=overwrite, existed=existed)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_netcdf(ds: xr.Dataset, path: str | Path, *, overwrite: bool = False) -> Path:
+    """Write a Dataset that is not a run (a report, a table, a summary) as netCDF4.
+
+    Atomic, as :func:`write_atomic`; the attributes are written as they are (give them
+    :func:`global_attributes` first for the provenance).
+    """
+    return write_atomic(
+        path,
+        lambda tmp: ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4"),
+        overwrite=overwrite,
+    )
 
 
 # ------------------------------------------------------------------ provenance
@@ -199,28 +466,25 @@ class ArchiveWriter:
     Parameters
     ----------
     path : str or Path
-        Final file name.
+        Final file name, checked at once with :func:`check_output`.
     overwrite : bool
         Replace an existing file (only at :meth:`finish`); without it an existing file
         is an error at once.
     """
 
     def __init__(self, path: str | Path, *, overwrite: bool = False) -> None:
-        self.path = Path(path)
-        if self.path.exists() and not overwrite:
-            raise ArchiveError(
-                f"{self.path} exists; pass overwrite=True (--overwrite) to replace it"
-            )
-        folder = self.path.parent
-        if not folder.is_dir():
-            raise ArchiveError(f"cannot write {self.path}: folder {folder} does not exist")
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=folder)
-        os.close(fd)
-        self.tmp = Path(tmp)
+        self.path = check_output(path, overwrite=overwrite, probe=False)
+        self.overwrite = overwrite
+        try:
+            self.tmp = _new_temp(self.path)
+        except OSError as err:
+            raise _write_failed(self.path, self.path.exists(), err) from None
         try:
             self.nc = netCDF4.Dataset(self.tmp, "w", format="NETCDF4")
-        except BaseException:
+        except BaseException as err:
             self.tmp.unlink(missing_ok=True)
+            if isinstance(err, OSError | RuntimeError):
+                raise _write_failed(self.path, self.path.exists(), err) from None
             raise
         self._hashes: dict[str, hashlib._Hash] = {}
         self._rows = 0
@@ -319,7 +583,10 @@ class ArchiveWriter:
             a = np.ascontiguousarray(variables[name], dtype=np.float64)
             if a.shape[0] != n:
                 raise ValueError(f"`{name}` has {a.shape[0]} rows, `time` has {n}")
-            self.nc.variables[name][lo:hi] = a
+            try:
+                self.nc.variables[name][lo:hi] = a
+            except (OSError, RuntimeError) as err:  # e.g. the disk is full
+                raise _write_failed(self.path, self.path.exists(), err) from None
             h.update(a.astype("<f8", copy=False).tobytes())
         self._rows = hi
 
@@ -328,10 +595,32 @@ class ArchiveWriter:
 
         Variables of ``ds`` that were defined as appendable are skipped (their rows
         came through :meth:`append`); every other variable and coordinate is written.
+
+        Returns
+        -------
+        Path
+
+        Raises
+        ------
+        ArchiveWriteError
+            Writing failed (the temporary file is removed by the context manager).
         """
         attrs = dict(ds.attrs)
         if complete is not None:
             attrs["complete"] = int(complete)
+        target, overwrite = self.path, self.overwrite
+        existed = os.path.lexists(target)
+        try:
+            self._write_rest(ds, attrs)
+        except (OSError, RuntimeError) as err:
+            if isinstance(err, ArchiveError):
+                raise
+            raise _write_failed(target, existed, err) from None
+        _commit(self.tmp, target, overwrite=overwrite, existed=existed)
+        self._done = True
+        return target
+
+    def _write_rest(self, ds: xr.Dataset, attrs: dict) -> None:
         for name, size in ds.sizes.items():
             if name != "time" or "time" not in self.nc.dimensions:
                 self._dim(str(name), None if name == "time" else int(size))
@@ -351,12 +640,6 @@ class ArchiveWriter:
         for key, value in global_attributes(attrs).items():
             self.nc.setncattr(key, _netcdf_attr(value))
         self.nc.close()
-        umask = os.umask(0)  # mkstemp makes 0600; an archive gets the usual 0666 & ~umask
-        os.umask(umask)
-        os.chmod(self.tmp, 0o666 & ~umask)
-        os.replace(self.tmp, self.path)
-        self._done = True
-        return self.path
 
 
 def write_archive(ds: xr.Dataset, path: str | Path, *, overwrite: bool = False) -> Path:
