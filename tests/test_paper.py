@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 import time
 
 import numpy as np
@@ -37,7 +39,7 @@ def test_quick_runs_in_time(quick_run):
     assert seconds < 30  # the CI budget (measured ~6 s on 2 cores)
     for name in ("first_maximum.nc", "light_impurity.nc", "heavy_impurity.nc", "tables.md"):
         assert (out / name).is_file(), name
-    assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporaries
+    assert not list(out.rglob(".*.part"))  # atomic writes leave no temporaries
     # figures of the study (matplotlib is in the test extra)
     for name in ("first_maximum", "light_impurity", "heavy_impurity"):
         png = out / "figures" / f"{name}.png"
@@ -88,3 +90,15 @@ def test_markdown_and_overwrite(quick_run):
     assert "### Light impurity" in text and "### Heavy impurity" in text
     # a second run into the same folder refuses without --overwrite (exit 2)
     assert main(["paper", "--output", str(out), "--quick", "--quiet"]) == 2
+
+
+def test_files_follow_the_umask(quick_run):
+    """Tables, markdown and figures get 0o666 & ~umask, like the run archives."""
+    _, out, _ = quick_run
+    umask = os.umask(0)
+    os.umask(umask)
+    files = [p for p in out.rglob("*") if p.is_file()]
+    assert len(files) >= 7
+    assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in files} == {
+        p.name: 0o666 & ~umask for p in files
+    }

@@ -344,6 +344,13 @@ def _target_version(lammps_version: str | None, lmp: str) -> LammpsVersion | Non
     return v
 
 
+def _write_text(path: Path, text: str) -> None:
+    """One file of the deck, atomically (:func:`hertzode.archive.write_atomic`)."""
+    from .archive import write_atomic
+
+    write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"), overwrite=True)
+
+
 def write_deck(
     case: Case,
     directory: str | Path,
@@ -458,7 +465,7 @@ def write_deck(
     data += ["", "Velocities", ""]
     for i in range(n):
         data.append(f"{i + 1} {float(system.velocity0[i])!r} 0.0 0.0 0.0 0.0 0.0")
-    (folder / DECK_FILES["data"]).write_text("\n".join(data) + "\n", encoding="utf-8")
+    _write_text(folder / DECK_FILES["data"], "\n".join(data) + "\n")
 
     model = "damping velocity tangential linear_nohistory 0 0"
     lines = [
@@ -516,7 +523,7 @@ def write_deck(
         f"write_dump all custom {DECK_FILES['final']} id x vx fx modify sort id format float %.17g",
         "",
     ]
-    (folder / DECK_FILES["input"]).write_text("\n".join(lines), encoding="utf-8")
+    _write_text(folder / DECK_FILES["input"], "\n".join(lines))
     meta = {
         "format": _META_FORMAT,
         "format_version": 1,
@@ -538,7 +545,7 @@ def write_deck(
             (folder / DECK_FILES["input"]).read_bytes() + (folder / DECK_FILES["data"]).read_bytes()
         ).hexdigest(),
     }
-    (folder / DECK_FILES["meta"]).write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")
+    _write_text(folder / DECK_FILES["meta"], json.dumps(meta, indent=1) + "\n")
     return Deck(folder, steps, every, dt, end_time, end_source, target, tuple(types))
 
 

@@ -28,8 +28,6 @@ sequential.  Measured on the 2-core development machine: the full study takes ab
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -462,20 +460,13 @@ def impurity_study(kind: str, grid: StudyGrid = FULL) -> xr.Dataset:
 
 
 # ------------------------------------------------------------------ output
-def _write_table(ds: xr.Dataset, path: Path, seconds: float) -> None:
-    """Atomic netCDF write (temporary file in the same folder, then rename)."""
-    from .archive import global_attributes
+def _write_table(ds: xr.Dataset, path: Path, seconds: float, overwrite: bool) -> None:
+    """Atomic netCDF write (:func:`hertzode.archive.write_netcdf`)."""
+    from .archive import global_attributes, write_netcdf
 
     out = ds.copy()
     out.attrs = global_attributes({**ds.attrs, "method": "paper", "solve_seconds": seconds})
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        out.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_netcdf(out, path, overwrite=overwrite)
 
 
 def _f(x: float, fmt: str = ".6g") -> str:
@@ -599,7 +590,7 @@ def run_paper(
         Output name -> path.  Each netCDF table records its computing time in the
         ``solve_seconds`` attribute (left out when SOURCE_DATE_EPOCH is set).
     """
-    from .archive import write_archive
+    from .archive import write_archive, write_atomic
 
     out = Path(output)
     if out.exists() and not out.is_dir():
@@ -619,12 +610,13 @@ def run_paper(
     t0 = time.perf_counter()
     first = first_maximum_study(grid, log=log)
     t1 = time.perf_counter()
-    _write_table(first, out / "first_maximum.nc", t1 - t0)
+    _write_table(first, out / "first_maximum.nc", t1 - t0, overwrite)
     tables = {"first": first}
     for kind in ("light", "heavy"):
         ts = time.perf_counter()
         tables[kind] = impurity_study(kind, grid)
-        _write_table(tables[kind], out / f"{kind}_impurity.nc", time.perf_counter() - ts)
+        seconds = time.perf_counter() - ts
+        _write_table(tables[kind], out / f"{kind}_impurity.nc", seconds, overwrite)
         if log:
             log(f"{kind} impurity study done")
     runs: dict[str, xr.Dataset] = {}
@@ -646,10 +638,7 @@ def run_paper(
     elapsed = time.perf_counter() - t0
     text += f"\nComputed in {elapsed:.1f} s ({'quick' if quick else 'full'} grid).\n"
     md = out / "tables.md"
-    fd, tmp = tempfile.mkstemp(prefix=".tables.md.", suffix=".tmp", dir=out)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, md)
+    write_atomic(md, lambda tmp: tmp.write_text(text, encoding="utf-8"), overwrite=overwrite)
     paths.update(
         {
             "first_maximum.nc": out / "first_maximum.nc",

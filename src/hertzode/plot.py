@@ -820,11 +820,20 @@ def save_figures(
         existing = [str(p) for p in paths.values() if p.exists()]
         if existing:
             raise ValueError(f"{existing} exist; pass --overwrite to replace them")
+    from .archive import check_output, write_atomic
+
+    if out.is_dir():  # no folder, device, FIFO or link under a figure's name
+        for p in paths.values():
+            check_output(p, overwrite=overwrite, probe=False)
     if not out.exists():
         if not out.parent.is_dir():
             raise ValueError(f"cannot create {out}: folder {out.parent} does not exist")
         out.mkdir()
     metadata = {"Software": "hertzode"} if fmt == "png" else {"Creator": "hertzode", "Date": None}
     for name, fig in figures.items():
-        fig.savefig(paths[name], format=fmt, dpi=dpi, metadata=metadata)
+        write_atomic(
+            paths[name],
+            lambda tmp, fig=fig: fig.savefig(tmp, format=fmt, dpi=dpi, metadata=metadata),
+            overwrite=overwrite,
+        )
     return paths

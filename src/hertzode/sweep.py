@@ -66,7 +66,6 @@ import math
 import os
 import re
 import sys
-import tempfile
 import time
 import tomllib
 from collections.abc import Iterator, Mapping, Sequence
@@ -1010,11 +1009,6 @@ def _summary(spec: SweepSpec, points: list[Point], results: dict[str, dict]) -> 
 
 
 def _write_atomic(ds: xr.Dataset, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from .archive import write_netcdf
+
+    write_netcdf(ds, path, overwrite=True)
