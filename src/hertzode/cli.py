@@ -1,7 +1,9 @@
 """Command-line interface: wiring only, no physics.
 
-Exit status: 0 on success, 2 on bad input (case file, options, existing output),
-1 when a run fails.  Messages go to stderr; summaries to stdout.
+Exit status: 0 on success, 2 on bad input (case file, options, an output that cannot or
+must not be written: all checked before computing), 1 when a run fails or a file cannot be
+written at the end (disk full; nothing is left half-written), 130 when interrupted.
+Messages go to stderr; summaries to stdout.
 """
 
 from __future__ import annotations
@@ -237,12 +239,18 @@ def _load(args: argparse.Namespace):
 
 def _cmd_run(args: argparse.Namespace) -> int:
     import signal
-    from pathlib import Path
 
     from .api import run_to_archive
+    from .archive import check_output
     from .progress import Progress
     from .reference import RunInterrupted
 
+    out = check_output(
+        args.output,
+        overwrite=args.overwrite,
+        option="--output",
+        inputs=(args.case, args.from_archive),
+    )
     case = _load(args)
     try:
         if args.rtol is not None:
@@ -253,11 +261,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
             case = case.replace(end_time=args.end)
     except ValueError as err:
         raise _BadInput(str(err)) from err
-    out = Path(args.output)
-    if out.exists() and not args.overwrite:
-        raise _BadInput(f"{out} exists; pass --overwrite to replace it")
-    if not out.parent.is_dir():
-        raise _BadInput(f"cannot write {out}: folder {out.parent} does not exist")
     method = getattr(args, "method", "reference")
     dt = getattr(args, "dt", None)
     estimate = getattr(args, "error_estimate", False)
@@ -319,28 +322,11 @@ def _run_error_estimate(case, out, overwrite: bool):
 
 def _write_report(report, path, overwrite: bool) -> None:
     """Write a comparison report as netCDF, atomically (temporary file, then rename)."""
-    import os
-    import tempfile
-    from pathlib import Path
+    from .archive import global_attributes, write_netcdf
 
-    from .archive import global_attributes
-
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise _BadInput(f"{path} exists; pass --overwrite to replace it")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise _BadInput(f"cannot write {path}: folder {folder} does not exist")
     out = report.copy()
     out.attrs = global_attributes({**report.attrs, "method": "compare"})
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        out.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_netcdf(out, path, overwrite=overwrite)
 
 
 def _report_table(report) -> str:
@@ -368,17 +354,20 @@ def _report_table(report) -> str:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from .archive import open_archive
+    from .archive import check_output, open_archive
     from .cases import load_case
     from .reference import solve_reference
     from .verify import compare, convergence
 
     if (args.dt is None) == (args.against is None):
         raise _BadInput("give either --dt (one or more) or --against RESULT.nc")
-    if args.output and Path(args.output).exists() and not args.overwrite:
-        raise _BadInput(f"{args.output} exists; pass --overwrite to replace it")
+    if args.output:
+        check_output(
+            args.output,
+            overwrite=args.overwrite,
+            option="--output",
+            inputs=(args.case, args.against, args.reference),
+        )
     case = load_case(args.case)
     try:
         ref = open_archive(args.reference) if args.reference else None
@@ -411,8 +400,10 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_paper(args: argparse.Namespace) -> int:
     import time
 
+    from .archive import check_output_folder
     from .paper import run_paper
 
+    check_output_folder(args.output, option="--output")
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr))
     start = time.perf_counter()
     try:
@@ -430,9 +421,12 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     import xarray as xr
 
+    from .archive import check_output_folder
+
     path = Path(args.file)
     if not path.is_file():
         raise _BadInput(f"no such file: {path}")
+    check_output_folder(args.output, option="--output")
     grains = None
     if args.grains is not None:
         try:
@@ -469,6 +463,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import signal
     import time
 
+    from .archive import check_output_folder
+
     try:
         from .sweep import FAILED, sweep
     except ImportError as err:  # pragma: no cover - dask is an optional extra
@@ -477,6 +473,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     def on_term(signum, frame):
         raise KeyboardInterrupt
 
+    check_output_folder(args.output, option="--output")
     start = time.perf_counter()
     previous = signal.signal(signal.SIGTERM, on_term)
     try:
@@ -569,13 +566,15 @@ def _add_lammps_parser(sub) -> None:
 def _cmd_lammps(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from .archive import check_output, check_output_folder
     from .cases import load_case
-    from .lammps import LammpsError, LammpsExportError, read_run, write_deck
+    from .lammps import DECK_FILES, LammpsError, LammpsExportError, read_run, write_deck
 
     if args.lammps_command is None:
         raise _BadInput("give a lammps command: export or import (hertzode lammps -h)")
     try:
         if args.lammps_command == "export":
+            check_output_folder(args.output, option="--output")
             case = load_case(args.case)
             deck = write_deck(
                 case,
@@ -596,11 +595,15 @@ def _cmd_lammps(args: argparse.Namespace) -> int:
             return 0
         from .archive import write_archive
 
+        deck = Path(args.directory)
+        out = check_output(
+            args.output,
+            overwrite=args.overwrite,
+            option="--output",
+            inputs=(args.case, *(deck / name for name in DECK_FILES.values())),
+        )
         case = load_case(args.case) if args.case else None
-        out = Path(args.output)
-        if out.exists() and not args.overwrite:
-            raise _BadInput(f"{out} exists; pass --overwrite to replace it")
-        ds = read_run(args.directory, case)
+        ds = read_run(deck, case)
         write_archive(ds, out, overwrite=args.overwrite)
     except (LammpsError, LammpsExportError) as err:
         raise _BadInput(str(err)) from err
@@ -616,7 +619,7 @@ def _cmd_lammps(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hertzode`` console script."""
-    from .archive import ArchiveError
+    from .archive import ArchiveError, ArchiveWriteError
     from .cases import CaseError
     from .reference import ReferenceSolverError
 
@@ -636,6 +639,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             "plot": _cmd_plot,
             "sweep": _cmd_sweep,
         }[args.command](args)
+    except ArchiveWriteError as err:  # checked before computing, failed at the end
+        print(f"hertzode: error: {err}", file=sys.stderr)
+        return 1
     except (CaseError, ArchiveError, _BadInput) as err:
         print(f"hertzode: error: {err}", file=sys.stderr)
         return 2
@@ -645,6 +651,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("hertzode: interrupted", file=sys.stderr)
         return 130
+    except OSError as err:  # e.g. a folder that could not be created after the checks
+        print(f"hertzode: error: {err}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

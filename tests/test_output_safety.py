@@ -1,0 +1,413 @@
+"""Outputs are written safely: unsafe or unwritable outputs are refused before anything
+is computed (exit 2, the option, the path and the rule named, no traceback), a write that
+fails at the end is reported (exit 1) and keeps the previous file, and every file gets the
+mode 0o666 & ~umask."""
+
+from __future__ import annotations
+
+import errno
+import os
+import re
+import socket
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from hertzode.archive import (
+    ArchiveError,
+    ArchiveWriter,
+    write_atomic,
+    write_netcdf,
+)
+from hertzode.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
+
+
+@pytest.fixture(autouse=True)
+def _keep_numpy_errstate():
+    # main() calls np.seterr(all="ignore") for the whole process: undo it after each test
+    old = np.geterr()
+    yield
+    np.seterr(**old)
+
+
+@pytest.fixture
+def small_case(tmp_path) -> Path:
+    """mono-steel.toml with 200 samples (a run takes well under a second)."""
+    p = tmp_path / "mono.toml"
+    p.write_text(MONO.read_text().replace("samples = 2000", "samples = 200"), encoding="utf-8")
+    return p
+
+
+def tree(folder: Path) -> dict[str, tuple]:
+    """Every entry under ``folder`` (hidden ones too): kind, and bytes or link target."""
+    out: dict[str, tuple] = {}
+    for p in sorted(folder.rglob("*")):
+        st = p.lstat()
+        if stat.S_ISLNK(st.st_mode):
+            out[str(p.relative_to(folder))] = ("link", os.readlink(p))
+        elif stat.S_ISREG(st.st_mode):
+            out[str(p.relative_to(folder))] = ("file", p.read_bytes())
+        else:
+            out[str(p.relative_to(folder))] = (stat.S_IFMT(st.st_mode), None)
+    return out
+
+
+def mode(path: Path) -> int:
+    return stat.S_IMODE(path.stat().st_mode)
+
+
+@pytest.fixture
+def no_computing(monkeypatch):
+    """Make every command's computation fail loudly: checks must come before it."""
+    import hertzode.api
+    import hertzode.lammps
+    import hertzode.paper
+    import hertzode.plot
+    import hertzode.reference
+    import hertzode.sweep
+    import hertzode.verify
+
+    def computed(*args, **kwargs):
+        raise AssertionError("the computation started before the output was checked")
+
+    for module, name in [
+        (hertzode.api, "run_to_archive"),
+        (hertzode.reference, "solve_reference"),
+        (hertzode.verify, "error_estimate"),
+        (hertzode.verify, "convergence"),
+        (hertzode.verify, "compare"),
+        (hertzode.plot, "figures_for"),
+        (hertzode.paper, "run_paper"),
+        (hertzode.sweep, "sweep"),
+        (hertzode.lammps, "write_deck"),
+        (hertzode.lammps, "read_run"),
+    ]:
+        monkeypatch.setattr(module, name, computed)
+
+
+def _make_read_only(folder: Path, monkeypatch) -> None:
+    """``folder`` made read-only: mode 0555, and, where that does not stop us (root),
+    creating files in it fails as the kernel would fail it for anyone else."""
+    folder.mkdir()
+    folder.chmod(0o555)
+    probe = folder / "probe"
+    try:
+        probe.touch()
+    except PermissionError:
+        return
+    probe.unlink()
+    real_open = os.open
+
+    def open_(path, flags, *args, **kwargs):
+        if flags & os.O_CREAT and Path(path).parent == folder:
+            raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(path))
+        return real_open(path, flags, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", open_)
+
+
+# (id, how to make the bad output in tmp_path -> output path, regex on the message)
+def _fifo(tmp: Path) -> Path:
+    os.mkfifo(tmp / "out.nc")
+    return tmp / "out.nc"
+
+
+def _socket(tmp: Path) -> Path:
+    s = socket.socket(socket.AF_UNIX)
+    s.bind(str(tmp / "out.nc"))
+    s.close()
+    return tmp / "out.nc"
+
+
+def _folder(tmp: Path) -> Path:
+    (tmp / "out.nc").mkdir()
+    (tmp / "out.nc" / "inside.txt").write_text("kept")
+    return tmp / "out.nc"
+
+
+def _symlink(tmp: Path) -> Path:
+    (tmp / "target.nc").write_bytes(b"the target")
+    (tmp / "out.nc").symlink_to("target.nc")
+    return tmp / "out.nc"
+
+
+def _dangling(tmp: Path) -> Path:
+    (tmp / "out.nc").symlink_to("missing.nc")
+    return tmp / "out.nc"
+
+
+def _parent_is_a_file(tmp: Path) -> Path:
+    (tmp / "file.txt").write_text("a file")
+    return tmp / "file.txt" / "out.nc"
+
+
+def _missing_folder(tmp: Path) -> Path:
+    return tmp / "no" / "such" / "out.nc"
+
+
+BAD_FILES = [
+    ("fifo", _fifo, r"exists and is a FIFO \(named pipe\); an output must be a new name"),
+    ("socket", _socket, r"exists and is a socket; an output must be a new name"),
+    ("folder", _folder, r"exists and is a folder; an output must be a new name"),
+    ("symlink", _symlink, r"is a symbolic link \(to target\.nc\); hertzode neither replaces"),
+    ("dangling-symlink", _dangling, r"is a symbolic link \(to missing\.nc\)"),
+    (
+        "parent-is-a-file",
+        _parent_is_a_file,
+        r"cannot write --output .*: .*file\.txt is not a folder",
+    ),
+    ("missing-folder", _missing_folder, r"cannot write --output .*: folder .*such does not exist"),
+    ("read-only-folder", None, r"cannot write --output .*: folder .*ro is not writable"),
+]
+
+FILE_COMMANDS = [
+    ("run", ["run", "{case}", "-o", "{out}"]),
+    ("run-error-estimate", ["run", "{case}", "--error-estimate", "-o", "{out}"]),
+    ("run-verlet", ["run", "{case}", "--method", "verlet", "-o", "{out}"]),
+    ("compare", ["compare", "{case}", "--dt", "2e-8", "--dt", "1e-8", "-o", "{out}"]),
+    ("lammps-import", ["lammps", "import", "{deck}", "-o", "{out}"]),
+]
+
+
+@pytest.mark.parametrize(
+    ("argv",), [(c[1],) for c in FILE_COMMANDS], ids=[c[0] for c in FILE_COMMANDS]
+)
+@pytest.mark.parametrize(
+    ("make", "match"), [b[1:] for b in BAD_FILES], ids=[b[0] for b in BAD_FILES]
+)
+def test_unsafe_output_file_is_refused_before_computing(
+    argv, make, match, small_case, tmp_path, monkeypatch, no_computing, capsys
+):
+    if make is None:
+        _make_read_only(tmp_path / "ro", monkeypatch)
+        out = tmp_path / "ro" / "out.nc"
+    else:
+        out = make(tmp_path)
+    names = {"case": small_case, "out": out, "deck": tmp_path}
+    before = tree(tmp_path)
+    start = time.perf_counter()
+    code = main([a.format(**names) for a in argv] + ["--overwrite", "-q"])
+    assert time.perf_counter() - start < 5.0
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("hertzode: error: ") and "Traceback" not in err
+    assert "--output" in err and str(out) in err
+    assert re.search(match, err), err
+    assert tree(tmp_path) == before  # nothing replaced, no temporary file left
+
+
+FOLDER_COMMANDS = [
+    ("plot", ["plot", "{file}", "-o", "{out}"]),
+    ("paper", ["paper", "--quick", "-o", "{out}"]),
+    ("sweep", ["sweep", "{file}", "-o", "{out}"]),
+    ("lammps-export", ["lammps", "export", "{case}", "-o", "{out}"]),
+]
+
+
+def _file_in_the_way(tmp: Path) -> Path:
+    (tmp / "figs").write_text("a file")
+    return tmp / "figs"
+
+
+BAD_FOLDERS = [
+    ("file-in-the-way", _file_in_the_way, r"--output .*figs exists and is not a folder"),
+    ("parent-is-a-file", _parent_is_a_file, r"cannot create --output .*: .*file\.txt is not a"),
+    ("missing-parent", _missing_folder, r"cannot create --output .*: folder .*such does not exist"),
+    ("read-only", "ro", r"cannot write into --output .*ro: folder .*ro is not writable"),
+    ("in-read-only", "ro/new", r"cannot create --output .*new: folder .*ro is not writable"),
+]
+
+
+@pytest.mark.parametrize(
+    ("argv",), [(c[1],) for c in FOLDER_COMMANDS], ids=[c[0] for c in FOLDER_COMMANDS]
+)
+@pytest.mark.parametrize(
+    ("make", "match"), [b[1:] for b in BAD_FOLDERS], ids=[b[0] for b in BAD_FOLDERS]
+)
+def test_unwritable_output_folder_is_refused_before_computing(
+    argv, make, match, small_case, tmp_path, monkeypatch, no_computing, capsys
+):
+    if isinstance(make, str):
+        _make_read_only(tmp_path / "ro", monkeypatch)
+        out = tmp_path / make
+    else:
+        out = make(tmp_path)
+    (tmp_path / "input.nc").write_bytes(b"not read before the output is checked")
+    names = {"case": small_case, "out": out, "file": tmp_path / "input.nc"}
+    before = tree(tmp_path)
+    code = main([a.format(**names) for a in argv] + ["-q"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("hertzode: error: ") and "Traceback" not in err
+    assert re.search(match, err), err
+    assert tree(tmp_path) == before
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "{case}", "-o", "{case}", "--overwrite"],
+        ["run", "{case}", "-o", "{alias}", "--overwrite"],  # the same file by another name
+        ["run", "--from-archive", "{archive}", "-o", "{archive}", "--overwrite"],
+        ["compare", "{case}", "--against", "{archive}", "-o", "{archive}", "--overwrite"],
+        ["compare", "{case}", "--against", "{other}", "-o", "{case}", "--overwrite"],
+        ["lammps", "import", "{deck}", "-o", "{deck}/dump.hertzode", "--overwrite"],
+    ],
+    ids=["run-case", "run-hard-link", "from-archive", "against", "compare-case", "lammps-dump"],
+)
+def test_an_input_is_never_the_output(argv, small_case, tmp_path, no_computing, capsys):
+    (tmp_path / "mono.nc").write_bytes(b"an archive")
+    (tmp_path / "other.nc").write_bytes(b"another archive")
+    os.link(small_case, tmp_path / "alias.toml")
+    deck = tmp_path / "deck"
+    deck.mkdir()
+    (deck / "dump.hertzode").write_text("LAMMPS's dump")
+    names = {
+        "case": small_case,
+        "alias": tmp_path / "alias.toml",
+        "archive": tmp_path / "mono.nc",
+        "other": tmp_path / "other.nc",
+        "deck": deck,
+    }
+    before = tree(tmp_path)
+    assert main([a.format(**names) for a in argv] + ["-q"]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"--output .* is an input of this run \(.*\); write the output to", err), err
+    assert tree(tmp_path) == before
+
+
+def test_library_refuses_links_and_special_files(ref_like, tmp_path):
+    fifo = _fifo(tmp_path)
+    with pytest.raises(ArchiveError, match="FIFO"):
+        ArchiveWriter(fifo, overwrite=True)
+    with pytest.raises(ArchiveError, match="FIFO"):
+        write_atomic(fifo, lambda tmp: tmp.write_text("x"), overwrite=True)
+    assert stat.S_ISFIFO(fifo.lstat().st_mode)
+    link = tmp_path / "link.nc"
+    link.symlink_to("fifo-target.nc")
+    (tmp_path / "fifo-target.nc").write_bytes(b"the target")
+    with pytest.raises(ArchiveError, match="symbolic link"):
+        write_netcdf(ref_like, link, overwrite=True)
+    assert link.is_symlink() and (tmp_path / "fifo-target.nc").read_bytes() == b"the target"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo-target.nc", "link.nc", "out.nc"]
+
+
+@pytest.fixture
+def ref_like() -> xr.Dataset:
+    return xr.Dataset({"a": ("x", [1.0, 2.0])})
+
+
+@pytest.mark.parametrize(
+    ("argv", "make"),
+    [
+        (["run", str(MONO), "-o", "{out}", "--overwrite"], _fifo),
+        (["compare", str(MONO), "--dt", "2e-8", "--dt", "1e-8", "-o", "{out}"], _missing_folder),
+    ],
+    ids=["run-onto-fifo", "compare-missing-folder"],
+)
+def test_subprocess_refuses_at_once_without_traceback(argv, make, tmp_path):
+    out = make(tmp_path)
+    start = time.monotonic()
+    r = subprocess.run(
+        [sys.executable, "-m", "hertzode.cli", *(a.format(out=out) for a in argv)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    seconds = time.monotonic() - start
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.startswith("hertzode: error: --output") or "cannot write --output" in r.stderr
+    assert "Traceback" not in r.stderr
+    assert seconds < 30  # interpreter start and imports only: the 20-grain solve is not run
+    if make is _fifo:
+        assert stat.S_ISFIFO(out.lstat().st_mode)
+
+
+# ------------------------------------------------------------------ failures at the end
+@pytest.mark.parametrize("method", ["reference", "verlet"])
+def test_write_failure_at_the_end_keeps_the_previous_file(
+    method, small_case, tmp_path, monkeypatch, capsys
+):
+    out = tmp_path / "out.nc"
+    out.write_bytes(b"the previous result")
+
+    def disk_full(self, ds, attrs):
+        raise RuntimeError("NetCDF: HDF error")  # what netCDF4 raises on a full disk
+
+    monkeypatch.setattr(ArchiveWriter, "_write_rest", disk_full)
+    code = main(["run", str(small_case), "-o", str(out), "--overwrite", "--method", method, "-q"])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "Traceback" not in err
+    assert re.search(
+        rf"hertzode: error: cannot write {re.escape(str(out))}: NetCDF: HDF error .*; the "
+        "previous file is unchanged",
+        err,
+    ), err
+    assert out.read_bytes() == b"the previous result"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mono.toml", "out.nc"]
+
+
+def test_report_write_failure_is_reported(small_case, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "conv.nc"
+
+    def disk_full(self, path, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", disk_full)
+    code = main(["compare", str(small_case), "--dt", "2e-8", "--dt", "1e-8", "-o", str(out), "-q"])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert f"cannot write {out}: No space left on device; nothing was written" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mono.toml"]
+
+
+# ------------------------------------------------------------------ file modes
+@pytest.fixture
+def umask_027():
+    old = os.umask(0o027)
+    yield 0o640
+    os.umask(old)
+
+
+def test_atomic_writes_follow_the_umask(tmp_path, umask_027):
+    text = write_atomic(tmp_path / "a.md", lambda tmp: tmp.write_text("x"))
+    table = write_netcdf(xr.Dataset({"a": ("x", [1.0])}), tmp_path / "t.nc")
+    assert mode(text) == mode(table) == umask_027
+    os.umask(0o002)
+    assert mode(write_atomic(tmp_path / "b.md", lambda tmp: tmp.write_text("x"))) == 0o664
+
+
+def test_cli_outputs_follow_the_umask(small_case, tmp_path, umask_027, capsys):
+    assert main(["run", str(small_case), "-o", str(tmp_path / "run.nc"), "-q"]) == 0
+    report = tmp_path / "conv.nc"
+    assert (
+        main(["compare", str(small_case), "--dt", "2e-8", "--dt", "1e-8", "-o", str(report)]) == 0
+    )
+    assert main(["plot", str(tmp_path / "run.nc"), "-o", str(tmp_path / "figs"), "-q"]) == 0
+    assert main(["lammps", "export", str(small_case), "-o", str(tmp_path / "deck"), "-q"]) == 0
+    capsys.readouterr()
+    written = [tmp_path / "run.nc", report, *(tmp_path / "figs").iterdir()]
+    written += list((tmp_path / "deck").iterdir())
+    assert len(written) >= 2 + 3 + 3
+    assert {p.name: mode(p) for p in written} == {p.name: umask_027 for p in written}
+
+
+def test_sweep_summary_follows_the_umask(small_case, tmp_path, umask_027):
+    pytest.importorskip("distributed")
+    from hertzode.sweep import sweep
+
+    spec = {"base": str(small_case), "axes": {"grains.count": [1, 2]}}
+    sweep(spec, tmp_path / "out", workers=1, progress=False)
+    files = [tmp_path / "out" / "summary.nc", *(tmp_path / "out" / "points").iterdir()]
+    assert len(files) == 3
+    assert {p.name: mode(p) for p in files} == {p.name: umask_027 for p in files}
