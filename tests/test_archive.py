@@ -407,6 +407,33 @@ def test_interrupt_leaves_a_valid_incomplete_file(sig, tmp_path):
     assert report.ok, str(report)
 
 
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_overwrite_keeps_the_previous_file(sig, archive, tmp_path):
+    """Replacing a complete result and interrupted: the old file stays as it was, the
+    run so far goes beside it, to long.partial.nc."""
+    old = tmp_path / "long.nc"
+    old.write_bytes(archive.read_bytes())
+    before = sha256(old)
+    proc, out = _start_long_run(tmp_path, "--overwrite")
+    try:
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err
+    partial = tmp_path / "long.partial.nc"
+    assert (
+        f"{partial} holds the run up to there (attribute complete = 0); {out} is unchanged" in err
+    )
+    assert sha256(out) == before
+    assert names(tmp_path) == {"long.toml", "long.nc", "long.partial.nc"}
+    ds = open_archive(partial)
+    assert ds.attrs["complete"] == 0 and 0 < ds.sizes["time"]
+    assert audit_archive(partial, rerun=False).ok  # checksums
+
+
 # In-process: a KeyboardInterrupt at a chosen point, as a SIGINT arriving there would
 # raise it.  Between two steps (in the event scan) all is well; inside a sample write
 # (where a streamed run spends most of its time, so where the subprocess tests above

@@ -22,6 +22,7 @@ import xarray as xr
 from hertzode.archive import (
     ArchiveError,
     ArchiveWriter,
+    partial_path,
     write_atomic,
     write_netcdf,
 )
@@ -285,6 +286,17 @@ def test_an_input_is_never_the_output(argv, small_case, tmp_path, no_computing, 
     assert tree(tmp_path) == before
 
 
+def test_unsafe_partial_file_is_refused_before_running(small_case, tmp_path, capsys):
+    out = tmp_path / "keep.nc"
+    out.write_bytes(b"the previous result")
+    partial_path(out).mkdir()
+    before = tree(tmp_path)
+    assert main(["run", str(small_case), "-o", str(out), "--overwrite", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"keep\.partial\.nc exists and is a folder", err), err
+    assert tree(tmp_path) == before
+
+
 def test_library_refuses_links_and_special_files(ref_like, tmp_path):
     fifo = _fifo(tmp_path)
     with pytest.raises(ArchiveError, match="FIFO"):
@@ -411,3 +423,8 @@ def test_sweep_summary_follows_the_umask(small_case, tmp_path, umask_027):
     files = [tmp_path / "out" / "summary.nc", *(tmp_path / "out" / "points").iterdir()]
     assert len(files) == 3
     assert {p.name: mode(p) for p in files} == {p.name: umask_027 for p in files}
+
+
+def test_partial_path_names():
+    assert partial_path("a/keep.nc") == Path("a/keep.partial.nc")
+    assert partial_path("keep") == Path("keep.partial")

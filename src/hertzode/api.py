@@ -52,8 +52,11 @@ def run_to_archive(
     With the reference integrator the samples are appended to the file while the run
     goes on, so memory does not grow with the number of samples.  An interruption
     (KeyboardInterrupt: SIGINT, or SIGTERM as the CLI maps it) still leaves a valid file
-    under ``path`` holding everything up to the interruption, with ``complete = 0``;
-    then :class:`~hertzode.reference.RunInterrupted` is raised again.
+    holding everything up to the interruption, with ``complete = 0``: under ``path``,
+    or, if a file is there already (``overwrite``), beside it under
+    :func:`hertzode.archive.partial_path` (``NAME.partial.EXT``) so the previous file
+    is kept; then :class:`~hertzode.reference.RunInterrupted` is raised again with
+    ``path`` set to that file.
 
     Returns
     -------
@@ -74,7 +77,7 @@ def run_to_archive(
         try:
             ds = solve_reference(case, progress=progress, stream=stream)
         except RunInterrupted as stop:
-            writer.finish(stop.result, complete=False)
+            stop.path = writer.finish(stop.result, complete=False)
             raise
         writer.finish(ds)
     return ds

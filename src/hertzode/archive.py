@@ -50,6 +50,7 @@ __all__ = [
     "checksum",
     "global_attributes",
     "open_archive",
+    "partial_path",
     "read_checksums",
     "to_archive_dataset",
     "write_archive",
@@ -97,6 +98,16 @@ def _kind(mode: int) -> str:
         if test(mode):
             return name
     return "not a regular file"
+
+
+def partial_path(path: str | Path) -> Path:
+    """Where a run interrupted while replacing ``path`` writes what it has.
+
+    ``NAME.EXT`` -> ``NAME.partial.EXT`` in the same folder (``keep.nc`` ->
+    ``keep.partial.nc``); the previous ``path`` is left as it was.
+    """
+    p = Path(path)
+    return p.with_name(f"{p.stem}.partial{p.suffix}")
 
 
 def _probe(path: Path, what: str) -> None:
@@ -466,7 +477,8 @@ class ArchiveWriter:
     Parameters
     ----------
     path : str or Path
-        Final file name, checked at once with :func:`check_output`.
+        Final file name, checked at once with :func:`check_output` (and, when it exists,
+        so is :func:`partial_path` of it, where an interrupted run would go).
     overwrite : bool
         Replace an existing file (only at :meth:`finish`); without it an existing file
         is an error at once.
@@ -475,6 +487,8 @@ class ArchiveWriter:
     def __init__(self, path: str | Path, *, overwrite: bool = False) -> None:
         self.path = check_output(path, overwrite=overwrite, probe=False)
         self.overwrite = overwrite
+        if self.path.exists():
+            check_output(partial_path(self.path), overwrite=True, probe=False)
         try:
             self.tmp = _new_temp(self.path)
         except OSError as err:
@@ -596,9 +610,13 @@ class ArchiveWriter:
         Variables of ``ds`` that were defined as appendable are skipped (their rows
         came through :meth:`append`); every other variable and coordinate is written.
 
+        With ``complete=False`` (an interrupted run) an existing file under ``path`` is
+        not replaced: the file goes to :func:`partial_path` beside it instead.
+
         Returns
         -------
         Path
+            Where the file went: ``path``, or its partial path.
 
         Raises
         ------
@@ -609,6 +627,8 @@ class ArchiveWriter:
         if complete is not None:
             attrs["complete"] = int(complete)
         target, overwrite = self.path, self.overwrite
+        if complete is False and os.path.lexists(self.path):
+            target, overwrite = partial_path(self.path), True
         existed = os.path.lexists(target)
         try:
             self._write_rest(ds, attrs)

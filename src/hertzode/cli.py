@@ -241,7 +241,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     import signal
 
     from .api import run_to_archive
-    from .archive import check_output
+    from .archive import check_output, partial_path
     from .progress import Progress
     from .reference import RunInterrupted
 
@@ -270,6 +270,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise _BadInput(f"`dt` must be finite and > 0, got {dt!r}")
     if estimate and method != "reference":
         raise _BadInput("--error-estimate applies to --method reference only")
+    if out.exists() and method == "reference" and not estimate:
+        # where an interrupted run would go, not to replace the complete file
+        check_output(partial_path(out), overwrite=True, option="--output (its partial file)")
     progress = Progress(enabled=False if args.quiet else None)
 
     def on_term(signum, frame):
@@ -286,9 +289,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except RunInterrupted as stop:
         progress.close()
         t = stop.result.attrs["end_time"]
+        where = stop.path if stop.path is not None else out
+        kept = f"; {out} is unchanged" if where != out else ""
         print(
-            f"hertzode: interrupted at t = {t:.9g} s; {out} holds the run up to there "
-            "(attribute complete = 0)",
+            f"hertzode: interrupted at t = {t:.9g} s; {where} holds the run up to there "
+            f"(attribute complete = 0){kept}",
             file=sys.stderr,
         )
         return 130

@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 import time as _time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from sksundae.cvode import CVODE
@@ -77,12 +78,15 @@ class RunInterrupted(Exception):
 
     ``result`` is a :class:`~hertzode.trajectory.RawRun` when raised by
     :func:`integrate_reference` and an :class:`xarray.Dataset` (attribute
-    ``complete = 0``) when raised by :func:`solve_reference`.
+    ``complete = 0``) when raised by :func:`solve_reference`.  ``path`` is the file
+    the partial result was written to (:func:`hertzode.api.run_to_archive`), or None
+    if it was written nowhere.
     """
 
     def __init__(self, result) -> None:
         super().__init__("the run was interrupted")
         self.result = result
+        self.path: Path | None = None
 
 
 #: hertzode's tolerances are targets for the *global* error; CVODE's are local and are
