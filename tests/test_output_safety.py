@@ -1,10 +1,11 @@
 """Outputs are written safely: unsafe or unwritable outputs are refused before anything
 is computed (exit 2, the option, the path and the rule named, no traceback), a write that
-fails at the end is reported (exit 1) and keeps the previous file, and every file gets the
-mode 0o666 & ~umask."""
+fails at the end is reported (exit 1) and keeps the previous file, an interruption never
+claims a file it did not write, and every file gets the mode 0o666 & ~umask."""
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import os
 import re
@@ -380,6 +381,72 @@ def test_report_write_failure_is_reported(small_case, tmp_path, monkeypatch, cap
     err = capsys.readouterr().err
     assert code == 1, err
     assert f"cannot write {out}: No space left on device; nothing was written" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mono.toml"]
+
+
+# ------------------------------------------------------------------ interruptions
+@pytest.mark.parametrize("existing", [False, True], ids=["new", "existing"])
+def test_interrupted_verlet_says_nothing_was_written(
+    existing, small_case, tmp_path, monkeypatch, capsys
+):
+    import hertzode.verlet
+
+    out = tmp_path / "v.nc"
+    if existing:
+        out.write_bytes(b"the previous result")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt  # as a SIGINT during the Verlet loop raises it
+
+    monkeypatch.setattr(hertzode.verlet, "solve_verlet", interrupted)
+    argv = ["run", str(small_case), "-o", str(out), "--method", "verlet", "--overwrite", "-q"]
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    state = "is unchanged" if existing else "was not created"
+    assert f"hertzode: interrupted; nothing was written ({out} {state};" in err, err
+    assert "holds the run" not in err
+    if existing:
+        assert out.read_bytes() == b"the previous result"
+    else:
+        assert not out.exists()
+    assert {p.name for p in tmp_path.iterdir()} == {"mono.toml", "v.nc"} - (
+        set() if existing else {"v.nc"}
+    )
+
+
+@pytest.mark.parametrize("which", ["first-run", "second-run"])
+def test_interrupted_error_estimate_claims_no_file(which, small_case, tmp_path, capsys):
+    """A KeyboardInterrupt inside CVODE's step loop (direct backend), where a SIGINT
+    lands: during the run at rtol, or during the first looser run."""
+    import hertzode._cvode_direct as direct
+    from hertzode.cases import load_case
+    from hertzode.reference import solve_reference
+
+    case = load_case(small_case)
+    case = case.replace(reference=dataclasses.replace(case.reference, backend="direct"))
+    original = direct.DirectCVODE.advance
+    calls = {"n": 0, "at": None}
+
+    def advance(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == calls["at"]:
+            raise KeyboardInterrupt
+        return original(*args, **kwargs)
+
+    out = tmp_path / "ie.nc"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(direct.DirectCVODE, "advance", advance)
+        solve_reference(case)  # count the steps of one run
+        per_run, calls["n"] = calls["n"], 0
+        calls["at"] = per_run // 2 if which == "first-run" else per_run + 10
+        argv = ["run", str(small_case), "--backend", "direct", "--error-estimate", "-o", str(out)]
+        code = main([*argv, "-q"])
+    err = capsys.readouterr().err
+    assert calls["n"] == calls["at"]  # it was interrupted there
+    assert code == 130, err
+    assert f"hertzode: interrupted; nothing was written ({out} was not created;" in err, err
+    assert "holds the run" not in err
+    assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mono.toml"]
 
 

@@ -56,7 +56,8 @@ def run_to_archive(
     or, if a file is there already (``overwrite``), beside it under
     :func:`hertzode.archive.partial_path` (``NAME.partial.EXT``) so the previous file
     is kept; then :class:`~hertzode.reference.RunInterrupted` is raised again with
-    ``path`` set to that file.
+    ``path`` set to that file.  Other methods (``"verlet"``) write the file at the end
+    only: interrupted, they write nothing and leave ``path`` as it was.
 
     Returns
     -------

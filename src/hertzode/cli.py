@@ -13,6 +13,7 @@ import sys
 import textwrap
 from collections.abc import Sequence
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -278,6 +279,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     def on_term(signum, frame):
         raise KeyboardInterrupt
 
+    before = _identity(out)
     previous = signal.signal(signal.SIGTERM, on_term)
     try:
         if estimate:
@@ -288,14 +290,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
     except RunInterrupted as stop:
         progress.close()
+        if stop.path is None:  # --error-estimate: one of its runs was interrupted
+            print(f"hertzode: interrupted; {_not_written(out, before)}", file=sys.stderr)
+            return 130
         t = stop.result.attrs["end_time"]
-        where = stop.path if stop.path is not None else out
-        kept = f"; {out} is unchanged" if where != out else ""
+        kept = f"; {out} is unchanged" if stop.path != out else ""
         print(
-            f"hertzode: interrupted at t = {t:.9g} s; {where} holds the run up to there "
+            f"hertzode: interrupted at t = {t:.9g} s; {stop.path} holds the run up to there "
             f"(attribute complete = 0){kept}",
             file=sys.stderr,
         )
+        return 130
+    except KeyboardInterrupt:
+        progress.close()
+        print(f"hertzode: interrupted; {_not_written(out, before)}", file=sys.stderr)
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -310,6 +318,29 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
         print(f"written          {out}")
     return 0
+
+
+def _identity(path: Path) -> tuple | None:
+    """What tells a file from its replacement: device, inode, size, modification time."""
+    import os
+
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+def _not_written(out: Path, before: tuple | None) -> str:
+    """What an interruption that wrote no partial file left of ``out``, in words."""
+    after = _identity(out)
+    if after is not None and after != before:
+        return f"{out} was written completely just before the interruption"
+    state = "is unchanged" if before is not None else "was not created"
+    return (
+        f"nothing was written ({out} {state}; --method verlet and --error-estimate write "
+        "their file at the end only)"
+    )
 
 
 def _run_error_estimate(case, out, overwrite: bool):
