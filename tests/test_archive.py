@@ -366,7 +366,7 @@ def _start_long_run(folder: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
     pytest.fail("`hertzode run` did not start writing samples within 60 s")
 
 
-def test_sigkill_leaves_nothing_under_the_final_name(tmp_path):
+def test_sigkill_leaves_nothing_under_the_final_name(case_path, tmp_path, capsys):
     proc, out = _start_long_run(tmp_path)
     try:
         assert not out.exists()
@@ -378,6 +378,10 @@ def test_sigkill_leaves_nothing_under_the_final_name(tmp_path):
             proc.wait()
     assert proc.returncode == -signal.SIGKILL
     assert not out.exists()
+    # the killed process's temporary file is left; the next write to the name removes it
+    assert len(list(tmp_path.glob(".long.nc.*.part"))) == 1
+    assert main(["run", str(case_path), "-o", str(out), "-q"]) == 0
+    assert names(tmp_path) == {"long.toml", "long.nc"}
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

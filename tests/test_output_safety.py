@@ -1,7 +1,8 @@
 """Outputs are written safely: unsafe or unwritable outputs are refused before anything
 is computed (exit 2, the option, the path and the rule named, no traceback), a write that
 fails at the end is reported (exit 1) and keeps the previous file, an interruption never
-claims a file it did not write, and every file gets the mode 0o666 & ~umask."""
+claims a file it did not write, every file gets the mode 0o666 & ~umask, and temporary
+files of killed processes are cleaned up by the next write."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+import hertzode.archive as archive
 from hertzode.archive import (
     ArchiveError,
     ArchiveWriter,
@@ -490,6 +492,35 @@ def test_sweep_summary_follows_the_umask(small_case, tmp_path, umask_027):
     files = [tmp_path / "out" / "summary.nc", *(tmp_path / "out" / "points").iterdir()]
     assert len(files) == 3
     assert {p.name: mode(p) for p in files} == {p.name: umask_027 for p in files}
+
+
+# ------------------------------------------------------------------ killed writers
+def _dead_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_temporary_files_of_killed_processes_are_removed(tmp_path):
+    out = tmp_path / "out.nc"
+    host = archive._HOST
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        stale = tmp_path / f".out.nc.{host}-{_dead_pid()}-0123abcd.part"
+        alive = tmp_path / f".out.nc.{host}-{sleeper.pid}-0123abcd.part"
+        mine = tmp_path / f".out.nc.{host}-{os.getpid()}-0123abcd.part"
+        elsewhere = tmp_path / f".out.nc.{host}x-{_dead_pid()}-0123abcd.part"
+        legacy = tmp_path / ".out.nc.k2j4h5_9.part"  # tempfile.mkstemp's, before
+        other = tmp_path / f".other.nc.{host}-{_dead_pid()}-0123abcd.part"
+        for p in (stale, alive, mine, elsewhere, legacy, other):
+            p.write_bytes(b"part")
+        write_atomic(out, lambda tmp: tmp.write_text("new"))
+        left = {p.name for p in tmp_path.iterdir()}
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    assert out.read_text() == "new"
+    assert left == {p.name for p in (out, alive, mine, elsewhere, legacy, other)}
 
 
 def test_partial_path_names():

@@ -25,8 +25,10 @@ import datetime as _dt
 import hashlib
 import os
 import platform
+import re
 import secrets
 import signal
+import socket
 import stat
 import subprocess
 import threading
@@ -87,6 +89,9 @@ _KINDS = (
     (stat.S_ISBLK, "a block device"),
     (stat.S_ISSOCK, "a socket"),
 )
+#: What may stand in a temporary file's name for the host that writes it.
+_HOST = re.sub(r"[^A-Za-z0-9.-]", "_", socket.gethostname()) or "host"
+_PART_TAIL = re.compile(r"-(\d+)-[0-9a-f]{8}\.part")
 
 
 def _label(path: Path, option: str) -> str:
@@ -111,7 +116,10 @@ def partial_path(path: str | Path) -> Path:
 
 
 def _probe(path: Path, what: str) -> None:
-    """Create and remove a temporary file for ``path``: raises if its folder is not writable."""
+    """Create and remove a temporary file for ``path``: raises if its folder is not writable.
+
+    Stale temporary files of ``path`` are removed on the way (:func:`_new_temp`).
+    """
     try:
         tmp = _new_temp(path)
     except OSError as err:
@@ -239,14 +247,41 @@ def check_output_folder(path: str | Path, *, option: str = "") -> Path:
     return path
 
 
-def _new_temp(path: Path) -> Path:
-    """Create an empty temporary file ``.NAME.XXXXXXXX.part`` for ``path`` in its folder.
+def _remove_stale_parts(path: Path) -> None:
+    """Remove temporary files for ``path`` left by processes of this host that are gone."""
+    if os.name != "posix":  # pragma: no cover - os.kill(pid, 0) is a liveness test on POSIX
+        return
+    head = f".{path.name}.{_HOST}"
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return
+    for entry in entries:
+        name = entry.name
+        if not name.startswith(head):
+            continue
+        m = _PART_TAIL.fullmatch(name, len(head))
+        if m is None:
+            continue
+        pid = int(m.group(1))
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            Path(entry.path).unlink(missing_ok=True)
+        except OSError:  # e.g. PermissionError: the process exists
+            pass
 
-    Its mode is 0o666 & ~umask, as for any new file (``tempfile.mkstemp`` makes 0o600).
+
+def _new_temp(path: Path) -> Path:
+    """Create an empty temporary file for ``path`` in its folder, mode 0o666 & ~umask.
+
+    Its name, ``.NAME.HOST-PID-XXXXXXXX.part``, lets a later write to ``path`` remove
+    it if the process that made it was killed (see :func:`_remove_stale_parts`).
     """
+    _remove_stale_parts(path)
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
     for _ in range(100):
-        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.part")
+        tmp = path.with_name(f".{path.name}.{_HOST}-{os.getpid()}-{secrets.token_hex(4)}.part")
         try:
             fd = os.open(tmp, flags, 0o666)  # the umask applies, as for any new file
         except FileExistsError:  # pragma: no cover - 2**32 names
