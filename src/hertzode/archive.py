@@ -12,7 +12,19 @@ attributes, ``units``/``long_name`` on every variable, and time as float64 secon
 * ``complete = 1``, or ``0`` for a run cut short (SIGINT/SIGTERM).
 
 Writes never leave a half-written file under the final name: data go to a temporary
-file in the same folder which is renamed into place when complete (``os.replace``).
+file in the same folder, ``.NAME.HOST-PID-XXXXXXXX.part``, which is renamed into place when
+complete (``os.replace``); every file hertzode writes (archives, reports, tables,
+summaries, figures, LAMMPS decks) goes through :func:`write_atomic` or
+:class:`ArchiveWriter` and gets the mode ``0o666 & ~umask``.  Before anything is computed,
+:func:`check_output` (a file) and :func:`check_output_folder` (a folder) refuse an output
+that cannot or must not be written: a folder, device, FIFO or socket under the name, a
+symbolic link (never replaced nor written through: name its target instead), one of the
+run's inputs, an existing file without ``overwrite``, or a folder that is missing, not a
+folder or not writable.  A run interrupted while replacing a file leaves the previous file
+as it was and writes what it has to :func:`partial_path` (``NAME.partial.EXT``) beside it.
+A temporary file left by a process killed outright (SIGKILL, power cut) is removed by the
+next write to the same name from the same host, once its process is gone.
+
 With ``SOURCE_DATE_EPOCH`` set, timestamps come from it and wall-clock timings are left
 out, so the same case on the same versions, written the same way, gives a byte-identical
 file (a streamed run and a Dataset written at once hold the same values in different

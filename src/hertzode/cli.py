@@ -75,7 +75,12 @@ def _parser() -> argparse.ArgumentParser:
         "--from-archive", metavar="FILE.nc", help="re-run the case recorded in an archive"
     )
     run.add_argument("-o", "--output", required=True, help="netCDF file to write")
-    run.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    run.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing output (if interrupted, the old file is kept and the run so "
+        "far goes to NAME.partial.EXT)",
+    )
     run.add_argument("--rtol", type=float, help="relative tolerance (overrides the case)")
     run.add_argument(
         "--backend",
