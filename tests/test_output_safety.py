@@ -483,15 +483,15 @@ def test_cli_outputs_follow_the_umask(small_case, tmp_path, umask_027, capsys):
     assert {p.name: mode(p) for p in written} == {p.name: umask_027 for p in written}
 
 
-def test_sweep_summary_follows_the_umask(small_case, tmp_path, umask_027):
-    pytest.importorskip("distributed")
-    from hertzode.sweep import sweep
+def test_sweep_summary_follows_the_umask(tmp_path, umask_027):
+    """The writer of summary.nc (its points are run archives, tested above); run
+    without a Dask cluster, whose scheduler wants port 8787 that other work may hold."""
+    from hertzode.sweep import _write_atomic
 
-    spec = {"base": str(small_case), "axes": {"grains.count": [1, 2]}}
-    sweep(spec, tmp_path / "out", workers=1, progress=False)
-    files = [tmp_path / "out" / "summary.nc", *(tmp_path / "out" / "points").iterdir()]
-    assert len(files) == 3
-    assert {p.name: mode(p) for p in files} == {p.name: umask_027 for p in files}
+    path = tmp_path / "summary.nc"
+    _write_atomic(xr.Dataset({"F_A": ("point", [1.0, 2.0])}), path)
+    assert mode(path) == umask_027
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.nc"]
 
 
 # ------------------------------------------------------------------ killed writers
