@@ -505,20 +505,29 @@ def test_temporary_files_of_killed_processes_are_removed(tmp_path):
     out = tmp_path / "out.nc"
     host = archive._HOST
     sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    # killed, not yet reaped by its parent (as when `timeout -s KILL` dies with it)
+    zombie = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    zombie.kill()
     try:
+        deadline = time.monotonic() + 10
+        while os.waitid(os.P_PID, zombie.pid, os.WEXITED | os.WNOWAIT | os.WNOHANG) is None:
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
         stale = tmp_path / f".out.nc.{host}-{_dead_pid()}-0123abcd.part"
+        killed = tmp_path / f".out.nc.{host}-{zombie.pid}-0123abcd.part"
         alive = tmp_path / f".out.nc.{host}-{sleeper.pid}-0123abcd.part"
         mine = tmp_path / f".out.nc.{host}-{os.getpid()}-0123abcd.part"
         elsewhere = tmp_path / f".out.nc.{host}x-{_dead_pid()}-0123abcd.part"
         legacy = tmp_path / ".out.nc.k2j4h5_9.part"  # tempfile.mkstemp's, before
         other = tmp_path / f".other.nc.{host}-{_dead_pid()}-0123abcd.part"
-        for p in (stale, alive, mine, elsewhere, legacy, other):
+        for p in (stale, killed, alive, mine, elsewhere, legacy, other):
             p.write_bytes(b"part")
         write_atomic(out, lambda tmp: tmp.write_text("new"))
         left = {p.name for p in tmp_path.iterdir()}
     finally:
-        sleeper.kill()
-        sleeper.wait()
+        for proc in (sleeper, zombie):
+            proc.kill()
+            proc.wait()
     assert out.read_text() == "new"
     assert left == {p.name for p in (out, alive, mine, elsewhere, legacy, other)}
 

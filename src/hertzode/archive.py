@@ -275,13 +275,24 @@ def _remove_stale_parts(path: Path) -> None:
         m = _PART_TAIL.fullmatch(name, len(head))
         if m is None:
             continue
-        pid = int(m.group(1))
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
+        if not _alive(int(m.group(1))):
             Path(entry.path).unlink(missing_ok=True)
-        except OSError:  # e.g. PermissionError: the process exists
-            pass
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` of this host exists and can still write (not a zombie)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # e.g. PermissionError: the process exists
+        return True
+    try:  # a killed process whose parent has not reaped it yet (Linux)
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            state = fh.read().rsplit(b")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in (b"Z", b"X")
 
 
 def _new_temp(path: Path) -> Path:
