@@ -463,7 +463,7 @@ def _start_long_run(folder: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
     pytest.fail("`hertzode run` did not start writing samples within 60 s")
 
 
-def test_sigkill_leaves_nothing_under_the_final_name(tmp_path):
+def test_sigkill_leaves_nothing_under_the_final_name(case_path, tmp_path, capsys):
     proc, out = _start_long_run(tmp_path)
     try:
         assert not out.exists()
@@ -475,6 +475,10 @@ def test_sigkill_leaves_nothing_under_the_final_name(tmp_path):
             proc.wait()
     assert proc.returncode == -signal.SIGKILL
     assert not out.exists()
+    # the killed process's temporary file is left; the next write to the name removes it
+    assert len(list(tmp_path.glob(".long.nc.*.part"))) == 1
+    assert main(["run", str(case_path), "-o", str(out), "-q"]) == 0
+    assert names(tmp_path) == {"long.toml", "long.nc"}
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -502,6 +506,33 @@ def test_interrupt_leaves_a_valid_incomplete_file(sig, tmp_path):
     assert audit_archive(out, rerun=False).ok  # checksums
     report = audit_archive(out)  # and a re-run to the recorded end
     assert report.ok, str(report)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_overwrite_keeps_the_previous_file(sig, archive, tmp_path):
+    """Replacing a complete result and interrupted: the old file stays as it was, the
+    run so far goes beside it, to long.partial.nc."""
+    old = tmp_path / "long.nc"
+    old.write_bytes(archive.read_bytes())
+    before = sha256(old)
+    proc, out = _start_long_run(tmp_path, "--overwrite")
+    try:
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err
+    partial = tmp_path / "long.partial.nc"
+    assert (
+        f"{partial} holds the run up to there (attribute complete = 0); {out} is unchanged" in err
+    )
+    assert sha256(out) == before
+    assert names(tmp_path) == {"long.toml", "long.nc", "long.partial.nc"}
+    ds = open_archive(partial)
+    assert ds.attrs["complete"] == 0 and 0 < ds.sizes["time"]
+    assert audit_archive(partial, rerun=False).ok  # checksums
 
 
 # In-process: a KeyboardInterrupt at a chosen point, as a SIGINT arriving there would

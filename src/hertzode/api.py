@@ -10,7 +10,7 @@ from pathlib import Path
 
 import xarray as xr
 
-from .archive import ArchiveWriter, write_archive
+from .archive import ArchiveWriter, check_output, write_archive
 from .model import build_system
 from .params import Case
 from .reference import RunInterrupted, solve_reference
@@ -48,11 +48,16 @@ def run_to_archive(
 ) -> xr.Dataset:
     """Solve ``case`` and write it to ``path``; reference samples stream to the file.
 
+    ``path`` is checked before the run starts (:func:`hertzode.archive.check_output`).
     With the reference integrator the samples are appended to the file while the run
     goes on, so memory does not grow with the number of samples.  An interruption
     (KeyboardInterrupt: SIGINT, or SIGTERM as the CLI maps it) still leaves a valid file
-    under ``path`` holding everything up to the interruption, with ``complete = 0``;
-    then :class:`~hertzode.reference.RunInterrupted` is raised again.
+    holding everything up to the interruption, with ``complete = 0``: under ``path``,
+    or, if a file is there already (``overwrite``), beside it under
+    :func:`hertzode.archive.partial_path` (``NAME.partial.EXT``) so the previous file
+    is kept; then :class:`~hertzode.reference.RunInterrupted` is raised again with
+    ``path`` set to that file.  Other methods (``"verlet"``) write the file at the end
+    only: interrupted, they write nothing and leave ``path`` as it was.
 
     Returns
     -------
@@ -61,6 +66,7 @@ def run_to_archive(
         final state.
     """
     if method != "reference":
+        check_output(path, overwrite=overwrite)
         ds = solve(case, method=method, dt=dt, progress=progress)
         write_archive(ds, path, overwrite=overwrite)
         return ds
@@ -72,7 +78,7 @@ def run_to_archive(
         try:
             ds = solve_reference(case, progress=progress, stream=stream)
         except RunInterrupted as stop:
-            writer.finish(stop.result, complete=False)
+            stop.path = writer.finish(stop.result, complete=False)
             raise
         writer.finish(ds)
     return ds
