@@ -401,7 +401,7 @@ def test_sweep_output_that_is_a_file_names_the_option(tmp_path, capsys):
     out.write_bytes(b"x")
     assert main(["sweep", str(sweep_file), "-o", str(out), "-q"]) == 2
     err = capsys.readouterr().err
-    assert f"the output folder {out} (--output) exists and is not a folder" in err, err
+    assert f"--output {out} exists and is not a folder" in err, err
     assert "output_dir" not in err
     assert out.read_bytes() == b"x"
 
@@ -426,3 +426,13 @@ def test_subprocess_hostile_input_exits_2_without_traceback(tmp_path, old, new, 
     assert "Traceback" not in result.stderr and "[ERROR]" not in result.stderr
     assert result.stdout == ""
     assert not (tmp_path / "x.nc").exists()
+
+
+@pytest.mark.parametrize("flag", [["--rtol", "1e-10"], ["--backend", "sksundae"]])
+def test_reference_options_are_refused_with_verlet(tmp_path, capsys, flag):
+    """They used to be ignored silently: a user asking for rtol 1e-10 got plain Verlet."""
+    case = Path(__file__).resolve().parents[1] / "cases" / "paper" / "mono-steel.toml"
+    out = tmp_path / "v.nc"
+    assert main(["run", str(case), "-o", str(out), "--method", "verlet", "-q", *flag]) == 2
+    assert f"{flag[0]} applies to --method reference only" in capsys.readouterr().err
+    assert not out.exists()

@@ -282,6 +282,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     estimate = getattr(args, "error_estimate", False)
     if dt is not None and method != "verlet":
         raise _BadInput("--dt applies to --method verlet only")
+    for flag, value in (("--rtol", args.rtol), ("--backend", getattr(args, "backend", None))):
+        if value is not None and method != "reference":
+            raise _BadInput(f"{flag} applies to --method reference only (Verlet has a fixed step)")
     if dt is not None and not (np.isfinite(dt) and dt > 0):
         raise _BadInput(f"`dt` must be finite and > 0, got {dt!r}")
     if method == "verlet":
