@@ -383,10 +383,10 @@ def test_another_sweep_into_the_same_folder_is_refused(tmp_path, scheduler):
     """A second, different sweep must not silently replace the first one's summary."""
     out = tmp_path / "out"
     first = sweep(spec(grains__count=[1, 2]), out, scheduler=scheduler)
-    before = (out / "summary.nc").read_bytes()
     # the same sweep again resumes (nothing to run) and is accepted
     again = sweep(spec(grains__count=[1, 2]), out, scheduler=scheduler)
     np.testing.assert_array_equal(again["F_A"].values, first["F_A"].values)
+    before = (out / "summary.nc").read_bytes()  # (the resumed sweep rewrote it)
     with pytest.raises(SweepError, match="holds another sweep") as err:
         sweep(spec(grains__count=[1, 3]), out, scheduler=scheduler)
     assert "--overwrite" in str(err.value)
