@@ -294,6 +294,20 @@ def test_verify_a_file_that_is_not_netcdf_exits_2(tmp_path, capsys):
     assert main(["verify", "--no-rerun", str(junk)]) == 2
 
 
+def test_verify_passes_an_untouched_verlet_archive(case, tmp_path, capsys):
+    """A Verlet file read back carries dt as np.float64: the inputs' hash must still match
+    (it once compared the repr np.float64(1e-08) with 1e-08 and failed every Verlet
+    file), and the re-run with Verlet is bit-identical."""
+    from hertzode.verlet import solve_verlet
+
+    p = tmp_path / "verlet.nc"
+    write_archive(solve_verlet(case, 1e-8), p)
+    report = audit_archive(p)
+    assert report.ok, str(report)
+    assert any("input_sha256 matches" in t for _, t in report.lines)
+    assert main(["verify", str(p)]) == 0
+
+
 def test_verify_detects_edited_attributes(copy_of_archive, capsys):
     """Values untouched, metadata edited: the checksums cannot see it, the re-run can."""
     with netCDF4.Dataset(copy_of_archive, "a") as nc:

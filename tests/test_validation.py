@@ -767,3 +767,29 @@ def test_case_accepts_sound_extremes(make):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         make()
+
+
+def test_a_touching_column_under_gravity_is_not_taken_for_a_fall():
+    """20 soft grains (1 cm, E = 30 kPa) resting on a rigid wall under gravity: their
+    weight compresses the lowest contact by about 0.7 R (a warning), but nothing falls.
+    The compression check once took every grain to fall freely from the column's height
+    (0.2 m, 2 m/s) and refused it; only initial gaps can be fallen through."""
+    import warnings
+
+    from hertzode.params import HertzValidityWarning
+
+    gel = Material(density=1000.0, youngs_modulus=3e4, poisson_ratio=0.45)
+    kw = dict(
+        chain=Chain.mono(20, 1e-2, gel),
+        wall=Wall(rigid=True),
+        initial=InitialState(velocity=(0.0,) * 19 + (1e-6,)),
+        gravity=9.81,
+        end_time=0.3,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HertzValidityWarning)
+        Case(**kw)
+        # a fall through a real gap still counts: 1 m above the wall the same column
+        # arrives at 4.4 m/s and would be crushed
+        with pytest.raises(ValueError, match="compressed by more than a grain radius"):
+            Case(**{**kw, "initial": InitialState(velocity=kw["initial"].velocity, wall_gap=1.0)})

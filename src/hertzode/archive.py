@@ -71,6 +71,7 @@ __all__ = [
     "open_archive",
     "partial_path",
     "read_checksums",
+    "remove_stale_parts",
     "to_archive_dataset",
     "write_archive",
     "write_atomic",
@@ -266,18 +267,37 @@ def check_output_folder(path: str | Path, *, option: str = "") -> Path:
 
 def _remove_stale_parts(path: Path) -> None:
     """Remove temporary files for ``path`` left by processes of this host that are gone."""
+    remove_stale_parts(path.parent, f".{path.name}.{_HOST}")
+
+
+def remove_stale_parts(folder: str | Path, head: str | None = None) -> None:
+    """Remove the temporary files in ``folder`` of hertzode writers of this host that are
+    gone (killed before their rename); ``head`` limits it to names starting so.
+
+    A temporary file is ``.NAME.HOST-PID-XXXXXXXX.part``: one whose process still runs,
+    or that another host wrote, is left alone.
+    """
     if os.name != "posix":  # pragma: no cover - os.kill(pid, 0) is a liveness test on POSIX
         return
-    head = f".{path.name}.{_HOST}"
+    marker = f".{_HOST}"
     try:
-        entries = list(os.scandir(path.parent))
+        entries = list(os.scandir(folder))
     except OSError:
         return
     for entry in entries:
         name = entry.name
-        if not name.startswith(head):
-            continue
-        m = _PART_TAIL.fullmatch(name, len(head))
+        if head is not None:
+            if not name.startswith(head):
+                continue
+            start = len(head)
+        else:
+            if not name.startswith("."):
+                continue
+            start = name.rfind(marker)
+            if start <= 0:
+                continue
+            start += len(marker)
+        m = _PART_TAIL.fullmatch(name, start)
         if m is None:
             continue
         if not _alive(int(m.group(1))):
@@ -467,13 +487,18 @@ def _now() -> str:
 
 def input_hash(attrs: Mapping) -> str:
     """``input_sha256`` of a result with global attributes ``attrs``: a hash of its inputs."""
+
+    def plain(value):
+        # a file read back gives numpy scalars (np.float64(1e-08)): hash the Python value
+        return value.item() if isinstance(value, np.generic) else value
+
     h = hashlib.sha256()
     for key in ("method", "case_json", "dt"):
-        h.update(f"{key}={attrs.get(key, '')!r};".encode())
+        h.update(f"{key}={plain(attrs.get(key, ''))!r};".encode())
     # a comparison report's inputs are the two results it compares
     for key in ("reference_input_sha256", "other_input_sha256", "other_dts"):
         if key in attrs:
-            h.update(f"{key}={attrs[key]!r};".encode())
+            h.update(f"{key}={plain(attrs[key])!r};".encode())
     return h.hexdigest()
 
 

@@ -31,13 +31,12 @@ DERIVED_ATTRS = (
     "rtol",
     "dt",
     "cvode_method",
-    "cvode_rtol",
-    "cvode_atol_overlap",
-    "cvode_atol_velocity",
-    "cvode_atol_impulse",
     "cvode_max_order",
     "cvode_nonlinear_solver",
 )
+# (CVODE's own tolerances, cvode_rtol and cvode_atol_*, are hertzode's rule applied to
+# rtol: a later version may change the rule, as session 5 did below the default rtol,
+# without the archive being wrong; the re-run's bound uses the case's rtol anyway)
 
 __all__ = ["AuditReport", "audit_archive", "case_from_archive"]
 

@@ -939,7 +939,7 @@ def _speed_text(case: Case, system, speed: float, height: float) -> str:
         return v0
     return (
         f"the speed sqrt(v0^2 + 2 g h) = {speed:.6g} m/s ({v0}, `gravity` = "
-        f"{_show(case.gravity)} m/s^2 over the chain's height h = {height:.6g} m)"
+        f"{_show(case.gravity)} m/s^2 over a fall h = {height:.6g} m, the initial gaps)"
     )
 
 
@@ -1016,9 +1016,11 @@ def _check_compression(case: Case, system, scales) -> None:
 
 
 def _height(system) -> float:
-    """Height of the top grain's centre above the wall at t = 0, m."""
-    r, z = system.radius, system.overlap0
-    return float(r[0] - z[0] + (r[:-1] + r[1:] - z[1:]).sum())
+    """The largest free fall a grain can make before it meets the chain or the wall, m:
+    the sum of the initial gaps (wall gap included) below the top grain.  Touching
+    grains do not fall freely; their weight is the static load of :func:`_check_gravity`.
+    """
+    return float(np.maximum(-system.overlap0, 0.0).sum())
 
 
 def _check_times(case: Case, system, scales) -> None:
@@ -1161,7 +1163,7 @@ class Case:
           5 mm grains started the grains behind the wall, which left at 11 km/s.
           Likewise the collision must not compress a contact by a grain radius: its
           Hertz compression scale (5 m v^2 / (4 k))^(2/5) (m the lighter grain's mass,
-          v the largest initial speed, with the fall from the chain's height under
+          v the largest initial speed, with the free fall over the initial gaps under
           gravity) must be below the smaller radius, and so must the static compression
           (g M / k)^(2/3) by the weight M of the grains a contact carries.
         * **Hertz theory.**  Above a tenth of the radius (:data:`HERTZ_OVERLAP_WARNING`)

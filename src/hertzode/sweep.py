@@ -76,6 +76,7 @@ from typing import Any, TextIO
 import numpy as np
 import xarray as xr
 
+from .archive import remove_stale_parts
 from .cases import _SCHEMA, CaseError, _check_table, case_from_dict, case_to_json
 from .params import Case, material_preset
 
@@ -874,8 +875,9 @@ def sweep(
         _check_same_sweep(spec, out / "summary.nc")
     points_dir = out / "points"
     points_dir.mkdir(parents=True, exist_ok=True)
-    for stale in points_dir.glob(".*.part"):  # left by a killed worker
-        stale.unlink(missing_ok=True)
+    # left by killed workers of this host (a live writer's file, another run of this
+    # sweep or a worker on another host, is left alone)
+    remove_stale_parts(points_dir)
     results: dict[str, dict] = {}
     todo: dict[str, Point] = {}
     for p in points:
@@ -962,9 +964,11 @@ def _check_same_sweep(spec: SweepSpec, summary_path: Path) -> None:
             title = old.attrs.get("title", "")
             # summaries written before the digest was recorded: the same sweep file
             # text and base case
+            # (the texts as written: a later version may resolve the same base case
+            # into another case_json)
             same_text = recorded is None and (
                 old.attrs.get("sweep_toml") == spec.text
-                and old.attrs.get("base_case_json") == _base_case_json(spec)
+                and old.attrs.get("base_toml") == spec.base_text
             )
     except (OSError, ValueError):
         recorded, title, same_text = None, "", False
