@@ -338,8 +338,7 @@ def test_verify_detects_an_edited_case(copy_of_archive):
 
 def test_verify_says_a_partial_file_is_partial(tmp_path, capsys):
     proc, out = _start_long_run(tmp_path)
-    proc.send_signal(signal.SIGINT)
-    proc.communicate(timeout=120)
+    _signal_and_wait(proc, signal.SIGINT, timeout=120)
     assert proc.returncode == 130
     report = audit_archive(out, rerun=False)
     assert report.ok, str(report)
@@ -477,16 +476,24 @@ def _start_long_run(folder: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
     pytest.fail("`hertzode run` did not start writing samples within 60 s")
 
 
-def test_sigkill_leaves_nothing_under_the_final_name(case_path, tmp_path, capsys):
-    proc, out = _start_long_run(tmp_path)
+def _signal_and_wait(proc: subprocess.Popen, sig: int, timeout: float = 60.0) -> str:
+    """Send ``sig`` to a run of :func:`_start_long_run`, wait for it, return its stderr
+    (the process is killed if it does not end)."""
     try:
-        assert not out.exists()
-        proc.send_signal(signal.SIGKILL)
-        proc.communicate(timeout=30)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=timeout)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+    return err
+
+
+def test_sigkill_leaves_nothing_under_the_final_name(case_path, tmp_path, capsys):
+    proc, out = _start_long_run(tmp_path)
+    during = out.exists()
+    _signal_and_wait(proc, signal.SIGKILL, timeout=30)
+    assert not during
     assert proc.returncode == -signal.SIGKILL
     assert not out.exists()
     # the killed process's temporary file is left; the next write to the name removes it
@@ -498,13 +505,7 @@ def test_sigkill_leaves_nothing_under_the_final_name(case_path, tmp_path, capsys
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_interrupt_leaves_a_valid_incomplete_file(sig, tmp_path):
     proc, out = _start_long_run(tmp_path)
-    try:
-        proc.send_signal(sig)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    err = _signal_and_wait(proc, sig)
     assert proc.returncode == 130, err
     assert "interrupted at t =" in err and "complete = 0" in err
     assert names(tmp_path) == {"long.toml", "long.nc"}  # no temporary file left
@@ -530,13 +531,7 @@ def test_interrupted_overwrite_keeps_the_previous_file(sig, archive, tmp_path):
     old.write_bytes(archive.read_bytes())
     before = sha256(old)
     proc, out = _start_long_run(tmp_path, "--overwrite")
-    try:
-        proc.send_signal(sig)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    err = _signal_and_wait(proc, sig)
     assert proc.returncode == 130, err
     partial = tmp_path / "long.partial.nc"
     assert (

@@ -39,19 +39,8 @@ VARIABLES = {
 
 
 @pytest.fixture(autouse=True)
-def _keep_numpy_errstate():
-    # main() calls np.seterr(all="ignore") for the whole process: undo it after each test
-    old = np.geterr()
-    yield
-    np.seterr(**old)
-
-
-@pytest.fixture
-def small_case(tmp_path) -> Path:
-    """mono-steel.toml with fewer samples (the run itself takes well under a second)."""
-    p = tmp_path / "mono.toml"
-    p.write_text(MONO.read_text().replace("samples = 2000", "samples = 200"), encoding="utf-8")
-    return p
+def _keep_numpy_errstate(keep_numpy_errstate):
+    """Every test here runs ``main()`` (conftest.keep_numpy_errstate)."""
 
 
 def files(folder: Path) -> set[str]:

@@ -17,7 +17,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 import xarray as xr
 
@@ -36,19 +35,8 @@ MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 
 
 @pytest.fixture(autouse=True)
-def _keep_numpy_errstate():
-    # main() calls np.seterr(all="ignore") for the whole process: undo it after each test
-    old = np.geterr()
-    yield
-    np.seterr(**old)
-
-
-@pytest.fixture
-def small_case(tmp_path) -> Path:
-    """mono-steel.toml with 200 samples (a run takes well under a second)."""
-    p = tmp_path / "mono.toml"
-    p.write_text(MONO.read_text().replace("samples = 2000", "samples = 200"), encoding="utf-8")
-    return p
+def _keep_numpy_errstate(keep_numpy_errstate):
+    """Every test here runs ``main()`` (conftest.keep_numpy_errstate)."""
 
 
 def tree(folder: Path) -> dict[str, tuple]:

@@ -452,12 +452,12 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         _check_verlet_steps(case, args.dt)
     try:
         ref = open_archive(args.reference) if args.reference else None
-        if ref is not None:
-            check_reference(ref, case)
         if args.against is not None:
             other = open_archive(args.against)
             if ref is None:
                 ref = solve_reference(case)
+            else:
+                check_reference(ref, case)  # (convergence checks its own)
             report = compare(ref, other)
         else:
             report = convergence(case, args.dt, reference=ref)

@@ -1087,13 +1087,11 @@ def _check_times(case: Case, system, scales) -> None:
         )
 
 
-def _check_tolerances(case: Case, system, scales) -> None:
+def _check_tolerances(case: Case, system) -> None:
     """Absolute tolerances well below the overlaps and speeds they measure."""
     ref = case.reference
-    # the scales of reference.tolerances' defaults: L (median mass, k_g) and delta_max
-    log_v = math.log10(system.v_ref)
-    log_l = 0.4 * (math.log10(1.25) + math.log10(system.m_ref) - math.log10(system.k_grain))
-    overlap_scale = 10.0 ** min(log_l + 0.8 * log_v, float(scales.log_compression[0]))
+    # the scales of reference.tolerances' defaults (in range: _check_compression passed)
+    overlap_scale = min(system.length_scale, system.wall_length_scale)
     for name, value, scale, unit, what in (
         (
             "atol_overlap",
@@ -1121,13 +1119,15 @@ def _check_physics(case: Case) -> None:
     _check_grains(case, system)
     _check_stiffnesses(case, system)
     _check_gravity(case, system)
-    speed = system.v_ref
-    if case.gravity > 0.0:
-        speed = math.hypot(speed, math.sqrt(2.0 * case.gravity * max(_height(system), 0.0)))
-    _check_compression(case, system, contact_scales(system, speed))
     scales = contact_scales(system)
+    fall = _height(system) if case.gravity > 0.0 else 0.0
+    if fall > 0.0:  # the speed a grain reaches falling through the gaps
+        speed = math.hypot(system.v_ref, math.sqrt(2.0 * case.gravity * fall))
+        _check_compression(case, system, contact_scales(system, speed))
+    else:
+        _check_compression(case, system, scales)
     _check_times(case, system, scales)
-    _check_tolerances(case, system, scales)
+    _check_tolerances(case, system)
 
 
 @dataclass(frozen=True)
