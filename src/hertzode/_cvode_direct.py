@@ -54,7 +54,7 @@ from numba.extending import intrinsic
 from ._nordsieck import Q_FUSED, predict
 from .contact import hertz_force
 from .events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
-from .model import closing_speeds, contact_rates, rhs
+from .model import contact_rates, overlaps_and_speeds, rhs
 
 __all__ = ["DirectCVODE", "available", "pack_params"]
 
@@ -1082,6 +1082,13 @@ def _locate_maxima(
 
 
 @numba.njit(cache=True)
+def _swap_rows(a):
+    """Exchange the two rows of a (2, N) array in place."""
+    for j in range(a.shape[1]):
+        a[0, j], a[1, j] = a[1, j], a[0, j]
+
+
+@numba.njit(cache=True)
 def _advance(
     mem,
     y_nv,
@@ -1144,23 +1151,28 @@ def _advance(
     out[1] = 0
     out[2] = 0
     out[3] = 0
+    # the rows of zbuf/sbuf take turns holding the start and the end of a step (no
+    # copy per step); on return row 0 is the start and row 1 the end, as before
+    end = 1
+    moved_on = False
     while steps < max_steps:
+        moved_on = False
         y_start[:] = y
         tbuf[0] = tbuf[1]
         flag = _CVode(mem_p, t_out, y_p, t_p, CV_ONE_STEP)
         if flag < 0:
             out[2] = flag
+            moved_on = True  # no step: both rows hold the last end
             break
         steps += 1
         t = tbuf[1]
-        for j in range(n):
-            zbuf[1, j] = y[1 + 2 * j]
-        closing_speeds(t, y, velocity0, gravity, sbuf[1])
+        start = 1 - end
+        overlaps_and_speeds(t, y, velocity0, gravity, zbuf[end], sbuf[end])
         nc = scan_step(
-            zbuf[0],
-            sbuf[0],
-            zbuf[1],
-            sbuf[1],
+            zbuf[start],
+            sbuf[start],
+            zbuf[end],
+            sbuf[end],
             closed,
             armed,
             eps_open,
@@ -1196,6 +1208,14 @@ def _advance(
                 drift = max(drift, abs(y[2 + 2 * j]))
             if drift > drift_limit:
                 break
-        zbuf[0, :] = zbuf[1]
-        sbuf[0, :] = sbuf[1]
+        end = start  # this step's end is the next one's start
+        moved_on = True
+    if moved_on:
+        # the last step ran through (max_steps taken) or CVode failed: both rows hold
+        # the last end, as the driver expects of a step moved on
+        zbuf[end, :] = zbuf[1 - end]
+        sbuf[end, :] = sbuf[1 - end]
+    elif end == 0:
+        _swap_rows(zbuf)
+        _swap_rows(sbuf)
     out[0] = steps

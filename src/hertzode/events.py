@@ -88,6 +88,21 @@ def scan_step(
         Number of candidates written.
     """
     n = z0.size
+    # A branch-free pass first, which the compiler vectorises: in most steps no contact
+    # changes and the loop below, with its branches, is not needed.  It arms as the
+    # loop does; arming first changes no candidate, since a contact armed by this step
+    # (s1 > eps_speed >= 0) cannot have a maximum in it (s1 <= 0).
+    hits = 0
+    for j in range(n):
+        a, b, c0, c1 = z0[j], z1[j], s0[j], s1[j]
+        is_closed = closed[j] != 0
+        opening = is_closed & (b <= -eps_open) & (a > -eps_open)
+        peak = is_closed & (armed[j] != 0) & (c0 > 0.0) & (c1 <= 0.0) & (max(a, b) > eps_track)
+        closing = (not is_closed) & (a < 0.0) & (b >= 0.0)
+        hits += opening | peak | closing
+        armed[j] = (armed[j] != 0) | (c1 > eps_speed)
+    if hits == 0:
+        return 0
     c = 0
     for j in range(n):
         if closed[j]:

@@ -371,11 +371,35 @@ def _rhs_vectorised(t, y, yp, mass, stiffness, closed, velocity0, gravity):
 
 @numba.njit(cache=True)
 def closing_speeds(t, y, velocity0, gravity, out):
-    """Closing speed dz_j/dt of every contact, m/s, into ``out`` (shape (N,))."""
+    """Closing speed dz_j/dt of every contact, m/s, into ``out`` (shape (N,)).
+
+    The same operations as :func:`rhs` (bit-identical to its ``dz_j/dt``).  Each
+    relative velocity is read once and carried to the next contact: a loop reading
+    ``y`` with stride 2 at two offsets is slower (the compiler does not vectorise it).
+    """
     n = velocity0.size
-    out[0] = -(velocity0[0] - gravity * t + y[2])
+    u_prev = y[2]
+    out[0] = -(velocity0[0] - gravity * t + u_prev)
     for j in range(1, n):
-        out[j] = (velocity0[j - 1] - velocity0[j]) + (y[2 * j] - y[2 + 2 * j])
+        u = y[2 + 2 * j]
+        out[j] = (velocity0[j - 1] - velocity0[j]) + (u_prev - u)
+        u_prev = u
+
+
+@numba.njit(cache=True)
+def overlaps_and_speeds(t, y, velocity0, gravity, z_out, s_out):
+    """Overlaps (m) and closing speeds (m/s, as :func:`closing_speeds`) of every
+    contact into ``z_out`` and ``s_out`` (shape (N,)), in one pass over ``y``."""
+    n = velocity0.size
+    u_prev = y[2]
+    z_out[0] = y[1]
+    s_out[0] = -(velocity0[0] - gravity * t + u_prev)
+    for j in range(1, n):
+        z = y[1 + 2 * j]
+        u = y[2 + 2 * j]
+        z_out[j] = z
+        s_out[j] = (velocity0[j - 1] - velocity0[j]) + (u_prev - u)
+        u_prev = u
 
 
 @numba.njit(cache=True)
