@@ -498,6 +498,64 @@ def test_maxima_located_in_compiled_code_match_the_python_driver(monkeypatch):
         assert other.attrs["count_steps"] == plain.attrs["count_steps"]
 
 
+@pytest.mark.parametrize("backend", ["direct", "sksundae"])
+def test_results_do_not_depend_on_how_often_python_looks_in(monkeypatch, backend):
+    """The step loop hands back to Python every STEPS_PER_CALL steps; the scan buffers'
+    rows take turns holding a step's start and end in the compiled loop.  Stopping it
+    after 1, 2 or 3 steps (either row last, the loop run out or broken off) must give
+    the very same run, event for event and bit for bit, as stopping it rarely."""
+    import hertzode.reference as reference
+
+    case = Case(
+        chain=Chain.mono(12, D, STEEL).with_impurity(4, mass_ratio=0.3),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=V0),
+        reference=ReferenceOptions(backend=backend),
+        output=OutputOptions(samples=40),  # (a sample time ends a call too)
+    )
+    rare = solve_reference(case)
+    assert rare.attrs["count_steps"] > 1000
+    if backend == "direct":
+        import hertzode._cvode_direct as direct
+        from hertzode.model import closing_speeds
+
+        plain_advance, calls = direct.DirectCVODE.advance, []
+
+        def advance(self, t_start, t_out, t_stop, max_steps, drift_limit, scan):
+            """On return row 1 of the scan buffers is the end of the last step, row 0
+            its start if the loop broke off (candidates, a sample time), its end too if
+            the loop ran out of steps."""
+            out = plain_advance(self, t_start, t_out, t_stop, max_steps, drift_limit, scan)
+            steps, nc, _flag, t0, t1, y0, y1 = out
+            if steps:
+                ran_out = steps == max_steps and not nc and t1 < t_stop
+                ya, ta = (y1, t1) if ran_out else (y0, t0)
+                for row, y, t in ((0, ya, ta), (1, y1, t1)):
+                    s = np.empty(y.size // 2)
+                    closing_speeds(t, y, scan.velocity0, scan.gravity, s)
+                    np.testing.assert_array_equal(scan.z[row], y[1::2])
+                    np.testing.assert_array_equal(scan.s[row], s)
+                calls.append((steps, nc, ran_out))
+            return out
+
+        monkeypatch.setattr(direct.DirectCVODE, "advance", advance)
+    for every in (1, 2, 3):
+        monkeypatch.setattr(reference, "STEPS_PER_CALL", every)
+        often = solve_reference(case)
+        for name in ("event_time", "event_kind", "event_force", "final_velocity", "velocity"):
+            np.testing.assert_array_equal(
+                rare[name].values, often[name].values, err_msg=f"{name}, {every=}"
+            )
+        for key in ("count_steps", "count_rhs_calls", "count_restarts"):
+            assert rare.attrs[key] == often.attrs[key], (key, every)
+    if backend == "direct":  # the checks above ran on calls of every kind
+        assert {steps for steps, _, _ in calls} >= {1, 2, 3}
+        kinds = {
+            ("candidates" if nc else "ran out" if ran_out else "sample") for _, nc, ran_out in calls
+        }
+        assert kinds == {"candidates", "ran out", "sample"}
+
+
 def test_maxima_on_a_few_rows_of_the_interpolant_are_bit_identical(monkeypatch):
     """The compiled loop interpolates only the five state components a force maximum
     reads, straight from CVODE's Nordsieck array (O(q), not O(q N)), with CVodeGetDky's

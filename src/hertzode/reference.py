@@ -110,6 +110,10 @@ CVODE_RTOL_FLOOR = 2.5e-16
 #: hertzode's default rtol (:class:`hertzode.params.ReferenceOptions`).
 DEFAULT_RTOL = 1e-12
 
+#: CVODE steps at most per call of the compiled step loop before Python looks in
+#: (progress, interrupts); the results do not depend on it
+STEPS_PER_CALL = 20_000
+
 
 def cvode_factor(system: System, rtol: float) -> float:
     """The factor from hertzode's tolerances to CVODE's for this chain and ``rtol``."""
@@ -638,7 +642,7 @@ def integrate_reference(
             t_stop = min(samples.next_time(), t_cap if end_time is None else end_time)
             try:
                 steps, nc, flag, t_start, t_now, y_start, y_new = stepper.advance(
-                    t_step_start, t_cap, t_stop, 20_000, drift_limit, scan
+                    t_step_start, t_cap, t_stop, STEPS_PER_CALL, drift_limit, scan
                 )
             except RuntimeError as err:
                 raise failed(err) from err
