@@ -12,6 +12,11 @@ The names most scripts need are available here and load on first use, so that
 
 from importlib.metadata import PackageNotFoundError, version
 
+from ._jit_cache import keep_consistent as _keep_consistent
+
+# before any compiled kernel loads: drop numba's cache of hertzode if a source changed
+_keep_consistent()
+
 try:
     __version__ = version("hertzode")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree

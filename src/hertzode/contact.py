@@ -35,7 +35,9 @@ def hertz_force(k: float, z: float) -> float:
     float
         Repulsive force, N (>= 0).
     """
-    return k * z * math.sqrt(z) if z > 0.0 else 0.0
+    if z > 0.0:
+        return k * z * math.sqrt(z)
+    return 0.0
 
 
 @numba.njit(cache=True, inline="always")

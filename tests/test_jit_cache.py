@@ -1,0 +1,62 @@
+"""numba's cache of hertzode is dropped whole when any source file changes."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import hertzode
+from hertzode._jit_cache import STAMP_NAME, keep_consistent, sources_stamp
+
+
+def make_package(root: Path) -> Path:
+    pkg = root / "pkg"
+    (pkg / "__pycache__").mkdir(parents=True)
+    (pkg / "model.py").write_text("x = 1\n")
+    (pkg / "loop.py").write_text("y = 2\n")
+    for name in ("loop.f-1.py311.nbi", "loop.f-1.py311.1.nbc", "model.cpython-311.pyc"):
+        (pkg / "__pycache__" / name).write_bytes(b"0")
+    return pkg
+
+
+def cached(pkg: Path) -> set[str]:
+    return {p.name for p in (pkg / "__pycache__").iterdir() if p.suffix in (".nbi", ".nbc")}
+
+
+def test_an_edited_source_drops_every_cached_function(tmp_path):
+    """An edit of one file (model.py) must drop the machine code cached for functions
+    of the other files (loop.py), which may have compiled model.py's code into
+    themselves; unchanged sources must leave the cache alone, and Python's own
+    bytecode is never touched."""
+    pkg = make_package(tmp_path)
+    assert keep_consistent(pkg) == 2  # no stamp yet: nothing is known to match
+    assert cached(pkg) == set()
+    assert (pkg / "__pycache__" / "model.cpython-311.pyc").exists()
+    (pkg / "__pycache__" / "loop.f-1.py311.nbi").write_bytes(b"0")  # numba caches anew
+    assert keep_consistent(pkg) == 0
+    assert cached(pkg) == {"loop.f-1.py311.nbi"}
+    st = (pkg / "model.py").stat()
+    os.utime(pkg / "model.py", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    assert keep_consistent(pkg) == 1
+    assert cached(pkg) == set()
+    (pkg / "model.py").write_text("x = 10\n")  # same time, other size
+    os.utime(pkg / "model.py", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    (pkg / "__pycache__" / "loop.f-1.py311.nbi").write_bytes(b"0")
+    assert keep_consistent(pkg) == 1
+
+
+def test_a_read_only_cache_is_left_alone(tmp_path):
+    """Without a writable __pycache__ (numba then caches elsewhere) nothing fails."""
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "model.py").write_text("x = 1\n")
+    (pkg / "__pycache__").write_text("not a folder")
+    assert keep_consistent(pkg) == 0
+
+
+def test_importing_hertzode_stamps_its_sources():
+    """hertzode's import has checked its own cache: the stamp matches its sources."""
+    pkg = Path(hertzode.__file__).parent
+    stamp = pkg / "__pycache__" / STAMP_NAME
+    if os.access(pkg / "__pycache__", os.W_OK):
+        assert stamp.read_text() == sources_stamp(pkg)
