@@ -89,9 +89,9 @@ def scan_step(
     """
     n = z0.size
     # A branch-free pass first, which the compiler vectorises: in most steps no contact
-    # changes and the loop below, with its branches, is not needed.  It arms as the
-    # loop does; arming first changes no candidate, since a contact armed by this step
-    # (s1 > eps_speed >= 0) cannot have a maximum in it (s1 <= 0).
+    # changes and the loop below, with its branches, is not needed.  This pass also
+    # arms; arming before the loop changes no candidate, since a contact armed by this
+    # step (s1 > eps_speed >= 0) cannot have a maximum in it (s1 <= 0).
     hits = 0
     for j in range(n):
         a, b, c0, c1 = z0[j], z1[j], s0[j], s1[j]
@@ -121,8 +121,6 @@ def scan_step(
             out_kind[c] = CLOSE
             out_root[c] = ROOT_OVERLAP
             c += 1
-        if s1[j] > eps_speed:
-            armed[j] = 1
     return c
 
 

@@ -320,7 +320,7 @@ def rhs(t, y, yp, mass, stiffness, closed, velocity0, gravity):
     below :data:`VECTOR_RHS_MIN` grains one running loop computes each contact force
     once; from there a loop without carried values computes each interior force twice
     (once for each of its grains) and the compiler vectorises it (square roots and
-    divisions eight at a time), 2.5 times faster at 2000 grains.
+    divisions eight at a time), 2.6 times faster at 2000 grains.
     """
     if mass.size < VECTOR_RHS_MIN:
         _rhs_running(t, y, yp, mass, stiffness, closed, velocity0, gravity)
@@ -371,25 +371,21 @@ def _rhs_vectorised(t, y, yp, mass, stiffness, closed, velocity0, gravity):
 
 @numba.njit(cache=True)
 def closing_speeds(t, y, velocity0, gravity, out):
-    """Closing speed dz_j/dt of every contact, m/s, into ``out`` (shape (N,)).
-
-    The same operations as :func:`rhs` (bit-identical to its ``dz_j/dt``).  Each
-    relative velocity is read once and carried to the next contact: a loop reading
-    ``y`` with stride 2 at two offsets is slower (the compiler does not vectorise it).
-    """
-    n = velocity0.size
-    u_prev = y[2]
-    out[0] = -(velocity0[0] - gravity * t + u_prev)
-    for j in range(1, n):
-        u = y[2 + 2 * j]
-        out[j] = (velocity0[j - 1] - velocity0[j]) + (u_prev - u)
-        u_prev = u
+    """Closing speed dz_j/dt of every contact, m/s, into ``out`` (shape (N,)); see
+    :func:`overlaps_and_speeds`, which the step loops call."""
+    overlaps_and_speeds(t, y, velocity0, gravity, np.empty(velocity0.size), out)
 
 
 @numba.njit(cache=True)
 def overlaps_and_speeds(t, y, velocity0, gravity, z_out, s_out):
-    """Overlaps (m) and closing speeds (m/s, as :func:`closing_speeds`) of every
-    contact into ``z_out`` and ``s_out`` (shape (N,)), in one pass over ``y``."""
+    """Overlaps (m) and closing speeds dz_j/dt (m/s) of every contact into ``z_out`` and
+    ``s_out`` (shape (N,)), in one pass over ``y``.
+
+    The same operations as :func:`rhs` (the speeds are bit-identical to its
+    ``dz_j/dt``).  Each relative velocity is read once and carried to the next
+    contact: a loop reading ``y`` with stride 2 at two offsets is slower (the compiler
+    does not vectorise it).
+    """
     n = velocity0.size
     u_prev = y[2]
     z_out[0] = y[1]

@@ -50,6 +50,7 @@ from .model import (
     contact_rates,
     initial_closed,
     initial_state,
+    overlaps_and_speeds,
     rhs,
     time_cap,
 )
@@ -328,8 +329,7 @@ class _SundaeStepper:
                 continue  # scikit-sundae hands back tn once more after an interpolation
             steps += 1
             self._t, self._y = float(r.t), r.y
-            scan.z[1] = r.y[1::2]
-            closing_speeds(self._t, r.y, scan.velocity0, scan.gravity, scan.s[1])
+            overlaps_and_speeds(self._t, r.y, scan.velocity0, scan.gravity, scan.z[1], scan.s[1])
             nc = scan.run()
             if nc or self._t >= t_stop:
                 break
@@ -602,8 +602,7 @@ def integrate_reference(
     compiled_maxima = stepper.locate_maxima_here(
         not event_states, math.inf if end_time is None else end_time
     )
-    zbuf[0] = y[1::2]
-    closing_speeds(0.0, y, v0, g, sbuf[0])
+    overlaps_and_speeds(0.0, y, v0, g, zbuf[0], sbuf[0])
     scan.armed[:] = sbuf[0] > eps_speed
 
     def value_and_slope(t: float, yy: np.ndarray, j: int, which: int) -> tuple[float, float]:
@@ -699,8 +698,7 @@ def integrate_reference(
                     y_sw = reanchor(y_sw)
                     stepper.init(t_switch, y_sw)
                     counters["restarts"] += 1
-                    zbuf[0] = y_sw[1::2]
-                    closing_speeds(t_switch, y_sw, v0, g, sbuf[0])
+                    overlaps_and_speeds(t_switch, y_sw, v0, g, zbuf[0], sbuf[0])
                     t_step_start = t_switch
                     y_last_good, t_last_good = y_sw_user, t_switch
                     if len(log) > options.max_events:
