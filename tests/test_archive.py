@@ -20,6 +20,7 @@ import pytest
 import xarray as xr
 
 import hertzode
+from cf_checks import float_attributes_without_units
 from hertzode.api import run_to_archive
 from hertzode.archive import (
     CHECKSUM_ATTR,
@@ -36,6 +37,7 @@ from hertzode.model import build_system
 from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.reference import RunInterrupted, solve_reference, tolerances
 from hertzode.trajectory import SAMPLE_DIMS, SampleStream
+from hertzode.verlet import solve_verlet
 
 ROOT = Path(__file__).resolve().parents[1]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
@@ -204,6 +206,35 @@ def test_cf_acdd_and_provenance_attributes(archive, case_path, case):
     assert len(a["input_sha256"]) == 64 and int(a["input_sha256"], 16) >= 0
 
 
+def test_every_number_in_the_global_attributes_has_its_units(archive, case, tmp_path):
+    # netCDF attributes carry no units: each dimensional one has a ``<name>_units``
+    # companion; every float attribute must have one (integers are counts and flags)
+    a = open_archive(archive).attrs
+    assert float_attributes_without_units(a) == []
+    expected = {
+        "k0": "N m-1.5",
+        "k_grain": "N m-1.5",
+        "end_time": "s",
+        "initial_energy": "J",
+        "largest_wall_force": "N",
+        "length_scale": "m",
+        "time_scale": "s",
+        "force_scale": "N",
+        "cvode_atol_overlap": "m",
+        "cvode_atol_velocity": "m s-1",
+        "cvode_atol_impulse": "N s",
+        "energy_error": "1",
+    }
+    assert {k: a[f"{k}_units"] for k in expected} == expected
+    # solve_seconds is dropped under SOURCE_DATE_EPOCH, and so is its units attribute
+    assert "solve_seconds" not in a and "solve_seconds_units" not in a
+    verlet = tmp_path / "verlet.nc"
+    write_archive(solve_verlet(case, dt=1e-8), verlet)
+    b = open_archive(verlet).attrs
+    assert float_attributes_without_units(b) == []
+    assert b["dt"] == 1e-8 and b["dt_units"] == "s"
+
+
 def test_variable_attributes(archive):
     ds = open_archive(archive)
     for name, var in ds.variables.items():
@@ -298,8 +329,6 @@ def test_verify_passes_an_untouched_verlet_archive(case, tmp_path, capsys):
     """A Verlet file read back carries dt as np.float64: the inputs' hash must still match
     (it once compared the repr np.float64(1e-08) with 1e-08 and failed every Verlet
     file), and the re-run with Verlet is bit-identical."""
-    from hertzode.verlet import solve_verlet
-
     p = tmp_path / "verlet.nc"
     write_archive(solve_verlet(case, 1e-8), p)
     report = audit_archive(p)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from cf_checks import float_attributes_without_units
 from hertzode.cli import main
 from hertzode.model import TAU0_CONSTANT
 from hertzode.paper import QUICK
@@ -31,6 +32,7 @@ def _open(path):
 def _has_metadata(ds):
     for name in ds.variables:
         assert {"units", "long_name"} <= set(ds[name].attrs), name
+    assert float_attributes_without_units(ds.attrs) == []
 
 
 def test_quick_runs_in_time(quick_run):

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from cf_checks import float_attributes_without_units
 from hertzode import analysis
 from hertzode.cases import case_from_dict, case_from_text, case_to_json
 from hertzode.cli import main
@@ -407,5 +408,7 @@ def test_summary_coordinates_carry_units(tmp_path, scheduler):
     ds = sweep(s, tmp_path / "out", scheduler=scheduler)
     assert ds["wall.stiffness"].attrs["units"] == "N m-1.5"
     assert ds["initial.velocity"].attrs["units"] == "m s-1"
+    with xr.open_dataset(tmp_path / "out" / "summary.nc") as on_disk:
+        assert float_attributes_without_units(on_disk.attrs) == []
     counts = sweep(spec(grains__count=[1, 2]), tmp_path / "out2", scheduler=scheduler)
     assert counts["grains.count"].attrs["units"] == "1"

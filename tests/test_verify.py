@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from cf_checks import float_attributes_without_units
 from hertzode.cases import load_case
 from hertzode.events import FORCE_MAXIMUM, OPEN
 from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
@@ -260,3 +261,5 @@ def test_cli_compare_refuses_mismatched_files(ref, case, tmp_path, capsys):
         assert a["reference_input_sha256"] == xr.open_dataset(mono).attrs["input_sha256"]
         assert a["other_input_sha256"] == xr.open_dataset(verlet).attrs["input_sha256"]
         assert "case_json" in a
+        assert float_attributes_without_units(a) == []
+        assert a["v0_units"] == "m s-1" and a["peak_wall_force_units"] == "N"

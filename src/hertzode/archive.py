@@ -85,6 +85,50 @@ REFERENCES = (
 CHECKSUM_ATTR = "checksum_sha256"
 #: Attributes that hold wall-clock timings, dropped when SOURCE_DATE_EPOCH is set.
 TIMING_ATTRS = ("solve_seconds",)
+
+#: UDUNITS units of the dimensional global attributes an archive may carry.  netCDF
+#: attributes have no units of their own, so :func:`global_attributes` writes each as a
+#: companion attribute ``<name>_units`` (``k0 = 7.2e9`` beside ``k0_units = "N m-1.5"``):
+#: ``ncdump -h`` then says what every number is.
+ATTRIBUTE_UNITS = {
+    # the system and the result (hertzode.trajectory.build_dataset)
+    "k0": "N m-1.5",
+    "k_grain": "N m-1.5",
+    "k0_over_kg": "1",
+    "gravity": "m s-2",
+    "end_time": "s",
+    "initial_energy": "J",
+    "energy_error": "1",
+    "largest_wall_force": "N",
+    "largest_wall_force_time": "s",
+    "length_scale": "m",
+    "time_scale": "s",
+    "force_scale": "N",
+    "solve_seconds": "s",
+    # the integrators
+    "rtol": "1",
+    "cvode_rtol": "1",
+    "cvode_atol_overlap": "m",
+    "cvode_atol_velocity": "m s-1",
+    "cvode_atol_impulse": "N s",
+    "event_open_threshold": "m",
+    "event_force_maximum_threshold": "m",
+    "event_force_maximum_speed_threshold": "m s-1",
+    "dt": "s",
+    "event_threshold": "m",
+    "event_threshold_relative": "1",
+    # comparison and convergence reports, the paper's tables
+    "v0": "m s-1",
+    "peak_wall_force": "N",
+    "other_dt": "s",
+    "reference_rtol": "1",
+    "grain_mass": "kg",
+    "diameter": "m",
+    "n_max_rtol": "1",
+    "F_A_mono": "N",
+    "F_later_mono": "N",
+    "position_mass_ratio": "1",
+}
 _TIME_CHUNK = 1024
 
 
@@ -505,8 +549,9 @@ def input_hash(attrs: Mapping) -> str:
 def global_attributes(attrs: Mapping) -> dict:
     """The global attributes of an archive of a result with attributes ``attrs``.
 
-    CF/ACDD attributes first, then provenance, then the result's own attributes.  A
-    result read back from an archive keeps its ``date_created`` and ``history``.
+    CF/ACDD attributes first, then provenance, then the result's own attributes, each
+    dimensional one with its units beside it (:data:`ATTRIBUTE_UNITS`).  A result read
+    back from an archive keeps its ``date_created`` and ``history``.
     """
     created = attrs.get("date_created") or _now()
     history = attrs.get("history") or (
@@ -531,6 +576,9 @@ def global_attributes(attrs: Mapping) -> dict:
     if _reproducible():
         for key in TIMING_ATTRS:
             out.pop(key, None)
+    for key, units in ATTRIBUTE_UNITS.items():
+        if key in out:
+            out[f"{key}_units"] = units
     out.setdefault("complete", 1)
     return out
 

@@ -1,0 +1,21 @@
+"""Checks of netCDF metadata shared by the archive, comparison, sweep and paper tests."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+
+def float_attributes_without_units(attrs: Mapping) -> list[str]:
+    """Global attributes holding a float but no ``<name>_units`` companion string.
+
+    netCDF attributes carry no units, so hertzode writes the units of each dimensional
+    one beside it (:data:`hertzode.archive.ATTRIBUTE_UNITS`); integers are counts and
+    flags, strings describe themselves.
+    """
+    return [
+        k
+        for k, v in attrs.items()
+        if isinstance(v, float | np.floating) and not isinstance(attrs.get(f"{k}_units"), str)
+    ]
