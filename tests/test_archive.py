@@ -749,6 +749,16 @@ def test_run_from_archive_repeats_bit_for_bit(archive, ref, tmp_path, capsys):
     assert b.attrs["case_toml"] == a.attrs["case_toml"]
     assert b.attrs["case_json"] == a.attrs["case_json"]
     assert b.attrs["input_sha256"] == a.attrs["input_sha256"]
+    # the new file says where its case came from, in its attributes and its history
+    assert b.attrs["derived_from"] == archive.name
+    assert b.attrs["derived_from_input_sha256"] == a.attrs["input_sha256"]
+    assert b.attrs["history"].endswith(
+        f"from the case recorded in {archive.name} (input_sha256 {a.attrs['input_sha256']})"
+    )
+    assert "derived_from" not in a.attrs and "from the case" not in a.attrs["history"]
+    # and the re-run of the re-run still verifies (the provenance is not an input)
+    report = audit_archive(new)
+    assert report.ok, str(report)
 
 
 # ------------------------------------------------------------------ plain readers

@@ -5,7 +5,7 @@ These wire the integrators to the archive writer; the CLI calls them and nothing
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import xarray as xr
@@ -45,8 +45,14 @@ def run_to_archive(
     dt: float | None = None,
     overwrite: bool = False,
     progress: Callable | None = None,
+    attrs: Mapping[str, str] | None = None,
 ) -> xr.Dataset:
     """Solve ``case`` and write it to ``path``; reference samples stream to the file.
+
+    ``attrs`` are added to the result's global attributes before it is written (the
+    CLI records there which archive a re-run took its case from: ``derived_from``,
+    ``derived_from_input_sha256``, which :func:`hertzode.archive.global_attributes`
+    also names in ``history``).
 
     ``path`` is checked before the run starts (:func:`hertzode.archive.check_output`).
     With the reference integrator the samples are appended to the file while the run
@@ -65,9 +71,11 @@ def run_to_archive(
         The result without its samples (they are in the file): attributes, event table,
         final state.
     """
+    extra = dict(attrs or {})
     if method != "reference":
         check_output(path, overwrite=overwrite)
         ds = solve(case, method=method, dt=dt, progress=progress)
+        ds.attrs.update(extra)
         write_archive(ds, path, overwrite=overwrite)
         return ds
     system = build_system(case)
@@ -78,7 +86,9 @@ def run_to_archive(
         try:
             ds = solve_reference(case, progress=progress, stream=stream)
         except RunInterrupted as stop:
+            stop.result.attrs.update(extra)
             stop.path = writer.finish(stop.result, complete=False)
             raise
+        ds.attrs.update(extra)
         writer.finish(ds)
     return ds

@@ -554,9 +554,14 @@ def global_attributes(attrs: Mapping) -> dict:
     back from an archive keeps its ``date_created`` and ``history``.
     """
     created = attrs.get("date_created") or _now()
-    history = attrs.get("history") or (
-        f"{created} created by hertzode {__version__} (method {attrs.get('method')})"
-    )
+    history = attrs.get("history")
+    if not history:
+        history = f"{created} created by hertzode {__version__} (method {attrs.get('method')})"
+        if attrs.get("derived_from"):
+            history += (
+                f" from the case recorded in {attrs['derived_from']} (input_sha256 "
+                f"{attrs.get('derived_from_input_sha256', 'unknown')})"
+            )
     out = {
         "Conventions": "CF-1.11, ACDD-1.3",
         "title": attrs.get("title", "hertzode result"),

@@ -237,6 +237,9 @@ def _summary(ds) -> str:
 
 
 def _load(args: argparse.Namespace):
+    """The case to run, and the provenance attributes of a re-run from an archive
+    (``derived_from``: its file name, ``derived_from_input_sha256``; empty for a case
+    file)."""
     from .archive import open_archive
     from .audit import case_from_archive
     from .cases import load_case
@@ -244,13 +247,19 @@ def _load(args: argparse.Namespace):
     if (args.case is None) == (args.from_archive is None):
         raise _BadInput("give a case file or --from-archive FILE.nc (one of the two)")
     if args.case is not None:
-        return load_case(args.case)
+        return load_case(args.case), {}
     try:
         # the case exactly as recorded (its case_json and input_sha256 stay the same);
         # settings it left to hertzode ("auto") are resolved again where it runs
-        return case_from_archive(open_archive(args.from_archive))
+        source = open_archive(args.from_archive)
+        case = case_from_archive(source)
     except ValueError as err:
         raise _BadInput(f"{args.from_archive}: {err}") from err
+    derived = {
+        "derived_from": Path(args.from_archive).name,
+        "derived_from_input_sha256": str(source.attrs.get("input_sha256", "unknown")),
+    }
+    return case, derived
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -267,7 +276,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         option="--output",
         inputs=(args.case, args.from_archive),
     )
-    case = _load(args)
+    case, derived = _load(args)
     try:
         if args.rtol is not None:
             case = case.replace(reference=replace(case.reference, rtol=args.rtol))
@@ -306,7 +315,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
             ds = _run_error_estimate(case, out, args.overwrite)
         else:
             ds = run_to_archive(
-                case, out, method=method, dt=dt, overwrite=args.overwrite, progress=progress
+                case,
+                out,
+                method=method,
+                dt=dt,
+                overwrite=args.overwrite,
+                progress=progress,
+                attrs=derived,
             )
     except RunInterrupted as stop:
         progress.close()
