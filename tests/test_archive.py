@@ -552,22 +552,34 @@ def test_interrupt_leaves_a_valid_incomplete_file(sig, tmp_path):
     assert report.ok, str(report)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_interrupted_overwrite_keeps_the_previous_file(sig, archive, tmp_path):
+@pytest.mark.parametrize(
+    ("sig", "earlier_partial"),
+    [(signal.SIGINT, False), (signal.SIGTERM, False), (signal.SIGINT, True)],
+    ids=["SIGINT", "SIGTERM", "SIGINT-twice"],
+)
+def test_interrupted_overwrite_keeps_the_previous_file(sig, earlier_partial, archive, tmp_path):
     """Replacing a complete result and interrupted: the old file stays as it was, the
-    run so far goes beside it, to long.partial.nc."""
+    run so far goes beside it, to long.partial.nc; if an earlier interrupted run left
+    long.partial.nc, that stays too and this run goes to long.partial-2.nc."""
     old = tmp_path / "long.nc"
     old.write_bytes(archive.read_bytes())
     before = sha256(old)
+    expected = {"long.toml", "long.nc", "long.partial.nc"}
+    partial = tmp_path / "long.partial.nc"
+    if earlier_partial:
+        partial.write_bytes(b"an earlier interrupted run")
+        partial = tmp_path / "long.partial-2.nc"
+        expected.add(partial.name)
     proc, out = _start_long_run(tmp_path, "--overwrite")
     err = _signal_and_wait(proc, sig)
     assert proc.returncode == 130, err
-    partial = tmp_path / "long.partial.nc"
     assert (
         f"{partial} holds the run up to there (attribute complete = 0); {out} is unchanged" in err
     )
     assert sha256(out) == before
-    assert names(tmp_path) == {"long.toml", "long.nc", "long.partial.nc"}
+    assert names(tmp_path) == expected
+    if earlier_partial:
+        assert (tmp_path / "long.partial.nc").read_bytes() == b"an earlier interrupted run"
     ds = open_archive(partial)
     assert ds.attrs["complete"] == 0 and 0 < ds.sizes["time"]
     assert audit_archive(partial, rerun=False).ok  # checksums

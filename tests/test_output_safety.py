@@ -277,15 +277,17 @@ def test_an_input_is_never_the_output(argv, small_case, tmp_path, no_computing, 
     assert tree(tmp_path) == before
 
 
-def test_unsafe_partial_file_is_refused_before_running(small_case, tmp_path, capsys):
+def test_a_taken_partial_name_is_left_alone(small_case, tmp_path, capsys):
+    # a folder (or an earlier run's partial file) under keep.partial.nc is never
+    # touched: an interrupted run would write to the next free name instead
     out = tmp_path / "keep.nc"
     out.write_bytes(b"the previous result")
-    partial_path(out).mkdir()
-    before = tree(tmp_path)
-    assert main(["run", str(small_case), "-o", str(out), "--overwrite", "-q"]) == 2
-    err = capsys.readouterr().err
-    assert re.search(r"keep\.partial\.nc exists and is a folder", err), err
-    assert tree(tmp_path) == before
+    (tmp_path / "keep.partial.nc").mkdir()
+    (tmp_path / "keep.partial.nc" / "mine.txt").write_text("a user's file")
+    assert partial_path(out) == tmp_path / "keep.partial-2.nc"
+    assert main(["run", str(small_case), "-o", str(out), "--overwrite", "-q"]) == 0
+    assert (tmp_path / "keep.partial.nc" / "mine.txt").read_text() == "a user's file"
+    assert out.read_bytes() != b"the previous result"
 
 
 def test_library_refuses_links_and_special_files(ref_like, tmp_path):
@@ -520,6 +522,11 @@ def test_temporary_files_of_killed_processes_are_removed(tmp_path):
     assert left == {p.name for p in (out, alive, mine, elsewhere, legacy, other)}
 
 
-def test_partial_path_names():
+def test_partial_path_names(tmp_path):
     assert partial_path("a/keep.nc") == Path("a/keep.partial.nc")
     assert partial_path("keep") == Path("keep.partial")
+    # taken names are skipped, a dangling symbolic link included
+    (tmp_path / "keep.partial.nc").write_bytes(b"earlier")
+    assert partial_path(tmp_path / "keep.nc") == tmp_path / "keep.partial-2.nc"
+    (tmp_path / "keep.partial-2.nc").symlink_to(tmp_path / "nowhere")
+    assert partial_path(tmp_path / "keep.nc") == tmp_path / "keep.partial-3.nc"

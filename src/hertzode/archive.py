@@ -24,7 +24,8 @@ that cannot or must not be written: a folder, device, FIFO or socket under the n
 symbolic link (never replaced nor written through: name its target instead), one of the
 run's inputs, an existing file without ``overwrite``, or a folder that is missing, not a
 folder or not writable.  A run interrupted while replacing a file leaves the previous file
-as it was and writes what it has to :func:`partial_path` (``NAME.partial.EXT``) beside it.
+as it was and writes what it has to :func:`partial_path` (``NAME.partial.EXT``, or
+``NAME.partial-2.EXT`` ... if that is taken) beside it.
 A temporary file left by a process killed outright (SIGKILL, power cut) is removed by the
 next write to the same name from the same host, once its process is gone.
 
@@ -171,10 +172,18 @@ def partial_path(path: str | Path) -> Path:
     """Where a run interrupted while replacing ``path`` writes what it has.
 
     ``NAME.EXT`` -> ``NAME.partial.EXT`` in the same folder (``keep.nc`` ->
-    ``keep.partial.nc``); the previous ``path`` is left as it was.
+    ``keep.partial.nc``); the previous ``path`` is left as it was.  If that name is
+    taken (by the partial file of an earlier interrupted run, say), the first free one
+    of ``NAME.partial-2.EXT``, ``NAME.partial-3.EXT``, ...: a partial file is never
+    replaced.
     """
     p = Path(path)
-    return p.with_name(f"{p.stem}.partial{p.suffix}")
+    first = p.with_name(f"{p.stem}.partial{p.suffix}")
+    candidate, k = first, 1
+    while os.path.lexists(candidate):
+        k += 1
+        candidate = p.with_name(f"{p.stem}.partial-{k}{p.suffix}")
+    return candidate
 
 
 def _probe(path: Path, what: str) -> None:
@@ -791,7 +800,8 @@ class ArchiveWriter:
             attrs["complete"] = int(complete)
         target, overwrite = self.path, self.overwrite
         if complete is False and os.path.lexists(self.path):
-            target, overwrite = partial_path(self.path), True
+            # a free name, chosen now: an earlier partial file is kept too
+            target, overwrite = partial_path(self.path), False
         existed = os.path.lexists(target)
         try:
             self._write_rest(ds, attrs)
