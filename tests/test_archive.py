@@ -481,6 +481,10 @@ def test_failure_leaves_an_existing_file_untouched(ref, tmp_path, monkeypatch):
     assert p.read_bytes() == b"old" and names(tmp_path) == {"out.nc"}
 
 
+def _sigint_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_long_run(folder: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
     out = folder / "long.nc"
     case = long_case_file(folder)
@@ -490,6 +494,9 @@ def _start_long_run(folder: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # a child of a job started in the background (nohup, `&`) inherits SIGINT
+        # ignored, and Python then keeps ignoring it: give the CLI the default
+        preexec_fn=_sigint_default,
     )
     # wait until it integrates: the temporary file exists and has received samples
     deadline = time.monotonic() + 60.0

@@ -224,6 +224,8 @@ def test_ctrl_c_keeps_finished_points_and_writes_the_summary(tmp_path):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        # not SIGINT ignored, as a child of a background job (nohup, `&`) would inherit
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.monotonic() + 60
