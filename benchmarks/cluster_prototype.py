@@ -184,6 +184,7 @@ class Scheduler:
         self.events = []
         self.stats = []  # (size, steps, cvode seconds) of finished blocks
         self.creations = 0
+        self.tally = {}
 
     def key(self, b):
         k = b.t if (not b.free and b.t < self.t_end) else INF
@@ -280,6 +281,7 @@ class Scheduler:
         y = blk.state(t)
         a, b = blk.a, blk.b
         k = j - a  # grain index of j within block
+        self.count("split", blk.nn, min(k, b - j + 1))
         v = blk.v0 + y[2::2]
         z_int = y[3::2]
         dA = blk.first_disp(t, y)
@@ -302,6 +304,7 @@ class Scheduler:
         aL, _, dL, zL, vL, wz = self.block_pieces(L, t, yL)
         _, bR, _, zR, vR, _ = self.block_pieces(R, t, yR)
         zc = self.gap_overlap(c, t, L, R, yL, yR)
+        self.count("merge", L.nn + R.nn, min(L.nn, R.nn))
         self.retire(L)
         self.retire(R)
         M = self.make(aL, bR, t, dL, np.concatenate([zL, [zc], zR]), np.concatenate([vL, vR]), wz)
@@ -313,6 +316,12 @@ class Scheduler:
         self.events.append((t, c, 1))
         self.push(M)
         self.after_create(M)
+
+    def count(self, kind, size, smaller):
+        """Tally an event by kind, size of the cluster it restarts, and of its smaller part."""
+        big = "large" if size >= 1000 else "small"
+        key = (kind, big, "piece<10" if smaller < 10 else "piece>=10")
+        self.tally[key] = self.tally.get(key, 0) + 1
 
     def after_create(self, nb):
         # free grains: analytic pair closings with free neighbours
@@ -419,6 +428,8 @@ def main():
         f"steps {int(steps)}, grain-steps {grain_steps:.3g}, blocks made {s.creations}, "
         f"events {len(s.events)}"
     )
+    for key in sorted(s.tally):
+        print(f"  {' '.join(key)}: {s.tally[key]}")
     for lo, hi in ((1, 10), (10, 50), (50, 200), (200, 1000), (1000, 10**9)):
         m = (st[:, 0] >= lo) & (st[:, 0] < hi)
         if m.any():
