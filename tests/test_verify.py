@@ -21,6 +21,7 @@ from hertzode.verify import (
     compare,
     convergence,
     error_estimate,
+    wall_force_at,
 )
 from hertzode.verlet import solve_verlet
 
@@ -80,8 +81,33 @@ def test_compare_reports_injected_errors(ref):
     assert np.count_nonzero(err) == 1 and err[np.flatnonzero(err)[0]] == pytest.approx(-4 * shift)
 
 
+def test_wall_force_between_samples_is_a_hermite_of_the_overlap(case, ref):
+    # an exact run sampled 20 times more coarsely than the reference: the only error
+    # left is the interpolation's.  A cubic Hermite of z0 from (z0, -v1) errs by
+    # h^4 max|d4 z0/dt4| / 384, where the linear interpolant of the sampled force errs
+    # by h^2 max|F''| / 8: at these spacings (h = T_end / 20, then / 40) the Hermite
+    # must win by a wide margin and shrink about 16 times when h halves (measured:
+    # 1.7e-3 of the peak force against 6.5e-2 linear, 38 times; ratio 15.1).
+    coarse = solve_reference(case.replace(output=OutputOptions(samples=21)))
+    r = compare(ref, coarse)
+    assert r.attrs["wall_force_interpolated"] == 1
+    assert "cubic Hermite" in r.attrs["wall_force_interpolation"]
+    hermite = float(r["largest_wall_force_error_relative"])
+    grid = ref["time"].values
+    linear = np.interp(grid, coarse["time"].values, coarse["wall_force"].values)
+    linear_err = np.abs(linear - ref["wall_force"].values).max() / ref["wall_force"].values.max()
+    assert linear_err > 20 * hermite, (hermite, linear_err)
+    # on the samples themselves it is the sampled force, to round-off
+    f = wall_force_at(coarse, coarse["time"].values)
+    np.testing.assert_allclose(f, coarse["wall_force"].values, rtol=1e-12, atol=1e-12 * f.max())
+    # and it converges at fourth order: 2x denser samples, about 16x smaller error
+    finer = solve_reference(case.replace(output=OutputOptions(samples=41)))
+    ratio = hermite / float(compare(ref, finer)["largest_wall_force_error_relative"])
+    assert 10 < ratio < 25, ratio
+
+
 def test_compare_interpolates_other_grids(ref):
-    """On another sample grid the other run is interpolated linearly onto the reference's."""
+    """On another sample grid the other run is interpolated onto the reference's."""
     # 3997 points: no point of the reference's 401 falls on the other grid (with 4001,
     # every tenth would, and the error would be round-off or exactly zero)
     other = ref.interp(time=np.linspace(0, float(ref["time"][-1]), 3997))

@@ -31,6 +31,7 @@ __all__ = [
     "compare",
     "convergence",
     "error_estimate",
+    "wall_force_at",
 ]
 
 #: The scalar errors of a :func:`compare` report, and the names of their fitted orders.
@@ -197,6 +198,42 @@ def _max_or_nan(x: np.ndarray) -> float:
     return float(x.max()) if x.size else float("nan")
 
 
+def wall_force_at(ds: xr.Dataset, t: np.ndarray) -> np.ndarray:
+    """The wall force of a sampled run at times ``t`` inside its samples, N.
+
+    The wall overlap z0 is interpolated as a cubic Hermite between samples, from its
+    values and its rate dz0/dt = -v1 (grain 1's velocity, positive away from the wall:
+    both are sampled), and the force is the contact law k0 max(z0, 0)^(3/2) there.
+    Its error is O(h^4) in the sample spacing h, against O(h^2) for the sampled
+    force interpolated linearly, and it stays exact where the contact is open.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result (:mod:`hertzode.trajectory` layout), samples at increasing times.
+    t : ndarray, shape (m,)
+        Times within ``ds``'s first and last sample, s.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+    """
+    from scipy.interpolate import CubicHermiteSpline
+
+    from .model import contact_forces
+
+    times = ds["time"].values
+    # a sample repeated at the same time (a run's last sample at its end) is one knot
+    keep = np.concatenate([[True], np.diff(times) > 0]) if times.size else times.astype(bool)
+    times = times[keep]
+    if times.size < 2:
+        return np.interp(t, ds["time"].values, ds["wall_force"].values)
+    z0 = ds["overlap"].values[keep, 0]
+    z = CubicHermiteSpline(times, z0, -ds["velocity"].values[keep, 0])(np.asarray(t, float))
+    k0 = np.ascontiguousarray(ds["stiffness"].values[:1], dtype=np.float64)
+    return contact_forces(k0, np.ascontiguousarray(z.reshape(-1, 1))).ravel()
+
+
 def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
     """Errors of ``other_ds`` against ``reference_ds`` (both in the hertzode layout).
 
@@ -214,7 +251,8 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
 
         * ``final_velocity_error`` (grain), m/s;
         * ``wall_force_error`` (time), N, on the reference's sample times inside both runs
-          (the other run's wall force interpolated linearly if its times differ);
+          (if the other run's times differ, its wall force there comes from
+          :func:`wall_force_at`: a cubic Hermite interpolant of its own wall overlap);
         * ``wall_maximum_time_error``, ``wall_maximum_force_error`` (wall_maximum), s and
           N: the wall-force maxima matched by order;
         * ``contact_event_time_error`` (contact_event), s, with ``contact_event_contact``,
@@ -257,7 +295,7 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
         inside = (t_ref >= lo) & (t_ref <= hi)
         grid = t_ref[inside]
         f_ref = f_ref_all[inside]
-        f_oth = np.interp(grid, t_oth, other_ds["wall_force"].values) if grid.size else grid
+        f_oth = wall_force_at(other_ds, grid) if grid.size else grid
         interpolated = 1
     df = f_oth - f_ref
 
@@ -371,6 +409,12 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
             "time_scale": t_scale,
             "peak_wall_force": peak,
             "wall_force_interpolated": interpolated,
+            "wall_force_interpolation": (
+                "cubic Hermite of the other run's wall overlap from its samples of z0 and "
+                "dz0/dt = -v1, then k0 max(z0, 0)^(3/2)"
+                if interpolated
+                else "none (the same sample times)"
+            ),
             "reference_wall_maxima": int(tr.size),
             "other_wall_maxima": int(to.size),
             "unmatched_contact_events": int(unmatched),
