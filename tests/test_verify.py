@@ -106,6 +106,32 @@ def test_wall_force_between_samples_is_a_hermite_of_the_overlap(case, ref):
     assert 10 < ratio < 25, ratio
 
 
+def test_a_wall_force_that_does_not_follow_from_the_overlap_is_measured_as_recorded(case, ref):
+    # the force rebuilt from the overlap must not hide a recorded force that is wrong:
+    # 1 % too large on another grid reads 1 % (linear in the recorded force), as on the
+    # same grid
+    coarse = solve_reference(case.replace(output=OutputOptions(samples=201)))
+    wrong = coarse.copy()
+    wrong["wall_force"] = coarse["wall_force"] * 1.01
+    r = compare(ref, wrong)
+    assert r.attrs["wall_force_interpolation"].startswith("linear in the recorded wall force")
+    assert float(r["largest_wall_force_error_relative"]) == pytest.approx(0.01, rel=0.05)
+    assert "cubic Hermite" in compare(ref, coarse).attrs["wall_force_interpolation"]
+
+
+def test_wall_force_at_refuses_what_it_cannot_interpolate(ref):
+    t = ref["time"].values
+    with pytest.raises(ValueError, match=r"times must lie within the samples \[0\.0, "):
+        wall_force_at(ref, np.array([t[-1] * 1.5]))
+    with pytest.raises(ValueError, match="`overlap` is needed to interpolate the wall force"):
+        wall_force_at(ref.drop_vars("overlap"), t[:3])
+    backwards = ref.isel(time=slice(None, None, -1))
+    with pytest.raises(ValueError, match="`time` must hold two or more increasing sample"):
+        wall_force_at(backwards, t[:3])
+    with pytest.raises(ValueError, match="got 1"):
+        wall_force_at(ref.isel(time=[0]), t[:1])
+
+
 def test_compare_interpolates_other_grids(ref):
     """On another sample grid the other run is interpolated onto the reference's."""
     # 3997 points: no point of the reference's 401 falls on the other grid (with 4001,
@@ -113,8 +139,9 @@ def test_compare_interpolates_other_grids(ref):
     other = ref.interp(time=np.linspace(0, float(ref["time"][-1]), 3997))
     r = compare(ref, other)
     assert r.attrs["wall_force_interpolated"] == 1
-    # linear interpolation of a 10x finer grid: error <= h^2 max|F''| / 8 with
-    # h = T_end/4000; F'' <~ F*/T^2 -> about 1e-3 of the peak; and > 0
+    # ``other`` is the reference's samples interpolated linearly by xarray onto a 10x
+    # finer grid, so its own error is that of linear interpolation (h = T_end/400):
+    # h^2 max|F''| / 8 ~ 1e-3 of the peak; and > 0
     assert 0 < float(r["largest_wall_force_error_relative"]) < 1e-2
 
 

@@ -198,40 +198,95 @@ def _max_or_nan(x: np.ndarray) -> float:
     return float(x.max()) if x.size else float("nan")
 
 
+#: largest difference (/ peak) between a run's recorded wall force and k0 max(z0, 0)^1.5 of
+#: its recorded wall overlap at its own samples for :func:`compare` to rebuild the force
+#: between samples from the overlap (LAMMPS imports differ by ~5e-16, hertzode's by 0)
+WALL_FORCE_CONSISTENCY = 1e-9
+
+
 def wall_force_at(ds: xr.Dataset, t: np.ndarray) -> np.ndarray:
     """The wall force of a sampled run at times ``t`` inside its samples, N.
 
     The wall overlap z0 is interpolated as a cubic Hermite between samples, from its
     values and its rate dz0/dt = -v1 (grain 1's velocity, positive away from the wall:
     both are sampled), and the force is the contact law k0 max(z0, 0)^(3/2) there.
-    Its error is O(h^4) in the sample spacing h, against O(h^2) for the sampled
-    force interpolated linearly, and it stays exact where the contact is open.
+    Where the contact stays loaded its error is O(h^4) in the sample spacing h, against
+    O(h^2) for the sampled force interpolated linearly; next to an opening or closing,
+    where the overlap's derivatives grow without bound, it converges more slowly.
 
     Parameters
     ----------
     ds : xarray.Dataset
-        A result (:mod:`hertzode.trajectory` layout), samples at increasing times.
+        A result (:mod:`hertzode.trajectory` layout) with ``overlap``, ``velocity`` and
+        ``stiffness``, sampled at two or more increasing times (a sample repeated at the
+        same time counts once).
     t : ndarray, shape (m,)
         Times within ``ds``'s first and last sample, s.
 
     Returns
     -------
     ndarray, shape (m,)
+
+    Raises
+    ------
+    ValueError
+        If ``ds`` lacks a variable, has fewer than two sample times or decreasing ones,
+        or a time of ``t`` lies outside its samples.
     """
     from scipy.interpolate import CubicHermiteSpline
 
     from .model import contact_forces
 
-    times = ds["time"].values
-    # a sample repeated at the same time (a run's last sample at its end) is one knot
-    keep = np.concatenate([[True], np.diff(times) > 0]) if times.size else times.astype(bool)
-    times = times[keep]
-    if times.size < 2:
-        return np.interp(t, ds["time"].values, ds["wall_force"].values)
+    for name in ("overlap", "velocity", "stiffness"):
+        if name not in ds.variables:
+            raise ValueError(f"`{name}` is needed to interpolate the wall force; the run has none")
+    times = np.asarray(ds["time"].values, dtype=np.float64)
+    step = np.diff(times)
+    if times.size < 2 or (step < 0).any():
+        raise ValueError(
+            f"`time` must hold two or more increasing sample times, got {times.size} "
+            + ("(decreasing)" if times.size >= 2 else "")
+        )
+    keep = np.concatenate([[True], step > 0])  # a repeated time is one knot
+    t = np.asarray(t, dtype=np.float64)
+    if t.size and (t.min() < times[0] or t.max() > times[-1]):
+        raise ValueError(
+            f"times must lie within the samples [{float(times[0])!r}, {float(times[-1])!r}] "
+            f"s, got [{float(t.min())!r}, {float(t.max())!r}]"
+        )
     z0 = ds["overlap"].values[keep, 0]
-    z = CubicHermiteSpline(times, z0, -ds["velocity"].values[keep, 0])(np.asarray(t, float))
+    z = CubicHermiteSpline(times[keep], z0, -ds["velocity"].values[keep, 0])(t)
     k0 = np.ascontiguousarray(ds["stiffness"].values[:1], dtype=np.float64)
     return contact_forces(k0, np.ascontiguousarray(z.reshape(-1, 1))).ravel()
+
+
+def _other_wall_force(other_ds: xr.Dataset, grid: np.ndarray) -> tuple[np.ndarray, str]:
+    """The other run's wall force on ``grid`` and how it was obtained.
+
+    From its overlap (:func:`wall_force_at`) if its recorded wall force follows from its
+    recorded overlap at its own samples (within :data:`WALL_FORCE_CONSISTENCY` of the
+    peak); otherwise, and when the overlap cannot be interpolated, the recorded force is
+    interpolated linearly, so that what is measured is always the recorded force.
+    """
+    recorded = other_ds["wall_force"].values
+    t_oth = other_ds["time"].values
+    peak = float(np.max(np.abs(recorded))) if recorded.size else 0.0
+    try:
+        rebuilt = wall_force_at(other_ds, t_oth)
+    except ValueError as err:
+        why = f"linear in the recorded wall force ({err})"
+    else:
+        off = float(np.max(np.abs(rebuilt - recorded))) / peak if peak > 0 else 0.0
+        if off <= WALL_FORCE_CONSISTENCY:
+            return wall_force_at(other_ds, grid), (
+                "cubic Hermite of the other run's wall overlap from its samples of z0 and "
+                "dz0/dt = -v1, then k0 max(z0, 0)^(3/2)"
+            )
+        why = (
+            "linear in the recorded wall force (it differs from k0 max(z0, 0)^(3/2) of the "
+            f"recorded overlap by {off:.3g} of its peak)"
+        )
+    return np.interp(grid, t_oth, recorded), why
 
 
 def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
@@ -252,7 +307,10 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
         * ``final_velocity_error`` (grain), m/s;
         * ``wall_force_error`` (time), N, on the reference's sample times inside both runs
           (if the other run's times differ, its wall force there comes from
-          :func:`wall_force_at`: a cubic Hermite interpolant of its own wall overlap);
+          :func:`wall_force_at`, a cubic Hermite interpolant of its own wall overlap,
+          when its recorded force follows from its recorded overlap, else from its
+          recorded force interpolated linearly; attribute
+          ``wall_force_interpolation``);
         * ``wall_maximum_time_error``, ``wall_maximum_force_error`` (wall_maximum), s and
           N: the wall-force maxima matched by order;
         * ``contact_event_time_error`` (contact_event), s, with ``contact_event_contact``,
@@ -289,13 +347,14 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
         f_oth = other_ds["wall_force"].values
         f_ref = f_ref_all
         interpolated = 0
+        how = "none (the same sample times)"
     else:
         lo = max(t_ref[0], t_oth[0]) if t_ref.size and t_oth.size else 0.0
         hi = min(t_ref[-1], t_oth[-1]) if t_ref.size and t_oth.size else -1.0
         inside = (t_ref >= lo) & (t_ref <= hi)
         grid = t_ref[inside]
         f_ref = f_ref_all[inside]
-        f_oth = wall_force_at(other_ds, grid) if grid.size else grid
+        f_oth, how = _other_wall_force(other_ds, grid) if grid.size else (grid, "none")
         interpolated = 1
     df = f_oth - f_ref
 
@@ -409,12 +468,7 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
             "time_scale": t_scale,
             "peak_wall_force": peak,
             "wall_force_interpolated": interpolated,
-            "wall_force_interpolation": (
-                "cubic Hermite of the other run's wall overlap from its samples of z0 and "
-                "dz0/dt = -v1, then k0 max(z0, 0)^(3/2)"
-                if interpolated
-                else "none (the same sample times)"
-            ),
+            "wall_force_interpolation": how,
             "reference_wall_maxima": int(tr.size),
             "other_wall_maxima": int(to.size),
             "unmatched_contact_events": int(unmatched),
