@@ -14,8 +14,12 @@ def float_attributes_without_units(attrs: Mapping) -> list[str]:
     one beside it (:data:`hertzode.archive.ATTRIBUTE_UNITS`); integers are counts and
     flags, strings describe themselves.
     """
+
+    def is_float(v) -> bool:
+        return isinstance(v, float | np.floating) or (
+            isinstance(v, np.ndarray) and v.dtype.kind == "f"
+        )
+
     return [
-        k
-        for k, v in attrs.items()
-        if isinstance(v, float | np.floating) and not isinstance(attrs.get(f"{k}_units"), str)
+        k for k, v in attrs.items() if is_float(v) and not isinstance(attrs.get(f"{k}_units"), str)
     ]

@@ -211,21 +211,29 @@ def test_every_number_in_the_global_attributes_has_its_units(archive, case, tmp_
     # companion; every float attribute must have one (integers are counts and flags)
     a = open_archive(archive).attrs
     assert float_attributes_without_units(a) == []
-    expected = {
-        "k0": "N m-1.5",
-        "k_grain": "N m-1.5",
-        "end_time": "s",
-        "initial_energy": "J",
-        "largest_wall_force": "N",
-        "length_scale": "m",
-        "time_scale": "s",
-        "force_scale": "N",
-        "cvode_atol_overlap": "m",
-        "cvode_atol_velocity": "m s-1",
-        "cvode_atol_impulse": "N s",
-        "energy_error": "1",
+    # each against the units of the variable holding the same kind of quantity (not
+    # against hertzode's own table of attribute units)
+    ds = open_archive(archive)
+    same_as = {
+        "k0": "stiffness",
+        "k_grain": "stiffness",
+        "end_time": "time",
+        "largest_wall_force_time": "time",
+        "time_scale": "time",
+        "initial_energy": "energy",
+        "largest_wall_force": "wall_force",
+        "force_scale": "force",
+        "length_scale": "overlap",
+        "cvode_atol_overlap": "overlap",
+        "event_open_threshold": "overlap",
+        "cvode_atol_velocity": "velocity",
+        "event_force_maximum_speed_threshold": "velocity",
+        "cvode_atol_impulse": "wall_impulse",
     }
-    assert {k: a[f"{k}_units"] for k in expected} == expected
+    for attr, var in same_as.items():
+        assert a[f"{attr}_units"] == ds[var].attrs["units"], attr
+    for attr in ("energy_error", "rtol", "cvode_rtol", "k0_over_kg"):
+        assert a[f"{attr}_units"] == "1", attr
     # solve_seconds is dropped under SOURCE_DATE_EPOCH, and so is its units attribute
     assert "solve_seconds" not in a and "solve_seconds_units" not in a
     verlet = tmp_path / "verlet.nc"
@@ -778,6 +786,14 @@ def test_run_from_archive_repeats_bit_for_bit(archive, ref, tmp_path, capsys):
     # and the re-run of the re-run still verifies (the provenance is not an input)
     report = audit_archive(new)
     assert report.ok, str(report)
+    # the same provenance with --error-estimate (its file is written at the end)
+    est = tmp_path / "again-estimate.nc"
+    argv = ["run", "--from-archive", str(archive), "--error-estimate", "-o", str(est), "-q"]
+    assert main(argv) == 0
+    c = open_archive(est)
+    assert c.attrs["derived_from"] == archive.name
+    assert c.attrs["derived_from_input_sha256"] == a.attrs["input_sha256"]
+    assert "from the case recorded in" in c.attrs["history"]
 
 
 # ------------------------------------------------------------------ plain readers

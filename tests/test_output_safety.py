@@ -522,6 +522,32 @@ def test_temporary_files_of_killed_processes_are_removed(tmp_path):
     assert left == {p.name for p in (out, alive, mine, elsewhere, legacy, other)}
 
 
+def test_a_partial_name_taken_while_writing_is_not_replaced(tmp_path, monkeypatch):
+    # the free partial name is taken between the start of the final write and the
+    # rename (another process): the file goes to the next free name, nothing is lost
+    out = tmp_path / "keep.nc"
+    out.write_bytes(b"the previous result")
+    original = ArchiveWriter._write_rest
+
+    def racing(self, ds, attrs):
+        original(self, ds, attrs)
+        (tmp_path / "keep.partial.nc").write_bytes(b"another process")
+
+    monkeypatch.setattr(ArchiveWriter, "_write_rest", racing)
+    with ArchiveWriter(out, overwrite=True) as w:
+        where = w.finish(xr.Dataset({"a": ("x", [1.0, 2.0])}), complete=False)
+    assert where == tmp_path / "keep.partial-2.nc"
+    assert (tmp_path / "keep.partial.nc").read_bytes() == b"another process"
+    assert out.read_bytes() == b"the previous result"
+    with xr.open_dataset(where) as ds:
+        assert ds.attrs["complete"] == 0 and list(ds["a"].values) == [1.0, 2.0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "keep.nc",
+        "keep.partial-2.nc",
+        "keep.partial.nc",
+    ]
+
+
 def test_partial_path_names(tmp_path):
     assert partial_path("a/keep.nc") == Path("a/keep.partial.nc")
     assert partial_path("keep") == Path("keep.partial")

@@ -12,6 +12,7 @@ import xarray as xr
 
 from cf_checks import float_attributes_without_units
 from hertzode.cases import load_case
+from hertzode.cli import main
 from hertzode.events import FORCE_MAXIMUM, OPEN
 from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.reference import solve_reference
@@ -182,6 +183,29 @@ def test_error_estimate_links_ancillary_variables(case):
     assert 0 < est.max() < 1e-9
     # the reference's error grows about linearly with rtol (order 1 within 0.5)
     assert ds.attrs["observed_tolerance_order"] == pytest.approx(1.0, abs=0.5)
+
+
+def test_convergence_and_error_estimate_files_give_their_units(case, tmp_path):
+    # the CLI's convergence report and --error-estimate archive: every float global
+    # attribute (arrays included) has its units beside it
+    path = tmp_path / "small.toml"
+    path.write_text(
+        '[grains]\ncount = 5\ndiameter = 5e-3\nmaterial = "steel"\n'
+        '[wall]\nmaterial = "steel"\n[initial]\nvelocity = 0.1\n',
+        encoding="utf-8",
+    )
+    conv, est = tmp_path / "conv.nc", tmp_path / "est.nc"
+    old = np.geterr()  # cli.main() sets np.seterr(all="ignore") for the process
+    try:
+        assert main(["compare", str(path), "--dt", "4e-8", "--dt", "2e-8", "-o", str(conv)]) == 0
+        assert main(["run", str(path), "--error-estimate", "-o", str(est), "-q"]) == 0
+    finally:
+        np.seterr(**old)
+    for f in (conv, est):
+        with xr.open_dataset(f) as ds:
+            assert float_attributes_without_units(ds.attrs) == [], f.name
+    with xr.open_dataset(est) as ds:
+        assert ds.attrs["error_estimate_rtols_units"] == "1"
 
 
 @pytest.mark.parametrize(

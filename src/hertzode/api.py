@@ -49,21 +49,38 @@ def run_to_archive(
 ) -> xr.Dataset:
     """Solve ``case`` and write it to ``path``; reference samples stream to the file.
 
-    ``attrs`` are added to the result's global attributes before it is written (the
-    CLI records there which archive a re-run took its case from: ``derived_from``,
-    ``derived_from_input_sha256``, which :func:`hertzode.archive.global_attributes`
-    also names in ``history``).
-
     ``path`` is checked before the run starts (:func:`hertzode.archive.check_output`).
     With the reference integrator the samples are appended to the file while the run
     goes on, so memory does not grow with the number of samples.  An interruption
     (KeyboardInterrupt: SIGINT, or SIGTERM as the CLI maps it) still leaves a valid file
     holding everything up to the interruption, with ``complete = 0``: under ``path``,
     or, if a file is there already (``overwrite``), beside it under
-    :func:`hertzode.archive.partial_path` (``NAME.partial.EXT``) so the previous file
-    is kept; then :class:`~hertzode.reference.RunInterrupted` is raised again with
+    :func:`hertzode.archive.partial_path` (``NAME.partial.EXT``, or the first free
+    ``NAME.partial-K.EXT``) so the previous file and any earlier partial file are
+    kept; then :class:`~hertzode.reference.RunInterrupted` is raised again with
     ``path`` set to that file.  Other methods (``"verlet"``) write the file at the end
     only: interrupted, they write nothing and leave ``path`` as it was.
+
+    Parameters
+    ----------
+    case : Case
+        The case to solve.
+    path : str or Path
+        The archive to write.
+    method : {"reference", "verlet"}
+        The integrator.
+    dt : float, optional
+        Verlet's time step, s.
+    overwrite : bool
+        Replace an existing file.
+    progress : callable, optional
+        ``progress(t, n_events, end_time)`` now and then (see
+        :func:`hertzode.reference.integrate_reference`).
+    attrs : mapping of str to str, optional
+        Added to the result's global attributes before it is written: the CLI records
+        there the archive a re-run took its case from (``derived_from``,
+        ``derived_from_input_sha256``; :func:`hertzode.archive.global_attributes` names
+        it in ``history`` too).
 
     Returns
     -------

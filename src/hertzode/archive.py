@@ -123,6 +123,11 @@ ATTRIBUTE_UNITS = {
     "peak_wall_force": "N",
     "other_dt": "s",
     "reference_rtol": "1",
+    "richardson_order": "1",
+    "other_dts": "s",
+    "error_estimate_rtols": "1",
+    "largest_final_velocity_error_estimate": "1",
+    "observed_tolerance_order": "1",
     "grain_mass": "kg",
     "diameter": "m",
     "n_max_rtol": "1",
@@ -414,6 +419,28 @@ def _commit(tmp: Path, path: Path, *, overwrite: bool, existed: bool) -> None:
         os.replace(tmp, path)
     except OSError as err:
         raise _write_failed(path, existed, err) from None
+
+
+def _commit_to_free_name(tmp: Path, path: Path) -> Path:
+    """Give the complete ``tmp`` the first free name of :func:`partial_path` of ``path``.
+
+    Nothing is ever replaced, even by a name taken while the file was written: a hard
+    link fails on a taken name (the next one is tried), then the temporary name is
+    removed.  Where hard links are refused (some network and FAT file systems) the name
+    is checked and the file renamed instead.
+    """
+    for _ in range(10_000):
+        target = partial_path(path)
+        try:
+            os.link(tmp, target)
+        except FileExistsError:
+            continue
+        except OSError:
+            _commit(tmp, target, overwrite=False, existed=False)
+            return target
+        os.unlink(tmp)
+        return target
+    raise ArchiveWriteError(f"no free name beside {path} for the partial file")
 
 
 def write_atomic(
@@ -798,10 +825,8 @@ class ArchiveWriter:
         attrs = dict(ds.attrs)
         if complete is not None:
             attrs["complete"] = int(complete)
-        target, overwrite = self.path, self.overwrite
-        if complete is False and os.path.lexists(self.path):
-            # a free name, chosen now: an earlier partial file is kept too
-            target, overwrite = partial_path(self.path), False
+        partial = complete is False and os.path.lexists(self.path)
+        target = partial_path(self.path) if partial else self.path
         existed = os.path.lexists(target)
         try:
             self._write_rest(ds, attrs)
@@ -809,7 +834,11 @@ class ArchiveWriter:
             if isinstance(err, ArchiveError):
                 raise
             raise _write_failed(target, existed, err) from None
-        _commit(self.tmp, target, overwrite=overwrite, existed=existed)
+        if partial:
+            # an earlier partial file is kept too: the first name still free now
+            target = _commit_to_free_name(self.tmp, self.path)
+        else:
+            _commit(self.tmp, target, overwrite=self.overwrite, existed=existed)
         self._done = True
         return target
 

@@ -82,7 +82,7 @@ def _parser() -> argparse.ArgumentParser:
         "--overwrite",
         action="store_true",
         help="replace an existing output (if interrupted, the old file is kept and the run so "
-        "far goes to NAME.partial.EXT)",
+        "far goes to NAME.partial.EXT, or NAME.partial-2.EXT ... if that is taken)",
     )
     run.add_argument("--rtol", type=float, help="relative tolerance (overrides the case)")
     run.add_argument(
@@ -301,7 +301,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if estimate and method != "reference":
         raise _BadInput("--error-estimate applies to --method reference only")
     if out.exists() and method == "reference" and not estimate:
-        # where an interrupted run would go, not to replace the complete file
+        # where an interrupted run would go (a free name: this checks its folder)
         check_output(partial_path(out), overwrite=True, option="--output (its partial file)")
     progress = Progress(enabled=False if args.quiet else None)
 
@@ -312,7 +312,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     previous = signal.signal(signal.SIGTERM, on_term)
     try:
         if estimate:
-            ds = _run_error_estimate(case, out, args.overwrite)
+            ds = _run_error_estimate(case, out, args.overwrite, derived)
         else:
             ds = run_to_archive(
                 case,
@@ -392,8 +392,9 @@ def _not_written(out: Path, before: tuple | None) -> str:
     )
 
 
-def _run_error_estimate(case, out, overwrite: bool):
-    """The reference at rtol, rtol*10, rtol*100 with error estimates, written to ``out``."""
+def _run_error_estimate(case, out, overwrite: bool, attrs: dict[str, str]):
+    """The reference at rtol, rtol*10, rtol*100 with error estimates, written to ``out``
+    with the extra global attributes ``attrs`` (a re-run's provenance)."""
     from .archive import write_archive
     from .verify import error_estimate
 
@@ -401,6 +402,7 @@ def _run_error_estimate(case, out, overwrite: bool):
         ds = error_estimate(case, (10.0, 100.0))
     except ValueError as err:
         raise _BadInput(str(err)) from err
+    ds.attrs.update(attrs)
     write_archive(ds, out, overwrite=overwrite)
     return ds
 
