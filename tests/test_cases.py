@@ -618,3 +618,47 @@ def test_module_docstring_lists_every_key():
             assert re.search(rf"\b{key}\b", cases.__doc__), (section, key)
         if section:
             assert f"[{section}]" in cases.__doc__ or f"[[{section}]]" in cases.__doc__
+
+
+def test_every_bad_part_of_a_case_is_reported_at_once(tmp_path, capsys):
+    # three parts wrong (the grains, the initial state, the reference options): one
+    # message lists the three, each naming its field, value and rule
+    text = """
+[grains]
+count = 5
+diameter = -5e-3
+material = "steel"
+
+[wall]
+material = "steel"
+
+[initial]
+velocity = nan
+
+[reference]
+rtol = 0.0
+"""
+    with pytest.raises(CaseError) as info:
+        case_from_text(text)
+    lines = str(info.value).splitlines()
+    assert lines[0] == "3 problems:"
+    assert re.search(r"`diameter`.* must be finite and > 0, got -0\.005", lines[1]), lines
+    assert re.search(r"`velocity`.*nan", lines[2]), lines
+    assert re.search(r"`rtol` must be finite and > 0, got 0\.0", lines[3]), lines
+    # one problem: the message as before, without the count
+    with pytest.raises(CaseError, match=r"^`rtol` must be finite and > 0, got 0\.0$"):
+        case_from_text(text.replace("-5e-3", "5e-3").replace("nan", "0.1"))
+    # on the command line: exit status 2, every problem on stderr, nothing on stdout
+    from hertzode.cli import main
+
+    path = tmp_path / "bad.toml"
+    path.write_text(text, encoding="utf-8")
+    old = np.geterr()  # cli.main() sets np.seterr(all="ignore") for the process
+    try:
+        assert main(["run", str(path), "-o", str(tmp_path / "x.nc"), "-q"]) == 2
+    finally:
+        np.seterr(**old)
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert "3 problems:" in captured.err and "`rtol`" in captured.err
+    assert not (tmp_path / "x.nc").exists()

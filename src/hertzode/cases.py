@@ -60,6 +60,7 @@ initial speed.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -225,100 +226,47 @@ def _scalar_or_tuple(value):
 def case_from_dict(data: dict[str, Any], source_text: str = "") -> Case:
     """Build a :class:`Case` from the parsed TOML mapping.
 
+    The sections are checked one by one and every problem found is reported at once
+    (one per part of the case: the grains and impurities, the wall, the initial state,
+    the reference and output options, the forces and the time); rules that concern the
+    case as a whole are checked once its parts are good.
+
     Raises
     ------
     CaseError
-        For unknown keys, wrong types and every rule of :mod:`hertzode.params`.
+        For unknown keys, wrong types and every rule of :mod:`hertzode.params`; with
+        several problems the message lists them, one a line.
     """
+    problems: list[str] = []
+
+    def attempt(build: Callable[[], Any]) -> Any:
+        try:
+            return build()
+        except (ValueError, TypeError) as err:  # CaseError included
+            problems.append(str(err))
+            return None
+
+    attempt(lambda: _check_table(data, "", "the case file"))
+    chain = attempt(lambda: _chain_of(data))
+    wall = attempt(lambda: _wall_of(data))
+    initial = attempt(lambda: _initial_of(data))
+    ref = attempt(lambda: ReferenceOptions(**_section(data, "reference")))
+    out = attempt(lambda: _output_of(data))
+    gravity = attempt(lambda: _section(data, "forces").get("gravity", 0.0))
+    end_time = attempt(lambda: _section(data, "time").get("end"))
+    if problems:
+        if len(problems) == 1:
+            raise CaseError(problems[0])
+        raise CaseError(f"{len(problems)} problems:\n  " + "\n  ".join(problems))
     try:
-        _check_table(data, "", "the case file")
-        grains = _section(data, "grains", required=True)
-        if "count" not in grains or "diameter" not in grains:
-            raise CaseError("[grains] needs `count` and `diameter`")
-        material = _material(grains, "[grains]", need_density=True)
-        count = grains["count"]
-        if count < 1:
-            raise CaseError(f"`count` in [grains] must be >= 1, got {count}")
-        if count > MAX_GRAINS:
-            raise CaseError(
-                f"`count` in [grains] must be <= {MAX_GRAINS} (memory; see "
-                f"hertzode.params.MAX_GRAINS), got {count}"
-            )
-        chain = Chain((Grain.sphere(grains["diameter"], material),) * count)
-        impurities = data.get("impurity", [])
-        if isinstance(impurities, dict):
-            impurities = [impurities]
-        if not isinstance(impurities, list):
-            raise CaseError("[[impurity]] must be an array of tables")
-        seen: set[int] = set()
-        for k, imp in enumerate(impurities, 1):
-            if not isinstance(imp, dict):
-                raise CaseError(f"[[impurity]] number {k} must be a table")
-            _check_table(imp, "impurity", f"[[impurity]] number {k}")
-            if "position" not in imp:
-                raise CaseError(f"[[impurity]] number {k} needs `position`")
-            if imp["position"] in seen:
-                raise CaseError(
-                    f"[[impurity]] number {k}: position {imp['position']} is given twice"
-                )
-            seen.add(imp["position"])
-            changes = [key for key in _SCHEMA["impurity"] if key != "position"]
-            if not any(key in imp for key in changes):
-                raise CaseError(
-                    f"[[impurity]] number {k} (position {imp['position']}) changes nothing: "
-                    f"give at least one of {_keys(changes)}"
-                )
-            chain = chain.with_impurity(
-                imp["position"],
-                mass=imp.get("mass"),
-                mass_ratio=imp.get("mass_ratio"),
-                diameter=imp.get("diameter"),
-                youngs_modulus=imp.get("youngs_modulus"),
-                poisson_ratio=imp.get("poisson_ratio"),
-            )
-        wall_t = _section(data, "wall")
-        wall_ways = [k for k in ("material", "stiffness", "rigid") if k in wall_t]
-        if "youngs_modulus" in wall_t or "poisson_ratio" in wall_t:
-            wall_ways.append("youngs_modulus/poisson_ratio")
-        if wall_t.get("rigid") is False:
-            wall_ways.remove("rigid")
-        if len(wall_ways) > 1:
-            raise CaseError(
-                f"the wall is given {len(wall_ways)} ways ({', '.join(wall_ways)}); give one"
-            )
-        if not wall_ways:
-            raise CaseError(
-                "[wall] must give the wall one way: `material`, `stiffness`, `rigid = true` "
-                "or `youngs_modulus` and `poisson_ratio`"
-            )
-        if "stiffness" in wall_t:
-            wall = Wall(stiffness=wall_t["stiffness"])
-        elif wall_t.get("rigid"):
-            wall = Wall(rigid=True)
-        else:
-            wall = Wall(material=_material(wall_t, "[wall]", need_density=False))
-        init = _section(data, "initial", required=True)
-        if "velocity" not in init:
-            raise CaseError("[initial] needs `velocity` (m/s toward the wall)")
-        initial = InitialState(
-            velocity=_scalar_or_tuple(init["velocity"]),
-            gap=_scalar_or_tuple(init.get("gap", 0.0)),
-            wall_gap=init.get("wall_gap", 0.0),
-            overlap=_scalar_or_tuple(init["overlap"]) if "overlap" in init else None,
-            wall_overlap=init.get("wall_overlap", 0.0),
-        )
-        ref = _section(data, "reference")
-        out = _section(data, "output")
-        if "times" in out:
-            out = {**out, "times": tuple(out["times"])}
         return Case(
             chain=chain,
             wall=wall,
             initial=initial,
-            gravity=_section(data, "forces").get("gravity", 0.0),
-            end_time=_section(data, "time").get("end"),
-            reference=ReferenceOptions(**ref),
-            output=OutputOptions(**out),
+            gravity=gravity,
+            end_time=end_time,
+            reference=ref,
+            output=out,
             title=data.get("title", "hertzode case"),
             source_text=source_text,
         )
@@ -326,6 +274,99 @@ def case_from_dict(data: dict[str, Any], source_text: str = "") -> Case:
         raise
     except (ValueError, TypeError) as err:
         raise CaseError(str(err)) from err
+
+
+def _chain_of(data: dict[str, Any]) -> Chain:
+    """The chain of [grains] and its [[impurity]] tables."""
+    grains = _section(data, "grains", required=True)
+    if "count" not in grains or "diameter" not in grains:
+        raise CaseError("[grains] needs `count` and `diameter`")
+    material = _material(grains, "[grains]", need_density=True)
+    count = grains["count"]
+    if count < 1:
+        raise CaseError(f"`count` in [grains] must be >= 1, got {count}")
+    if count > MAX_GRAINS:
+        raise CaseError(
+            f"`count` in [grains] must be <= {MAX_GRAINS} (memory; see "
+            f"hertzode.params.MAX_GRAINS), got {count}"
+        )
+    chain = Chain((Grain.sphere(grains["diameter"], material),) * count)
+    impurities = data.get("impurity", [])
+    if isinstance(impurities, dict):
+        impurities = [impurities]
+    if not isinstance(impurities, list):
+        raise CaseError("[[impurity]] must be an array of tables")
+    seen: set[int] = set()
+    for k, imp in enumerate(impurities, 1):
+        if not isinstance(imp, dict):
+            raise CaseError(f"[[impurity]] number {k} must be a table")
+        _check_table(imp, "impurity", f"[[impurity]] number {k}")
+        if "position" not in imp:
+            raise CaseError(f"[[impurity]] number {k} needs `position`")
+        if imp["position"] in seen:
+            raise CaseError(f"[[impurity]] number {k}: position {imp['position']} is given twice")
+        seen.add(imp["position"])
+        changes = [key for key in _SCHEMA["impurity"] if key != "position"]
+        if not any(key in imp for key in changes):
+            raise CaseError(
+                f"[[impurity]] number {k} (position {imp['position']}) changes nothing: "
+                f"give at least one of {_keys(changes)}"
+            )
+        chain = chain.with_impurity(
+            imp["position"],
+            mass=imp.get("mass"),
+            mass_ratio=imp.get("mass_ratio"),
+            diameter=imp.get("diameter"),
+            youngs_modulus=imp.get("youngs_modulus"),
+            poisson_ratio=imp.get("poisson_ratio"),
+        )
+    return chain
+
+
+def _wall_of(data: dict[str, Any]) -> Wall:
+    """The wall of [wall], given one way."""
+    wall_t = _section(data, "wall")
+    wall_ways = [k for k in ("material", "stiffness", "rigid") if k in wall_t]
+    if "youngs_modulus" in wall_t or "poisson_ratio" in wall_t:
+        wall_ways.append("youngs_modulus/poisson_ratio")
+    if wall_t.get("rigid") is False:
+        wall_ways.remove("rigid")
+    if len(wall_ways) > 1:
+        raise CaseError(
+            f"the wall is given {len(wall_ways)} ways ({', '.join(wall_ways)}); give one"
+        )
+    if not wall_ways:
+        raise CaseError(
+            "[wall] must give the wall one way: `material`, `stiffness`, `rigid = true` "
+            "or `youngs_modulus` and `poisson_ratio`"
+        )
+    if "stiffness" in wall_t:
+        return Wall(stiffness=wall_t["stiffness"])
+    if wall_t.get("rigid"):
+        return Wall(rigid=True)
+    return Wall(material=_material(wall_t, "[wall]", need_density=False))
+
+
+def _initial_of(data: dict[str, Any]) -> InitialState:
+    """The initial state of [initial]."""
+    init = _section(data, "initial", required=True)
+    if "velocity" not in init:
+        raise CaseError("[initial] needs `velocity` (m/s toward the wall)")
+    return InitialState(
+        velocity=_scalar_or_tuple(init["velocity"]),
+        gap=_scalar_or_tuple(init.get("gap", 0.0)),
+        wall_gap=init.get("wall_gap", 0.0),
+        overlap=_scalar_or_tuple(init["overlap"]) if "overlap" in init else None,
+        wall_overlap=init.get("wall_overlap", 0.0),
+    )
+
+
+def _output_of(data: dict[str, Any]) -> OutputOptions:
+    """The output options of [output]."""
+    out = _section(data, "output")
+    if "times" in out:
+        out = {**out, "times": tuple(out["times"])}
+    return OutputOptions(**out)
 
 
 def case_from_text(text: str) -> Case:
