@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -218,6 +219,13 @@ def test_killed_sweep_resumes_without_rerunning_finished_points(tmp_path, schedu
 def test_ctrl_c_keeps_finished_points_and_writes_the_summary(tmp_path):
     path = write_sweep(tmp_path, list(range(1, 17)))
     out = tmp_path / "out"
+    # dask's default HTTP port taken (another cluster, a notebook): no warning about it
+    busy = socket.socket()
+    try:
+        busy.bind(("", 8787))
+        busy.listen()
+    except OSError:
+        pass  # taken already: the same situation
     proc = subprocess.Popen(
         cli_command(path, out),
         start_new_session=True,
@@ -239,7 +247,9 @@ def test_ctrl_c_keeps_finished_points_and_writes_the_summary(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert proc.returncode == 130
+    busy.close()
     assert "run the same command again" in err and "Traceback" not in err
+    assert "already in use" not in err, err
     with xr.open_dataset(out / "summary.nc") as ds:
         assert ds.attrs["n_missing"] > 0 and ds.attrs["complete"] == 0
         ok = ds["status"].values == OK

@@ -731,7 +731,14 @@ def _client(workers: int | None, scheduler: str | None, n_tasks: int) -> Iterato
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
-            silence_logs=logging.ERROR,
+            # the scheduler's HTTP routes (health, metrics) listen anyway, by default on
+            # 8787: a free port instead, so a second sweep or a notebook's cluster on
+            # 8787 makes no "Port 8787 is already in use" warning
+            scheduler_kwargs={"dashboard_address": ":0"},
+            # workers log a traceback when a heartbeat finds the scheduler gone (at the
+            # shutdown after Ctrl-C): not for the user; failed points are reported by
+            # the sweep itself (summary `status` and `message`)
+            silence_logs=logging.CRITICAL,
             preload=[__name__],
         ) as cluster,
         Client(cluster) as client,
