@@ -74,6 +74,7 @@ def scheduler(tmp_path_factory):
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
+                scheduler_kwargs={"dashboard_address": ":0"},  # not 8787, as the CLI's
                 silence_logs=logging.ERROR,
             ) as cluster,
         ):
