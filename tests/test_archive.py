@@ -509,9 +509,13 @@ def _start_long_run(folder: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
     # wait until it integrates: the temporary file exists and has received samples
     deadline = time.monotonic() + 60.0
     while time.monotonic() < deadline:
-        parts = list(folder.glob(".long.nc.*.part"))
-        if parts and parts[0].stat().st_size > 100_000:
-            return proc, out
+        for part in folder.glob(".long.nc.*.part"):
+            try:
+                size = part.stat().st_size
+            except FileNotFoundError:
+                continue  # the output check's probe file, made and removed at the start
+            if size > 100_000:
+                return proc, out
         if proc.poll() is not None:
             pytest.fail(f"`hertzode run` ended early ({proc.returncode}): {proc.communicate()}")
         time.sleep(0.02)
