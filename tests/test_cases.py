@@ -620,7 +620,7 @@ def test_module_docstring_lists_every_key():
             assert f"[{section}]" in cases.__doc__ or f"[[{section}]]" in cases.__doc__
 
 
-def test_every_bad_part_of_a_case_is_reported_at_once(tmp_path, capsys):
+def test_every_bad_part_of_a_case_is_reported_at_once(tmp_path, capsys, keep_numpy_errstate):
     # three parts wrong (the grains, the initial state, the reference options): one
     # message lists the three, each naming its field, value and rule
     text = """
@@ -653,11 +653,7 @@ rtol = 0.0
 
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")
-    old = np.geterr()  # cli.main() sets np.seterr(all="ignore") for the process
-    try:
-        assert main(["run", str(path), "-o", str(tmp_path / "x.nc"), "-q"]) == 2
-    finally:
-        np.seterr(**old)
+    assert main(["run", str(path), "-o", str(tmp_path / "x.nc"), "-q"]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""
     assert "3 problems:" in captured.err and "`rtol`" in captured.err

@@ -185,22 +185,14 @@ def test_error_estimate_links_ancillary_variables(case):
     assert ds.attrs["observed_tolerance_order"] == pytest.approx(1.0, abs=0.5)
 
 
-def test_convergence_and_error_estimate_files_give_their_units(case, tmp_path):
+def test_convergence_and_error_estimate_files_give_their_units(
+    small_case, tmp_path, keep_numpy_errstate
+):
     # the CLI's convergence report and --error-estimate archive: every float global
     # attribute (arrays included) has its units beside it
-    path = tmp_path / "small.toml"
-    path.write_text(
-        '[grains]\ncount = 5\ndiameter = 5e-3\nmaterial = "steel"\n'
-        '[wall]\nmaterial = "steel"\n[initial]\nvelocity = 0.1\n',
-        encoding="utf-8",
-    )
     conv, est = tmp_path / "conv.nc", tmp_path / "est.nc"
-    old = np.geterr()  # cli.main() sets np.seterr(all="ignore") for the process
-    try:
-        assert main(["compare", str(path), "--dt", "4e-8", "--dt", "2e-8", "-o", str(conv)]) == 0
-        assert main(["run", str(path), "--error-estimate", "-o", str(est), "-q"]) == 0
-    finally:
-        np.seterr(**old)
+    assert main(["compare", str(small_case), "--dt", "4e-8", "--dt", "2e-8", "-o", str(conv)]) == 0
+    assert main(["run", str(small_case), "--error-estimate", "-o", str(est), "-q"]) == 0
     for f in (conv, est):
         with xr.open_dataset(f) as ds:
             assert float_attributes_without_units(ds.attrs) == [], f.name

@@ -272,13 +272,15 @@ def _other_wall_force(other_ds: xr.Dataset, grid: np.ndarray) -> tuple[np.ndarra
     t_oth = other_ds["time"].values
     peak = float(np.max(np.abs(recorded))) if recorded.size else 0.0
     try:
-        rebuilt = wall_force_at(other_ds, t_oth)
+        # one interpolant for both: at the run's own samples (the check) and on grid
+        both = wall_force_at(other_ds, np.concatenate([t_oth, grid]))
     except ValueError as err:
         why = f"linear in the recorded wall force ({err})"
     else:
+        rebuilt, on_grid = both[: t_oth.size], both[t_oth.size :]
         off = float(np.max(np.abs(rebuilt - recorded))) / peak if peak > 0 else 0.0
         if off <= WALL_FORCE_CONSISTENCY:
-            return wall_force_at(other_ds, grid), (
+            return on_grid, (
                 "cubic Hermite of the other run's wall overlap from its samples of z0 and "
                 "dz0/dt = -v1, then k0 max(z0, 0)^(3/2)"
             )
