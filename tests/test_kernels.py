@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import itertools
 
 import numpy as np
 import pytest
@@ -72,17 +73,213 @@ def test_fast_norm_agrees_with_sundials_to_round_off():
         lib["SUNContext_Free"](ctypes.byref(ctx))
 
 
+def _serial_vectors(ctx, n, count):
+    """``count`` new serial N_Vectors of length n and numpy views of their data."""
+    lib = direct._lib()
+    vecs = [lib["N_VNew_Serial"](n, ctx) for _ in range(count)]
+    views = [np.ctypeslib.as_array(lib["N_VGetArrayPointer_Serial"](v), shape=(n,)) for v in vecs]
+    return vecs, views
+
+
+def _awkward(rng, n):
+    """Values of widely different sizes and both signs, with signed zeros, infinities,
+    a NaN and subnormals among them (as many as there is room for)."""
+    v = rng.standard_normal(n) * 10.0 ** rng.integers(-300, 300, n)
+    special = [0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, -2.5e-310, 1.0, -1.0]
+    k = min(n // 2, len(special))
+    v[rng.choice(n, k, replace=False)] = special[:k]
+    return v
+
+
+@pytest.mark.parametrize("n", [1, 3, 200, 2000])
+def test_error_weights_are_cvodes_bit_for_bit(n):
+    """The one-pass error weights (:func:`_ewt_c`, a ``CVEwtFn`` on the parameter
+    block) against SUNDIALS' own cvEwtSet of a solver with CVodeSVtolerances: the same
+    weights bit for bit and the same flag, for states with zeros, signed zeros,
+    infinities, NaN and subnormals, with every atol > 0 (no test, as cvEwtSetSV) and
+    with an atol = 0 (cvEwtSetSV's N_VMin test: -1 when a weight cannot be formed)."""
+    lib = direct._lib()
+    m = 2 * n + 1
+    cvode = lib["_libs"]["cvode"]
+    cvode.cvEwtSet.restype = ctypes.c_int
+    cvode.cvEwtSet.argtypes = [ctypes.c_void_p] * 3
+    mine = ctypes.CFUNCTYPE(ctypes.c_int, *[ctypes.c_void_p] * 3)(direct._ewt_c.address)
+    rng = np.random.default_rng(n)
+    ones = np.ones(n)
+    flags = set()
+    for rtol, zero_atol in itertools.product((1e-12, 0.0, 1.0, 3.7), (False, True)):
+        atol = rng.random(m) * 10.0 ** rng.integers(-20, 0, m)
+        if zero_atol:
+            atol[rng.integers(m)] = 0.0
+        params = direct.pack_params(ones, ones, ones, ones, 0.0)
+        solvers = [
+            direct.DirectCVODE(
+                direct.pack_params(ones, ones, ones, ones, 0.0) if plain else params, m,
+                method="Adams", rtol=rtol, atol=atol, t0=0.0, y0=np.ones(m),
+                fast_error_weights=not plain,
+            )
+            for plain in (False, True)
+        ]  # fmt: skip
+        fast, plain = solvers
+        (y, w_sd, w_me), (yv, sd, me) = _serial_vectors(fast.ctx, m, 3)
+        try:
+            assert fast.fast_ewt and not plain.fast_ewt
+            assert params[-m:].tolist() == atol.tolist()
+            for trial in range(20):
+                yv[:] = _awkward(rng, m)
+                if trial % 2:  # no failure with atol = 0 where the state is not 0
+                    yv[atol == 0.0] = rng.uniform(1.0, 2.0)
+                sd[:], me[:] = 7.0, 7.0
+                flag = cvode.cvEwtSet(y, w_sd, plain.mem)
+                assert mine(y, w_me, params.ctypes.data) == flag, (rtol, zero_atol, trial)
+                flags.add(flag)
+                if flag == 0:
+                    np.testing.assert_array_equal(sd.view(np.uint64), me.view(np.uint64))
+                else:
+                    assert (me == 7.0).all()  # untouched, as SUNDIALS leaves it
+        finally:
+            for v in (y, w_sd, w_me):
+                lib["N_VDestroy_Serial"](v)
+            for cv in solvers:
+                cv.close()
+    assert flags == {0, -1}
+
+
+def test_error_weights_need_their_own_tolerance_words():
+    """The tolerances the one-pass weights read live in the parameter block: a second
+    solver on the same block with other tolerances, or a block without the words,
+    keeps SUNDIALS' weights; with the same tolerances both use them."""
+    ones = np.ones(3)
+    params = direct.pack_params(ones, ones, ones, ones, 0.0)
+    assert params.size == 2 + 4 * 3 + 2 + 7 and np.isnan(params[14:]).all()
+
+    def solver(p, rtol=1e-10):
+        return direct.DirectCVODE(
+            p, 7, method="Adams", rtol=rtol, atol=np.full(7, 1e-14), t0=0.0,
+            y0=np.zeros(7), fast_error_weights=True,
+        )  # fmt: skip
+
+    solvers = [solver(params), solver(params), solver(params, rtol=1e-9), solver(params[:14])]
+    try:
+        assert [cv.fast_ewt for cv in solvers] == [True, True, False, False]
+        assert params[14] == 1e-10 and params[15] == 0.0
+        assert "error weights in one pass" in solvers[0].fast_paths()
+        assert "error weights" not in solvers[2].fast_paths()
+    finally:
+        for cv in solvers:
+            cv.close()
+
+
+def _scale_add_multi(ctx, fused, a, x, ys, in_place):
+    """N_VScaleAddMulti(len(a), a, x, Y, Z) of SUNDIALS' core on new serial vectors
+    holding ``x`` and ``ys``, x's slot NULL (SUNDIALS' fallback) or
+    :func:`_scale_add_multi_c` (``fused``); Z is Y or new vectors of NaN.  The Z."""
+    lib = direct._lib()
+    core = lib["_libs"]["core"]
+    core.N_VScaleAddMulti.restype = ctypes.c_int
+    core.N_VScaleAddMulti.argtypes = [ctypes.c_int, ctypes.c_void_p] + [ctypes.c_void_p] * 3
+    nvec, n = len(a), len(x)
+    vecs, views = _serial_vectors(ctx, n, 1 + 2 * nvec)
+    try:
+        for view, value in zip(views, [x, *ys, *[np.full(n, np.nan)] * nvec], strict=True):
+            view[:] = value
+        if fused:
+            assert lib["N_VEnableScaleAddMulti_Serial"](vecs[0], 1) == 0
+            address = direct._scale_add_multi_c.address
+            assert direct._override_op(vecs[0], "N_VScaleAddMulti_Serial", address)
+        Y = (ctypes.c_void_p * nvec)(*vecs[1 : 1 + nvec])
+        Z = Y if in_place else (ctypes.c_void_p * nvec)(*vecs[1 + nvec :])
+        flag = core.N_VScaleAddMulti(nvec, np.ascontiguousarray(a).ctypes.data, vecs[0], Y, Z)
+        assert flag == 0
+        assert np.array_equal(views[0].view(np.uint64), np.asarray(x).view(np.uint64))
+        return np.array(views[1 : 1 + nvec] if in_place else views[1 + nvec :])
+    finally:
+        for v in vecs:
+            lib["N_VDestroy_Serial"](v)
+
+
+@pytest.mark.parametrize("n", [1, 7, 257, 401, 4001])
+def test_scale_add_multi_is_sundials_bit_for_bit(n):
+    """The one-pass N_VScaleAddMulti (:func:`_scale_add_multi`) against SUNDIALS'
+    (the slot NULL: N_VLinearSum vector by vector, Vaxpy with its a = 1 and a = -1
+    cases): 1 to 13 vectors, coefficients 1, -1, 0 and others, awkward values, in
+    place (Z = Y, as CVODE calls it) and into other vectors."""
+    lib = direct._lib()
+    ctx = ctypes.c_void_p()
+    assert lib["SUNContext_Create"](0, ctypes.byref(ctx)) == 0
+    rng = np.random.default_rng(n)
+    try:
+        for nvec, in_place in itertools.product((1, 2, 9, 13), (True, False)):
+            a = rng.standard_normal(nvec) * 10.0 ** rng.integers(-5, 5, nvec)
+            a[: min(nvec, 3)] = [1.0, -1.0, 0.0][: min(nvec, 3)]
+            rng.shuffle(a)
+            x, ys = _awkward(rng, n), [_awkward(rng, n) for _ in range(nvec)]
+            want, got = (_scale_add_multi(ctx, f, a, x, ys, in_place) for f in (False, True))
+            np.testing.assert_array_equal(got.view(np.uint64), want.view(np.uint64))
+            assert not np.array_equal(got[0], ys[0]) or n == 1
+    finally:
+        lib["SUNContext_Free"](ctypes.byref(ctx))
+
+
 def test_the_checks_behind_the_fast_paths_pass_here():
-    """Both self-checks against SUNDIALS (the Nordsieck array found where it is
-    expected; the interpolant of a few rows and the fused prediction bit-identical to
-    CVODE's) pass with the SUNDIALS scikit-sundae ships, so the fast paths are on."""
+    """The self-checks against SUNDIALS (the Nordsieck array found where it is
+    expected; the interpolant of a few rows, the fused prediction, the one-pass error
+    weights and the one-pass Nordsieck correction bit-identical to CVODE's) pass with
+    the SUNDIALS scikit-sundae ships, so the fast paths are on."""
     assert direct.local_interp_ok()
     assert direct.fused_prediction_ok()
+    assert direct.fast_error_weights_ok()
+    assert direct.fused_scale_add_ok()
+
+
+@pytest.mark.parametrize("check", ["fast_error_weights_ok", "fused_scale_add_ok"])
+def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
+    """The probe comparison would notice a kernel that is off in the last bit: with
+    SUNDIALS' error weights times (1 + 2^-52), or its Nordsieck correction with the
+    same factor on the increment, the check returns False (the fast path stays off)."""
+    import numba
+    from numba import types
+
+    if check == "fast_error_weights_ok":
+
+        @numba.cfunc(types.intc(types.voidptr, types.voidptr, types.voidptr))
+        def bad(y_nv, w_nv, user):
+            n = int(numba.carray(user, 1, dtype=np.float64)[0])
+            m, at = 2 * n + 1, 2 + 4 * n
+            p = numba.carray(user, at + 2 + m, dtype=np.float64)
+            y = numba.carray(direct._nvector_data(y_nv), m, dtype=np.float64)
+            w = numba.carray(direct._nvector_data(w_nv), m, dtype=np.float64)
+            for i in range(m):
+                w[i] = (1.0 / (p[at] * abs(y[i]) + p[at + 2 + i])) * (1.0 + 2.0**-52)
+            return 0
+
+        monkeypatch.setattr(direct, "_ewt_c", bad)
+    else:
+
+        @numba.cfunc(
+            types.intc(types.intc, types.voidptr, types.voidptr, types.voidptr, types.voidptr)
+        )
+        def bad(nvec, a_p, x_nv, y_p, z_p):
+            ys = numba.carray(y_p, nvec, dtype=np.uint64)
+            a = numba.carray(a_p, nvec, dtype=np.float64)
+            n = numba.carray(
+                direct._as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32
+            )[0]
+            x = numba.carray(direct._nvector_data(x_nv), n, dtype=np.float64)
+            for i in range(nvec):
+                y_nv = direct._as_voidptr(ys[i])
+                y = numba.carray(direct._nvector_data(y_nv), n, dtype=np.float64)
+                for j in range(n):
+                    y[j] += (a[i] * x[j]) * (1.0 + 2.0**-52)
+            return 0
+
+        monkeypatch.setattr(direct, "_scale_add_multi_c", bad)
+    assert not getattr(direct, check).__wrapped__()
 
 
 def test_results_record_the_fast_paths_taken():
     """A result says which fast paths produced it (attribute ``cvode_fast_paths``): all
-    three by default, two with Newton (the norm is only replaced under fixed point, so
+    five by default, four with Newton (the norm is only replaced under fixed point, so
     that Newton stays bit-identical to scikit-sundae), none through scikit-sundae."""
     from hertzode.params import (
         STEEL,
@@ -109,8 +306,11 @@ def test_results_record_the_fast_paths_taken():
     assert "fused Nordsieck prediction up to order 8" in default
     assert "force maxima on five rows" in default
     assert "eight partial sums" in default
+    assert "error weights in one pass" in default
+    assert "Nordsieck correction in one pass" in default
     newton = paths(backend="direct", nonlinear_solver="newton")
     assert "fused Nordsieck" in newton and "partial sums" not in newton
+    assert "error weights in one pass" in newton and "correction in one pass" in newton
     assert paths(backend="sksundae") == "none"
 
 

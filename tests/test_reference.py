@@ -592,6 +592,8 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     import hertzode._cvode_direct as direct
 
     assert direct.fused_prediction_ok()
+    # the other checks' probe solvers are made now, not counted below
+    direct.local_interp_ok(), direct.fast_error_weights_ok(), direct.fused_scale_add_ok()
     solvers = []
     original = direct.DirectCVODE.__init__
 
@@ -620,6 +622,48 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     monkeypatch.setattr(direct, "fused_prediction_ok", lambda: False)
     slow = solve_reference(case)
     assert len(solvers) > runs and all(cv.zn_state is None for cv in solvers[runs:])
+    for name in ("final_velocity", "velocity", "overlap", "event_time", "event_force"):
+        np.testing.assert_array_equal(fast[name].values, slow[name].values, err_msg=name)
+    for key in ("count_steps", "count_rhs_calls", "count_restarts"):
+        assert fast.attrs[key] == slow.attrs[key], key
+
+
+@pytest.mark.parametrize("solver", ["fixedpoint", "newton"])
+def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, solver):
+    """CVODE's error weights (three passes over the state per step) and its correction of
+    the Nordsieck array (q + 1 passes) run as one pass each on the direct backend, with
+    the same operations per component in the same order: a run must be bit for bit the
+    run without them, and every solver of the run must have taken them."""
+    import hertzode._cvode_direct as direct
+
+    assert direct.fast_error_weights_ok() and direct.fused_scale_add_ok()
+    direct.fused_prediction_ok(), direct.local_interp_ok()  # (probe solvers made now)
+    solvers = []
+    original = direct.DirectCVODE.__init__
+
+    def keeping_init(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        solvers.append(self)
+
+    monkeypatch.setattr(direct.DirectCVODE, "__init__", keeping_init)
+    case = Case(
+        chain=Chain.mono(25, D, STEEL).with_impurity(4, mass_ratio=3.0),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=V0, gap=2e-8),
+        reference=ReferenceOptions(backend="direct", nonlinear_solver=solver),
+        output=OutputOptions(samples=40),
+    )
+    fast = solve_reference(case)
+    assert solvers and all(cv.fast_ewt and cv.fused_scale_add for cv in solvers)
+    zn0 = solvers[-1]._nordsieck_heads()[0]  # CVODE's vectors inherited the operation
+    assert direct._op_slot(zn0, direct._scale_add_multi_c.address) is not None
+    runs = len(solvers)
+    monkeypatch.setattr(direct, "fast_error_weights_ok", lambda: False)
+    monkeypatch.setattr(direct, "fused_scale_add_ok", lambda: False)
+    slow = solve_reference(case)
+    assert all(not cv.fast_ewt and not cv.fused_scale_add for cv in solvers[runs:])
+    assert "error weights" in fast.attrs["cvode_fast_paths"]
+    assert "error weights" not in slow.attrs["cvode_fast_paths"]
     for name in ("final_velocity", "velocity", "overlap", "event_time", "event_force"):
         np.testing.assert_array_equal(fast[name].values, slow[name].values, err_msg=name)
     for key in ("count_steps", "count_rhs_calls", "count_restarts"):

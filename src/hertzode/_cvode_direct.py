@@ -14,10 +14,10 @@ the end return to Python.  This backend also offers CVODE's fixed-point nonlinea
 (the default here, see :class:`hertzode.params.ReferenceOptions`), which scikit-sundae
 does not.
 
-Three more things make a step cheaper here.  The first two are checked against SUNDIALS
-itself once per process and used only if the check passes (else CVODE runs as it ships);
-the third is used if its slot is found, and tested against SUNDIALS' norm in the test
-suite.  A result records which were taken (``cvode_fast_paths``):
+Five more things make a step cheaper here.  All but the third are checked against
+SUNDIALS itself once per process and used only if the check passes (else CVODE runs as
+it ships); the third is used if its slot is found, and tested against SUNDIALS' norm in
+the test suite.  A result records which were taken (``cvode_fast_paths``):
 
 * CVODE's prediction, 36 passes over the state at order 8, runs as one pass with the same
   additions in the same order, up to order 8 (:mod:`hertzode._nordsieck`,
@@ -27,7 +27,15 @@ suite.  A result records which were taken (``cvode_fast_paths``):
   :func:`local_interp_ok`): bit-identical;
 * with fixed-point iteration, the weighted RMS norm is summed in eight partial sums
   (:func:`_wrms_norm_c`): another summation order, so not bit-identical (round-off of a
-  norm that steers the step size).
+  norm that steers the step size);
+* the error weights ``1 / (rtol |y| + atol)``, three passes of cvEwtSetSV before every
+  step, are one (:func:`_ewt_c`, a ``CVEwtFn`` given to CVodeWFtolerances; rtol and
+  atol sit at the end of the parameter block, :func:`pack_params`;
+  :func:`fast_error_weights_ok`): bit-identical;
+* each step's correction of the Nordsieck array, ``N_VScaleAddMulti(q + 1, l, acor,
+  zn, zn)``, which SUNDIALS does as q + 1 N_VLinearSum passes for a serial vector, is
+  one pass by blocks (:func:`_scale_add_multi`, :func:`fused_scale_add_ok`):
+  bit-identical.
 
 On 200 grains these took a run from 0.53 s to 0.40 s; on 2000 the first 5 ms of the
 collision from 3.6 s to 2.0 s (README, "Performance").
@@ -132,6 +140,8 @@ def _lib():
             ("cvode", "CVodeInit"): (ctypes.c_int, [_ptr, _ptr, _real, _ptr]),
             ("cvode", "CVodeReInit"): (ctypes.c_int, [_ptr, _real, _ptr]),
             ("cvode", "CVodeSVtolerances"): (ctypes.c_int, [_ptr, _real, _ptr]),
+            ("cvode", "CVodeWFtolerances"): (ctypes.c_int, [_ptr, _ptr]),
+            ("nvecserial", "N_VEnableScaleAddMulti_Serial"): (ctypes.c_int, [_ptr, ctypes.c_int]),
             ("cvode", "CVodeSetUserData"): (ctypes.c_int, [_ptr, _ptr]),
             ("cvode", "CVodeSetLinearSolver"): (ctypes.c_int, [_ptr, _ptr, _ptr]),
             ("cvode", "CVodeSetMaxNumSteps"): (ctypes.c_int, [_ptr, ctypes.c_long]),
@@ -229,6 +239,50 @@ def _wrms_norm_c(x_nv, w_nv):
         acc[0] += p * p
     total = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
     return math.sqrt(total / n)
+
+
+#: parameter words the right-hand side reads, before the tolerances (:func:`pack_params`)
+def _rhs_words(n: int) -> int:
+    return 2 + 4 * n
+
+
+@numba.cfunc(
+    types.intc(types.voidptr, types.voidptr, types.voidptr), cache=True, error_model="numpy"
+)
+def _ewt_c(y_nv, w_nv, user):
+    """CVODE's error weights ``ewt_i = 1 / (rtol |y_i| + atol_i)`` in one pass: a
+    ``CVEwtFn`` for ``CVodeWFtolerances`` (the parameter block as ``user_data``).
+
+    SUNDIALS' cvEwtSetSV takes three passes, N_VAbs, N_VLinearSum(rtol, |y|, 1, atol)
+    (its ``VLin1_Serial``: ``(rtol * |y_i|) + atol_i``) and N_VInv (``1 / t_i``); here
+    the same three operations per component in the same order: bit-identical.  Like
+    cvEwtSetSV, if some ``atol_i`` is 0 (the flag after ``rtol`` in the parameter
+    block, see :func:`pack_params`) the minimum of ``t`` is taken as N_VMin takes it
+    (``min = t_0``, then ``t_i < min``) and -1 returned, ``ewt`` untouched, if it is
+    <= 0.  rtol and atol are read from the parameter block, after the words the
+    right-hand side reads.  (``error_model="numpy"``: a division by zero gives inf as
+    in C, without the test numba's Python model puts in the loop, which kept it from
+    being vectorized.)
+    """
+    n = int(numba.carray(user, 1, dtype=np.float64)[0])
+    m = 2 * n + 1
+    at = 2 + 4 * n
+    p = numba.carray(user, at + 2 + m, dtype=np.float64)
+    rtol = p[at]
+    atol = p[at + 2 : at + 2 + m]
+    y = numba.carray(_nvector_data(y_nv), m, dtype=np.float64)
+    w = numba.carray(_nvector_data(w_nv), m, dtype=np.float64)
+    if p[at + 1] != 0.0:  # min(atol) == 0: cvEwtSetSV's N_VMin test first
+        low = rtol * abs(y[0]) + atol[0]
+        for i in range(1, m):
+            t = rtol * abs(y[i]) + atol[i]
+            if t < low:
+                low = t
+        if low <= 0.0:
+            return -1
+    for i in range(m):
+        w[i] = 1.0 / (rtol * abs(y[i]) + atol[i])
+    return 0
 
 
 def _library_path(stem: str) -> str:
@@ -392,6 +446,67 @@ else:  # pragma: no cover
     _zn_linear_sum_c = _zn_clone_c = _zn_clone_empty_c = None
 
 
+#: components per block of :func:`_scale_add_multi` (the block of x and of the q + 1
+#: vectors stay in the L1 cache: 10 x 2 KiB at order 8)
+_SAM_BLOCK = 256
+
+
+def _scale_add_multi(nvec, a_p, x_nv, y_p, z_p):
+    """N_VScaleAddMulti: ``Z[i] = a[i] x + Y[i]`` for i < nvec, by blocks of
+    :data:`_SAM_BLOCK` components, each block of x read once for all the vectors.
+
+    CVODE applies each step's correction to the Nordsieck array with
+    ``N_VScaleAddMulti(q + 1, l, acor, zn, zn)``; a serial vector has no such operation
+    (its slot is NULL), so SUNDIALS falls back on q + 1 calls of N_VLinearSum, that is
+    ``Vaxpy_Serial``: ``y += x`` (a = 1), ``y -= x`` (a = -1), ``y += a x``, each a
+    pass that reads x again.  Here every component gets the very same operations in the
+    very same order (vector 0 first; ``y + 1 x`` is ``y + x`` and ``y + (-1) x`` is
+    ``y - x`` in IEEE arithmetic, signed zeros included): bit-identical.  Any other
+    call (Z not Y, or x among the Y) goes to N_VLinearSum_Serial vector by vector, as
+    SUNDIALS does.  Returns 0 (SUN_SUCCESS).
+    """
+    if nvec < 1:
+        return 0
+    ys = numba.carray(y_p, nvec, dtype=np.uint64)
+    zs = numba.carray(z_p, nvec, dtype=np.uint64)
+    a = numba.carray(a_p, nvec, dtype=np.float64)
+    xa = _address(x_nv)
+    fused = True
+    for i in range(nvec):
+        if ys[i] != zs[i] or ys[i] == xa:
+            fused = False
+    if not fused:
+        for i in range(nvec):
+            _NVLinearSumSerial(a[i], x_nv, 1.0, _as_voidptr(ys[i]), _as_voidptr(zs[i]))
+        return 0
+    n = numba.carray(_as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
+    x0 = _address(_nvector_data(x_nv))
+    for lo in range(0, n, _SAM_BLOCK):
+        size = min(n - lo, _SAM_BLOCK)
+        at = np.uint64(8 * lo)
+        # (views from 0: indices numba knows are >= 0, so the loop is vectorized)
+        x = numba.carray(_as_voidptr(x0 + at), size, dtype=np.float64)
+        for i in range(nvec):
+            y = numba.carray(
+                _as_voidptr(_address(_nvector_data(_as_voidptr(ys[i]))) + at),
+                size,
+                dtype=np.float64,
+            )
+            ai = a[i]
+            for j in range(size):
+                y[j] += ai * x[j]
+    return 0
+
+
+if _HAVE_SYMBOLS:
+    _scale_add_multi_c = numba.cfunc(
+        types.intc(types.intc, types.voidptr, types.voidptr, types.voidptr, types.voidptr),
+        cache=True,
+    )(_scale_add_multi)
+else:  # pragma: no cover
+    _scale_add_multi_c = None
+
+
 @numba.cfunc(types.intc(types.double, types.voidptr, types.voidptr, types.voidptr), cache=True)
 def _rhs_c(t, y_nv, yp_nv, user):
     n = int(numba.carray(user, 1, dtype=np.float64)[0])
@@ -476,6 +591,94 @@ def fused_prediction_ok() -> bool:
     return True
 
 
+#: the probe settings of the checks against SUNDIALS: fixed point (orders 1 to 12, with
+#: error-test failures and order changes), fixed point limited to one iteration
+#: (convergence failures: CVODE's restore, rescale and predict-again path), Newton
+_PROBE_SETTINGS = (
+    {"nonlinear_solver": "fixedpoint"},
+    {"nonlinear_solver": "fixedpoint", "max_iterations": 1},
+    {"nonlinear_solver": "newton"},
+)
+
+
+def _probe_same_steps(option: str, taken) -> bool:
+    """True if the probe (:func:`_probe_cvode`, 300 steps) with ``option=True`` takes
+    bit for bit the steps (times and states) it takes with ``option=False``, in each
+    of :data:`_PROBE_SETTINGS`, and ``taken(cv)`` holds for the solver with it."""
+    for setting in _PROBE_SETTINGS:
+        runs = []
+        for on in (False, True):
+            cv = _probe_cvode(nonlinear_solver=setting["nonlinear_solver"], **{option: on})
+            try:
+                if "max_iterations" in setting:
+                    cv.lib["CVodeSetMaxNonlinIters"](cv.mem, setting["max_iterations"])
+                runs.append(np.array([np.concatenate([[t], cv.y_view]) for t in _probe_steps(cv)]))
+                if on and not taken(cv):
+                    return False
+            finally:
+                cv.close()
+        if not np.array_equal(runs[0].view(np.uint64), runs[1].view(np.uint64)):
+            return False
+    return True
+
+
+@functools.cache
+def fast_error_weights_ok() -> bool:
+    """True if CVODE with its error weights from :func:`_ewt_c` takes bit for bit the
+    steps it takes with cvEwtSetSV's, here.
+
+    Checked once per process on the probe of :func:`fused_prediction_ok` (three
+    grains, 300 steps with fixed point, fixed point limited to one iteration, and
+    Newton), every state compared; and with an absolute tolerance of 0 on a component
+    that starts at 0 both must refuse the first step with the same flag (cvEwtSetSV's
+    test of a weight that cannot be inverted).  Otherwise CVODE computes its weights
+    as it ships (the numbers are the same; only slower).
+    """
+    if not available():
+        return False
+    try:
+        if not _probe_same_steps("fast_error_weights", lambda cv: cv.fast_ewt):
+            return False
+        flags = []
+        for on in (False, True):
+            atol = np.full(7, 1e-16)
+            atol[1] = 0.0
+            cv = _probe_cvode(fast_error_weights=on, atol=atol)
+            try:
+                tret = _real()
+                flags.append(cv.lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP))
+                if on and not cv.fast_ewt:
+                    return False
+            finally:
+                cv.close()
+        return flags[0] == flags[1] < 0
+    except (RuntimeError, OSError, AttributeError, ValueError):
+        return False
+
+
+@functools.cache
+def fused_scale_add_ok() -> bool:
+    """True if CVODE with :func:`_scale_add_multi` as N_VScaleAddMulti takes bit for bit
+    the steps it takes with SUNDIALS' fallback (q + 1 N_VLinearSum), here.
+
+    Checked once per process on the probe of :func:`fused_prediction_ok` (orders 1 to
+    12; fixed point, fixed point limited to one iteration, Newton), every state
+    compared; CVODE's Nordsieck vectors must have inherited the operation.  Otherwise
+    CVODE corrects as it ships (the numbers are the same; only slower).
+    """
+    if not available() or _scale_add_multi_c is None:
+        return False
+
+    def inherited(cv):
+        zn0 = cv._nordsieck_heads()[0]
+        return cv.fused_scale_add and _op_slot(zn0, _scale_add_multi_c.address) is not None
+
+    try:
+        return _probe_same_steps("fused_scale_add", inherited)
+    except (RuntimeError, OSError, AttributeError, ValueError):
+        return False
+
+
 def _probe_steps(cv: DirectCVODE, count: int = 300):
     """Take ``count`` one-step CVode calls on a probe solver, yielding each new time."""
     tret = _real()
@@ -513,18 +716,29 @@ def _probe_run(fused: bool, *, nonlinear_solver: str, max_iterations: int | None
 
 
 def pack_params(mass, stiffness, closed, velocity0, gravity: float) -> np.ndarray:
-    """The parameter block CVODE hands to the compiled right-hand side as ``user_data``:
-    ``[n, mass (n), stiffness (n), closed (n), velocity0 (n), gravity]``, float64."""
+    """The parameter block CVODE hands to the compiled right-hand side as ``user_data``.
+
+    Returns
+    -------
+    ndarray
+        ``[n, mass (n), stiffness (n), closed (n), velocity0 (n), gravity, rtol,
+        atol0, atol (2 n + 1)]``, float64.  The right-hand side reads the first
+        ``4 n + 2`` words; the last ``2 n + 3`` (NaN here) are CVODE's tolerances
+        (``atol0`` is 1 if some ``atol`` is 0), written by the :class:`DirectCVODE`
+        that computes its error weights in one pass (:func:`_ewt_c`).
+    """
     closed = np.asarray(closed, dtype=np.float64)
-    return np.concatenate([[len(mass)], mass, stiffness, closed, velocity0, [gravity]])
+    n = len(mass)
+    tolerances = np.full(2 * n + 3, np.nan)
+    return np.concatenate([[n], mass, stiffness, closed, velocity0, [gravity], tolerances])
 
 
-def _probe_cvode(nonlinear_solver: str = "fixedpoint", **options) -> DirectCVODE:
+def _probe_cvode(nonlinear_solver: str = "fixedpoint", atol=1e-16, **options) -> DirectCVODE:
     """CVODE (Adams, order up to 12) on three grains hitting a wall."""
     n = 3
     params = pack_params(np.full(n, 4.1e-3), np.full(n, 8.0e9), np.ones(n), np.full(n, -0.1), 0.0)
     return DirectCVODE(
-        params, 2 * n + 1, method="Adams", rtol=1e-12, atol=np.full(2 * n + 1, 1e-16),
+        params, 2 * n + 1, method="Adams", rtol=1e-12, atol=np.broadcast_to(atol, 2 * n + 1),
         t0=0.0, y0=np.zeros(2 * n + 1), nonlinear_solver=nonlinear_solver, max_order=12,
         **options,
     )  # fmt: skip
@@ -636,6 +850,14 @@ class DirectCVODE:
         Predict in one pass (Adams only; see :func:`fused_prediction_ok`).
     fast_norm : bool
         Sum the weighted RMS norm in eight partial sums (:func:`_wrms_norm_c`).
+    fast_error_weights : bool
+        Compute the error weights in one pass (:func:`_ewt_c`, see
+        :func:`fast_error_weights_ok`); needs the tolerance words of
+        :func:`pack_params`, which this solver then claims (another solver with other
+        tolerances cannot share ``params``: it falls back on SUNDIALS' weights).
+    fused_scale_add : bool
+        Apply each step's correction to the Nordsieck array in one pass
+        (:func:`_scale_add_multi`, see :func:`fused_scale_add_ok`).
     """
 
     #: Smallest capacity of the buffers of force maxima located in compiled code.
@@ -655,6 +877,8 @@ class DirectCVODE:
         max_order=12,
         fused_prediction=False,
         fast_norm=False,
+        fast_error_weights=False,
+        fused_scale_add=False,
     ) -> None:
         lib = self.lib = _lib()
         self.params = params
@@ -674,6 +898,9 @@ class DirectCVODE:
         self.fast_norm = bool(
             fast_norm and _override_op(self.y, "N_VWrmsNorm_Serial", _wrms_norm_c.address)
         )
+        #: N_VScaleAddMulti is :func:`_scale_add_multi` (set before CVodeInit, so that
+        #: CVODE's vectors, clones of y, inherit it)
+        self.fused_scale_add = bool(fused_scale_add and self._fuse_scale_add())
         self.dky = lib["N_VNew_Serial"](n_state, self.ctx)
         self.atol = lib["N_VNew_Serial"](n_state, self.ctx)
         self.y_view = self._view(self.y)
@@ -683,6 +910,8 @@ class DirectCVODE:
         self.mem = _ptr(lib["CVodeCreate"](CV_ADAMS if method == "Adams" else CV_BDF, self.ctx))
         self._check(lib["CVodeInit"](self.mem, _rhs_c.address, t0, self.y), "CVodeInit")
         self._check(lib["CVodeSVtolerances"](self.mem, rtol, self.atol), "CVodeSVtolerances")
+        #: the error weights are :func:`_ewt_c`'s (CVodeWFtolerances)
+        self.fast_ewt = bool(fast_error_weights and self._fast_error_weights(rtol, atol))
         self._check(
             lib["CVodeSetUserData"](self.mem, params.ctypes.data_as(ctypes.c_void_p)),
             "CVodeSetUserData",
@@ -738,7 +967,58 @@ class DirectCVODE:
             paths.append("force maxima on five rows of the interpolant")
         if self.fast_norm:
             paths.append("weighted RMS norm in eight partial sums")
+        if self.fast_ewt:
+            paths.append("error weights in one pass")
+        if self.fused_scale_add:
+            paths.append("Nordsieck correction in one pass")
         return "; ".join(paths) or "none"
+
+    def _fuse_scale_add(self) -> bool:
+        """Point y's ``nvscaleaddmulti`` slot (NULL in a serial vector) at
+        :func:`_scale_add_multi_c`.  The slot is found by switching SUNDIALS' own
+        fused operation on (N_VEnableScaleAddMulti_Serial) and looking for its address;
+        False (and the slot NULL again) if that fails."""
+        if _scale_add_multi_c is None:  # pragma: no cover
+            return False
+        enable = self.lib["N_VEnableScaleAddMulti_Serial"]
+        if enable(self.y, 1) != 0:
+            return False
+        if _override_op(self.y, "N_VScaleAddMulti_Serial", _scale_add_multi_c.address):
+            return True
+        enable(self.y, 0)  # pragma: no cover - the slot was not found
+        return False
+
+    def _fast_error_weights(self, rtol, atol) -> bool:
+        """Let CVODE take its error weights from :func:`_ewt_c` (CVodeWFtolerances),
+        after writing ``rtol``, ``atol0`` and ``atol`` into the tolerance words of
+        ``params``.
+
+        CVodeSVtolerances has run before (it checks the tolerances, and CVODE reads its
+        ``reltol`` and ``Vabstol`` only in cvEwtSetSV); CVodeWFtolerances then replaces
+        cvEwtSetSV, which CVODE calls at its setup, in cvHin and before every step.
+        False (SUNDIALS' weights kept) if ``params`` has no tolerance words, another
+        solver's tolerances are in them, or an ``atol`` is not finite.
+        """
+        p = self.params
+        n = (self.n_state - 1) // 2
+        at = _rhs_words(n)
+        atol = np.broadcast_to(np.asarray(atol, dtype=np.float64), (self.n_state,))
+        if not (
+            isinstance(p, np.ndarray)
+            and p.dtype == np.float64
+            and p.ndim == 1
+            and p.flags.c_contiguous
+            and p.size == at + 2 + self.n_state
+            and p[0] == n
+            and np.isfinite(atol).all()
+        ):
+            return False
+        words = np.concatenate([[float(rtol), float(atol.min() == 0.0)], atol])
+        mine = p[at:]
+        if not np.isnan(mine).all() and not np.array_equal(mine, words):
+            return False  # claimed by another solver
+        mine[:] = words
+        return self.lib["CVodeWFtolerances"](self.mem, _ewt_c.address) == 0
 
     def locate_maxima_here(self, enabled: bool, t_limit: float = np.inf) -> None:
         """Locate force maxima inside the compiled loop (no state is kept for them)

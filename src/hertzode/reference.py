@@ -365,7 +365,14 @@ class _DirectStepper:
     """CVODE called through ctypes with a compiled right-hand side (backend "direct")."""
 
     def __init__(self, system: System, options: ReferenceOptions, rtol, atol) -> None:
-        from ._cvode_direct import DirectCVODE, available, fused_prediction_ok, pack_params
+        from ._cvode_direct import (
+            DirectCVODE,
+            available,
+            fast_error_weights_ok,
+            fused_prediction_ok,
+            fused_scale_add_ok,
+            pack_params,
+        )
 
         if not available():
             raise ReferenceSolverError(
@@ -394,6 +401,8 @@ class _DirectStepper:
             max_order=options.order,
             fused_prediction=options.method == "Adams" and fused_prediction_ok(),
             fast_norm=solver == "fixedpoint",
+            fast_error_weights=fast_error_weights_ok(),
+            fused_scale_add=fused_scale_add_ok(),
         )
 
     def init(self, t: float, y: np.ndarray) -> None:
