@@ -221,22 +221,56 @@ def test_scale_add_multi_is_sundials_bit_for_bit(n):
         lib["SUNContext_Free"](ctypes.byref(ctx))
 
 
+@pytest.mark.parametrize("n", [1, 7, 401, 4001])
+def test_scale_is_sundials_bit_for_bit(n):
+    """N_VScale compiled here (:func:`_scale_c`) against N_VScale_Serial: in place and
+    into another vector, c = 1 (a copy), -1, 0 and others, awkward values."""
+    lib = direct._lib()
+    serial = lib["_libs"]["nvecserial"]
+    serial.N_VScale_Serial.restype = None
+    serial.N_VScale_Serial.argtypes = [ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
+    mine = ctypes.CFUNCTYPE(None, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p)(
+        direct._scale_c.address
+    )
+    ctx = ctypes.c_void_p()
+    assert lib["SUNContext_Create"](0, ctypes.byref(ctx)) == 0
+    rng = np.random.default_rng(n)
+    vecs, views = _serial_vectors(ctx, n, 2)
+    try:
+        for c, in_place in itertools.product((1.0, -1.0, 0.0, -0.0, 3.7e-9, -2.5e7), (True, False)):
+            x = _awkward(rng, n)
+            results = []
+            for scale in (serial.N_VScale_Serial, mine):
+                views[0][:], views[1][:] = x, np.nan
+                scale(c, vecs[0], vecs[0] if in_place else vecs[1])
+                results.append(np.array(views[0 if in_place else 1]))
+                if not in_place:
+                    assert np.array_equal(views[0].view(np.uint64), x.view(np.uint64))
+            np.testing.assert_array_equal(results[1].view(np.uint64), results[0].view(np.uint64))
+    finally:
+        for v in vecs:
+            lib["N_VDestroy_Serial"](v)
+        lib["SUNContext_Free"](ctypes.byref(ctx))
+
+
 def test_the_checks_behind_the_fast_paths_pass_here():
     """The self-checks against SUNDIALS (the Nordsieck array found where it is
     expected; the interpolant of a few rows, the fused prediction, the one-pass error
-    weights and the one-pass Nordsieck correction bit-identical to CVODE's) pass with
+    weights, the one-pass Nordsieck correction and N_VScale bit-identical to CVODE's) pass with
     the SUNDIALS scikit-sundae ships, so the fast paths are on."""
     assert direct.local_interp_ok()
     assert direct.fused_prediction_ok()
     assert direct.fast_error_weights_ok()
     assert direct.fused_scale_add_ok()
+    assert direct.fast_scale_ok()
 
 
-@pytest.mark.parametrize("check", ["fast_error_weights_ok", "fused_scale_add_ok"])
+@pytest.mark.parametrize("check", ["fast_error_weights_ok", "fused_scale_add_ok", "fast_scale_ok"])
 def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
     """The probe comparison would notice a kernel that is off in the last bit: with
     SUNDIALS' error weights times (1 + 2^-52), or its Nordsieck correction with the
-    same factor on the increment, the check returns False (the fast path stays off)."""
+    same factor on the increment, or N_VScale so, the check returns False (the fast path
+    stays off)."""
     import numba
     from numba import types
 
@@ -254,6 +288,19 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
             return 0
 
         monkeypatch.setattr(direct, "_ewt_c", bad)
+    elif check == "fast_scale_ok":
+
+        @numba.cfunc(types.void(types.double, types.voidptr, types.voidptr))
+        def bad(c, x_nv, z_nv):
+            n = numba.carray(
+                direct._as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32
+            )[0]
+            x = numba.carray(direct._nvector_data(x_nv), n, dtype=np.float64)
+            z = numba.carray(direct._nvector_data(z_nv), n, dtype=np.float64)
+            for i in range(n):
+                z[i] = (c * x[i]) * (1.0 + 2.0**-52)
+
+        monkeypatch.setattr(direct, "_scale_c", bad)
     else:
 
         @numba.cfunc(
@@ -279,7 +326,7 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
 
 def test_results_record_the_fast_paths_taken():
     """A result says which fast paths produced it (attribute ``cvode_fast_paths``): all
-    five by default, four with Newton (the norm is only replaced under fixed point, so
+    six by default, five with Newton (the norm is only replaced under fixed point, so
     that Newton stays bit-identical to scikit-sundae), none through scikit-sundae."""
     from hertzode.params import (
         STEEL,
@@ -308,6 +355,7 @@ def test_results_record_the_fast_paths_taken():
     assert "eight partial sums" in default
     assert "error weights in one pass" in default
     assert "Nordsieck correction in one pass" in default
+    assert "N_VScale compiled here" in default
     newton = paths(backend="direct", nonlinear_solver="newton")
     assert "fused Nordsieck" in newton and "partial sums" not in newton
     assert "error weights in one pass" in newton and "correction in one pass" in newton

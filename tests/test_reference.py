@@ -594,6 +594,7 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     assert direct.fused_prediction_ok()
     # the other checks' probe solvers are made now, not counted below
     direct.local_interp_ok(), direct.fast_error_weights_ok(), direct.fused_scale_add_ok()
+    direct.fast_scale_ok()
     solvers = []
     original = direct.DirectCVODE.__init__
 
@@ -631,12 +632,14 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
 @pytest.mark.parametrize("solver", ["fixedpoint", "newton"])
 def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, solver):
     """CVODE's error weights (three passes over the state per step) and its correction of
-    the Nordsieck array (q + 1 passes) run as one pass each on the direct backend, with
-    the same operations per component in the same order: a run must be bit for bit the
-    run without them, and every solver of the run must have taken them."""
+    the Nordsieck array (q + 1 passes) run as one pass each on the direct backend, and
+    N_VScale compiled here, with the same operations per component in the same order:
+    a run must be bit for bit the run without them, and every solver of the run must
+    have taken them."""
     import hertzode._cvode_direct as direct
 
     assert direct.fast_error_weights_ok() and direct.fused_scale_add_ok()
+    assert direct.fast_scale_ok()
     direct.fused_prediction_ok(), direct.local_interp_ok()  # (probe solvers made now)
     solvers = []
     original = direct.DirectCVODE.__init__
@@ -654,14 +657,15 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
         output=OutputOptions(samples=40),
     )
     fast = solve_reference(case)
-    assert solvers and all(cv.fast_ewt and cv.fused_scale_add for cv in solvers)
+    assert solvers and all(cv.fast_ewt and cv.fused_scale_add and cv.fast_scale for cv in solvers)
     zn0 = solvers[-1]._nordsieck_heads()[0]  # CVODE's vectors inherited the operation
     assert direct._op_slot(zn0, direct._scale_add_multi_c.address) is not None
     runs = len(solvers)
     monkeypatch.setattr(direct, "fast_error_weights_ok", lambda: False)
     monkeypatch.setattr(direct, "fused_scale_add_ok", lambda: False)
+    monkeypatch.setattr(direct, "fast_scale_ok", lambda: False)
     slow = solve_reference(case)
-    assert all(not cv.fast_ewt and not cv.fused_scale_add for cv in solvers[runs:])
+    assert all(not (cv.fast_ewt or cv.fused_scale_add or cv.fast_scale) for cv in solvers[runs:])
     assert "error weights" in fast.attrs["cvode_fast_paths"]
     assert "error weights" not in slow.attrs["cvode_fast_paths"]
     for name in ("final_velocity", "velocity", "overlap", "event_time", "event_force"):

@@ -14,7 +14,7 @@ the end return to Python.  This backend also offers CVODE's fixed-point nonlinea
 (the default here, see :class:`hertzode.params.ReferenceOptions`), which scikit-sundae
 does not.
 
-Five more things make a step cheaper here.  All but the third are checked against
+Six more things make a step cheaper here.  All but the third are checked against
 SUNDIALS itself once per process and used only if the check passes (else CVODE runs as
 it ships); the third is used if its slot is found, and tested against SUNDIALS' norm in
 the test suite.  A result records which were taken (``cvode_fast_paths``):
@@ -35,6 +35,10 @@ the test suite.  A result records which were taken (``cvode_fast_paths``):
 * each step's correction of the Nordsieck array, ``N_VScaleAddMulti(q + 1, l, acor,
   zn, zn)``, which SUNDIALS does as q + 1 N_VLinearSum passes for a serial vector, is
   one pass by blocks (:func:`_scale_add_multi`, :func:`fused_scale_add_ok`):
+  bit-identical;
+* N_VScale (the fixed-point iteration's two copies per iteration and its scaling by
+  rl1) is compiled here for this machine's vector instructions (:func:`_scale_c`,
+  :func:`fast_scale_ok`), the same cases and operations as N_VScale_Serial:
   bit-identical.
 
 On 200 grains these took a run from 0.53 s to 0.40 s; on 2000 the first 5 ms of the
@@ -334,6 +338,34 @@ def _address(typingctx, ptr):
         return builder.ptrtoint(args[0], context.get_value_type(types.uint64))
 
     return sig, codegen
+
+
+@numba.cfunc(types.void(types.double, types.voidptr, types.voidptr), cache=True)
+def _scale_c(c, x_nv, z_nv):
+    """N_VScale of two serial N_Vectors: ``z = c x``, as N_VScale_Serial, case by case
+    (z is x: ``x *= c``; c = 1: a copy; c = -1: ``z = -x``; else ``z = c x``):
+    bit-identical.
+
+    CVODE's fixed-point iteration copies with it twice per iteration, and scales by
+    rl1 and tq[2]; compiled here for this machine's vector instructions (the wheel's
+    SUNDIALS is built for any x86-64).
+    """
+    n = numba.carray(_as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
+    x = numba.carray(_nvector_data(x_nv), n, dtype=np.float64)
+    if _address(z_nv) == _address(x_nv):
+        for i in range(n):
+            x[i] *= c
+        return
+    z = numba.carray(_nvector_data(z_nv), n, dtype=np.float64)
+    if c == 1.0:
+        for i in range(n):
+            z[i] = x[i]
+    elif c == -1.0:
+        for i in range(n):
+            z[i] = -x[i]
+    else:
+        for i in range(n):
+            z[i] = c * x[i]
 
 
 _NVLinearSumSerial = types.ExternalFunction(
@@ -657,6 +689,29 @@ def fast_error_weights_ok() -> bool:
 
 
 @functools.cache
+def fast_scale_ok() -> bool:
+    """True if CVODE with :func:`_scale_c` as N_VScale takes bit for bit the steps it
+    takes with N_VScale_Serial, here.
+
+    Checked once per process on the probe of :func:`fused_prediction_ok` (fixed point,
+    fixed point limited to one iteration, Newton), every state compared; CVODE's
+    Nordsieck vectors must have inherited the operation.  Otherwise CVODE scales with
+    SUNDIALS' own (the numbers are the same; only slower).
+    """
+    if not available():
+        return False
+
+    def inherited(cv):
+        zn0 = cv._nordsieck_heads()[0]
+        return cv.fast_scale and _op_slot(zn0, _scale_c.address) is not None
+
+    try:
+        return _probe_same_steps("fast_scale", inherited)
+    except (RuntimeError, OSError, AttributeError, ValueError):
+        return False
+
+
+@functools.cache
 def fused_scale_add_ok() -> bool:
     """True if CVODE with :func:`_scale_add_multi` as N_VScaleAddMulti takes bit for bit
     the steps it takes with SUNDIALS' fallback (q + 1 N_VLinearSum), here.
@@ -858,6 +913,8 @@ class DirectCVODE:
     fused_scale_add : bool
         Apply each step's correction to the Nordsieck array in one pass
         (:func:`_scale_add_multi`, see :func:`fused_scale_add_ok`).
+    fast_scale : bool
+        N_VScale compiled here (:func:`_scale_c`, see :func:`fast_scale_ok`).
     """
 
     #: Smallest capacity of the buffers of force maxima located in compiled code.
@@ -879,6 +936,7 @@ class DirectCVODE:
         fast_norm=False,
         fast_error_weights=False,
         fused_scale_add=False,
+        fast_scale=False,
     ) -> None:
         lib = self.lib = _lib()
         self.params = params
@@ -901,6 +959,10 @@ class DirectCVODE:
         #: N_VScaleAddMulti is :func:`_scale_add_multi` (set before CVodeInit, so that
         #: CVODE's vectors, clones of y, inherit it)
         self.fused_scale_add = bool(fused_scale_add and self._fuse_scale_add())
+        #: N_VScale is :func:`_scale_c` (inherited by clones, as above)
+        self.fast_scale = bool(
+            fast_scale and _override_op(self.y, "N_VScale_Serial", _scale_c.address)
+        )
         self.dky = lib["N_VNew_Serial"](n_state, self.ctx)
         self.atol = lib["N_VNew_Serial"](n_state, self.ctx)
         self.y_view = self._view(self.y)
@@ -971,6 +1033,8 @@ class DirectCVODE:
             paths.append("error weights in one pass")
         if self.fused_scale_add:
             paths.append("Nordsieck correction in one pass")
+        if self.fast_scale:
+            paths.append("N_VScale compiled here")
         return "; ".join(paths) or "none"
 
     def _fuse_scale_add(self) -> bool:

@@ -369,6 +369,7 @@ class _DirectStepper:
             DirectCVODE,
             available,
             fast_error_weights_ok,
+            fast_scale_ok,
             fused_prediction_ok,
             fused_scale_add_ok,
             pack_params,
@@ -403,6 +404,7 @@ class _DirectStepper:
             fast_norm=solver == "fixedpoint",
             fast_error_weights=fast_error_weights_ok(),
             fused_scale_add=fused_scale_add_ok(),
+            fast_scale=fast_scale_ok(),
         )
 
     def init(self, t: float, y: np.ndarray) -> None:
