@@ -647,12 +647,17 @@ class ReferenceOptions:
         CVODE's linear multistep family; Adams suits this non-stiff problem.
     max_events : int
         Safety limit on contact events before the run stops with an error.
-    backend : {"auto", "sksundae", "direct"}
+    backend : {"auto", "sksundae", "direct", "clusters"}
         How CVODE is called: through scikit-sundae's Python interface, or directly
         through ctypes with a compiled right-hand side and step loop (the same SUNDIALS
         library shipped with scikit-sundae; with the same settings bit-identical
         results, 2-5x faster; see :mod:`hertzode._cvode_direct`).  ``"auto"`` (default)
-        takes ``"direct"`` when its libraries load, else ``"sksundae"``.  With
+        takes ``"direct"`` when its libraries load, else ``"sksundae"``.
+        ``"clusters"``: the direct backend's CVODE, one per cluster of grains in
+        contact, free grains in closed form (:mod:`hertzode._clusters`); the same
+        events and numbers within the tolerance, faster on long chains that break up
+        (2.5x on 2000 grains, README); Adams with fixed-point iteration, no gravity,
+        no event states.  With
         ``nonlinear_solver = "auto"`` the two backends differ in their solver (fixed
         point against Newton), so their numbers agree within the tolerance, not bit for
         bit; archives record what ran and ``hertzode verify`` re-runs with it.
@@ -662,7 +667,7 @@ class ReferenceOptions:
         scikit-sundae.  ``"fixedpoint"``: functional iteration, the classical partner of
         Adams on non-stiff problems; no Jacobian and no linear solve, about half the
         cost per step (direct backend only).  ``"auto"`` (default): ``"fixedpoint"``
-        for Adams on the direct backend, else ``"newton"``.
+        for Adams on the direct and clusters backends, else ``"newton"``.
     max_order : int, optional
         Largest order CVODE may use: 1-12 for Adams, 1-5 for BDF.  Default 8 for Adams
         (measured as fast as 12 or faster at these tolerances, with a cheaper Nordsieck
@@ -687,9 +692,10 @@ class ReferenceOptions:
             v = getattr(self, name)
             if v is not None:
                 object.__setattr__(self, name, _check_positive(v, name))
-        if self.backend not in ("auto", "sksundae", "direct"):
+        if self.backend not in ("auto", "sksundae", "direct", "clusters"):
             raise ValueError(
-                f"`backend` must be 'auto', 'sksundae' or 'direct', got {_show(self.backend)}"
+                "`backend` must be 'auto', 'sksundae', 'direct' or 'clusters', "
+                f"got {_show(self.backend)}"
             )
         if self.method not in ("Adams", "BDF"):
             raise ValueError(f"`method` must be 'Adams' or 'BDF', got {_show(self.method)}")

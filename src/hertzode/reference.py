@@ -269,7 +269,7 @@ def resolve_nonlinear_solver(options: ReferenceOptions) -> str:
     backend, Newton otherwise."""
     if options.nonlinear_solver != "auto":
         return options.nonlinear_solver
-    if options.method == "Adams" and resolve_backend(options.backend) == "direct":
+    if options.method == "Adams" and resolve_backend(options.backend) in ("direct", "clusters"):
         return "fixedpoint"
     return "newton"
 
@@ -497,6 +497,13 @@ def integrate_reference(
     """
     if system.gravity > 0 and end_time is None:
         raise ValueError("a run under gravity needs an end time")
+    if options.backend == "clusters":
+        _refuse_for_clusters(system, options, event_states)
+        return _integrate_clusters(
+            system, options, end_time=end_time, sample_times=sample_times,
+            sample_interval=sample_interval, progress=progress, sink=sink,
+            expected_end=expected_end,
+        )  # fmt: skip
     n = system.n
     cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, options)
     atol = np.empty(system.n_state)
@@ -793,6 +800,176 @@ def integrate_reference(
     return _raw(
         samples, log, system, t_end, y_end, ended, counters, solve_seconds, stepper.fast_paths()
     )
+
+
+def _refuse_for_clusters(system: System, options: ReferenceOptions, event_states: bool) -> None:
+    """What the "clusters" backend does not do, each with field, value and rule."""
+    problems = []
+    if system.gravity > 0:
+        problems.append(f"`gravity` must be 0 with backend 'clusters', got {system.gravity!r}")
+    if event_states:
+        problems.append("`event_states` must be false with backend 'clusters', got true")
+    if options.method != "Adams":
+        problems.append(f"`method` must be 'Adams' with backend 'clusters', got {options.method!r}")
+    if resolve_nonlinear_solver(options) != "fixedpoint":
+        problems.append(
+            "`nonlinear_solver` must be 'fixedpoint' or 'auto' with backend 'clusters', got "
+            f"{options.nonlinear_solver!r}"
+        )
+    from ._cvode_direct import available, local_interp_ok
+
+    if not (available() and local_interp_ok()):
+        problems.append(
+            "backend 'clusters' needs the direct backend's SUNDIALS libraries and CVODE's "
+            "Nordsieck array where hertzode expects it, which this machine does not have; "
+            "use backend = 'direct' or 'sksundae'"
+        )
+    if problems:
+        raise ReferenceSolverError("; ".join(problems) + " (use backend 'direct' for these)")
+
+
+def _integrate_clusters(
+    system: System,
+    options: ReferenceOptions,
+    *,
+    end_time: float | None,
+    sample_times: np.ndarray | None,
+    sample_interval: float | None,
+    progress: Callable[[float, int, float | None], None] | None,
+    sink: Callable[[np.ndarray, np.ndarray], None] | None,
+    expected_end: float | None,
+) -> RawRun:
+    """:func:`integrate_reference` on the "clusters" backend (:mod:`hertzode._clusters`)."""
+    from ._clusters import DONE, FAILED, MAYBE_OVER, PAUSE, SAMPLE, ClusterEngine
+
+    n = system.n
+    cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, options)
+    t_cap = time_cap(system)
+    if end_time is not None:
+        t_cap = max(t_cap, 2.0 * end_time)
+    t_stop = t_cap if end_time is None else end_time
+    end_speed_tol = atol_v / cvode_abs_factor(system, options.rtol)
+    samples = _Samples(sample_times, sample_interval, sink)
+    wall_clock = _time.perf_counter()
+    engine = ClusterEngine(
+        system, rtol=cvode_rtol, atol_j=atol_j, atol_z=atol_z, atol_v=atol_v,
+        max_order=options.order, t_end=t_stop, t_out=t_cap,
+    )  # fmt: skip
+    fast_paths = engine.fast_paths()
+
+    def over(t: float, yy: np.ndarray) -> bool:
+        closed = np.zeros(n, dtype=np.int8)
+        closed[0] = engine.wall_closed()
+        return model_collision_over(system.velocity0 + yy[2::2], yy[1::2], end_speed_tol, closed)
+
+    def next_sample() -> float:
+        ts = samples.next_time()
+        return ts if ts <= t_stop else math.inf
+
+    def finish(t_events, t_end, y_end, ended, seconds):
+        et, ec, ek, ef = engine.event_table(t_events)
+        counters = engine.counters()
+        counters["events"] = int(et.size)
+        samples.flush()
+        nsamp = len(samples.t)
+        return RawRun(
+            t=np.array(samples.t, dtype=np.float64),
+            y=np.array(samples.y, dtype=np.float64).reshape(nsamp, system.n_state),
+            event_time=et,
+            event_contact=ec,
+            event_kind=ek.astype(np.int64),
+            event_force=ef,
+            event_y=None,
+            t_end=float(t_end),
+            y_end=np.array(y_end, dtype=np.float64),
+            collision_ended=ended,
+            counters=counters,
+            solve_seconds=seconds,
+            fast_paths=fast_paths,
+        )
+
+    t_now = 0.0
+    y0 = initial_state(system)
+    ended = False
+    last_progress = wall_clock
+    try:
+        if samples.next_time() == 0.0:
+            samples.take(0.0, y0)
+        if over(0.0, y0):
+            ended, y_end, t_now = True, y0, 0.0
+        while not ended:
+            status, t_now = engine.advance(next_sample())
+            if status == SAMPLE:
+                samples.take(t_now, engine.state(t_now))
+            elif status == MAYBE_OVER:
+                yy = engine.state(t_now)
+                if over(t_now, yy):
+                    ended, y_end = True, yy
+            elif status == FAILED:
+                raise ReferenceSolverError(
+                    f"CVODE failed: {engine.failure_text()} at t = {t_now!r} s. What to change: "
+                    "check the case's velocities, stiffnesses and times, then try a looser "
+                    "`rtol` or backend = 'direct'"
+                )
+            elif status == DONE:
+                if end_time is None:
+                    raise ReferenceSolverError(
+                        f"the collision did not end by t = {float(t_cap):.9g} s (no end time "
+                        "was given); give `[time] end`."
+                    )
+                t_now = end_time
+                y_end = engine.state(end_time)
+                break
+            if status in (PAUSE, MAYBE_OVER, SAMPLE):
+                if engine.event_count() > options.max_events:
+                    raise ReferenceSolverError(
+                        f"more than max_events = {options.max_events} events by t = {t_now!r} s"
+                    )
+                if progress is not None:
+                    now = _time.perf_counter()
+                    if now - last_progress > 0.5:
+                        progress(t_now, engine.event_count(), end_time or expected_end)
+                        last_progress = now
+    except KeyboardInterrupt:
+        t_good = t_now
+        if samples.last is not None and samples.last[0] > t_good:
+            t_good = samples.last[0]
+        y_good = engine.state(t_now) if t_good == t_now else samples.last[1]
+        raw = finish(t_good, t_good, y_good, False, _time.perf_counter() - wall_clock)
+        engine.close()
+        raise RunInterrupted(raw) from None
+    t_end = t_now
+    t_after = end_time
+    if ended and end_time is None and sample_times is not None and sample_times.size:
+        t_after = float(sample_times[-1])
+    if ended and t_after is not None and t_after > t_end:
+        s_end = np.empty(n)
+        closing_speeds(t_end, y_end, system.velocity0, 0.0, s_end)
+        y_last = y_end.copy()
+
+        def flight(t: float) -> np.ndarray:
+            yy = y_last.copy()
+            yy[1::2] += s_end * (t - t_end)
+            return yy
+
+        ts = samples.next_time()
+        while ts <= t_after:
+            samples.take(ts, flight(ts))
+            ts = samples.next_time()
+        if end_time is not None:
+            y_end = flight(end_time)
+            t_end_out = end_time
+        else:
+            t_end_out = t_end
+    else:
+        t_end_out = t_end
+    # events after the collision's end did not happen (a cluster may have run ahead)
+    raw = finish(t_end, t_end_out, y_end, ended, 0.0)
+    raw.solve_seconds = _time.perf_counter() - wall_clock
+    if progress is not None:
+        progress(t_end_out, int(raw.event_time.size), end_time or expected_end)
+    engine.close()
+    return raw
 
 
 def _raw(samples, log, system, t_end, y_end, ended, counters, seconds, fast_paths) -> RawRun:
