@@ -505,11 +505,24 @@ def _make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zpre
     if flag < 0:
         ints[I_FLAG] = flag
     ints[I_REINITS] += 1
+    eps_open = fl[F_EPS_OPEN]
     for i in range(n):
         if i == 0 and a > 0:
             continue
-        zprev[0, a + i] = y[1 + 2 * i]
+        z = y[1 + 2 * i]
+        zprev[0, a + i] = z
         sprev[0, a + i] = -v[0] if i == 0 else v[i - 1] - v[i]
+        # a contact that has opened by t (another event of the same step came first):
+        # open it now, at t
+        if cf[s, CF_OPEN_T] == INF:
+            if i == 0:
+                wall_closed = ints[I_WALL_CLOSED] != 0
+                if (wall_closed and z <= -eps_open) or (not wall_closed and z > 0.0):
+                    cf[s, CF_OPEN_T] = t
+                    ci[s, CI_OPEN_J] = 0
+            elif z <= -eps_open:
+                cf[s, CF_OPEN_T] = t
+                ci[s, CI_OPEN_J] = a + i
     return s
 
 
@@ -762,12 +775,12 @@ def _run(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots, owner
             _commit_maxima(ci, s, te, tent_t, tent_f, tent_n, armed_max, ev_t, ev_c, ev_k, ev_f,
                            ints)  # fmt: skip
             _retire(pm, ci, cf, key, heap, pos, hn, s, pool_head, pool_next, free_slots, ints)
-            W = _make(pm, ci, cf, 0, b, te, -(wz - Z0[0]), d_last, zbuf[: n - 1], vbuf[:n], wz,
-                      j0, owner, zprev, sprev, M, K, pool_head, pool_next, free_slots, ints,
-                      fl)  # fmt: skip
             closing = ints[I_WALL_CLOSED] == 0
             _log(ev_t, ev_c, ev_k, ev_f, ints, te, 0, _CLOSE if closing else _OPEN, 0.0)
             ints[I_WALL_CLOSED] = 1 if closing else 0
+            W = _make(pm, ci, cf, 0, b, te, -(wz - Z0[0]), d_last, zbuf[: n - 1], vbuf[:n], wz,
+                      j0, owner, zprev, sprev, M, K, pool_head, pool_next, free_slots, ints,
+                      fl)  # fmt: skip
             if closing and -vbuf[0] > eps_speed:
                 armed_max[0] = 1
             _set_key(cf, ci, key, heap, pos, hn, W, t_end)
@@ -830,7 +843,9 @@ def _run(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots, owner
             n_m = b_r - a_l + 1
             if _pool_short(pm, pool_head, pool_next, n_m, 1, -1, ints):
                 return NEED_MEMORY
-            zc = _overlap(pm, ci, cf, c, te, L, R, Z0, scratch, zn_offset, ints)
+            # the contact closes where its overlap is 0: a negative value here is the
+            # round-off of a difference of displacements (which could reopen it at once)
+            zc = max(0.0, _overlap(pm, ci, cf, c, te, L, R, Z0, scratch, zn_offset, ints))
             d_first = _first_disp(pm, ci, cf, L, te, Z0, scratch, zn_offset, ints)
             wz, j0 = _state(pm, ci, cf, L, te, scratch2, zn_offset, vbuf, zbuf, ints)
             zbuf[n_l - 1] = zc
@@ -903,9 +918,13 @@ class ClusterEngine:
     t_out : float
         The far target handed to every CVODE step (it sets the first step after each
         restart, as in the direct backend).
+    max_events : int
+        :meth:`advance` returns (PAUSE) once more events than this are logged.
     """
 
-    def __init__(self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out):
+    def __init__(
+        self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out, max_events
+    ):
         from ._cvode_direct import (
             fast_error_weights_ok,
             fast_scale_ok,
@@ -918,6 +937,7 @@ class ClusterEngine:
         n = self.n = system.n
         self.rtol, self.atol_j, self.atol_z, self.atol_v = rtol, atol_j, atol_z, atol_v
         self.max_order = max_order
+        self.max_events = max_events
         self._fast = {
             "fused_prediction": fused_prediction_ok(),
             "fast_error_weights": fast_error_weights_ok(),
@@ -1051,6 +1071,8 @@ class ClusterEngine:
                 continue
             if status == FLUSH_EVENTS:
                 self.flush_events()
+                if self.event_count() > self.max_events:
+                    return PAUSE, float(self.fl[F_T_NOW])  # the caller stops the run
                 continue
             return status, float(self.fl[F_T_NOW])
 
@@ -1089,8 +1111,9 @@ class ClusterEngine:
         self.flush_events()
         t, c, k, f = (np.concatenate(x) for x in zip(*self.events, strict=True))
         keep = t <= t_limit
-        order = np.argsort(t[keep], kind="stable")
-        return t[keep][order], c[keep][order], k[keep][order], f[keep][order]
+        t, c, k, f = t[keep], c[keep], k[keep], f[keep]
+        order = np.lexsort((c, t))  # by time, then contact (the direct backend's ties)
+        return t[order], c[order], k[order], f[order]
 
     def counters(self) -> dict:
         return {

@@ -853,7 +853,7 @@ def _integrate_clusters(
     wall_clock = _time.perf_counter()
     engine = ClusterEngine(
         system, rtol=cvode_rtol, atol_j=atol_j, atol_z=atol_z, atol_v=atol_v,
-        max_order=options.order, t_end=t_stop, t_out=t_cap,
+        max_order=options.order, t_end=t_stop, t_out=t_cap, max_events=options.max_events,
     )  # fmt: skip
     fast_paths = engine.fast_paths()
 
@@ -918,6 +918,9 @@ def _integrate_clusters(
                         "was given); give `[time] end`."
                     )
                 t_now = end_time
+                while samples.next_time() <= end_time:  # (every cluster is at the end)
+                    ts = samples.next_time()
+                    samples.take(ts, engine.state(ts))
                 y_end = engine.state(end_time)
                 break
             if status in (PAUSE, MAYBE_OVER, SAMPLE):

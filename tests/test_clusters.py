@@ -1,0 +1,251 @@
+"""The "clusters" backend (one CVODE per cluster of grains in contact) against the direct
+backend (one CVODE for the whole chain), conservation laws and its own refusals.
+
+Both integrate the same equations with the same tolerances but take different steps, so
+they agree to the tolerance, not bit for bit.  Measured on the chains below (rtol 1e-12):
+the same events in the same order on every chain; final velocities within 8e-12 v0;
+event times within 8.4e-11 T on the well-conditioned chains.  Late, slow re-collisions
+are ill-conditioned: there the direct backend itself moves by up to 3.8e-8 T between
+rtol 1e-12 and 1e-13, and the clusters backend is closer to the tighter run than the
+direct one (1.1e-8 T).  So event times are checked against the direct backend's own
+error, estimated by its run at rtol 1e-13.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hertzode.events import CLOSE, FORCE_MAXIMUM, OPEN
+from hertzode.model import build_system, momentum
+from hertzode.params import (
+    STEEL,
+    Case,
+    Chain,
+    InitialState,
+    OutputOptions,
+    ReferenceOptions,
+    Wall,
+)
+from hertzode.reference import ReferenceSolverError, RunInterrupted, solve_reference
+
+D = 5e-3
+
+
+def mono(n, **kw):
+    return Case(chain=Chain.mono(n, D, STEEL), wall=Wall(material=STEEL),
+                initial=InitialState(velocity=0.1), **kw)  # fmt: skip
+
+
+CHAINS = {
+    "mono-20": mono(20),
+    "light-rigid": Case(
+        chain=Chain.mono(12, D, STEEL).with_impurity(1, mass_ratio=0.05),
+        wall=Wall(rigid=True),
+        initial=InitialState(velocity=0.1),
+    ),
+    "precompressed": Case(
+        chain=Chain.mono(20, D, STEEL),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=0.1, overlap=1e-7, wall_overlap=1e-7),
+    ),
+    "impure-gapped": Case(
+        chain=Chain.mono(6, D, STEEL).with_impurity(3, mass_ratio=0.4),
+        wall=Wall(stiffness=2e9),
+        initial=InitialState(velocity=(0.1, 0.12, 0.1, 0.1, 0.3, 0.1), gap=1e-7),
+    ),
+    # slow late re-collisions: ill-conditioned event times (module docstring)
+    "heavy-soft-gapped": Case(
+        chain=Chain.mono(12, D, STEEL).with_impurity(2, mass_ratio=20.0),
+        wall=Wall(stiffness=1e8),
+        initial=InitialState(velocity=(0.1, 0.3, 0.1, 0.05, 0.1, 0.2) * 2, gap=2e-7),
+    ),
+    # grain 1 leaves the wall, grain 3 comes in: the wall closes and two contacts open at
+    # the same instant (the openings must not be lost behind the wall's restart)
+    "simultaneous": Case(
+        chain=Chain.mono(3, D, STEEL),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=(-0.1, 0.0, 0.1)),
+    ),
+    # above PAD = 32 grains: padded memories with scaled tolerances
+    "mono-70": mono(70),
+}
+
+
+def run(case, backend, rtol=1e-12, **output):
+    out = OutputOptions(**output) if output else OutputOptions(samples=40)
+    return solve_reference(
+        case.replace(reference=ReferenceOptions(backend=backend, rtol=rtol), output=out)
+    )
+
+
+@pytest.fixture(scope="module", params=list(CHAINS))
+def pair(request):
+    case = CHAINS[request.param]
+    direct = run(case, "direct")
+    times = tuple(direct.time.values)  # 40 samples over the direct run, for all three
+    return (
+        request.param,
+        case,
+        direct,
+        run(case, "clusters", times=times),
+        run(case, "direct", rtol=1e-13, times=times),
+    )
+
+
+def test_same_events_in_the_same_order(pair):
+    _, _, d, c, _ = pair
+    np.testing.assert_array_equal(c.event_kind.values, d.event_kind.values)
+    np.testing.assert_array_equal(c.event_contact.values, d.event_contact.values)
+    for kind in (CLOSE, OPEN, FORCE_MAXIMUM):
+        assert (c.event_kind.values == kind).sum() == (d.event_kind.values == kind).sum()
+    assert c.attrs["collision_ended"] == d.attrs["collision_ended"] == 1
+
+
+def test_event_times_within_the_direct_backends_own_error(pair):
+    """|clusters - direct| <= 3 |direct(1e-12) - direct(1e-13)| + 2e-10 T per event: the
+    backends differ by no more than the direct backend's own error (the floor: 2.4x the
+    largest difference measured on the well-conditioned chains, 8.4e-11 T)."""
+    _, case, d, c, tight = pair
+    T = build_system(case).time_scale
+    own = np.abs(d.event_time.values - tight.event_time.values)
+    diff = np.abs(c.event_time.values - d.event_time.values)
+    assert (diff <= 3.0 * own + 2e-10 * T).all(), (diff / T).max()
+    # the end of the collision is an event: the same end
+    assert abs(c.attrs["end_time"] - d.attrs["end_time"]) <= 3.0 * own.max() + 2e-10 * T
+
+
+def test_final_velocities_and_samples_agree(pair):
+    """Final velocities within 2e-11 v0 (2.5x the largest measured difference, 7.9e-12,
+    and below the direct backend's own error of 2.8e-11 on the heavy-impurity chain);
+    sampled velocities, which a time shift of an ill-conditioned event moves by
+    (acceleration x shift), within 10x the direct backend's own sample error + 1e-10 v0."""
+    _, case, d, c, tight = pair
+    v = build_system(case).v_ref
+    np.testing.assert_allclose(c.final_velocity.values, d.final_velocity.values, atol=2e-11 * v)
+    assert c.sizes["time"] == d.sizes["time"]
+    np.testing.assert_array_equal(c.time.values, d.time.values)
+    own = np.abs(d.velocity.values - tight.velocity.values).max()
+    assert np.abs(c.velocity.values - d.velocity.values).max() <= 10 * own + 1e-10 * v
+    own_z = np.abs(d.overlap.values - tight.overlap.values).max()
+    assert np.abs(c.overlap.values - d.overlap.values).max() <= 10 * own_z + 1e-17
+
+
+def test_energy_and_momentum(pair):
+    """Energy, recomputed from every sample, conserved to 1e-11 of the initial energy
+    (the run's own energy_error measured <= 6.2e-13); the momentum change is the wall
+    impulse (the state's y[0], carried from cluster to cluster) to 1e-11 of sum m |v0|."""
+    _, case, _, c, _ = pair
+    s = build_system(case)
+    m, k, z = c.mass.values, c.stiffness.values, c.overlap.values
+    e0 = (
+        0.5 * (s.mass * s.velocity0**2).sum()
+        + (0.4 * s.stiffness * np.maximum(s.overlap0, 0) ** 2.5).sum()
+    )
+    e = 0.5 * (m * c.velocity.values**2).sum(axis=1) + (0.4 * k * np.maximum(z, 0) ** 2.5).sum(
+        axis=1
+    )
+    assert np.abs(e - e0).max() / e0 < 1e-11
+    assert abs(c.attrs["energy_error"]) < 1e-11
+    # (the last sample is at the direct run's end: after the collision, within 1e-13 s)
+    dp = momentum(s, c.final_velocity.values) - momentum(s, s.velocity0)
+    scale = (s.mass * np.abs(s.velocity0)).sum()  # (the total momentum may be 0)
+    assert abs(dp - float(c.wall_impulse.values[-1])) <= 1e-11 * scale
+
+
+def test_result_records_the_backend(pair):
+    _, _, _, c, _ = pair
+    assert c.attrs["cvode_backend"] == "clusters"
+    assert c.attrs["cvode_nonlinear_solver"] == "fixedpoint"
+    assert "one CVODE per cluster" in c.attrs["cvode_fast_paths"]
+    assert c.attrs["count_cvode_memories"] >= 1
+    assert c.attrs["count_steps"] > 0 and c.attrs["count_rhs_calls"] >= c.attrs["count_steps"]
+
+
+def test_end_time_and_interval_samples_match_direct():
+    """An end time inside the collision, samples on an interval (free flight after the
+    end is not involved): the same samples within the tolerance, the same events."""
+    case = mono(40, end_time=4e-4)
+    d = run(case, "direct", interval=1e-5)
+    c = run(case, "clusters", interval=1e-5)
+    assert c.attrs["collision_ended"] == d.attrs["collision_ended"] == 0
+    assert c.attrs["end_time"] == d.attrs["end_time"] == 4e-4
+    np.testing.assert_array_equal(c.time.values, d.time.values)
+    np.testing.assert_allclose(c.velocity.values, d.velocity.values, atol=1e-10 * 0.1)
+    np.testing.assert_allclose(c.final_velocity.values, d.final_velocity.values, atol=2e-11 * 0.1)
+    np.testing.assert_array_equal(c.event_kind.values, d.event_kind.values)
+
+
+def test_free_flight_after_the_end_and_grains_that_never_meet():
+    """Samples after the collision's end are free flight, as on the direct backend; a
+    chain whose grains all move apart ends at t = 0 without a step."""
+    case = mono(5)
+    d = run(case, "direct", times=(0.0, 1e-4, 5e-4, 1e-3))
+    c = run(case, "clusters", times=(0.0, 1e-4, 5e-4, 1e-3))
+    np.testing.assert_allclose(c.overlap.values, d.overlap.values, atol=1e-17, rtol=1e-9)
+    np.testing.assert_allclose(c.velocity.values, d.velocity.values, atol=1e-11 * 0.1)
+    # (velocities toward the wall: grain 1 at rest at the wall, the others moving away)
+    apart = Case(chain=Chain.mono(3, D, STEEL), wall=Wall(material=STEEL),
+                 initial=InitialState(velocity=(0.0, -0.1, -0.2)))  # fmt: skip
+    a = run(apart, "clusters", times=(0.0,))
+    assert a.attrs["end_time"] == 0.0 and a.attrs["count_steps"] == 0
+    assert a.attrs["collision_ended"] == 1
+
+
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        ({"gravity": 9.81, "end_time": 1e-4}, "gravity"),
+        ({"method": "BDF"}, "method"),
+        ({"nonlinear_solver": "newton"}, "nonlinear_solver"),
+        ({"event_states": True}, "event_states"),
+    ],
+)
+def test_refuses_what_it_does_not_do(change, field):
+    case = mono(3)
+    ref = {k: v for k, v in change.items() if k in ("method", "nonlinear_solver")}
+    other = {k: v for k, v in change.items() if k in ("gravity", "end_time")}
+    out = OutputOptions(event_states=True) if "event_states" in change else OutputOptions()
+    case = case.replace(reference=ReferenceOptions(backend="clusters", **ref), output=out,
+                        **other)  # fmt: skip
+    with pytest.raises(ReferenceSolverError, match=f"`{field}`.*backend 'clusters'"):
+        solve_reference(case)
+
+
+def test_unknown_backend_names_the_choices():
+    with pytest.raises(ValueError, match="'direct' or 'clusters', got 'cluster'"):
+        ReferenceOptions(backend="cluster")
+
+
+def test_interrupt_keeps_the_run_so_far(monkeypatch):
+    """Ctrl-C (a KeyboardInterrupt when the compiled loop hands over to Python, here at
+    its 100th return) ends the run with everything up to the time all clusters reached:
+    events and samples no later than the partial run's end, which is inside the run."""
+    from hertzode import _clusters
+
+    real = _clusters.ClusterEngine.advance
+    calls = []
+
+    def interrupting(self, t_sample):
+        calls.append(t_sample)
+        if len(calls) == 100:
+            raise KeyboardInterrupt
+        return real(self, t_sample)
+
+    monkeypatch.setattr(_clusters.ClusterEngine, "advance", interrupting)
+    case = mono(200).replace(
+        reference=ReferenceOptions(backend="clusters"), output=OutputOptions(interval=2e-5)
+    )
+    with pytest.raises(RunInterrupted) as info:
+        solve_reference(case)
+    ds = info.value.result
+    assert ds.attrs["complete"] == 0
+    t_end = ds.attrs["end_time"]
+    assert 1e-3 < t_end < 6.3e-3
+    assert ds.sizes["time"] >= 90
+    assert (ds.event_time.values <= t_end).all() and ds.sizes["event"] > 0
+    assert (ds.time.values <= t_end).all()
+    # the partial run is the complete run's beginning
+    full = solve_reference(case.replace(end_time=t_end))
+    np.testing.assert_allclose(ds.velocity.values, full.velocity.values[: ds.sizes["time"]],
+                               atol=1e-10 * 0.1)  # fmt: skip
