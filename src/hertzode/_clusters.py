@@ -653,16 +653,16 @@ def _step(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, 
         armed_max[a + 1 : a + n], hitf[a + 1 : a + n], eps_open, eps_track, eps_speed,
     )  # fmt: skip
     wall_closed = ints[I_WALL_CLOSED] != 0
-    if a == 0:  # the wall contact
+    if a == 0:  # the wall contact, checked in every step
         zq[0] = y[1]
         sq[0] = -(v0[0] + y[2])
-        hits += 1
-    if hits == 0:
+    elif hits == 0:
         return
+    top = n if hits > 0 else 1  # (only the wall contact: a == 0)
     # openings first: maxima after the earliest are found again after its restart
     first_open = INF
     open_j = -1
-    for i in range(0 if a == 0 else 1, n):
+    for i in range(0 if a == 0 else 1, top):
         c = a + i
         if i > 0 and hitf[c] == 0:
             continue
@@ -691,7 +691,7 @@ def _step(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, 
     if open_j >= 0:
         cf[s, CF_OPEN_T] = first_open
         ci[s, CI_OPEN_J] = open_j
-    for i in range(0 if a == 0 else 1, n):
+    for i in range(0 if a == 0 else 1, top):
         c = a + i
         if i > 0 and hitf[c] == 0:
             continue
