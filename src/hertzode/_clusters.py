@@ -66,6 +66,8 @@ INF = math.inf
 EPS_CLOSE = 1e-15
 #: Memories above this many grains hold a multiple of it (see the module docstring).
 PAD = 32
+#: Force maxima of a cluster's last step kept by contact, up to this many (then scanned)
+TENT_LIST = 8
 
 _CVode = types.ExternalFunction(
     "CVode", types.intc(types.voidptr, types.double, types.voidptr, types.voidptr, types.intc)
@@ -375,18 +377,29 @@ def _log(ev_t, ev_c, ev_k, ev_f, ints, t, c, kind, f):
 def _commit_maxima(ci, s, t_limit, tent_t, tent_f, tent_n, armed_max, ev_t, ev_c, ev_k, ev_f,
                    ints):  # fmt: skip
     """Log slot s's force maxima of its last step up to t_limit; drop (and re-arm) the
-    rest: a restart at t_limit finds them again."""
-    if tent_n[s] == 0:
+    rest: a restart at t_limit finds them again.  ``tent_n[s]``: their number, then the
+    contacts of the first TENT_LIST of them (with more, the slot's contacts are scanned)."""
+    k = tent_n[s, 0]
+    if k == 0:
         return
-    a, b = ci[s, CI_A], ci[s, CI_B]
-    for c in range(a, b + 1):
-        if tent_t[c] < INF:
-            if tent_t[c] <= t_limit:
-                _log(ev_t, ev_c, ev_k, ev_f, ints, tent_t[c], c, _MAX, tent_f[c])
-            else:
-                armed_max[c] = 1
-            tent_t[c] = INF
-    tent_n[s] = 0
+    if k <= TENT_LIST:
+        for r in range(k):
+            _commit_one(tent_n[s, 1 + r], t_limit, tent_t, tent_f, armed_max, ev_t, ev_c, ev_k,
+                        ev_f, ints)  # fmt: skip
+    else:
+        for c in range(ci[s, CI_A], ci[s, CI_B] + 1):
+            if tent_t[c] < INF:
+                _commit_one(c, t_limit, tent_t, tent_f, armed_max, ev_t, ev_c, ev_k, ev_f, ints)
+    tent_n[s, 0] = 0
+
+
+@numba.njit(cache=True, inline="always")
+def _commit_one(c, t_limit, tent_t, tent_f, armed_max, ev_t, ev_c, ev_k, ev_f, ints):
+    if tent_t[c] <= t_limit:
+        _log(ev_t, ev_c, ev_k, ev_f, ints, tent_t[c], c, _MAX, tent_f[c])
+    else:
+        armed_max[c] = 1
+    tent_t[c] = INF
 
 
 @numba.njit(cache=True)
@@ -716,7 +729,10 @@ def _step(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, 
                 zr = scratch[1 + 2 * i]
                 tent_t[c] = tr
                 tent_f[c] = stiff[i] * zr * math.sqrt(zr) if zr > 0.0 else 0.0
-                tent_n[s] += 1
+                k = tent_n[s, 0]
+                if k < TENT_LIST:
+                    tent_n[s, 1 + k] = c
+                tent_n[s, 0] = k + 1
                 armed_max[c] = 0
     if a == 0 and sq[0] > eps_speed:
         armed_max[0] = 1  # (changes no candidate of this step: a maximum needs sq <= 0)
@@ -964,7 +980,7 @@ class ClusterEngine:
         self.hitf = np.zeros(n, dtype=np.int8)
         self.tent_t = np.full(n, INF)
         self.tent_f = np.zeros(n)
-        self.tent_n = np.zeros(slots, dtype=np.int64)
+        self.tent_n = np.zeros((slots, 1 + TENT_LIST), dtype=np.int64)
         self.M = np.ascontiguousarray(system.mass, dtype=np.float64)
         self.K = np.ascontiguousarray(system.stiffness, dtype=np.float64)
         self.Z0 = np.ascontiguousarray(system.overlap0, dtype=np.float64)
