@@ -202,14 +202,25 @@ def test_free_flight_after_the_end_and_grains_that_never_meet():
     ],
 )
 def test_refuses_what_it_does_not_do(change, field):
-    case = mono(3)
+    """Refused as bad input when the case is made, naming the field (and what to use)."""
     ref = {k: v for k, v in change.items() if k in ("method", "nonlinear_solver")}
     other = {k: v for k, v in change.items() if k in ("gravity", "end_time")}
     out = OutputOptions(event_states=True) if "event_states" in change else OutputOptions()
-    case = case.replace(reference=ReferenceOptions(backend="clusters", **ref), output=out,
+    with pytest.raises(ValueError, match=f"`{field}` must be .* with backend 'clusters', got"):
+        mono(3).replace(reference=ReferenceOptions(backend="clusters", **ref), output=out,
                         **other)  # fmt: skip
-    with pytest.raises(ReferenceSolverError, match=f"`{field}`.*backend 'clusters'"):
-        solve_reference(case)
+
+
+def test_integrator_refuses_what_the_case_did_not_check():
+    """integrate_reference on a System (no Case) refuses the same, with the same words."""
+    from hertzode.reference import integrate_reference
+
+    system = build_system(mono(3, gravity=9.81, end_time=1e-4))
+    with pytest.raises(ReferenceSolverError, match="`gravity` must be 0 with backend 'clusters'"):
+        integrate_reference(system, ReferenceOptions(backend="clusters"), end_time=1e-4)
+    with pytest.raises(ReferenceSolverError, match="`event_states` must be false"):
+        integrate_reference(build_system(mono(3)), ReferenceOptions(backend="clusters"),
+                            end_time=None, event_states=True)  # fmt: skip
 
 
 def test_unknown_backend_names_the_choices():
@@ -249,3 +260,31 @@ def test_interrupt_keeps_the_run_so_far(monkeypatch):
     full = solve_reference(case.replace(end_time=t_end))
     np.testing.assert_allclose(ds.velocity.values, full.velocity.values[: ds.sizes["time"]],
                                atol=1e-10 * 0.1)  # fmt: skip
+
+
+def test_command_line_backend_clusters(tmp_path, small_case, keep_numpy_errstate, capsys):
+    """`hertzode run --backend clusters` writes an archive that says so, with the events
+    and final velocities of the default backend's archive (within the tolerance)."""
+    import xarray as xr
+
+    from hertzode.cli import main
+
+    outs = {}
+    for backend in ("direct", "clusters"):
+        out = tmp_path / f"{backend}.nc"
+        assert main(["run", str(small_case), "-o", str(out), "-q", "--backend", backend]) == 0
+        outs[backend] = xr.load_dataset(out)
+    d, c = outs["direct"], outs["clusters"]
+    assert c.attrs["cvode_backend"] == "clusters"
+    np.testing.assert_array_equal(c.event_kind.values, d.event_kind.values)
+    np.testing.assert_allclose(c.final_velocity.values, d.final_velocity.values, atol=2e-12)
+    # a case the backend refuses: exit 2, field named
+    bad = tmp_path / "gravity.toml"
+    text = small_case.read_text(encoding="utf-8")
+    bad.write_text(text + "\n[forces]\ngravity = 9.81\n[time]\nend = 1e-4\n", encoding="utf-8")
+    capsys.readouterr()
+    code = main(["run", str(bad), "-o", str(tmp_path / "g.nc"), "-q", "--backend", "clusters"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "`gravity` must be 0 with backend 'clusters', got 9.81" in err
+    assert not (tmp_path / "g.nc").exists()

@@ -34,7 +34,7 @@ A case file (``[grains]``, ``[wall]`` and ``[initial]`` are required)::
     # atol_velocity = 1e-13      # m/s, > 0; default rtol x the largest initial speed
     # method = "Adams"           # "Adams" or "BDF"
     # max_events = 10000000      # integer >= 1: the run stops with an error beyond it
-    # backend = "auto"           # "auto", "sksundae" or "direct"
+    # backend = "auto"           # "auto", "sksundae", "direct" or "clusters"
     # nonlinear_solver = "auto"  # "auto", "fixedpoint" (not with "sksundae") or "newton"
     # max_order = 8              # integer, 1 .. 12 for Adams, 1 .. 5 for BDF
     [output]                     # one of samples, interval, times (default 1000 samples)

@@ -87,11 +87,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--rtol", type=float, help="relative tolerance (overrides the case)")
     run.add_argument(
         "--backend",
-        choices=("auto", "sksundae", "direct"),
+        choices=("auto", "sksundae", "direct", "clusters"),
         help="how CVODE is called: scikit-sundae (Newton only), or ctypes with a compiled "
         "right-hand side and step loop (fixed-point iteration by default; bit-identical to "
-        "scikit-sundae with nonlinear_solver = 'newton'); default auto = direct when "
-        "available",
+        "scikit-sundae with nonlinear_solver = 'newton'); clusters: the direct backend's "
+        "CVODE, one per cluster of grains in contact (faster on long chains that break "
+        "up; no gravity, no event states); default auto = direct when available",
     )
     run.add_argument("--end", type=float, help="end time in s (overrides the case)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary")

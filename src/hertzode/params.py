@@ -715,6 +715,15 @@ class ReferenceOptions:
                 "`nonlinear_solver` 'fixedpoint' needs backend 'direct' or 'auto' "
                 "(scikit-sundae offers Newton only), got backend 'sksundae'"
             )
+        if self.backend == "clusters" and self.method != "Adams":
+            raise ValueError(
+                f"`method` must be 'Adams' with backend 'clusters', got {_show(self.method)}"
+            )
+        if self.backend == "clusters" and self.nonlinear_solver == "newton":
+            raise ValueError(
+                "`nonlinear_solver` must be 'fixedpoint' or 'auto' with backend 'clusters', "
+                "got 'newton'"
+            )
         top = 12 if self.method == "Adams" else 5
         if self.max_order is not None and (
             isinstance(self.max_order, bool)
@@ -1217,6 +1226,17 @@ class Case:
                 f"`gravity` = {_show(self.gravity)} > 0: grains fall back forever, so the "
                 "collision has no natural end; give `[time] end`"
             )
+        if self.reference.backend == "clusters":
+            if self.gravity > 0:
+                raise ValueError(
+                    f"`gravity` must be 0 with backend 'clusters', got {_show(self.gravity)} "
+                    "(backend 'direct' integrates under gravity)"
+                )
+            if self.output.event_states:
+                raise ValueError(
+                    "`event_states` must be false with backend 'clusters', got true "
+                    "(backend 'direct' keeps the states at events)"
+                )
         n = len(self.chain)
         self.initial.speeds(n)  # validates lengths
         self.initial.contact_overlaps(n)
