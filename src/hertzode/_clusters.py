@@ -1105,6 +1105,12 @@ class ClusterEngine:
                   self.vbuf, self.zbuf, int(self.fl[F_ZN]), self.ints, y)  # fmt: skip
         return y
 
+    def frontier(self) -> float:
+        """The time every cluster has reached (the scheduler's lowest key, at most the end
+        time): the state there can be assembled (:meth:`state`)."""
+        t_end = float(self.fl[F_T_END])
+        return min(float(self.key[self.heap[0]]), t_end) if self.hn[0] > 0 else t_end
+
     def event_count(self) -> int:
         """Events logged so far (force maxima held by clusters not counted)."""
         return sum(int(e[0].size) for e in self.events) + int(self.ints[I_NEV])

@@ -934,10 +934,10 @@ def _integrate_clusters(
                         progress(t_now, engine.event_count(), end_time or expected_end)
                         last_progress = now
     except KeyboardInterrupt:
-        t_good = t_now
-        if samples.last is not None and samples.last[0] > t_good:
-            t_good = samples.last[0]
-        y_good = engine.state(t_now) if t_good == t_now else samples.last[1]
+        # the partial run ends where every cluster has arrived (the interrupt may come
+        # between two compiled stretches, after the last status returned)
+        t_good = t_now if ended else engine.frontier()
+        y_good = y_end if ended else engine.state(t_good)
         raw = finish(t_good, t_good, y_good, False, _time.perf_counter() - wall_clock)
         engine.close()
         raise RunInterrupted(raw) from None
