@@ -263,9 +263,13 @@ def test_the_checks_behind_the_fast_paths_pass_here():
     assert direct.fast_error_weights_ok()
     assert direct.fused_scale_add_ok()
     assert direct.fast_scale_ok()
+    assert direct.fused_fixed_point_ok()
 
 
-@pytest.mark.parametrize("check", ["fast_error_weights_ok", "fused_scale_add_ok", "fast_scale_ok"])
+@pytest.mark.parametrize(
+    "check",
+    ["fast_error_weights_ok", "fused_scale_add_ok", "fast_scale_ok", "fused_fixed_point_ok"],
+)
 def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
     """The probe comparison would notice a kernel that is off in the last bit: with
     SUNDIALS' error weights times (1 + 2^-52), or its Nordsieck correction with the
@@ -301,6 +305,26 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
                 z[i] = (c * x[i]) * (1.0 + 2.0**-52)
 
         monkeypatch.setattr(direct, "_scale_c", bad)
+    elif check == "fused_fixed_point_ok":
+        # the fused iteration, then its correction times (1 + 2^-52)
+        def off_by_one_bit(good):
+            @numba.cfunc(direct._FP_SOLVE_SIG)
+            def bad(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
+                flag = direct._call_solve(good, nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
+                n = numba.carray(
+                    direct._as_voidptr(numba.carray(ycor_nv, 1, dtype=np.uint64)[0]),
+                    1,
+                    dtype=np.int32,
+                )[0]
+                ycor = numba.carray(direct._nvector_data(ycor_nv), n, dtype=np.float64)
+                for i in range(n):
+                    ycor[i] *= 1.0 + 2.0**-52
+                return flag
+
+            return bad
+
+        bad = {k: off_by_one_bit(np.uint64(f.address)) for k, f in direct._FP_SOLVE_C.items()}
+        monkeypatch.setattr(direct, "_FP_SOLVE_C", bad)
     else:
 
         @numba.cfunc(
@@ -326,8 +350,9 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
 
 def test_results_record_the_fast_paths_taken():
     """A result says which fast paths produced it (attribute ``cvode_fast_paths``): all
-    six by default, five with Newton (the norm is only replaced under fixed point, so
-    that Newton stays bit-identical to scikit-sundae), none through scikit-sundae."""
+    seven by default, five with Newton (the norm and the fixed-point iteration are only
+    replaced under fixed point, so that Newton stays bit-identical to scikit-sundae),
+    none through scikit-sundae."""
     from hertzode.params import (
         STEEL,
         Case,
@@ -356,8 +381,10 @@ def test_results_record_the_fast_paths_taken():
     assert "error weights in one pass" in default
     assert "Nordsieck correction in one pass" in default
     assert "N_VScale compiled here" in default
+    assert "fixed-point iteration in two passes" in default
     newton = paths(backend="direct", nonlinear_solver="newton")
     assert "fused Nordsieck" in newton and "partial sums" not in newton
+    assert "fixed-point iteration" not in newton
     assert "error weights in one pass" in newton and "correction in one pass" in newton
     assert paths(backend="sksundae") == "none"
 

@@ -674,6 +674,55 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
         assert fast.attrs[key] == slow.attrs[key], key
 
 
+@pytest.mark.parametrize("max_iterations", [3, 2])
+def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations):
+    """CVODE's fixed-point iteration (six passes over the state per iteration) runs in
+    two on the direct backend, with the same operations per component in the same order
+    and CVODE's own convergence test: a run must be bit for bit the run without it (its
+    counters too), every solve of every solver must have run in the fused iteration;
+    with two iterations allowed, through convergence failures."""
+    import hertzode._cvode_direct as direct
+
+    assert direct.fused_fixed_point_ok()
+    direct.fused_prediction_ok(), direct.local_interp_ok(), direct.fast_error_weights_ok()
+    direct.fused_scale_add_ok(), direct.fast_scale_ok()  # (probe solvers made now)
+    solvers = []
+    original = direct.DirectCVODE.__init__
+
+    def keeping_init(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        if self.NLS is not None:
+            self.lib["CVodeSetMaxNonlinIters"](self.mem, max_iterations)
+        solvers.append(self)
+
+    monkeypatch.setattr(direct.DirectCVODE, "__init__", keeping_init)
+    case = Case(
+        chain=Chain.mono(25, D, STEEL).with_impurity(4, mass_ratio=3.0),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=V0, gap=2e-8),
+        reference=ReferenceOptions(backend="direct", nonlinear_solver="fixedpoint"),
+        output=OutputOptions(samples=40),
+    )
+    fast = solve_reference(case)
+    assert solvers and all(cv.fused_fp for cv in solvers)
+    assert all(cv.fp_state[direct._FP_FALLBACK] == 0 for cv in solvers)
+    assert sum(int(cv.fp_state[direct._FP_FUSED]) for cv in solvers) >= fast.attrs["count_steps"]
+    counts = [cv.counters() for cv in solvers]
+    runs = len(solvers)
+    monkeypatch.setattr(direct, "fused_fixed_point_ok", lambda: False)
+    slow = solve_reference(case)
+    assert len(solvers) > runs and all(not cv.fused_fp for cv in solvers[runs:])
+    assert [cv.counters() for cv in solvers[runs:]] == counts
+    if max_iterations == 2:
+        assert sum(c[3] for c in counts) > 0  # convergence failures were taken
+    assert "fixed-point iteration in two passes" in fast.attrs["cvode_fast_paths"]
+    assert "fixed-point iteration" not in slow.attrs["cvode_fast_paths"]
+    for name in ("final_velocity", "velocity", "overlap", "event_time", "event_force"):
+        np.testing.assert_array_equal(fast[name].values, slow[name].values, err_msg=name)
+    for key in ("count_steps", "count_rhs_calls", "count_restarts"):
+        assert fast.attrs[key] == slow.attrs[key], key
+
+
 def test_interrupt_after_maxima_are_logged_keeps_events_within_the_run(monkeypatch):
     """A KeyboardInterrupt just after the compiled loop's maxima entered the event log
     (before the driver moved its last good time on): the partial run must hold exactly

@@ -928,6 +928,7 @@ class ClusterEngine:
         from ._cvode_direct import (
             fast_error_weights_ok,
             fast_scale_ok,
+            fused_fixed_point_ok,
             fused_prediction_ok,
             fused_scale_add_ok,
         )
@@ -943,6 +944,7 @@ class ClusterEngine:
             "fast_error_weights": fast_error_weights_ok(),
             "fused_scale_add": fused_scale_add_ok(),
             "fast_scale": fast_scale_ok(),
+            "fused_fixed_point": fused_fixed_point_ok(),
         }
         self.solvers = []  # every DirectCVODE of the pool, kept alive here
         slots = n + 8

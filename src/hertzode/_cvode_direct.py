@@ -14,7 +14,7 @@ the end return to Python.  This backend also offers CVODE's fixed-point nonlinea
 (the default here, see :class:`hertzode.params.ReferenceOptions`), which scikit-sundae
 does not.
 
-Six more things make a step cheaper here.  All but the third are checked against
+Seven more things make a step cheaper here.  All but the third are checked against
 SUNDIALS itself once per process and used only if the check passes (else CVODE runs as
 it ships); the third is used if its slot is found, and tested against SUNDIALS' norm in
 the test suite.  A result records which were taken (``cvode_fast_paths``):
@@ -40,6 +40,13 @@ the test suite.  A result records which were taken (``cvode_fast_paths``):
   rl1) is compiled here for this machine's vector instructions (:func:`_scale_c`,
   :func:`fast_scale_ok`), the same cases and operations as N_VScale_Serial:
   bit-identical.
+* the fixed-point iteration, six passes over the state per iteration in SUNDIALS
+  (SUNNonlinSolSolve_FixedPoint calling CVODE's cvNlsFPFunction: copy, sum, right-hand
+  side, linear sum, scale, copy, difference), runs in two around the right-hand side,
+  with CVODE's own convergence test (:func:`_fp_solve`; the solver's fields found
+  through its public functions, :func:`_fp_layout`, CVODE's h and right-hand-side count
+  through its own, :func:`_cvode_fp_offsets`; :func:`fused_fixed_point_ok`):
+  bit-identical.
 
 On 200 grains these took a run from 0.53 s to 0.40 s; on 2000 the first 5 ms of the
 collision from 3.6 s to 2.0 s (README, "Performance").
@@ -60,6 +67,7 @@ import os
 
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
@@ -171,6 +179,10 @@ def _lib():
                 [_ptr, _realp, _ptrp, _ptrp, _ptrp, _realp, _realp, _ptrp, _ptrp],
             ),
             ("cvode", "CVodeGetNumSteps"): (ctypes.c_int, [_ptr, ctypes.POINTER(ctypes.c_long)]),
+            ("cvode", "CVodeGetNumNonlinSolvIters"): (
+                ctypes.c_int,
+                [_ptr, ctypes.POINTER(ctypes.c_long)],
+            ),
             ("cvode", "CVodeGetLastStep"): (ctypes.c_int, [_ptr, _realp]),
             ("cvode", "CVodeGetLastOrder"): (ctypes.c_int, [_ptr, ctypes.POINTER(ctypes.c_int)]),
             ("cvode", "CVodeGetNumRhsEvals"): (
@@ -539,6 +551,200 @@ else:  # pragma: no cover
     _scale_add_multi_c = None
 
 
+#: where the private operations table of a fixed-point solver keeps the address of the
+#: state of the fused iteration, bytes (beyond any SUNDIALS operations table)
+_FP_STATE_AT = 4096
+#: the state of :func:`_fp_solve` (uint64 words; doubles stored bitwise)
+_FP_N = 0  #: length of the state vector
+_FP_CURITER, _FP_MAXITERS, _FP_NITERS, _FP_NCONVFAILS = 1, 2, 3, 4  #: field addresses
+_FP_CTEST, _FP_CTEST_DATA = 5, 6  #: addresses of the fields CTest and ctest_data
+_FP_H, _FP_NFE = 7, 8  #: byte offsets of cv_h and cv_nfe in CVODE's memory block
+_FP_RHS = 9  #: address of the right-hand side (CVODE's nls_f: the one given to CVodeInit)
+_FP_GY, _FP_DELTA = 10, 11  #: the N_Vectors f(t, y) and the change of the correction
+_FP_ORIGINAL = 12  #: SUNNonlinSolSolve_FixedPoint (taken if a guard fails)
+_FP_FUSED, _FP_FALLBACK = 13, 14  #: solves done here, solves handed to SUNDIALS
+_FP_SYS = 15  #: 8 words: CVodeGetNonlinearSystemData's outputs, tcur .. user_data
+_FP_WORDS = _FP_SYS + 8
+
+#: SUN_NLS_CONTINUE, SUN_NLS_CONV_RECVR, and the code SUNNonlinSolSolve_FixedPoint of
+#: this SUNDIALS returns at once as it returns success (903)
+_NLS_CONTINUE, _NLS_CONV_RECVR, _NLS_RETURN_AS_IS = 901, 902, 903
+#: cvNlsFPFunction's codes for a failed and a recoverable right-hand side
+_CV_RHSFUNC_FAIL, _RHSFUNC_RECVR = -8, 10
+
+
+def _call_codegen(restype, argtypes):
+    """Code calling the C function whose address is the first argument."""
+
+    def codegen(context, builder, signature, llargs):
+        fnty = ir.FunctionType(
+            context.get_value_type(restype), [context.get_value_type(a) for a in argtypes]
+        )
+        return builder.call(builder.inttoptr(llargs[0], fnty.as_pointer()), llargs[1:])
+
+    return codegen
+
+
+_vp = types.voidptr
+_RHS_ARGS = (types.double, _vp, _vp, _vp)  # CVRhsFn (t, y, ydot, user_data)
+_CTEST_ARGS = (_vp, _vp, _vp, types.double, _vp, _vp)  # (NLS, ycor, del, tol, ewt, data)
+_SOLVE_ARGS = (_vp, _vp, _vp, _vp, types.double, types.intc, _vp)  # the solve operation
+
+
+@intrinsic
+def _call_rhs(typingctx, fn, t, y, ydot, user):
+    """Call the CVRhsFn at address ``fn``."""
+    return types.intc(types.uint64, *_RHS_ARGS), _call_codegen(types.intc, _RHS_ARGS)
+
+
+@intrinsic
+def _call_ctest(typingctx, fn, nls, ycor, delta, tol, ewt, data):
+    """Call the SUNNonlinSolConvTestFn at address ``fn``."""
+    return types.intc(types.uint64, *_CTEST_ARGS), _call_codegen(types.intc, _CTEST_ARGS)
+
+
+@intrinsic
+def _call_solve(typingctx, fn, nls, y0, ycor, w, tol, call_setup, mem):
+    """Call the SUNNonlinearSolver solve operation at address ``fn``."""
+    return types.intc(types.uint64, *_SOLVE_ARGS), _call_codegen(types.intc, _SOLVE_ARGS)
+
+
+_CVodeGetNonlinearSystemData = types.ExternalFunction(
+    "CVodeGetNonlinearSystemData", types.intc(_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp)
+)
+
+
+@numba.njit(cache=True, inline="always")
+def _word_ptr(address):
+    return _as_voidptr(np.uint64(address))
+
+
+@numba.njit(cache=True)
+def _fp_solve(at, nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
+    """SUNNonlinSolSolve_FixedPoint without acceleration (m = 0) with CVODE's
+    cvNlsFPFunction as its system function, in two passes over the state per iteration
+    instead of six.
+
+    SUNDIALS iterates ``yprev = ycor`` (N_VScale), then cvNlsFPFunction: ``y = zn[0] +
+    ycor`` (N_VLinearSum), ``res = f(tn, y)``, ``nfe += 1``, ``res = h res - zn[1]``
+    (N_VLinearSum: ``res - zn[1]`` if h = 1), ``res = rl1 res`` (N_VScale); then ``ycor
+    = res`` (N_VScale), ``niters += 1``, ``delta = ycor - yprev`` (N_VLinearSum) and
+    CVODE's convergence test ``CTest(NLS, ycor, delta, tol, w, ctest_data)`` with
+    ``curiter`` the iteration.  Here: one pass ``y = zn[0] + ycor``, the right-hand
+    side, one pass ``r = rl1 (h f - zn[1]); delta = r - ycor; ycor = r``: the same
+    operations per component in the same order, CVODE's own test (its crate, delp and
+    acnrm bookkeeping), the solver's counters (niters, nconvfails, curiter) and return
+    codes as SUNDIALS keeps them.  yprev and the solver's own gy are not written (no one
+    reads them); f and delta live in two vectors of this solver, clones of the
+    template, so the test's N_VWrmsNorm is the same operation.  tn, zn[0], y, zn[1],
+    rl1, gamma and user_data come from CVodeGetNonlinearSystemData, h from its place in
+    CVODE's memory: if ``h rl1 != gamma`` (CVODE sets ``gamma = h rl1``) or ycor is not
+    of the expected length, SUNDIALS' solve runs instead.  State: :data:`_FP_WORDS` at
+    address ``at``.
+    """
+    st = numba.carray(_word_ptr(at), _FP_WORDS, dtype=np.uint64)
+    sf = numba.carray(_word_ptr(at), _FP_WORDS, dtype=np.float64)
+    out = at + np.uint64(8 * _FP_SYS)
+    _CVodeGetNonlinearSystemData(
+        mem,
+        _word_ptr(out),
+        _word_ptr(out + np.uint64(8)),
+        _word_ptr(out + np.uint64(16)),
+        _word_ptr(out + np.uint64(24)),
+        _word_ptr(out + np.uint64(32)),
+        _word_ptr(out + np.uint64(40)),
+        _word_ptr(out + np.uint64(48)),
+        _word_ptr(out + np.uint64(56)),
+    )
+    tn = sf[_FP_SYS]
+    gamma = sf[_FP_SYS + 4]
+    rl1 = sf[_FP_SYS + 5]
+    cv = _address(mem)
+    h = numba.carray(_word_ptr(cv + st[_FP_H]), 1, dtype=np.float64)[0]
+    n = int(st[_FP_N])
+    length = numba.carray(_word_ptr(numba.carray(ycor_nv, 1, dtype=np.uint64)[0]), 1, np.int32)[0]
+    if h * rl1 != gamma or length != n:
+        st[_FP_FALLBACK] += np.uint64(1)
+        return _call_solve(st[_FP_ORIGINAL], nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
+    st[_FP_FUSED] += np.uint64(1)
+    y_nv = _word_ptr(st[_FP_SYS + 2])
+    gy_nv = _word_ptr(st[_FP_GY])
+    delta_nv = _word_ptr(st[_FP_DELTA])
+    ycor = numba.carray(_nvector_data(ycor_nv), n, dtype=np.float64)
+    zn0 = numba.carray(_nvector_data(_word_ptr(st[_FP_SYS + 1])), n, dtype=np.float64)
+    y = numba.carray(_nvector_data(y_nv), n, dtype=np.float64)
+    zn1 = numba.carray(_nvector_data(_word_ptr(st[_FP_SYS + 6])), n, dtype=np.float64)
+    f = numba.carray(_nvector_data(gy_nv), n, dtype=np.float64)
+    delta = numba.carray(_nvector_data(delta_nv), n, dtype=np.float64)
+    user = _word_ptr(st[_FP_SYS + 7])
+    curiter = numba.carray(_word_ptr(st[_FP_CURITER]), 1, dtype=np.int32)
+    maxiters = numba.carray(_word_ptr(st[_FP_MAXITERS]), 1, dtype=np.int32)
+    niters = numba.carray(_word_ptr(st[_FP_NITERS]), 1, dtype=np.int64)
+    nconvfails = numba.carray(_word_ptr(st[_FP_NCONVFAILS]), 1, dtype=np.int64)
+    nfe = numba.carray(_word_ptr(cv + st[_FP_NFE]), 1, dtype=np.int64)
+    niters[0] = 0
+    nconvfails[0] = 0
+    curiter[0] = 0
+    while curiter[0] < maxiters[0]:
+        for i in range(n):
+            y[i] = zn0[i] + ycor[i]
+        flag = _call_rhs(st[_FP_RHS], tn, y_nv, gy_nv, user)
+        nfe[0] += 1
+        if flag < 0:
+            return _CV_RHSFUNC_FAIL
+        if flag > 0:
+            return _RHSFUNC_RECVR
+        if h == 1.0:  # N_VLinearSum's ``res -= zn[1]``
+            for i in range(n):
+                r = (f[i] - zn1[i]) * rl1
+                delta[i] = r - ycor[i]
+                ycor[i] = r
+        else:
+            for i in range(n):
+                r = (h * f[i] - zn1[i]) * rl1
+                delta[i] = r - ycor[i]
+                ycor[i] = r
+        niters[0] += 1
+        ctest = numba.carray(_word_ptr(st[_FP_CTEST]), 1, dtype=np.uint64)[0]
+        data = numba.carray(_word_ptr(st[_FP_CTEST_DATA]), 1, dtype=np.uint64)[0]
+        flag = _call_ctest(ctest, nls, ycor_nv, delta_nv, tol, w_nv, _word_ptr(data))
+        if flag == 0 or flag == _NLS_RETURN_AS_IS:
+            return flag
+        if flag != _NLS_CONTINUE:
+            nconvfails[0] += 1
+            return flag
+        curiter[0] += 1
+    nconvfails[0] += 1
+    return _NLS_CONV_RECVR
+
+
+def _fp_solve_ops1(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
+    """:func:`_fp_solve` for a ``struct _generic_SUNNonlinearSolver {void *content;
+    SUNNonlinearSolver_Ops ops; ...}`` (the state found through ops)."""
+    ops = numba.carray(nls, 2, dtype=np.uint64)[1]
+    at = numba.carray(_word_ptr(ops + np.uint64(_FP_STATE_AT)), 1, dtype=np.uint64)[0]
+    return _fp_solve(at, nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
+
+
+def _fp_solve_ops2(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
+    """:func:`_fp_solve` for ``{void *content; void *python; SUNNonlinearSolver_Ops ops;
+    ...}`` (the layout of the SUNDIALS scikit-sundae ships)."""
+    ops = numba.carray(nls, 3, dtype=np.uint64)[2]
+    at = numba.carray(_word_ptr(ops + np.uint64(_FP_STATE_AT)), 1, dtype=np.uint64)[0]
+    return _fp_solve(at, nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
+
+
+_FP_SOLVE_SIG = types.intc(_vp, _vp, _vp, _vp, types.double, types.intc, _vp)
+if _HAVE_SYMBOLS:
+    #: the solve operation by the index of ``ops`` in the solver's struct
+    _FP_SOLVE_C = {
+        1: numba.cfunc(_FP_SOLVE_SIG, cache=True)(_fp_solve_ops1),
+        2: numba.cfunc(_FP_SOLVE_SIG, cache=True)(_fp_solve_ops2),
+    }
+else:  # pragma: no cover
+    _FP_SOLVE_C = {}
+
+
 @numba.cfunc(types.intc(types.double, types.voidptr, types.voidptr, types.voidptr), cache=True)
 def _rhs_c(t, y_nv, yp_nv, user):
     n = int(numba.carray(user, 1, dtype=np.float64)[0])
@@ -633,10 +839,12 @@ _PROBE_SETTINGS = (
 )
 
 
-def _probe_same_steps(option: str, taken) -> bool:
+def _probe_same_steps(option: str, taken, counters: bool = False) -> bool:
     """True if the probe (:func:`_probe_cvode`, 300 steps) with ``option=True`` takes
     bit for bit the steps (times and states) it takes with ``option=False``, in each
-    of :data:`_PROBE_SETTINGS`, and ``taken(cv)`` holds for the solver with it."""
+    of :data:`_PROBE_SETTINGS`, and ``taken(cv)`` holds for the solver with it; with
+    ``counters``, CVODE's counts of steps, right-hand sides, nonlinear iterations and
+    convergence failures must be the same too."""
     for setting in _PROBE_SETTINGS:
         runs = []
         for on in (False, True):
@@ -644,7 +852,10 @@ def _probe_same_steps(option: str, taken) -> bool:
             try:
                 if "max_iterations" in setting:
                     cv.lib["CVodeSetMaxNonlinIters"](cv.mem, setting["max_iterations"])
-                runs.append(np.array([np.concatenate([[t], cv.y_view]) for t in _probe_steps(cv)]))
+                run = [np.concatenate([[t], cv.y_view]) for t in _probe_steps(cv)]
+                if counters:
+                    run.append(np.resize(np.array(cv.counters(), dtype=np.float64), len(run[0])))
+                runs.append(np.array(run))
                 if on and not taken(cv):
                     return False
             finally:
@@ -730,6 +941,211 @@ def fused_scale_add_ok() -> bool:
 
     try:
         return _probe_same_steps("fused_scale_add", inherited)
+    except (RuntimeError, OSError, AttributeError, ValueError):
+        return False
+
+
+def _fp_functions():
+    """The fixed-point solver's own set and get functions (exported by the CVODE
+    library), or None if one is missing."""
+    cv = _lib()["_libs"]["cvode"]
+    sig = {
+        "SUNNonlinSolSetMaxIters_FixedPoint": [_ptr, ctypes.c_int],
+        "SUNNonlinSolSetConvTestFn_FixedPoint": [_ptr, _ptr, _ptr],
+        "SUNNonlinSolGetCurIter_FixedPoint": [_ptr, ctypes.POINTER(ctypes.c_int)],
+        "SUNNonlinSolGetNumIters_FixedPoint": [_ptr, ctypes.POINTER(ctypes.c_long)],
+        "SUNNonlinSolGetNumConvFails_FixedPoint": [_ptr, ctypes.POINTER(ctypes.c_long)],
+    }
+    try:
+        funcs = {name: getattr(cv, name) for name in sig}
+        funcs["solve"] = ctypes.cast(cv.SUNNonlinSolSolve_FixedPoint, ctypes.c_void_p).value
+    except AttributeError:
+        return None
+    for name, args in sig.items():
+        funcs[name].restype, funcs[name].argtypes = ctypes.c_int, args
+    return funcs
+
+
+def _sentinel_hits(block: int, words: int, ctype, read) -> list[int]:
+    """Byte offsets k of the memory block at ``block`` (``words`` items of ``ctype``)
+    that ``read()`` returns: a sentinel written at each in turn (the item restored at
+    once) must come back."""
+    items = (ctype * words).from_address(block)
+    sentinel = 0x5EED1234
+    hits = []
+    for k in range(words):
+        old = items[k]
+        items[k] = sentinel
+        try:
+            got = read()
+        finally:
+            items[k] = old
+        if got == sentinel:
+            hits.append(k * ctypes.sizeof(ctype))
+    return hits
+
+
+@functools.cache
+def _fp_layout() -> dict | None:
+    """Byte offsets of the fields of SUNDIALS' fixed-point solver content that
+    :func:`_fp_solve` uses, and the slot of its solve operation; None if one is not found
+    exactly once.
+
+    Found on a solver of their own through the public functions, not from a header: the
+    offset that SUNNonlinSolSetMaxIters_FixedPoint writes (two values), the ones that
+    SUNNonlinSolSetConvTestFn_FixedPoint writes the test and its data to, and the ones
+    that GetCurIter, GetNumIters and GetNumConvFails read (a sentinel written at each
+    place in turn must come back); the solve slot holds SUNNonlinSolSolve_FixedPoint.
+    """
+    funcs = _fp_functions()
+    if funcs is None:
+        return None
+    lib = _lib()
+    ctx = _ptr()
+    if lib["SUNContext_Create"](0, ctypes.byref(ctx)) != 0:
+        return None
+    nv = nls = None
+    try:
+        nv = lib["N_VNew_Serial"](5, ctx)
+        nls = lib["SUNNonlinSol_FixedPoint"](nv, 0, ctx)
+        if not nv or not nls:
+            return None
+        head = ctypes.cast(nls, ctypes.POINTER(ctypes.c_uint64))
+        content = int(head[0])
+        size = _libc().malloc_usable_size(content)
+        ints = (ctypes.c_int32 * (size // 4)).from_address(content)
+        found = {}
+        marks = []
+        for value in (7777, 5555):
+            funcs["SUNNonlinSolSetMaxIters_FixedPoint"](nls, value)
+            marks.append({4 * k for k in range(size // 4) if ints[k] == value})
+        funcs["SUNNonlinSolSetMaxIters_FixedPoint"](nls, 3)
+        found["maxiters"] = sorted(marks[0] & marks[1])
+        test, data = 0x7E57C0DE0, 0xDA7A0DA7A0
+        funcs["SUNNonlinSolSetConvTestFn_FixedPoint"](nls, test, data)
+        words = (ctypes.c_uint64 * (size // 8)).from_address(content)
+        found["ctest"] = [8 * k for k in range(size // 8) if words[k] == test]
+        found["ctest_data"] = [8 * k for k in range(size // 8) if words[k] == data]
+        out_i, out_l = ctypes.c_int(), ctypes.c_long()
+
+        def getter(name, out):
+            def read():
+                funcs[name](nls, ctypes.byref(out))
+                return out.value
+
+            return read
+
+        cur = getter("SUNNonlinSolGetCurIter_FixedPoint", out_i)
+        found["curiter"] = _sentinel_hits(content, size // 4, ctypes.c_int32, cur)
+        its = getter("SUNNonlinSolGetNumIters_FixedPoint", out_l)
+        found["niters"] = _sentinel_hits(content, size // 8, ctypes.c_int64, its)
+        fails = getter("SUNNonlinSolGetNumConvFails_FixedPoint", out_l)
+        found["nconvfails"] = _sentinel_hits(content, size // 8, ctypes.c_int64, fails)
+        found["ops_word"], found["solve_slot"] = [], []
+        for word in (1, 2, 3):  # after content: ops (and, in SUNDIALS 7.9, a python field)
+            ops = int(head[word])
+            if ops in (0, ctx.value):
+                continue
+            table = ctypes.cast(ops, ctypes.POINTER(ctypes.c_uint64))
+            slots = min(_OPS_SEARCH_WORDS, _libc().malloc_usable_size(ops) // 8)
+            hits = [k for k in range(slots) if table[k] == funcs["solve"]]
+            if hits:
+                found["ops_word"].append(word)
+                found["solve_slot"] += hits
+        if any(len(v) != 1 for v in found.values()) or found["ops_word"][0] not in _FP_SOLVE_C:
+            return None
+        layout = {key: v[0] for key, v in found.items()}
+        layout["solve"] = funcs["solve"]
+        return layout
+    finally:
+        if nls:
+            lib["SUNNonlinSolFree"](nls)
+        if nv:
+            lib["N_VDestroy_Serial"](nv)
+        lib["SUNContext_Free"](ctypes.byref(ctx))
+
+
+@functools.cache
+def _cvode_fp_offsets() -> tuple[int, int] | None:
+    """Byte offsets of ``cv_h`` and ``cv_nfe`` in CVODE's memory block (which
+    cvNlsFPFunction reads and counts), or None if either is not found exactly once.
+
+    Found on the probe (:func:`_probe_cvode`): ``cv_nfe`` is the place
+    CVodeGetNumRhsEvals reads (a sentinel written at each place in turn must come
+    back); ``cv_h`` is, after each of 60 steps, a place holding the step just taken
+    (after a step CVODE's h is the step used, ``hu``, CVodeGetLastStep), that is not
+    ``hu`` itself (a sentinel there does not come back from CVodeGetLastStep) and that
+    CVodeGetDky reads (doubling it changes the interpolant inside the step).
+    """
+    cv = _probe_cvode()
+    try:
+        lib = cv.lib
+        mem = cv.mem.value
+        words = _libc().malloc_usable_size(mem) // 8
+        out_l, out_d = ctypes.c_long(), _real()
+
+        def nfe():
+            lib["CVodeGetNumRhsEvals"](cv.mem, ctypes.byref(out_l))
+            return out_l.value
+
+        nfe_at = _sentinel_hits(mem, words, ctypes.c_int64, nfe)
+        values = (ctypes.c_double * words).from_address(mem)
+        candidates = None
+        tn = 0.0
+        for t in _probe_steps(cv, 60):
+            tn = t
+            lib["CVodeGetLastStep"](cv.mem, ctypes.byref(out_d))
+            here = {k for k in range(words) if values[k] == out_d.value}
+            candidates = here if candidates is None else candidates & here
+        hu = out_d.value
+        h_at = []
+        for k in sorted(candidates or ()):
+            old = values[k]
+            values[k] = 0.75
+            lib["CVodeGetLastStep"](cv.mem, ctypes.byref(out_d))
+            values[k] = old
+            if out_d.value == 0.75:
+                continue  # hu
+            t = tn - 0.5 * hu
+            lib["CVodeGetDky"](cv.mem, t, 0, cv.dky)
+            base = cv.dky_view.copy()
+            values[k] = 2.0 * old
+            try:
+                lib["CVodeGetDky"](cv.mem, t, 0, cv.dky)
+            finally:
+                values[k] = old
+            if not np.array_equal(base, cv.dky_view):
+                h_at.append(8 * k)
+        if len(nfe_at) != 1 or len(h_at) != 1:
+            return None
+        return h_at[0], nfe_at[0]
+    finally:
+        cv.close()
+
+
+@functools.cache
+def fused_fixed_point_ok() -> bool:
+    """True if CVODE with :func:`_fp_solve` as its fixed-point solve takes bit for bit
+    the steps it takes with SUNNonlinSolSolve_FixedPoint, here.
+
+    Checked once per process on the probe of :func:`fused_prediction_ok` (fixed point,
+    fixed point limited to one iteration: convergence failures; Newton, where there is
+    nothing to replace), every state compared and CVODE's counters of steps,
+    right-hand sides, nonlinear iterations and convergence failures too; every solve
+    must have run here (none handed back to SUNDIALS by a guard).  Otherwise CVODE
+    iterates as it ships (the numbers are the same; only slower).
+    """
+    if not available() or not _FP_SOLVE_C:
+        return False
+
+    def taken(cv):
+        if cv.NLS is None:
+            return not cv.fused_fp
+        st = cv.fp_state
+        return cv.fused_fp and st[_FP_FUSED] > 0 and st[_FP_FALLBACK] == 0
+
+    try:
+        return _probe_same_steps("fused_fixed_point", taken, counters=True)
     except (RuntimeError, OSError, AttributeError, ValueError):
         return False
 
@@ -915,6 +1331,9 @@ class DirectCVODE:
         (:func:`_scale_add_multi`, see :func:`fused_scale_add_ok`).
     fast_scale : bool
         N_VScale compiled here (:func:`_scale_c`, see :func:`fast_scale_ok`).
+    fused_fixed_point : bool
+        The fixed-point iteration in two passes over the state per iteration
+        (:func:`_fp_solve`, see :func:`fused_fixed_point_ok`); fixed point only.
     """
 
     #: Smallest capacity of the buffers of force maxima located in compiled code.
@@ -937,11 +1356,17 @@ class DirectCVODE:
         fast_error_weights=False,
         fused_scale_add=False,
         fast_scale=False,
+        fused_fixed_point=False,
     ) -> None:
         lib = self.lib = _lib()
         self.params = params
         self.n_state = n_state
         self.mem = None
+        #: the fixed-point solve is :func:`_fp_solve` (see :meth:`_fuse_fixed_point`)
+        self.fused_fp = False
+        #: its state (:data:`_FP_WORDS`), or None
+        self.fp_state = None
+        self._fp_vectors: list[int] = []  # its f and delta
         self.A = self.LS = self.NLS = self.y = self.dky = self.atol = None
         self.ctx = _ptr()
         if lib["SUNContext_Create"](0, ctypes.byref(self.ctx)) != 0:
@@ -985,6 +1410,7 @@ class DirectCVODE:
             self._check(
                 lib["CVodeSetNonlinearSolver"](self.mem, self.NLS), "CVodeSetNonlinearSolver"
             )
+            self.fused_fp = bool(fused_fixed_point and self._fuse_fixed_point())
         else:
             self.A = lib["SUNBandMatrix"](n_state, 1, 1, self.ctx)
             self.LS = lib["SUNLinSol_Band"](self.y, self.A, self.ctx) if self.A else None
@@ -1035,7 +1461,84 @@ class DirectCVODE:
             paths.append("Nordsieck correction in one pass")
         if self.fast_scale:
             paths.append("N_VScale compiled here")
+        if self.fused_fp:
+            paths.append("fixed-point iteration in two passes")
         return "; ".join(paths) or "none"
+
+    def counters(self) -> tuple[int, int, int, int]:
+        """CVODE's counts since the last (re)initialization: steps, right-hand sides,
+        nonlinear iterations, nonlinear convergence failures."""
+        names = (
+            "CVodeGetNumSteps",
+            "CVodeGetNumRhsEvals",
+            "CVodeGetNumNonlinSolvIters",
+            "CVodeGetNumNonlinSolvConvFails",
+        )
+        out = []
+        for name in names:
+            v = ctypes.c_long()
+            self._check(self.lib[name](self.mem, ctypes.byref(v)), name)
+            out.append(v.value)
+        return tuple(out)
+
+    def _fuse_fixed_point(self) -> bool:
+        """Let the fixed-point solver's solve operation be :func:`_fp_solve`.
+
+        The solver gets a private copy of its operations table (allocated with the C
+        library's malloc; SUNDIALS frees it with the solver) whose solve slot is
+        :func:`_fp_solve` (:data:`_FP_SOLVE_C`), with the address of :attr:`fp_state` stored
+        :data:`_FP_STATE_AT` bytes in.  The content fields are those of
+        :func:`_fp_layout`, CVODE's h and nfe those of :func:`_cvode_fp_offsets`.
+        False (nothing changed) if a place is not found, the solve slot does not hold
+        SUNNonlinSolSolve_FixedPoint, CVODE's test data is not its memory, or the
+        counter found is not CVODE's count of right-hand sides.
+        """
+        layout, offsets = _fp_layout(), _cvode_fp_offsets()
+        if layout is None or offsets is None:
+            return False
+        lib, libc = self.lib, _libc()
+        head = ctypes.cast(self.NLS, ctypes.POINTER(ctypes.c_uint64))
+        word = layout["ops_word"]
+        content, ops = int(head[0]), int(head[word])
+        size = libc.malloc_usable_size(ops)
+        table = ctypes.cast(ops, ctypes.POINTER(ctypes.c_uint64))
+        slot = layout["solve_slot"]
+        if size > _FP_STATE_AT or 8 * slot >= size or table[slot] != layout["solve"]:
+            return False
+        data = ctypes.cast(content + layout["ctest_data"], ctypes.POINTER(ctypes.c_uint64))[0]
+        nfe = ctypes.c_long()
+        lib["CVodeGetNumRhsEvals"](self.mem, ctypes.byref(nfe))
+        at_nfe = ctypes.cast(self.mem.value + offsets[1], ctypes.POINTER(ctypes.c_int64))[0]
+        if data != self.mem.value or at_nfe != nfe.value:
+            return False
+        for _ in range(2):
+            v = lib["N_VClone"](self.y)
+            if not v:
+                raise MemoryError("N_VClone failed")
+            self._fp_vectors.append(v)
+        st = np.zeros(_FP_WORDS, dtype=np.uint64)
+        st[_FP_N] = self.n_state
+        st[_FP_CURITER] = content + layout["curiter"]
+        st[_FP_MAXITERS] = content + layout["maxiters"]
+        st[_FP_NITERS] = content + layout["niters"]
+        st[_FP_NCONVFAILS] = content + layout["nconvfails"]
+        st[_FP_CTEST] = content + layout["ctest"]
+        st[_FP_CTEST_DATA] = content + layout["ctest_data"]
+        st[_FP_H], st[_FP_NFE] = offsets
+        st[_FP_RHS] = _rhs_c.address
+        st[_FP_GY], st[_FP_DELTA] = self._fp_vectors
+        st[_FP_ORIGINAL] = layout["solve"]
+        self.fp_state = st
+        new = libc.malloc(_FP_STATE_AT + 8)
+        if not new:
+            raise MemoryError("malloc failed")
+        ctypes.memmove(new, ops, size)
+        words = ctypes.cast(new, ctypes.POINTER(ctypes.c_uint64))
+        words[slot] = _FP_SOLVE_C[word].address
+        words[_FP_STATE_AT // 8] = st.ctypes.data
+        head[word] = new
+        libc.free(ops)
+        return True
 
     def _fuse_scale_add(self) -> bool:
         """Point y's ``nvscaleaddmulti`` slot (NULL in a serial vector) at
@@ -1305,6 +1808,9 @@ class DirectCVODE:
             if obj:
                 lib[free](obj)
             setattr(self, name, None)
+        for v in getattr(self, "_fp_vectors", ()):
+            lib["N_VDestroy"](v)
+        self._fp_vectors = []
         ctx = getattr(self, "ctx", None)
         if ctx is not None and ctx.value:
             lib["SUNContext_Free"](ctypes.byref(ctx))

@@ -370,6 +370,7 @@ class _DirectStepper:
             available,
             fast_error_weights_ok,
             fast_scale_ok,
+            fused_fixed_point_ok,
             fused_prediction_ok,
             fused_scale_add_ok,
             pack_params,
@@ -405,6 +406,7 @@ class _DirectStepper:
             fast_error_weights=fast_error_weights_ok(),
             fused_scale_add=fused_scale_add_ok(),
             fast_scale=fast_scale_ok(),
+            fused_fixed_point=solver == "fixedpoint" and fused_fixed_point_ok(),
         )
 
     def init(self, t: float, y: np.ndarray) -> None:
