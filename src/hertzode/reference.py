@@ -772,26 +772,9 @@ def integrate_reference(
         )  # fmt: skip
         raise RunInterrupted(raw) from None
 
-    t_end = t_now
-    t_after = end_time
-    if ended and end_time is None and sample_times is not None and sample_times.size:
-        t_after = float(sample_times[-1])
-    if ended and t_after is not None and t_after > t_end:
-        # free flight after the collision is exact: extrapolate to the end time
-        s_end = np.empty(n)
-        closing_speeds(t_end, y_end, system.velocity0, g, s_end)
-
-        y_last, t_last = y_end.copy(), t_end
-
-        def flight(t: float) -> np.ndarray:
-            yy = y_last.copy()
-            yy[1::2] += s_end * (t - t_last)
-            return yy
-
-        emit_samples_until(t_after, flight)
-        if end_time is not None:
-            y_end = flight(end_time)
-            t_end = end_time
+    t_end, y_end = _free_flight_after(
+        system, ended, t_now, y_end, end_time, sample_times, emit_samples_until
+    )
     solve_seconds = _time.perf_counter() - wall_clock
     if progress is not None:
         progress(t_end, len(log), end_time or expected_end)
@@ -802,6 +785,30 @@ def integrate_reference(
     return _raw(
         samples, log, system, t_end, y_end, ended, counters, solve_seconds, stepper.fast_paths()
     )
+
+
+def _free_flight_after(system, ended, t_end, y_end, end_time, sample_times, emit):
+    """After a collision that ended by itself at ``t_end``: the samples up to the end time
+    (or the last sample time) in free flight, which is exact, handed to
+    ``emit(t_stop, state_at)``; returns the run's (end time, final state)."""
+    t_after = end_time
+    if ended and end_time is None and sample_times is not None and sample_times.size:
+        t_after = float(sample_times[-1])
+    if not (ended and t_after is not None and t_after > t_end):
+        return t_end, y_end
+    s_end = np.empty(system.n)
+    closing_speeds(t_end, y_end, system.velocity0, system.gravity, s_end)
+    y_last = np.array(y_end, dtype=np.float64)
+
+    def flight(t: float) -> np.ndarray:
+        yy = y_last.copy()
+        yy[1::2] += s_end * (t - t_end)
+        return yy
+
+    emit(t_after, flight)
+    if end_time is not None:
+        return end_time, flight(end_time)
+    return t_end, y_end
 
 
 def _refuse_for_clusters(system: System, options: ReferenceOptions, event_states: bool) -> None:
@@ -944,30 +951,13 @@ def _integrate_clusters(
         engine.close()
         raise RunInterrupted(raw) from None
     t_end = t_now
-    t_after = end_time
-    if ended and end_time is None and sample_times is not None and sample_times.size:
-        t_after = float(sample_times[-1])
-    if ended and t_after is not None and t_after > t_end:
-        s_end = np.empty(n)
-        closing_speeds(t_end, y_end, system.velocity0, 0.0, s_end)
-        y_last = y_end.copy()
 
-        def flight(t: float) -> np.ndarray:
-            yy = y_last.copy()
-            yy[1::2] += s_end * (t - t_end)
-            return yy
-
-        ts = samples.next_time()
-        while ts <= t_after:
-            samples.take(ts, flight(ts))
+    def emit(t_stop: float, state_at: Callable[[float], np.ndarray]) -> None:
+        while samples.next_time() <= t_stop:
             ts = samples.next_time()
-        if end_time is not None:
-            y_end = flight(end_time)
-            t_end_out = end_time
-        else:
-            t_end_out = t_end
-    else:
-        t_end_out = t_end
+            samples.take(ts, state_at(ts))
+
+    t_end_out, y_end = _free_flight_after(system, ended, t_end, y_end, end_time, sample_times, emit)
     # events after the collision's end did not happen (a cluster may have run ahead)
     raw = finish(t_end, t_end_out, y_end, ended, 0.0)
     raw.solve_seconds = _time.perf_counter() - wall_clock
