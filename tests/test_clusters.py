@@ -288,3 +288,67 @@ def test_command_line_backend_clusters(tmp_path, small_case, keep_numpy_errstate
     assert code == 2
     assert "`gravity` must be 0 with backend 'clusters', got 9.81" in err
     assert not (tmp_path / "g.nc").exists()
+
+
+# ------------------------------------------------ found by review (each failed before)
+def test_touching_pair_moving_off_together_ends_the_run():
+    """Grains 2 and 3 touch (overlap 0) and move away at the same speed: their contact
+    starts closed and never opens, yet the collision is over once grain 1 has left the
+    wall; the run must end there, as on the direct backend."""
+    case = Case(chain=Chain.mono(3, D, STEEL), wall=Wall(material=STEEL),
+                initial=InitialState(velocity=(0.1, -0.2, -0.2)))  # fmt: skip
+    d = run(case, "direct", times=(0.0,))
+    c = run(case, "clusters", times=(0.0,))
+    assert c.attrs["collision_ended"] == d.attrs["collision_ended"] == 1
+    T = build_system(case).time_scale
+    assert abs(c.attrs["end_time"] - d.attrs["end_time"]) < 1e-10 * T
+    np.testing.assert_array_equal(c.event_kind.values, d.event_kind.values)
+
+
+def test_max_events_holds_when_the_run_ends_at_its_end_time():
+    case = mono(20, end_time=2.5e-4)
+    for backend in ("direct", "clusters"):
+        with pytest.raises(ReferenceSolverError, match="more than max_events = 5"):
+            solve_reference(case.replace(reference=ReferenceOptions(backend=backend, max_events=5),
+                                         output=OutputOptions(times=(0.0,))))  # fmt: skip
+
+
+def test_an_event_at_the_end_time_is_kept():
+    """Two free grains meet exactly at the end time (gap 1e-7 m closed at 0.1 m/s in
+    1e-6 s): the direct backend logs the closing at t <= end, so must this one."""
+    case = Case(chain=Chain.mono(4, D, STEEL), wall=Wall(material=STEEL),
+                initial=InitialState(velocity=(0, 0, 0, 0.1), gap=1e-7), end_time=1e-6)  # fmt: skip
+    d = run(case, "direct", times=(0.0, 1e-6))
+    c = run(case, "clusters", times=(0.0, 1e-6))
+    assert d.sizes["event"] == 1
+    np.testing.assert_array_equal(c.event_kind.values, d.event_kind.values)
+    np.testing.assert_array_equal(c.event_contact.values, d.event_contact.values)
+    np.testing.assert_allclose(c.event_time.values, d.event_time.values, rtol=1e-12)
+
+
+def test_interrupt_right_after_a_sample_keeps_it(monkeypatch):
+    """Ctrl-C between the compiled loop's handing over a sample and its taking: the
+    sample lies inside the partial run and is kept."""
+    from hertzode import _clusters
+
+    real = _clusters.ClusterEngine.advance
+    returned = []
+
+    def interrupting(self, t_sample):
+        out = real(self, t_sample)
+        returned.append(out)
+        if len(returned) == 5:
+            raise KeyboardInterrupt
+        return out
+
+    monkeypatch.setattr(_clusters.ClusterEngine, "advance", interrupting)
+    case = Case(chain=Chain.mono(10, D, STEEL), wall=Wall(material=STEEL),
+                initial=InitialState(velocity=0.1, gap=1e-7))  # fmt: skip
+    case = case.replace(reference=ReferenceOptions(backend="clusters"),
+                        output=OutputOptions(interval=3e-6))  # fmt: skip
+    with pytest.raises(RunInterrupted) as info:
+        solve_reference(case)
+    ds = info.value.result
+    status, t = returned[-1]
+    assert status == _clusters.SAMPLE
+    assert t in ds.time.values and ds.attrs["end_time"] >= t

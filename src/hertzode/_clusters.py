@@ -66,6 +66,9 @@ INF = math.inf
 EPS_CLOSE = 1e-15
 #: Memories above this many grains hold a multiple of it (see the module docstring).
 PAD = 32
+#: The end test runs after every event once at most this many clusters of two grains
+#: or more are left (it assembles the whole state: O(N))
+MAYBE_OVER_SOLVERS = 4
 #: Force maxima of a cluster's last step kept by contact, up to this many (then scanned)
 TENT_LIST = 8
 
@@ -86,7 +89,7 @@ _CVodeGetNumRhsEvals = types.ExternalFunction(
 DONE, NEED_MEMORY, FLUSH_EVENTS, FAILED, SAMPLE, PAUSE, MAYBE_OVER = range(7)
 # integer scalars (the ``ints`` array)
 (I_NEED, I_NEV, I_FLAG, I_FREE_SLOT, I_STEPS, I_REINITS, I_RHS, I_INTERP, I_SOLVERS,
- I_PENDING_CLOSE, I_CHECK_OVER, I_WALL_CLOSED, I_FAILED_SLOT, NI) = range(14)  # fmt: skip
+ I_LAST_STATUS, I_CHECK_OVER, I_WALL_CLOSED, I_FAILED_SLOT, NI) = range(14)  # fmt: skip
 # float scalars (the ``fl`` array)
 (F_T_END, F_T_OUT, F_EPS_OPEN, F_EPS_TRACK, F_EPS_SPEED, F_ZN, F_RTOL, F_ATOL_J,
  F_EWT_PARAMS, F_T_SAMPLE, F_T_NOW, NF) = range(12)  # fmt: skip
@@ -318,7 +321,7 @@ def _check_boundary(pm, ci, cf, key, heap, pos, hn, c, owner, checked, Z0, scrat
         rate = cf[L, CF_VEL] - cf[R, CF_VEL]
         if rate > 0.0:
             tc = lo + max(0.0, -z) / rate
-            if tc < t_end:
+            if tc <= t_end:
                 _hold_closing(cf, ci, key, heap, pos, hn, L, R, tc, t_end)
         return
     hi = min(INF if free_l else cf[L, CF_T], min(INF if free_r else cf[R, CF_T], t_end))
@@ -742,6 +745,20 @@ def _step(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, 
 def _run(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots, owner, checked,
          armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, M, K, Z0, scratch, scratch2,
          vbuf, zbuf, tbuf, hq, ints, fl, ev_t, ev_c, ev_k, ev_f):  # fmt: skip
+    """:func:`_scheduler`, its status kept in ``ints[I_LAST_STATUS]`` (so that an
+    interrupt arriving as it returns still knows what it returned)."""
+    status = _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
+                        owner, checked, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n,
+                        M, K, Z0, scratch, scratch2, vbuf, zbuf, tbuf, hq, ints, fl, ev_t, ev_c,
+                        ev_k, ev_f)  # fmt: skip
+    ints[I_LAST_STATUS] = status
+    return status
+
+
+@numba.njit(cache=True)
+def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots, owner, checked,
+         armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, M, K, Z0, scratch, scratch2,
+         vbuf, zbuf, tbuf, hq, ints, fl, ev_t, ev_c, ev_k, ev_f):  # fmt: skip
     """The scheduler: runs until every cluster has reached ``fl[F_T_END]`` (DONE) or
     Python is needed (the other statuses; ``fl[F_T_NOW]`` then holds the time)."""
     t_end = fl[F_T_END]
@@ -753,8 +770,8 @@ def _run(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots, owner
     while hn[0] > 0:
         s = heap[0]
         k = key[s]
-        if k >= t_end:
-            break
+        if k > t_end:
+            break  # (an event at the end time itself is taken, as by the direct backend)
         if k >= fl[F_T_SAMPLE]:
             fl[F_T_NOW] = fl[F_T_SAMPLE]
             return SAMPLE
@@ -799,6 +816,8 @@ def _run(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots, owner
                       fl)  # fmt: skip
             if closing and -vbuf[0] > eps_speed:
                 armed_max[0] = 1
+            if b + 1 < N:
+                checked[b + 1] = max(checked[b + 1], te)
             _set_key(cf, ci, key, heap, pos, hn, W, t_end)
             _after_create(pm, ci, cf, key, heap, pos, hn, W, owner, checked, Z0, scratch, fl, ints)
         elif to == te:
@@ -832,6 +851,12 @@ def _run(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots, owner
                       0.0, owner, zprev, sprev, M, K, pool_head, pool_next, free_slots, ints,
                       fl)  # fmt: skip
             checked[j] = te
+            # a closing held at an outer contact lies after te; if it goes stale (its
+            # partner is gone), the new pieces are looked at from te, where they begin
+            if a > 0:
+                checked[a] = max(checked[a], te)
+            if b + 1 < N:
+                checked[b + 1] = max(checked[b + 1], te)
             _log(ev_t, ev_c, ev_k, ev_f, ints, te, j, _OPEN, 0.0)
             _set_key(cf, ci, key, heap, pos, hn, L, t_end)
             _set_key(cf, ci, key, heap, pos, hn, R, t_end)
@@ -878,17 +903,21 @@ def _run(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots, owner
                       fl)  # fmt: skip
             if vbuf[n_l - 1] - vbuf[n_l] > eps_speed:
                 armed_max[c] = 1  # as the direct backend arms an open contact approaching
+            # the outer contacts: the joined cluster's motion after te is new, so look again
+            # from te (a closing held there before goes stale through the generations)
             if a_l > 0:
-                checked[a_l] = min(checked[a_l], te)
+                checked[a_l] = te
             if b_r + 1 < N:
-                checked[b_r + 1] = min(checked[b_r + 1], te)
+                checked[b_r + 1] = te
             _log(ev_t, ev_c, ev_k, ev_f, ints, te, c, _CLOSE, 0.0)
             _set_key(cf, ci, key, heap, pos, hn, G, t_end)
             _after_create(pm, ci, cf, key, heap, pos, hn, G, owner, checked, Z0, scratch, fl, ints)
         if ints[I_FLAG] < 0:
             fl[F_T_NOW] = te
             return FAILED
-        if ints[I_SOLVERS] == 0:
+        if ints[I_SOLVERS] <= MAYBE_OVER_SOLVERS:
+            # few clusters left: the end test (a cluster of touching grains that move
+            # apart at exactly the same speed never opens, yet the collision may be over)
             fl[F_T_NOW] = te
             return MAYBE_OVER
     return DONE
@@ -1106,6 +1135,13 @@ class ClusterEngine:
         _assemble(self.pm, self.ci, self.cf, self.owner, t, self.V0, self.Z0, self.scratch,
                   self.vbuf, self.zbuf, int(self.fl[F_ZN]), self.ints, y)  # fmt: skip
         return y
+
+    def pending_sample(self, next_time: float) -> float | None:
+        """The sample time the scheduler last stopped for, if the sample at ``next_time``
+        (the caller's next) is that one and not yet taken; else None."""
+        if int(self.ints[I_LAST_STATUS]) == SAMPLE and self.fl[F_T_SAMPLE] == next_time:
+            return float(next_time)
+        return None
 
     def frontier(self) -> float:
         """The time every cluster has reached (the scheduler's lowest key, at most the end

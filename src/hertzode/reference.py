@@ -867,8 +867,10 @@ def _integrate_clusters(
     fast_paths = engine.fast_paths()
 
     def over(t: float, yy: np.ndarray) -> bool:
+        # closed: the wall contact by its mode, the others if inside a cluster
         closed = np.zeros(n, dtype=np.int8)
         closed[0] = engine.wall_closed()
+        closed[1:] = engine.owner[:-1] == engine.owner[1:]
         return model_collision_over(system.velocity0 + yy[2::2], yy[1::2], end_speed_tol, closed)
 
     def next_sample() -> float:
@@ -926,6 +928,10 @@ def _integrate_clusters(
                         f"the collision did not end by t = {float(t_cap):.9g} s (no end time "
                         "was given); give `[time] end`."
                     )
+                if engine.event_count() > options.max_events:
+                    raise ReferenceSolverError(
+                        f"more than max_events = {options.max_events} events by t = {end_time!r} s"
+                    )
                 t_now = end_time
                 while samples.next_time() <= end_time:  # (every cluster is at the end)
                     ts = samples.next_time()
@@ -945,6 +951,10 @@ def _integrate_clusters(
     except KeyboardInterrupt:
         # the partial run ends where every cluster has arrived (the interrupt may come
         # between two compiled stretches, after the last status returned)
+        # a sample the scheduler stopped for, not yet taken: every cluster is there
+        ts = None if ended else engine.pending_sample(samples.next_time())
+        if ts is not None:
+            samples.take(ts, engine.state(ts))
         t_good = t_now if ended else engine.frontier()
         y_good = y_end if ended else engine.state(t_good)
         raw = finish(t_good, t_good, y_good, False, _time.perf_counter() - wall_clock)
