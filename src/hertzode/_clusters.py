@@ -89,10 +89,10 @@ _CVodeGetNumRhsEvals = types.ExternalFunction(
 DONE, NEED_MEMORY, FLUSH_EVENTS, FAILED, SAMPLE, PAUSE, MAYBE_OVER = range(7)
 # integer scalars (the ``ints`` array)
 (I_NEED, I_NEV, I_FLAG, I_FREE_SLOT, I_STEPS, I_REINITS, I_RHS, I_INTERP, I_SOLVERS,
- I_LAST_STATUS, I_CHECK_OVER, I_WALL_CLOSED, I_FAILED_SLOT, NI) = range(14)  # fmt: skip
+ I_LAST_STATUS, I_WALL_CLOSED, I_FAILED_SLOT, NI) = range(13)  # fmt: skip
 # float scalars (the ``fl`` array)
-(F_T_END, F_T_OUT, F_EPS_OPEN, F_EPS_TRACK, F_EPS_SPEED, F_ZN, F_RTOL, F_ATOL_J,
- F_EWT_PARAMS, F_T_SAMPLE, F_T_NOW, NF) = range(12)  # fmt: skip
+(F_T_END, F_T_OUT, F_EPS_OPEN, F_EPS_TRACK, F_EPS_SPEED, F_RTOL, F_ATOL_J,
+ F_EWT_PARAMS, F_T_SAMPLE, F_T_NOW, NF) = range(11)  # fmt: skip
 # per slot, float columns of ``cf``
 (CF_T, CF_TP, CF_D0, CF_Y10, CF_U, CF_UP, CF_VEL, CF_H, CF_OPEN_T, CF_CLOSE_L, CF_CLOSE_R,
  CF_J0, NCF) = range(13)  # fmt: skip
@@ -232,7 +232,7 @@ def _params(pm, ci, s):
 
 
 @numba.njit(cache=True)
-def _rows(pm, ci, cf, s, t, lo, hi, out, zn_offset, ints):
+def _rows(pm, ci, cf, s, t, lo, hi, out, ints):
     """Rows lo..hi-1 of solver slot s's state at t (inside its last step) into out."""
     m = ci[s, CI_MEM]
     ints[I_INTERP] += 1
@@ -245,23 +245,23 @@ def _rows(pm, ci, cf, s, t, lo, hi, out, zn_offset, ints):
 
 
 @numba.njit(cache=True)
-def _first_disp(pm, ci, cf, s, t, Z0, scratch, zn_offset, ints):
+def _first_disp(pm, ci, cf, s, t, Z0, scratch, ints):
     """Displacement (m, away from the wall, from t = 0) of slot s's first grain at t."""
     if ci[s, CI_MEM] < 0:
         return cf[s, CF_D0] + cf[s, CF_VEL] * (t - cf[s, CF_T])
-    _rows(pm, ci, cf, s, t, 1, 2, scratch, zn_offset, ints)
+    _rows(pm, ci, cf, s, t, 1, 2, scratch, ints)
     if ci[s, CI_A] == 0:
         return -(scratch[1] - Z0[0])
     return cf[s, CF_D0] - (scratch[1] - cf[s, CF_Y10])
 
 
 @numba.njit(cache=True)
-def _last_disp(pm, ci, cf, s, t, Z0, scratch, zn_offset, ints):
+def _last_disp(pm, ci, cf, s, t, Z0, scratch, ints):
     """Displacement of slot s's last grain at t: its value at the start of the last
     step plus the integral of the grain's velocity over CVODE's interpolant, O(q)."""
     a, b = ci[s, CI_A], ci[s, CI_B]
     if ci[s, CI_MEM] < 0 or a == b:
-        return _first_disp(pm, ci, cf, s, t, Z0, scratch, zn_offset, ints)
+        return _first_disp(pm, ci, cf, s, t, Z0, scratch, ints)
     p, nc = _params(pm, ci, s)
     v0 = p[1 + 3 * nc + b - a]
     if ci[s, CI_STEPS] == 0:
@@ -285,10 +285,10 @@ def _last_disp(pm, ci, cf, s, t, Z0, scratch, zn_offset, ints):
 
 
 @numba.njit(cache=True)
-def _overlap(pm, ci, cf, c, t, L, R, Z0, scratch, zn_offset, ints):
+def _overlap(pm, ci, cf, c, t, L, R, Z0, scratch, ints):
     """Overlap (m) at t of contact c between slot L's last grain and slot R's first."""
-    dl = _last_disp(pm, ci, cf, L, t, Z0, scratch, zn_offset, ints)
-    dr = _first_disp(pm, ci, cf, R, t, Z0, scratch, zn_offset, ints)
+    dl = _last_disp(pm, ci, cf, L, t, Z0, scratch, ints)
+    dr = _first_disp(pm, ci, cf, R, t, Z0, scratch, ints)
     return Z0[c] - (dr - dl)
 
 
@@ -311,13 +311,12 @@ def _hold_closing(cf, ci, key, heap, pos, hn, L, R, tc, t_end):
 def _check_boundary(pm, ci, cf, key, heap, pos, hn, c, owner, checked, Z0, scratch, fl, ints):
     """Look for the closing of contact c (between two clusters) after ``checked[c]``,
     as far as both clusters have gone."""
-    zn_offset = int(fl[F_ZN])
     t_end = fl[F_T_END]
     L, R = owner[c - 1], owner[c]
     lo = checked[c]
     free_l, free_r = ci[L, CI_MEM] < 0, ci[R, CI_MEM] < 0
     if free_l and free_r:  # two free grains: z is linear in t
-        z = _overlap(pm, ci, cf, c, lo, L, R, Z0, scratch, zn_offset, ints)
+        z = _overlap(pm, ci, cf, c, lo, L, R, Z0, scratch, ints)
         rate = cf[L, CF_VEL] - cf[R, CF_VEL]
         if rate > 0.0:
             tc = lo + max(0.0, -z) / rate
@@ -327,18 +326,18 @@ def _check_boundary(pm, ci, cf, key, heap, pos, hn, c, owner, checked, Z0, scrat
     hi = min(INF if free_l else cf[L, CF_T], min(INF if free_r else cf[R, CF_T], t_end))
     if hi <= lo:
         return
-    if _overlap(pm, ci, cf, c, hi, L, R, Z0, scratch, zn_offset, ints) < EPS_CLOSE:
+    if _overlap(pm, ci, cf, c, hi, L, R, Z0, scratch, ints) < EPS_CLOSE:
         checked[c] = hi
         return
     a, b = lo, hi
-    if _overlap(pm, ci, cf, c, lo, L, R, Z0, scratch, zn_offset, ints) >= 0.0:
+    if _overlap(pm, ci, cf, c, lo, L, R, Z0, scratch, ints) >= 0.0:
         b = lo
     else:  # where the overlap crosses zero: z(a) < 0 <= z(b)
         for _ in range(200):
             m = 0.5 * (a + b)
             if m <= a or m >= b:
                 break
-            if _overlap(pm, ci, cf, c, m, L, R, Z0, scratch, zn_offset, ints) < 0.0:
+            if _overlap(pm, ci, cf, c, m, L, R, Z0, scratch, ints) < 0.0:
                 a = m
             else:
                 b = m
@@ -543,14 +542,14 @@ def _make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zpre
 
 
 @numba.njit(cache=True)
-def _state(pm, ci, cf, s, t, out, zn_offset, v, z, ints):
+def _state(pm, ci, cf, s, t, out, v, z, ints):
     """Velocities (v[0:n], m/s) and inner overlaps (z[0:n-1], m) of slot s at t; returns
     (wall overlap, wall impulse) (zeros away from the wall)."""
     n = ci[s, CI_B] - ci[s, CI_A] + 1
     if ci[s, CI_MEM] < 0:
         v[0] = cf[s, CF_VEL]
         return 0.0, 0.0
-    _rows(pm, ci, cf, s, t, 0, 2 * n + 1, out, zn_offset, ints)
+    _rows(pm, ci, cf, s, t, 0, 2 * n + 1, out, ints)
     p, nc = _params(pm, ci, s)
     for i in range(n):
         v[i] = p[1 + 3 * nc + i] + out[2 + 2 * i]
@@ -562,7 +561,7 @@ def _state(pm, ci, cf, s, t, out, zn_offset, v, z, ints):
 
 
 @numba.njit(cache=True)
-def _assemble(pm, ci, cf, owner, t, V0, Z0, scratch, vbuf, zbuf, zn_offset, ints, y):
+def _assemble(pm, ci, cf, owner, t, V0, Z0, scratch, vbuf, zbuf, ints, y):
     """The whole chain's state at t (hertzode's layout, velocities from V0) into y."""
     N = owner.size
     i = 0
@@ -570,12 +569,12 @@ def _assemble(pm, ci, cf, owner, t, V0, Z0, scratch, vbuf, zbuf, zn_offset, ints
     while i < N:
         s = owner[i]
         n = ci[s, CI_B] - ci[s, CI_A] + 1
-        wz, j = _state(pm, ci, cf, s, t, scratch, zn_offset, vbuf, zbuf, ints)
+        wz, j = _state(pm, ci, cf, s, t, scratch, vbuf, zbuf, ints)
         if i == 0:
             y[0] = j
             y[1] = wz
         else:  # the contact with the cluster before
-            y[1 + 2 * i] = _overlap(pm, ci, cf, i, t, owner[i - 1], s, Z0, scratch, zn_offset, ints)
+            y[1 + 2 * i] = _overlap(pm, ci, cf, i, t, owner[i - 1], s, Z0, scratch, ints)
         for k in range(n):
             y[2 + 2 * (i + k)] = vbuf[k] - V0[i + k]
             if k > 0:
@@ -608,15 +607,16 @@ def _scan_hits(zp, sp, zq, sq, armed, hitf, eps_open, eps_track, eps_speed):
 
 
 @numba.njit(cache=True)
-def _locate_overlap(pm, m, t0, t1, h, q, row, shift, scratch):
-    """Where row ``row`` + shift crosses zero downward in the step (t0, t1], bisection."""
+def _locate_overlap(pm, m, t0, t1, h, q, row, shift, sign, scratch):
+    """Where row ``row`` + shift crosses zero in the step (t0, t1], bisection: downward
+    for ``sign`` = 1 (an opening), upward for -1 (the wall closing)."""
     a, b = t0, t1
     for _ in range(200):
         mid = 0.5 * (a + b)
         if mid <= a or mid >= b:
             break
         _interp(pm, m, mid, t1, h, q, row, row + 1, scratch)
-        if scratch[row] + shift > 0.0:
+        if sign * (scratch[row] + shift) > 0.0:
             a = mid
         else:
             b = mid
@@ -628,7 +628,6 @@ def _step(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, 
           tbuf, hq, ints, fl):  # fmt: skip
     """One CVODE step of slot s, then its openings (the earliest becomes pending) and its
     force maxima (held until the slot's next step or restart: see _commit_maxima)."""
-    zn_offset = int(fl[F_ZN])
     m = ci[s, CI_MEM]
     mem = pm[m, PM_MEM]
     a, b = ci[s, CI_A], ci[s, CI_B]
@@ -651,7 +650,7 @@ def _step(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, 
     ci[s, CI_STEPS] += 1
     ints[I_STEPS] += 1
     cf[s, CF_UP] = u_old
-    cf[s, CF_U] = _last_disp(pm, ci, cf, s, t, Z0, scratch, zn_offset, ints)
+    cf[s, CF_U] = _last_disp(pm, ci, cf, s, t, Z0, scratch, ints)
     y = numba.carray(_as_voidptr(pm[m, PM_YDATA]), 2 * n + 1, dtype=np.float64)
     p, nc = _params(pm, ci, s)
     mass = p[1 : 1 + n]
@@ -685,23 +684,13 @@ def _step(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, 
         za, zb = zp[c], zq[c]
         if i == 0 and not wall_closed:
             if za < 0.0 and zb >= 0.0:  # the wall closes: z crosses zero upward
-                lo_, hi_ = t_old, t
-                for _ in range(200):
-                    mid = 0.5 * (lo_ + hi_)
-                    if mid <= lo_ or mid >= hi_:
-                        break
-                    _interp(pm, m, mid, t, h, q, 1, 2, scratch)
-                    if scratch[1] < 0.0:
-                        lo_ = mid
-                    else:
-                        hi_ = mid
-                tr = hi_
+                tr = _locate_overlap(pm, m, t_old, t, h, q, 1, 0.0, -1.0, scratch)
                 if tr < first_open:
                     first_open, open_j = tr, c
             continue
         if zb <= -eps_open and za > -eps_open:
             tr = _locate_overlap(pm, m, t_old, t, h, q, 1 + 2 * i,
-                                 0.0 if za > 0.0 else eps_open, scratch)  # fmt: skip
+                                 0.0 if za > 0.0 else eps_open, 1.0, scratch)  # fmt: skip
             if tr < first_open:
                 first_open, open_j = tr, c
     if open_j >= 0:
@@ -762,7 +751,6 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
     """The scheduler: runs until every cluster has reached ``fl[F_T_END]`` (DONE) or
     Python is needed (the other statuses; ``fl[F_T_NOW]`` then holds the time)."""
     t_end = fl[F_T_END]
-    zn_offset = int(fl[F_ZN])
     eps_speed = fl[F_EPS_SPEED]
     N = owner.size
     room = ev_t.size - 4 * N - 16
@@ -803,8 +791,8 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
             # the wall contact opens or closes: restart the wall's cluster
             if _pool_short(pm, pool_head, pool_next, n, 1, ci[s, CI_MEM], ints):
                 return NEED_MEMORY
-            wz, j0 = _state(pm, ci, cf, s, te, scratch2, zn_offset, vbuf, zbuf, ints)
-            d_last = _last_disp(pm, ci, cf, s, te, Z0, scratch, zn_offset, ints)
+            wz, j0 = _state(pm, ci, cf, s, te, scratch2, vbuf, zbuf, ints)
+            d_last = _last_disp(pm, ci, cf, s, te, Z0, scratch, ints)
             _commit_maxima(ci, s, te, tent_t, tent_f, tent_n, armed_max, ev_t, ev_c, ev_k, ev_f,
                            ints)  # fmt: skip
             _retire(pm, ci, cf, key, heap, pos, hn, s, pool_head, pool_next, free_slots, ints)
@@ -832,8 +820,8 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
             if need_r and _pool_short(pm, pool_head, pool_next, n - kk, 2 if same else 1, freed,
                                       ints):  # fmt: skip
                 return NEED_MEMORY
-            wz, j0 = _state(pm, ci, cf, s, te, scratch2, zn_offset, vbuf, zbuf, ints)
-            d_first = _first_disp(pm, ci, cf, s, te, Z0, scratch, zn_offset, ints)
+            wz, j0 = _state(pm, ci, cf, s, te, scratch2, vbuf, zbuf, ints)
+            d_first = _first_disp(pm, ci, cf, s, te, Z0, scratch, ints)
             d_split = d_first  # displacement of grain j
             for i in range(1, kk + 1):
                 d_split -= zbuf[i - 1] - Z0[a + i]
@@ -886,11 +874,11 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
                 return NEED_MEMORY
             # the contact closes where its overlap is 0: a negative value here is the
             # round-off of a difference of displacements (which could reopen it at once)
-            zc = max(0.0, _overlap(pm, ci, cf, c, te, L, R, Z0, scratch, zn_offset, ints))
-            d_first = _first_disp(pm, ci, cf, L, te, Z0, scratch, zn_offset, ints)
-            wz, j0 = _state(pm, ci, cf, L, te, scratch2, zn_offset, vbuf, zbuf, ints)
+            zc = max(0.0, _overlap(pm, ci, cf, c, te, L, R, Z0, scratch, ints))
+            d_first = _first_disp(pm, ci, cf, L, te, Z0, scratch, ints)
+            wz, j0 = _state(pm, ci, cf, L, te, scratch2, vbuf, zbuf, ints)
             zbuf[n_l - 1] = zc
-            _state(pm, ci, cf, R, te, scratch2, zn_offset, vbuf[n_l:], zbuf[n_l:], ints)
+            _state(pm, ci, cf, R, te, scratch2, vbuf[n_l:], zbuf[n_l:], ints)
             d_last = d_first
             for i in range(1, n_m):
                 d_last -= zbuf[i - 1] - Z0[a_l + i]
@@ -1078,7 +1066,6 @@ class ClusterEngine:
             fast_norm=True, **self._fast,
         )  # fmt: skip
         cv.lib["CVodeSetMaxNumSteps"](cv.mem, 100_000_000)
-        self.fl[F_ZN] = cv.zn_offset
         self.fl[F_EWT_PARAMS] = float(cv.fast_ewt)
         self.solvers.append(cv)
         m = len(self.solvers) - 1
@@ -1133,7 +1120,7 @@ class ClusterEngine:
         must be a time every cluster has reached (a sample time, an event, the end)."""
         y = np.empty(2 * self.n + 1)
         _assemble(self.pm, self.ci, self.cf, self.owner, t, self.V0, self.Z0, self.scratch,
-                  self.vbuf, self.zbuf, int(self.fl[F_ZN]), self.ints, y)  # fmt: skip
+                  self.vbuf, self.zbuf, self.ints, y)  # fmt: skip
         return y
 
     def pending_sample(self, next_time: float) -> float | None:
