@@ -583,6 +583,47 @@ def test_maxima_on_a_few_rows_of_the_interpolant_are_bit_identical(monkeypatch):
         assert fast.attrs[key] == slow.attrs[key], key
 
 
+def _record_solvers(monkeypatch, after_init=None) -> list:
+    """Every DirectCVODE made from now on, kept alive (so its counters can be read);
+    every fast path's check runs first, so that its probe solvers are not counted."""
+    import hertzode._cvode_direct as direct
+
+    for check in (direct.fused_prediction_ok, direct.local_interp_ok,
+                  direct.fast_error_weights_ok, direct.fused_scale_add_ok,
+                  direct.fast_scale_ok, direct.fused_fixed_point_ok):  # fmt: skip
+        check()
+    solvers = []
+    original = direct.DirectCVODE.__init__
+
+    def keeping_init(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        if after_init is not None:
+            after_init(self)
+        solvers.append(self)
+
+    monkeypatch.setattr(direct.DirectCVODE, "__init__", keeping_init)
+    return solvers
+
+
+def _fast_path_case(**reference) -> Case:
+    """25 grains, an impurity and gaps, on the direct backend (samples: two passes)."""
+    return Case(
+        chain=Chain.mono(25, D, STEEL).with_impurity(4, mass_ratio=3.0),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=V0, gap=2e-8),
+        reference=ReferenceOptions(backend="direct", **reference),
+        output=OutputOptions(samples=40),
+    )
+
+
+def _assert_same_run(fast, slow) -> None:
+    """Bit for bit the same run: samples, events, final state and counters."""
+    for name in ("final_velocity", "velocity", "overlap", "event_time", "event_force"):
+        np.testing.assert_array_equal(fast[name].values, slow[name].values, err_msg=name)
+    for key in ("count_steps", "count_rhs_calls", "count_restarts"):
+        assert fast.attrs[key] == slow.attrs[key], key
+
+
 @pytest.mark.parametrize("solver, order", [("fixedpoint", 8), ("newton", 8), ("fixedpoint", 12)])
 def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     """CVODE's prediction (36 passes over the state at order 8) runs as one pass on the
@@ -592,25 +633,9 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     import hertzode._cvode_direct as direct
 
     assert direct.fused_prediction_ok()
-    # the other checks' probe solvers are made now, not counted below
-    direct.local_interp_ok(), direct.fast_error_weights_ok(), direct.fused_scale_add_ok()
-    direct.fast_scale_ok()
-    solvers = []
-    original = direct.DirectCVODE.__init__
-
-    def keeping_init(self, *args, **kwargs):
-        original(self, *args, **kwargs)
-        solvers.append(self)  # kept alive here, so their counters can be read
-
-    monkeypatch.setattr(direct.DirectCVODE, "__init__", keeping_init)
-    case = Case(
-        chain=Chain.mono(25, D, STEEL).with_impurity(4, mass_ratio=3.0),
-        wall=Wall(material=STEEL),
-        initial=InitialState(velocity=V0, gap=2e-8),
-        reference=ReferenceOptions(backend="direct", nonlinear_solver=solver, max_order=order),
-        output=OutputOptions(samples=40),
-    )
-    fast = solve_reference(case)  # (samples at fractions of the end: two passes)
+    solvers = _record_solvers(monkeypatch)
+    case = _fast_path_case(nonlinear_solver=solver, max_order=order)
+    fast = solve_reference(case)
     assert solvers and all(cv.zn_state is not None for cv in solvers)
     for cv in solvers:
         seen, fused = int(cv.zn_state[direct._ZN_COUNT]), int(cv.zn_state[direct._ZN_FUSED])
@@ -623,10 +648,7 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     monkeypatch.setattr(direct, "fused_prediction_ok", lambda: False)
     slow = solve_reference(case)
     assert len(solvers) > runs and all(cv.zn_state is None for cv in solvers[runs:])
-    for name in ("final_velocity", "velocity", "overlap", "event_time", "event_force"):
-        np.testing.assert_array_equal(fast[name].values, slow[name].values, err_msg=name)
-    for key in ("count_steps", "count_rhs_calls", "count_restarts"):
-        assert fast.attrs[key] == slow.attrs[key], key
+    _assert_same_run(fast, slow)
 
 
 @pytest.mark.parametrize("solver", ["fixedpoint", "newton"])
@@ -640,22 +662,8 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
 
     assert direct.fast_error_weights_ok() and direct.fused_scale_add_ok()
     assert direct.fast_scale_ok()
-    direct.fused_prediction_ok(), direct.local_interp_ok()  # (probe solvers made now)
-    solvers = []
-    original = direct.DirectCVODE.__init__
-
-    def keeping_init(self, *args, **kwargs):
-        original(self, *args, **kwargs)
-        solvers.append(self)
-
-    monkeypatch.setattr(direct.DirectCVODE, "__init__", keeping_init)
-    case = Case(
-        chain=Chain.mono(25, D, STEEL).with_impurity(4, mass_ratio=3.0),
-        wall=Wall(material=STEEL),
-        initial=InitialState(velocity=V0, gap=2e-8),
-        reference=ReferenceOptions(backend="direct", nonlinear_solver=solver),
-        output=OutputOptions(samples=40),
-    )
+    solvers = _record_solvers(monkeypatch)
+    case = _fast_path_case(nonlinear_solver=solver)
     fast = solve_reference(case)
     assert solvers and all(cv.fast_ewt and cv.fused_scale_add and cv.fast_scale for cv in solvers)
     zn0 = solvers[-1]._nordsieck_heads()[0]  # CVODE's vectors inherited the operation
@@ -668,10 +676,7 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
     assert all(not (cv.fast_ewt or cv.fused_scale_add or cv.fast_scale) for cv in solvers[runs:])
     assert "error weights" in fast.attrs["cvode_fast_paths"]
     assert "error weights" not in slow.attrs["cvode_fast_paths"]
-    for name in ("final_velocity", "velocity", "overlap", "event_time", "event_force"):
-        np.testing.assert_array_equal(fast[name].values, slow[name].values, err_msg=name)
-    for key in ("count_steps", "count_rhs_calls", "count_restarts"):
-        assert fast.attrs[key] == slow.attrs[key], key
+    _assert_same_run(fast, slow)
 
 
 @pytest.mark.parametrize("max_iterations", [3, 2])
@@ -684,25 +689,13 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     import hertzode._cvode_direct as direct
 
     assert direct.fused_fixed_point_ok()
-    direct.fused_prediction_ok(), direct.local_interp_ok(), direct.fast_error_weights_ok()
-    direct.fused_scale_add_ok(), direct.fast_scale_ok()  # (probe solvers made now)
-    solvers = []
-    original = direct.DirectCVODE.__init__
 
-    def keeping_init(self, *args, **kwargs):
-        original(self, *args, **kwargs)
-        if self.NLS is not None:
-            self.lib["CVodeSetMaxNonlinIters"](self.mem, max_iterations)
-        solvers.append(self)
+    def fewer_iterations(cv):
+        if cv.NLS is not None:
+            cv.lib["CVodeSetMaxNonlinIters"](cv.mem, max_iterations)
 
-    monkeypatch.setattr(direct.DirectCVODE, "__init__", keeping_init)
-    case = Case(
-        chain=Chain.mono(25, D, STEEL).with_impurity(4, mass_ratio=3.0),
-        wall=Wall(material=STEEL),
-        initial=InitialState(velocity=V0, gap=2e-8),
-        reference=ReferenceOptions(backend="direct", nonlinear_solver="fixedpoint"),
-        output=OutputOptions(samples=40),
-    )
+    solvers = _record_solvers(monkeypatch, fewer_iterations)
+    case = _fast_path_case(nonlinear_solver="fixedpoint")
     fast = solve_reference(case)
     assert solvers and all(cv.fused_fp for cv in solvers)
     assert all(cv.fp_state[direct._FP_FALLBACK] == 0 for cv in solvers)
@@ -717,10 +710,7 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
         assert sum(c[3] for c in counts) > 0  # convergence failures were taken
     assert "fixed-point iteration in two passes" in fast.attrs["cvode_fast_paths"]
     assert "fixed-point iteration" not in slow.attrs["cvode_fast_paths"]
-    for name in ("final_velocity", "velocity", "overlap", "event_time", "event_force"):
-        np.testing.assert_array_equal(fast[name].values, slow[name].values, err_msg=name)
-    for key in ("count_steps", "count_rhs_calls", "count_restarts"):
-        assert fast.attrs[key] == slow.attrs[key], key
+    _assert_same_run(fast, slow)
 
 
 def test_interrupt_after_maxima_are_logged_keeps_events_within_the_run(monkeypatch):
