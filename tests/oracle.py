@@ -3,10 +3,21 @@
 Written apart from :mod:`hertzode.model` and :mod:`hertzode.reference` so that the two
 can be checked against each other: another state (overlaps and closing speeds of every
 contact, and the wall impulse), another method (scipy's explicit DOP853, or Radau), its
-own event scan and root location (Brent on the step's dense output) and its own
-treatment of the precursor ahead of the wave (a contact is armed for an opening only
-once its overlap has exceeded ``arm_frac`` L).  Grain velocities (positive away from the
-wall) are recovered as v_1 = -s_0, v_(j+1) = v_j - s_j.
+own event scan and root location (Illinois regula falsi on the step's dense output) and
+its own treatment of the precursor ahead of the wave (a contact closed at the start is
+armed for an opening only once its overlap has exceeded ``arm_frac`` L; a contact closed
+by an event is armed at once).  Grain velocities (positive away from the wall) are
+recovered as v_1 = -s_0, v_(j+1) = v_j - s_j.
+
+Contact modes: z >= 0 counts as the closed side, z < 0 as the open side.  An opening is
+a step from z >= 0 to z < 0 of an armed closed contact, a closing a step from z < 0 to
+z >= 0 of an open one.  Each is located by :func:`crossing`, which keeps a bracket and
+returns its end on the new side, so the restart state is on the right side of z = 0 by
+construction: a contact that has just opened starts from z < 0 and its next closing is a
+sign change strictly later, whatever the step that follows (a step from z = 0 across a
+short dip below 0 and back would otherwise log a closing at the instant of the opening).
+The event list is checked before it is returned: each contact's openings and closings
+alternate, never two at one instant (``tests/event_checks.py``).
 
 At rtol 3e-14 its final velocities on the paper's 20-grain chain change by 1.6e-13 v0
 when rtol or atol change, and DOP853 and Radau agree to 2.3e-13 v0.
@@ -17,6 +28,39 @@ import math
 import numpy as np
 from scipy.integrate import DOP853
 from scipy.optimize import brentq
+
+from event_checks import alternation_error
+
+
+def crossing(f, a, fa, b, fb):
+    """Where ``f`` changes side between ``a`` (``f(a) = fa``) and ``b`` (``f(b) = fb``).
+
+    The side of a value is ``value >= 0`` (closed) or ``value < 0`` (open); ``fa`` and
+    ``fb`` lie on different sides.  Illinois regula falsi with bisection, keeping the
+    bracket, until its ends are adjacent floats; returns ``(t, f(t))`` at the end on the
+    side of ``fb``, so the state there is on the new side by construction.
+    """
+    side_a = fa >= 0
+    assert side_a != (fb >= 0), (a, fa, b, fb)
+    keep = 0
+    for _ in range(400):
+        if np.nextafter(a, b) == b:
+            break
+        if keep >= 2:  # the same end kept twice: bisect
+            t = 0.5 * (a + b)
+            keep = 0
+        else:
+            t = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+            if not (min(a, b) < t < max(a, b)):
+                t = 0.5 * (a + b)
+        ft = f(t)
+        if (ft >= 0) == side_a:
+            a, fa = t, ft
+            keep = keep + 1
+        else:
+            b, fb = t, ft
+            keep = 0
+    return b, fb
 
 
 class Oracle:
@@ -152,10 +196,9 @@ class Oracle:
                 t_new, y_new = solver.t, solver.y
                 z0, z1 = y_old[1 : n + 1], y_new[1 : n + 1]
                 s0, s1 = y_old[n + 1 :], y_new[n + 1 :]
-                opening = closed & armed & (z0 > 0) & (z1 <= 0)
-                # z can be a hair above 0 right after an opening (the restart state is
-                # interpolated, and is clipped below): a closing starts from z <= 0
-                closing = (~closed) & (z0 <= 0) & (z1 > 0)
+                # z >= 0 is the closed side, z < 0 the open one (module docstring)
+                opening = closed & armed & (z0 >= 0) & (z1 < 0)
+                closing = (~closed) & (z0 < 0) & (z1 >= 0)
                 maxc = closed & (s0 > 0) & (s1 <= 0) & (np.maximum(z0, z1) > max_track * L)
                 sol = None
                 t_term = math.inf
@@ -167,7 +210,7 @@ class Oracle:
                         def fz(tt, j=j, sol=sol):
                             return sol(tt)[1 + j]
 
-                        tr = brentq(fz, t_old, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
+                        tr, _ = crossing(fz, t_old, z0[j], t_new, z1[j])
                         term.append((tr, j, 2 if opening[j] else 1))
                     term.sort()
                     t_term = term[0][0]
@@ -199,11 +242,15 @@ class Oracle:
                         if tt <= tr * (1 + 1e-15):
                             closed[j] = kind == 1
                             events.append((tt, j, kind))
+                            # the first root's state is on its new side (crossing); a
+                            # contact switched with it, a few ulps before its own root,
+                            # is put there too: z < 0 open, z >= 0 closed
                             if kind == 2:
-                                # an opened contact starts at z <= 0, so that its next
-                                # closing is seen as a sign change
-                                y[1 + j] = min(y[1 + j], 0.0)
-                            armed[j] = False
+                                y[1 + j] = min(y[1 + j], -np.finfo(float).smallest_subnormal)
+                            else:
+                                y[1 + j] = max(y[1 + j], 0.0)
+                            # a contact closed by an event opens with an event
+                            armed[j] = kind == 1
                             zpeak[j] = 0.0
                     restart = True
                     break
@@ -247,6 +294,9 @@ class Oracle:
             if samples
             else np.zeros((0, 2 * n + 1))
         )
+        inconsistent = alternation_error(events)
+        if inconsistent is not None:
+            raise AssertionError(f"the oracle's own event list: {inconsistent}")
         E0 = self.energy(self.initial_y())
         return dict(
             t_end=t_fin,

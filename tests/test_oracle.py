@@ -14,6 +14,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from event_checks import (
+    CLOSE,
+    FORCE_MAXIMUM,
+    OPEN,
+    alternation_error,
+    assert_alternates,
+    assert_same_events,
+    first_difference,
+    time_tolerance,
+)
 from hertzode.model import build_system
 from hertzode.params import (
     STEEL,
@@ -27,19 +37,33 @@ from hertzode.params import (
     Wall,
 )
 from hertzode.reference import solve_reference
-from oracle import Oracle
+from oracle import Oracle, crossing
 
 
 def oracle_of(case: Case) -> Oracle:
     return Oracle.from_system(build_system(case))
 
 
-def final_error(case: Case, ds, **solve) -> float:
+def final_error(case: Case, ds, **solve) -> tuple[float, dict]:
     """Largest final-velocity difference from the oracle, in units of the largest
-    initial speed."""
+    initial speed, and the oracle's run."""
     s = build_system(case)
     got = oracle_of(case).solve(**solve)
-    return float(np.abs(ds.final_velocity.values - got["v_end"]).max() / s.v_ref)
+    return float(np.abs(ds.final_velocity.values - got["v_end"]).max() / s.v_ref), got
+
+
+def same_events(case: Case, ds, accuracy: float, got: dict) -> None:
+    """hertzode's events (``ds``) and the oracle's (``got``) agree contact by contact,
+    in kind and within :func:`event_checks.time_tolerance` for ``accuracy`` v0
+    (measured on the chains of this module: at most 0.22 of it), and each list is
+    consistent.  The tolerance comes from a run with event states (the same steps)."""
+    out = OutputOptions(times=(0.0,), event_states=True)
+    with_states = solve_reference(case.replace(output=out))
+    np.testing.assert_array_equal(with_states.event_time.values, ds.event_time.values)
+    assert_alternates(ds)
+    assert_alternates(got["events"])
+    tol = time_tolerance(with_states, build_system(case), accuracy)
+    assert_same_events(ds, got["events"], tol=tol, names=("hertzode", "oracle"))
 
 
 def test_paper_chain_default_tolerance():
@@ -53,7 +77,9 @@ def test_paper_chain_default_tolerance():
         output=OutputOptions(times=(0.0,)),
     )
     ds = solve_reference(case)
-    assert final_error(case, ds, rtol=3e-14, atol_fac=1e-5) < 3e-12
+    err, got = final_error(case, ds, rtol=3e-14, atol_fac=1e-5)
+    assert err < 3e-12
+    same_events(case, ds, 3e-12, got)
 
 
 @pytest.mark.parametrize(
@@ -85,17 +111,22 @@ def test_paper_chain_default_tolerance():
 )
 def test_other_chains(label, case, bound):
     ds = solve_reference(case)
-    assert final_error(case, ds, rtol=3e-14, atol_fac=1e-4) < bound, label
+    err, got = final_error(case, ds, rtol=3e-14, atol_fac=1e-4)
+    assert err < bound, label
+    same_events(case, ds, bound, got)
 
 
 def test_contacts_that_close_again_after_opening():
     """100 grains, a 1000-times heavier grain at the wall and a 1000-times lighter one at
     the free end, rigid wall: 4616 events, many contacts opening and closing again.
 
-    Measured 7.3e-12 v0 from the oracle (its own error 3e-12), the same 4616 events and
-    the same end.  The oracle once missed a closing right after an opening (its restart
-    state had z a hair above 0): it let two grains pass through each other, never ended
-    and was 2.1 v0 off, a failure this test guards against on both sides.
+    Measured 7.3e-12 v0 from the oracle (its own error 3e-12) and the same end; the
+    same events contact by contact, each within :func:`event_checks.time_tolerance` for
+    the velocity bound 2e-11 v0 (measured: at most 0.13 of it at 7.3e-12, so about 0.05
+    here).  The oracle once missed a closing right after an opening (its restart state
+    had z a hair above 0): it let two grains pass through each other, never ended and
+    was 2.1 v0 off; once its restart landed a hair on the wrong side of z = 0 and logged
+    an opening and a closing at one instant.  Both are failures this test guards against.
     """
     chain = (
         Chain.mono(100, 5e-3, STEEL)
@@ -106,15 +137,63 @@ def test_contacts_that_close_again_after_opening():
         chain=chain,
         wall=Wall(rigid=True),
         initial=InitialState(velocity=0.1),
-        output=OutputOptions(times=(0.0,)),
+        output=OutputOptions(times=(0.0,), event_states=True),
     )
     ds = solve_reference(case)
     s = build_system(case)
     got = oracle_of(case).solve(rtol=3e-14, atol_fac=1e-4)
     assert got["ended"] and ds.attrs["collision_ended"] == 1
-    assert len(got["events"]) == ds.sizes["event"]
+    assert_alternates(ds)
+    assert_alternates(got["events"])
+    tol = time_tolerance(ds, s, 2e-11)
+    assert_same_events(ds, got["events"], tol=tol, names=("hertzode", "oracle"))
     assert abs(got["t_end"] - ds.attrs["end_time"]) < 1e-9 * ds.attrs["end_time"]
     assert float(np.abs(ds.final_velocity.values - got["v_end"]).max() / s.v_ref) < 2e-11
+
+
+def test_the_event_checks_find_what_they_look_for():
+    """The consistency check names the contact and the instants of a repeated or
+    simultaneous switch (the oracle's old spurious pair: open and close at one instant,
+    then a second close), and the comparison the first contact that differs."""
+    t1, t2, t3 = 1.237621330447344e-3, 1.2376903302985e-3, 1.24e-3
+    good = [(t1, 86, OPEN), (t2, 86, CLOSE), (t3, 86, FORCE_MAXIMUM), (t3, 3, CLOSE)]
+    assert alternation_error(good) is None
+    spurious = [(t1, 86, OPEN), (t1, 86, CLOSE), (t2, 86, CLOSE)]
+    assert alternation_error(spurious) == (
+        f"contact 86: close at {t1!r} s at the instant of its open"
+    )
+    assert alternation_error([(t1, 86, OPEN), (t2, 86, OPEN)]) == (
+        f"contact 86: open at {t2!r} s follows a open at {t1!r} s"
+    )
+    assert "force maximum" in alternation_error([(t1, 5, OPEN), (t2, 5, FORCE_MAXIMUM)])
+    assert alternation_error([(t1, 5, CLOSE)], initially_closed=[True] * 6) is not None
+    # the comparison: equal within the tolerance, then a time, a kind, a missing event
+    assert first_difference(good, good, tol=0.0) is None
+    moved = [(t1, 86, OPEN), (t2 + 1e-12, 86, CLOSE), (t3, 86, FORCE_MAXIMUM), (t3, 3, CLOSE)]
+    assert first_difference(good, moved, tol=2e-12) is None
+    assert first_difference(good, moved, tol=1e-13).startswith("contact 86, event 1: a has close")
+    swapped = [(t1, 86, OPEN), (t2, 86, CLOSE), (t3, 86, FORCE_MAXIMUM), (t3, 3, OPEN)]
+    assert first_difference(good, swapped, tol=1.0).startswith("contact 3, event 0")
+    assert first_difference(good, good[:3], tol=1.0, names=("x", "y")) == (
+        f"contact 3: x has 1 events, y has 0; the first that y lacks is x's close at {t3!r} s"
+    )
+
+
+def test_the_oracles_restart_is_on_the_new_side():
+    """:func:`oracle.crossing` keeps its bracket: the time it returns is on the side of
+    the step's end, even where the function is flat at 0 over many floats or the secant
+    would land outside the bracket."""
+    for f, a, b in [
+        (lambda t: 1.0 - t, 0.0, 3.0),  # opening-like: >= 0 then < 0
+        (lambda t: t - 1.0 - 1e-17, 0.0, 3.0),
+        (lambda t: (t - 1.0) ** 3, 0.0, 2.0),  # flat at the root
+        (lambda t: -1e-300 if t < 0.7 else 1e300, 0.0, 1.0),  # a step
+    ]:
+        fa, fb = f(a), f(b)
+        t, ft = crossing(f, a, fa, b, fb)
+        assert (ft >= 0) == (fb >= 0) and ft == f(t)
+        before = np.nextafter(t, a)
+        assert (f(before) >= 0) == (fa >= 0), (t, before)
 
 
 def test_rtol_below_the_default_tightens_the_absolute_tolerances():
@@ -176,10 +255,10 @@ def test_gravity_many_bounces():
     case = bouncing(1e-3, OutputOptions(times=(0.0,)))
     ds = solve_reference(case)
     assert ds.attrs["count_reanchors"] > 0
-    assert final_error(case, ds, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) < 2e-10
+    assert final_error(case, ds, rtol=3e-14, t_end=1e-3, atol_fac=1e-4)[0] < 2e-10
     # and the error grows with rtol (measured 1.0e-9 at rtol 1e-10)
     loose = solve_reference(case.replace(reference=ReferenceOptions(rtol=1e-10)))
-    assert final_error(case, loose, rtol=3e-14, t_end=1e-3, atol_fac=1e-4) > 1e-10
+    assert final_error(case, loose, rtol=3e-14, t_end=1e-3, atol_fac=1e-4)[0] > 1e-10
 
 
 def test_grains_at_rest_and_moving_away():
@@ -196,7 +275,9 @@ def test_grains_at_rest_and_moving_away():
     assert ds.attrs["collision_ended"] == 1
     early = ds.event_time.values < 1e-9
     assert not early.any(), ds.event_time.values[early]
-    assert final_error(case, ds, rtol=3e-14, atol_fac=1e-4) < 3e-12
+    err, got = final_error(case, ds, rtol=3e-14, atol_fac=1e-4)
+    assert err < 3e-12
+    same_events(case, ds, 3e-12, got)
 
 
 def test_gravity_event_states_and_samples_use_the_system_anchor():
@@ -277,17 +358,20 @@ def random_case(rng: np.random.Generator, gravity: bool) -> Case:
 def test_random_chains(gravity):
     """12 random chains each (fixed seed; the generator is above).  The bound is 1e-11
     v0 plus twice the oracle's own error (its change from rtol 1e-13, atol x 10 to the
-    run compared with).  Measured on 400 such chains without gravity: at most 8.0e-12
-    (the oracle's own there 4.8e-11); on 100 under gravity: at most 1.6e-11 (own
-    8.7e-12)."""
+    run compared with); the events agree contact by contact within the time tolerance
+    of that bound (measured: at most 0.22 of it).  Measured on 400 such chains without
+    gravity: at most 8.0e-12 (the oracle's own there 4.8e-11); on 100 under gravity: at
+    most 1.6e-11 (own 8.7e-12)."""
     rng = np.random.default_rng(20261213 + gravity)
     for k in range(12):
         case = random_case(rng, gravity)
         ds = solve_reference(case)
         s = build_system(case)
         oracle = oracle_of(case)
-        tight = oracle.solve(rtol=3e-14, atol_fac=1e-4, t_end=case.end_time)["v_end"]
+        run = oracle.solve(rtol=3e-14, atol_fac=1e-4, t_end=case.end_time)
+        tight = run["v_end"]
         loose = oracle.solve(rtol=1e-13, atol_fac=1e-3, t_end=case.end_time)["v_end"]
         own = np.abs(tight - loose).max() / s.v_ref
         err = np.abs(ds.final_velocity.values - tight).max() / s.v_ref
         assert err < 1e-11 + 2 * own, (k, err, own, case)
+        same_events(case, ds, 1e-11 + 2 * own, run)
