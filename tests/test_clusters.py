@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hertzode.events import CLOSE, FORCE_MAXIMUM, OPEN
+from event_checks import assert_alternates, assert_same_events, time_differences
+from hertzode.cases import load_case
 from hertzode.model import build_system, momentum
 from hertzode.params import (
     STEEL,
@@ -93,24 +94,25 @@ def pair(request):
     )
 
 
-def test_same_events_in_the_same_order(pair):
+def test_same_events_contact_by_contact(pair):
+    """The same kinds in the same order on every contact, each list consistent (the
+    order across contacts may differ at round-off ties)."""
     _, _, d, c, _ = pair
-    np.testing.assert_array_equal(c.event_kind.values, d.event_kind.values)
-    np.testing.assert_array_equal(c.event_contact.values, d.event_contact.values)
-    for kind in (CLOSE, OPEN, FORCE_MAXIMUM):
-        assert (c.event_kind.values == kind).sum() == (d.event_kind.values == kind).sum()
+    assert_same_events(d, c, tol=np.inf, names=("direct", "clusters"))
+    assert_alternates(c)
     assert c.attrs["collision_ended"] == d.attrs["collision_ended"] == 1
 
 
 def test_event_times_within_the_direct_backends_own_error(pair):
-    """|clusters - direct| <= 3 |direct(1e-12) - direct(1e-13)| + 2e-10 T per event: the
-    backends differ by no more than the direct backend's own error (the floor: 2.4x the
-    largest difference measured on the well-conditioned chains, 8.4e-11 T)."""
+    """|clusters - direct| <= 3 |direct(1e-12) - direct(1e-13)| + 2e-10 T per event,
+    matched contact by contact: the backends differ by no more than the direct backend's
+    own error (the floor: 2.4x the largest difference measured on the well-conditioned
+    chains, 8.4e-11 T)."""
     _, case, d, c, tight = pair
     T = build_system(case).time_scale
-    own = np.abs(d.event_time.values - tight.event_time.values)
-    diff = np.abs(c.event_time.values - d.event_time.values)
-    assert (diff <= 3.0 * own + 2e-10 * T).all(), (diff / T).max()
+    assert_same_events(d, tight, tol=np.inf, names=("direct", "direct at rtol 1e-13"))
+    own = time_differences(d, tight)
+    assert_same_events(d, c, tol=3.0 * own + 2e-10 * T, names=("direct", "clusters"))
     # the end of the collision is an event: the same end
     assert abs(c.attrs["end_time"] - d.attrs["end_time"]) <= 3.0 * own.max() + 2e-10 * T
 
@@ -173,7 +175,9 @@ def test_end_time_and_interval_samples_match_direct():
     np.testing.assert_array_equal(c.time.values, d.time.values)
     np.testing.assert_allclose(c.velocity.values, d.velocity.values, atol=1e-10 * 0.1)
     np.testing.assert_allclose(c.final_velocity.values, d.final_velocity.values, atol=2e-11 * 0.1)
-    np.testing.assert_array_equal(c.event_kind.values, d.event_kind.values)
+    # well conditioned: event times within 2e-10 T (2.4x the largest measured difference)
+    T = build_system(case).time_scale
+    assert_same_events(d, c, tol=2e-10 * T, names=("direct", "clusters"))
 
 
 def test_free_flight_after_the_end_and_grains_that_never_meet():
@@ -276,7 +280,8 @@ def test_command_line_backend_clusters(tmp_path, small_case, keep_numpy_errstate
         outs[backend] = xr.load_dataset(out)
     d, c = outs["direct"], outs["clusters"]
     assert c.attrs["cvode_backend"] == "clusters"
-    np.testing.assert_array_equal(c.event_kind.values, d.event_kind.values)
+    T = build_system(load_case(small_case)).time_scale
+    assert_same_events(d, c, tol=2e-10 * T, names=("direct", "clusters"))
     np.testing.assert_allclose(c.final_velocity.values, d.final_velocity.values, atol=2e-12)
     # a case the backend refuses: exit 2, field named
     bad = tmp_path / "gravity.toml"
@@ -290,7 +295,7 @@ def test_command_line_backend_clusters(tmp_path, small_case, keep_numpy_errstate
     assert not (tmp_path / "g.nc").exists()
 
 
-# ------------------------------------------------ found by review (each failed before)
+# ------------------------------------------------ regressions (each of these failed once)
 def test_touching_pair_moving_off_together_ends_the_run():
     """Grains 2 and 3 touch (overlap 0) and move away at the same speed: their contact
     starts closed and never opens, yet the collision is over once grain 1 has left the
@@ -302,7 +307,7 @@ def test_touching_pair_moving_off_together_ends_the_run():
     assert c.attrs["collision_ended"] == d.attrs["collision_ended"] == 1
     T = build_system(case).time_scale
     assert abs(c.attrs["end_time"] - d.attrs["end_time"]) < 1e-10 * T
-    np.testing.assert_array_equal(c.event_kind.values, d.event_kind.values)
+    assert_same_events(d, c, tol=1e-10 * T, names=("direct", "clusters"))
 
 
 def test_max_events_holds_when_the_run_ends_at_its_end_time():
@@ -321,9 +326,7 @@ def test_an_event_at_the_end_time_is_kept():
     d = run(case, "direct", times=(0.0, 1e-6))
     c = run(case, "clusters", times=(0.0, 1e-6))
     assert d.sizes["event"] == 1
-    np.testing.assert_array_equal(c.event_kind.values, d.event_kind.values)
-    np.testing.assert_array_equal(c.event_contact.values, d.event_contact.values)
-    np.testing.assert_allclose(c.event_time.values, d.event_time.values, rtol=1e-12)
+    assert_same_events(d, c, tol=1e-12 * 1e-6, names=("direct", "clusters"))
 
 
 def test_interrupt_right_after_a_sample_keeps_it(monkeypatch):

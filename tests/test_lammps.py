@@ -8,7 +8,7 @@ PATH.  What the figures mean:
   overlaps as differences of absolute positions (about 1e-17 m of precision near
   0.1 m, 1e-11 of the overlap scale), hertzode from displacements; amplified over the
   collision that gives 7e-10 v0 on 20 grains at dt = 1e-8 s (measured), under the
-  bound of 1e-9 v0 the issue sets.
+  bound of 1e-9 v0 asserted.
 * Both are O(dt^2) from the reference: at dt = 1e-8 s the final-velocity error on 20
   grains is 9.5e-7 v0 (measured); the bound asserted is 2e-6 v0, and on 5 grains 1e-6.
 * The stiffness probes read k = F / z^(3/2) from LAMMPS's own force at step 0, with z
@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from event_checks import assert_same_events
 from hertzode.cases import load_case
 from hertzode.cli import main
 from hertzode.events import FORCE_MAXIMUM
@@ -49,6 +50,10 @@ ROOT = Path(__file__).resolve().parents[1]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 DT = 1e-8
 V0 = 0.1
+
+#: |t_LAMMPS - t_Verlet| of one event, s: 2e-4 of a step at dt = 1e-8 s, 10x the
+#: largest difference measured (2.1e-13 s, 20 grains)
+EVENT_TIME_TOL = 2e-12
 
 needs_lmp = pytest.mark.skipif(
     shutil.which("lmp") is None, reason="LAMMPS (`lmp`) is not on PATH: apt-get install lammps"
@@ -102,10 +107,10 @@ def test_round_trip_5_grains_cli(five, tmp_path, capsys):
     ref = solve_reference(case)
     assert float(compare(ref, ds)["largest_final_velocity_error"]) < 1e-6
     assert float(compare(ref, verlet)["largest_final_velocity_error"]) < 1e-6
-    # the events, located between LAMMPS's step ends, are Verlet's
-    assert np.array_equal(ds["event_kind"].values, verlet["event_kind"].values)
-    assert np.array_equal(ds["event_contact"].values, verlet["event_contact"].values)
-    assert np.abs(ds["event_time"].values - verlet["event_time"].values).max() < 1e-13
+    # the events, located between LAMMPS's step ends, are Verlet's, contact by contact
+    # (the same steps; LAMMPS's overlaps carry the round-off of absolute positions):
+    # within 2e-12 s, 2e-4 of a step (measured: at most 2.1e-13 s on 20 grains)
+    assert_same_events(verlet, ds, tol=EVENT_TIME_TOL, names=("verlet", "lammps"))
     # momentum balance: the wall impulse is the momentum change
     mom = (ds["mass"] * ds["velocity"]).sum("grain").values
     assert np.allclose(ds["wall_impulse"].values, mom - mom[0], rtol=0, atol=1e-15)
@@ -134,7 +139,7 @@ def test_round_trip_20_grains(tmp_path):
     e_verlet = float(compare(ref, verlet)["largest_final_velocity_error"])
     assert e_lmp < 2e-6 and e_verlet < 2e-6
     assert abs(e_lmp - e_verlet) < 1e-8
-    assert ds.sizes["event"] == verlet.sizes["event"]
+    assert_same_events(verlet, ds, tol=EVENT_TIME_TOL, names=("verlet", "lammps"))
     walls = (ds["event_kind"] == FORCE_MAXIMUM) & (ds["event_contact"] == 0)
     assert int(walls.sum()) >= 2
 

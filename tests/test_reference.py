@@ -15,6 +15,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import hyp2f1
 
+from event_checks import assert_alternates, assert_same_events, time_tolerance
 from hertzode.events import CLOSE, FORCE_MAXIMUM, OPEN
 from hertzode.model import TAU0_CONSTANT, build_system
 from hertzode.params import (
@@ -411,9 +412,7 @@ def test_backends_agree_under_gravity():
     v = s.v_ref
     np.testing.assert_allclose(a.final_velocity.values, b.final_velocity.values, atol=2e-12 * v)
     np.testing.assert_allclose(a.velocity.values, b.velocity.values, atol=2e-12 * v)
-    np.testing.assert_array_equal(a.event_kind.values, b.event_kind.values)
-    np.testing.assert_array_equal(a.event_contact.values, b.event_contact.values)
-    np.testing.assert_allclose(a.event_time.values, b.event_time.values, atol=1e-12 * s.time_scale)
+    assert_same_events(a, b, tol=1e-12 * s.time_scale, names=("sksundae", "direct"))
 
 
 @pytest.mark.parametrize(
@@ -446,13 +445,14 @@ def test_fixed_point_and_newton_agree(case):
 
     Both runs are at rtol 1e-12, whose measured global errors are 2e-11 to 1.5e-10 v0
     on such chains (README, "Accuracy"); 5e-10 v0 is the bound on their difference,
-    and the event sequences (kinds, contacts) must be identical.
+    and the events must agree contact by contact within the time tolerance of that
+    bound (``tests/event_checks.py``).
     """
     out = {}
     for solver in ("fixedpoint", "newton"):
         c = case.replace(
             reference=ReferenceOptions(backend="direct", nonlinear_solver=solver),
-            output=OutputOptions(times=(0.0,)),
+            output=OutputOptions(times=(0.0,), event_states=True),
         )
         out[solver] = solve_reference(c)
     a, b = out["fixedpoint"], out["newton"]
@@ -464,11 +464,9 @@ def test_fixed_point_and_newton_agree(case):
     v0 = np.abs(np.atleast_1d(case.initial.velocity)).max()
     dv = np.abs(a["final_velocity"].values - b["final_velocity"].values).max() / v0
     assert dv < 5e-10, dv
-    np.testing.assert_array_equal(a["event_kind"].values, b["event_kind"].values)
-    np.testing.assert_array_equal(a["event_contact"].values, b["event_contact"].values)
-    # the event times agree to the same relative accuracy as the velocities
-    dt = np.abs(a["event_time"].values - b["event_time"].values).max()
-    assert dt < 5e-10 * a.attrs["end_time"], dt
+    tol = time_tolerance(a, build_system(case), 5e-10)
+    assert_same_events(a, b, tol=tol, names=("fixed point", "Newton"))
+    assert_alternates(a)
     # and the default is fixed point with order 8 on this backend
     d = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
     np.testing.assert_array_equal(d["final_velocity"].values, a["final_velocity"].values)
