@@ -45,6 +45,30 @@ def test_an_edited_source_drops_every_cached_function(tmp_path):
     assert keep_consistent(pkg) == 1
 
 
+def test_subpackages_are_stamped_and_cleared(tmp_path):
+    """A kernel of a subpackage (integrate/loop.py) compiles code of another
+    (model/rhs.py) into itself: an edit of either, or a file added to a subpackage,
+    drops the machine code cached in every subpackage's __pycache__."""
+    pkg = make_package(tmp_path)
+    for sub, name in (("model", "rhs.py"), ("integrate", "loop.py")):
+        (pkg / sub / "__pycache__").mkdir(parents=True)
+        (pkg / sub / "__init__.py").write_text("")
+        (pkg / sub / name).write_text("z = 3\n")
+        (pkg / sub / "__pycache__" / f"{name[:-3]}.f-1.py311.nbi").write_bytes(b"0")
+    assert "model/rhs.py " in sources_stamp(pkg)
+    assert keep_consistent(pkg) == 4  # the two of make_package and one per subpackage
+    assert cached(pkg / "model") == cached(pkg / "integrate") == set()
+    (pkg / "integrate" / "__pycache__" / "loop.f-1.py311.nbi").write_bytes(b"0")
+    assert keep_consistent(pkg) == 0  # nothing changed: the cache stays
+    st = (pkg / "model" / "rhs.py").stat()
+    os.utime(pkg / "model" / "rhs.py", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    assert keep_consistent(pkg) == 1
+    assert cached(pkg / "integrate") == set()
+    (pkg / "integrate" / "__pycache__" / "loop.f-1.py311.nbi").write_bytes(b"0")
+    (pkg / "model" / "law.py").write_text("w = 4\n")  # a new file
+    assert keep_consistent(pkg) == 1
+
+
 def test_a_read_only_cache_is_left_alone(tmp_path):
     """Without a writable __pycache__ (numba then caches elsewhere) nothing fails."""
     pkg = tmp_path / "pkg"

@@ -5,9 +5,10 @@ time and size), not on the files of the functions it calls and compiles into its
 after an edit of :func:`hertzode.model.rhs`, the compiled step loop of
 :mod:`hertzode._cvode_direct` would go on loading its cached machine code, with the
 old right-hand side inside.  :func:`keep_consistent` runs when hertzode is imported:
-it keeps one stamp of all of hertzode's source files next to numba's cache, and when
-any of them changed (an edit, a checkout, an upgrade) it removes all of hertzode's
-cached machine code, which is then compiled afresh, once (about 12 s).
+it keeps one stamp of all of hertzode's source files, in every subpackage, next to
+numba's cache, and when any of them changed (an edit, a checkout, an upgrade, a file
+added, moved or removed) it removes all of hertzode's cached machine code, in every
+subpackage's ``__pycache__``, which is then compiled afresh, once (about 12 s).
 """
 
 from __future__ import annotations
@@ -22,11 +23,12 @@ STAMP_NAME = "hertzode-sources.stamp"
 
 
 def sources_stamp(package: Path) -> str:
-    """One line per source file of ``package``: name, modification time (ns), size."""
+    """One line per source file of ``package`` and of its subpackages, at any depth:
+    path relative to ``package`` (POSIX), modification time (ns), size."""
     lines = []
-    for path in sorted(package.glob("*.py")):
+    for path in sorted(package.rglob("*.py")):
         st = path.stat()
-        lines.append(f"{path.name} {st.st_mtime_ns} {st.st_size}\n")
+        lines.append(f"{path.relative_to(package).as_posix()} {st.st_mtime_ns} {st.st_size}\n")
     return "".join(lines)
 
 
@@ -56,7 +58,7 @@ def keep_consistent(package: Path | None = None) -> int:
         pass
     removed = 0
     for pattern in ("*.nbi", "*.nbc"):
-        for path in cache.glob(pattern):
+        for path in package.rglob(f"__pycache__/{pattern}"):
             try:
                 path.unlink()
                 removed += 1
