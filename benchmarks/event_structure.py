@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hertzode.cases import case_from_json
+from hertzode.io.cases import case_from_json
 from hertzode.model import build_system, initial_closed
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -71,14 +71,14 @@ def main() -> int:
     args = parser.parse_args()
 
     if args.archive is not None:
-        from hertzode.archive import open_archive
+        from hertzode.io.archive import open_archive
 
         ds = open_archive(args.archive)
         seconds = float(ds.attrs.get("solve_seconds", float("nan")))
     else:
         from work_precision import chain_case
 
-        from hertzode.reference import solve_reference
+        from hertzode.integrate.reference import solve_reference
 
         ds = solve_reference(chain_case(args.n))
         seconds = float(ds.attrs["solve_seconds"])

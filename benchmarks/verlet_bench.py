@@ -20,9 +20,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from hertzode.integrate.verlet import integrate_verlet
 from hertzode.model import build_system
-from hertzode.params import STEEL, Case, Chain, InitialState, Wall
-from hertzode.verlet import integrate_verlet
+from hertzode.model.params import STEEL, Case, Chain, InitialState, Wall
 
 DT = 1e-8
 STEPS = 100_000

@@ -58,9 +58,17 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from hertzode.integrate.reference import solve_reference
 from hertzode.model import build_system, initial_closed, initial_state, rhs
-from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, ReferenceOptions, Wall
-from hertzode.reference import solve_reference
+from hertzode.model.params import (
+    STEEL,
+    Case,
+    Chain,
+    InitialState,
+    OutputOptions,
+    ReferenceOptions,
+    Wall,
+)
 
 V0 = 0.1
 
@@ -373,8 +381,8 @@ def crossing_cost(n: int, repeat: int) -> dict:
 
     from sksundae.cvode import CVODE
 
-    from hertzode import _cvode_direct as cd
-    from hertzode.reference import tolerances
+    from hertzode.integrate.cvode import direct as cd
+    from hertzode.integrate.reference import tolerances
 
     case = chain_case(n, 1e-12, backend="sksundae")
     s = build_system(case)
@@ -468,7 +476,8 @@ def compile_time() -> float:
 
     code = (
         "import time; t=time.perf_counter();"
-        "from hertzode.params import *; from hertzode.reference import solve_reference;"
+        "from hertzode.model.params import *;"
+        "from hertzode.integrate.reference import solve_reference;"
         "solve_reference(Case(chain=Chain.mono(1,5e-3,STEEL), wall=Wall(material=STEEL),"
         "initial=InitialState(0.1), output=OutputOptions(times=(0.0,))));"
         "print(time.perf_counter()-t)"

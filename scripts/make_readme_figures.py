@@ -23,9 +23,9 @@ OUT = ROOT / "docs" / "figures"
 
 def main() -> int:
     """Solve the case and write the two PNGs; print their paths."""
-    from hertzode import plot
-    from hertzode.cases import load_case
-    from hertzode.reference import solve_reference
+    from hertzode.integrate.reference import solve_reference
+    from hertzode.io.cases import load_case
+    from hertzode.studies import plot
 
     ds = solve_reference(load_case(CASE))
     figures = {

@@ -11,7 +11,7 @@ def float_attributes_without_units(attrs: Mapping) -> list[str]:
     """Global attributes holding a float but no ``<name>_units`` companion string.
 
     netCDF attributes carry no units, so hertzode writes the units of each dimensional
-    one beside it (:data:`hertzode.archive.ATTRIBUTE_UNITS`); integers are counts and
+    one beside it (:data:`hertzode.io.archive.ATTRIBUTE_UNITS`); integers are counts and
     flags, strings describe themselves.
     """
 

@@ -1,6 +1,6 @@
 """An independent integrator of the Hertz chain, for tests only (not part of hertzode).
 
-Written apart from :mod:`hertzode.model` and :mod:`hertzode.reference` so that the two
+Written apart from :mod:`hertzode.model` and :mod:`hertzode.integrate.reference` so that the two
 can be checked against each other: another state (overlaps and closing speeds of every
 contact, and the wall impulse), another method (scipy's explicit DOP853, or Radau), its
 own event scan and root location (Illinois regula falsi on the step's dense output) and

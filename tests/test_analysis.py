@@ -1,4 +1,4 @@
-"""Collision analysis (hertzode.analysis) on reference runs, against exact results.
+"""Collision analysis (hertzode.studies.analysis) on reference runs, against exact results.
 
 Tolerances: the reference runs use rtol = 1e-12 (a target for the global error) and
 event times are located to a few ulps, so quantities taken from the event table are
@@ -13,10 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from hertzode import analysis as an
+from hertzode.integrate.reference import solve_reference
 from hertzode.model import TAU0_CONSTANT, build_system
-from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
-from hertzode.reference import solve_reference
+from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
+from hertzode.studies import analysis as an
 
 D = 5e-3
 V0 = 0.1

@@ -22,7 +22,10 @@ import xarray as xr
 import hertzode
 from cf_checks import float_attributes_without_units
 from hertzode.api import run_to_archive
-from hertzode.archive import (
+from hertzode.cli import main
+from hertzode.integrate.reference import RunInterrupted, solve_reference, tolerances
+from hertzode.integrate.verlet import solve_verlet
+from hertzode.io.archive import (
     CHECKSUM_ATTR,
     ArchiveError,
     ArchiveWriter,
@@ -30,14 +33,11 @@ from hertzode.archive import (
     to_archive_dataset,
     write_archive,
 )
-from hertzode.audit import audit_archive
-from hertzode.cases import case_to_json, load_case
-from hertzode.cli import main
+from hertzode.io.cases import case_to_json, load_case
+from hertzode.io.dataset import SAMPLE_DIMS, SampleStream
 from hertzode.model import build_system
-from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
-from hertzode.reference import RunInterrupted, solve_reference, tolerances
-from hertzode.trajectory import SAMPLE_DIMS, SampleStream
-from hertzode.verlet import solve_verlet
+from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
+from hertzode.studies.audit import audit_archive
 
 ROOT = Path(__file__).resolve().parents[1]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
@@ -399,7 +399,7 @@ def test_git_commit_is_unknown_outside_hertzodes_own_repository(tmp_path, monkey
     """A copy of the package inside another repository must not record that one's HEAD."""
     import shutil
 
-    from hertzode import archive as archive_module
+    from hertzode.io import archive as archive_module
 
     repo = tmp_path / "other"
     pkg = repo / "site" / "hertzode_copy"
@@ -648,8 +648,8 @@ def test_interrupt_between_steps_keeps_the_file_consistent(backend, many, many_f
     (direct backend)."""
     import dataclasses
 
-    import hertzode._cvode_direct as direct
-    import hertzode.events as ev
+    import hertzode.integrate.cvode.direct as direct
+    import hertzode.integrate.events as ev
 
     calls = {"n": 0}
     target, name = (ev, "scan_step") if backend == "sksundae" else (direct.DirectCVODE, "advance")
@@ -829,7 +829,7 @@ def test_verify_pins_the_solver_the_run_used(tmp_path):
     """A case left at nonlinear_solver = "auto" re-runs with the solver and order its
     file records (so verification takes the same steps wherever it runs); a file that
     predates those attributes was made with Newton and order 12, and is re-run so."""
-    from hertzode.audit import case_from_archive, pin_solver
+    from hertzode.studies.audit import case_from_archive, pin_solver
 
     case = Case(
         chain=Chain.mono(3, 5e-3, STEEL),

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hertzode.cases import CaseError, case_from_text, load_case
+from hertzode.io.cases import CaseError, case_from_text, load_case
 from hertzode.model import build_system
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
@@ -424,7 +424,7 @@ def test_wall_moduli_record_no_made_up_density():
     # A wall needs no density; its record used to say density = 1.0, which nobody wrote.
     import json
 
-    from hertzode.cases import case_from_json, case_to_json
+    from hertzode.io.cases import case_from_json, case_to_json
 
     case, _ = system_of(wall="[wall]\nyoungs_modulus = 7e10\npoisson_ratio = 0.33\n")
     assert case.wall.material.density is None
@@ -434,7 +434,7 @@ def test_wall_moduli_record_no_made_up_density():
 
 
 def test_grains_of_a_material_without_density_are_rejected():
-    from hertzode.params import Grain, Material
+    from hertzode.model.params import Grain, Material
 
     with pytest.raises(ValueError, match=r"need a `density`.*got none"):
         Grain.sphere(5e-3, Material(None, 7e10, 0.33))
@@ -559,8 +559,8 @@ def test_output_section_maps_to_case(output, expected):
         (
             "",
             {"grains": GRAINS.replace("count = 3", "count = 100000000000")},
-            "`count` in [grains] must be <= 1000000 (memory; see hertzode.params.MAX_GRAINS), "
-            "got 100000000000",
+            "`count` in [grains] must be <= 1000000 (memory; see "
+            "hertzode.model.params.MAX_GRAINS), got 100000000000",
         ),
     ],
     ids=[
@@ -592,7 +592,7 @@ def test_messages_name_the_key_written(extra, blocks, message):
 def test_case_record_names_the_grain(field, value, message):
     import json
 
-    from hertzode.cases import case_from_json, case_to_json
+    from hertzode.io.cases import case_from_json, case_to_json
 
     record = json.loads(case_to_json(case_from_text(text())))
     record["chain"]["grains"][2][field] = value
@@ -602,7 +602,7 @@ def test_case_record_names_the_grain(field, value, message):
 
 
 def test_case_record_missing_key_is_named():
-    from hertzode.cases import case_from_json
+    from hertzode.io.cases import case_from_json
 
     with pytest.raises(CaseError, match=r"not a hertzode case record: it has no key 'wall'"):
         case_from_json("{}")
@@ -611,7 +611,7 @@ def test_case_record_missing_key_is_named():
 def test_module_docstring_lists_every_key():
     # The reviewer found wall_overlap, atol_overlap, atol_velocity, method, max_events,
     # backend, nonlinear_solver and max_order missing from it.
-    import hertzode.cases as cases
+    import hertzode.io.cases as cases
 
     for section, keys in cases._SCHEMA.items():
         for key in keys:

@@ -17,9 +17,10 @@ import numpy as np
 import pytest
 
 from event_checks import assert_alternates, assert_same_events, time_differences
-from hertzode.cases import load_case
+from hertzode.integrate.reference import ReferenceSolverError, RunInterrupted, solve_reference
+from hertzode.io.cases import load_case
 from hertzode.model import build_system, momentum
-from hertzode.params import (
+from hertzode.model.params import (
     STEEL,
     Case,
     Chain,
@@ -28,7 +29,6 @@ from hertzode.params import (
     ReferenceOptions,
     Wall,
 )
-from hertzode.reference import ReferenceSolverError, RunInterrupted, solve_reference
 
 D = 5e-3
 
@@ -217,7 +217,7 @@ def test_refuses_what_it_does_not_do(change, field):
 
 def test_integrator_refuses_what_the_case_did_not_check():
     """integrate_reference on a System (no Case) refuses the same, with the same words."""
-    from hertzode.reference import integrate_reference
+    from hertzode.integrate.reference import integrate_reference
 
     system = build_system(mono(3, gravity=9.81, end_time=1e-4))
     with pytest.raises(ReferenceSolverError, match="`gravity` must be 0 with backend 'clusters'"):
@@ -236,7 +236,7 @@ def test_interrupt_keeps_the_run_so_far(monkeypatch):
     """Ctrl-C (a KeyboardInterrupt when the compiled loop hands over to Python, here at
     its 100th return) ends the run with everything up to the time all clusters reached:
     events and samples no later than the partial run's end, which is inside the run."""
-    from hertzode import _clusters
+    from hertzode.integrate.cvode import clusters as _clusters
 
     real = _clusters.ClusterEngine.advance
     calls = []
@@ -332,7 +332,7 @@ def test_an_event_at_the_end_time_is_kept():
 def test_interrupt_right_after_a_sample_keeps_it(monkeypatch):
     """Ctrl-C between the compiled loop's handing over a sample and its taking: the
     sample lies inside the partial run and is kept."""
-    from hertzode import _clusters
+    from hertzode.integrate.cvode import clusters as _clusters
 
     real = _clusters.ClusterEngine.advance
     returned = []

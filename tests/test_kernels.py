@@ -8,8 +8,8 @@ import itertools
 import numpy as np
 import pytest
 
-from hertzode import _cvode_direct as direct
-from hertzode._nordsieck import Q_FUSED, predict
+import hertzode.integrate.cvode.direct as direct
+from hertzode.integrate.cvode.nordsieck import Q_FUSED, predict
 
 pytestmark = pytest.mark.skipif(not direct.available(), reason="the direct backend needs SUNDIALS")
 
@@ -353,7 +353,8 @@ def test_results_record_the_fast_paths_taken():
     seven by default, five with Newton (the norm and the fixed-point iteration are only
     replaced under fixed point, so that Newton stays bit-identical to scikit-sundae),
     none through scikit-sundae."""
-    from hertzode.params import (
+    from hertzode.integrate.reference import solve_reference
+    from hertzode.model.params import (
         STEEL,
         Case,
         Chain,
@@ -362,7 +363,6 @@ def test_results_record_the_fast_paths_taken():
         ReferenceOptions,
         Wall,
     )
-    from hertzode.reference import solve_reference
 
     def paths(**options):
         case = Case(
@@ -391,7 +391,7 @@ def test_results_record_the_fast_paths_taken():
 
 def _three_grains():
     from hertzode.model import build_system
-    from hertzode.params import STEEL, Case, Chain, InitialState, Wall
+    from hertzode.model.params import STEEL, Case, Chain, InitialState, Wall
 
     case = Case(
         chain=Chain.mono(3, 5e-3, STEEL), wall=Wall(material=STEEL), initial=InitialState(0.1)
@@ -424,8 +424,8 @@ def test_cvode_failure_names_sundials_message_and_what_to_change(capfd):
     output time 'too close' to t = 0) fails in CVODE with its reason in the message."""
     import dataclasses
 
-    from hertzode.params import ReferenceOptions
-    from hertzode.reference import ReferenceSolverError, integrate_reference
+    from hertzode.integrate.reference import ReferenceSolverError, integrate_reference
+    from hertzode.model.params import ReferenceOptions
 
     s = dataclasses.replace(_three_grains(), velocity0=np.full(3, -1e-300), v_ref=1e-300)
     with pytest.raises(ReferenceSolverError) as info:

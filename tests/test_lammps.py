@@ -3,7 +3,7 @@
 Every test that runs LAMMPS uses the real ``lmp`` and is skipped only if it is not on
 PATH.  What the figures mean:
 
-* LAMMPS's ``run_style verlet`` + ``fix nve`` is the scheme of :mod:`hertzode.verlet`
+* LAMMPS's ``run_style verlet`` + ``fix nve`` is the scheme of :mod:`hertzode.integrate.verlet`
   step for step, so their final velocities differ by round-off only.  LAMMPS computes
   overlaps as differences of absolute positions (about 1e-17 m of precision near
   0.1 m, 1e-11 of the overlap scale), hertzode from displacements; amplified over the
@@ -27,10 +27,12 @@ import numpy as np
 import pytest
 
 from event_checks import assert_same_events
-from hertzode.cases import load_case
 from hertzode.cli import main
-from hertzode.events import FORCE_MAXIMUM
-from hertzode.lammps import (
+from hertzode.integrate.events import FORCE_MAXIMUM
+from hertzode.integrate.reference import solve_reference
+from hertzode.integrate.verlet import solve_verlet
+from hertzode.io.cases import load_case
+from hertzode.io.lammps import (
     DECK_FILES,
     LammpsError,
     LammpsExportError,
@@ -41,10 +43,8 @@ from hertzode.lammps import (
     write_deck,
 )
 from hertzode.model import build_system
-from hertzode.params import STEEL, Case, Chain, InitialState, Material, OutputOptions, Wall
-from hertzode.reference import solve_reference
-from hertzode.verify import compare
-from hertzode.verlet import solve_verlet
+from hertzode.model.params import STEEL, Case, Chain, InitialState, Material, OutputOptions, Wall
+from hertzode.studies.verify import compare
 
 ROOT = Path(__file__).resolve().parents[1]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
@@ -94,7 +94,7 @@ def five(tmp_path_factory):
 # ------------------------------------------------------------------ round trips
 @needs_lmp
 def test_round_trip_5_grains_cli(five, tmp_path, capsys):
-    from hertzode.archive import open_archive
+    from hertzode.io.archive import open_archive
 
     case, folder, out = five
     ds = open_archive(out)
@@ -117,7 +117,7 @@ def test_round_trip_5_grains_cli(five, tmp_path, capsys):
     # and the CLI comparison reports LAMMPS's error
     capsys.readouterr()
     ref_file = tmp_path / "ref.nc"
-    from hertzode.archive import write_archive
+    from hertzode.io.archive import write_archive
 
     write_archive(ref, ref_file)
     code = main(["compare", str(folder.parent / "five.toml"), "--against", str(out),
@@ -434,7 +434,7 @@ def test_wall_formula_by_version():
 
 @needs_lmp
 def test_installed_version_is_detected(tmp_path):
-    from hertzode.lammps import detect_lammps
+    from hertzode.io.lammps import detect_lammps
 
     version, packages = detect_lammps()
     assert "GRANULAR" in packages

@@ -24,8 +24,9 @@ from event_checks import (
     first_difference,
     time_tolerance,
 )
+from hertzode.integrate.reference import solve_reference
 from hertzode.model import build_system
-from hertzode.params import (
+from hertzode.model.params import (
     STEEL,
     Case,
     Chain,
@@ -36,7 +37,6 @@ from hertzode.params import (
     ReferenceOptions,
     Wall,
 )
-from hertzode.reference import solve_reference
 from oracle import Oracle, crossing
 
 
@@ -203,7 +203,7 @@ def test_rtol_below_the_default_tightens_the_absolute_tolerances():
     the oracle.  The absolute tolerances now go on shrinking with rtol below the default:
     measured 7.7e-10 at rtol 1e-13 (the oracle's own error 5.5e-11; the chain amplifies a
     1e-12 v0 change of one initial speed to 4.4e-9 v0)."""
-    from hertzode.reference import CVODE_RTOL_FLOOR, tolerances
+    from hertzode.integrate.reference import CVODE_RTOL_FLOOR, tolerances
 
     kg = build_system(
         Case(chain=Chain.mono(2, 5e-3, STEEL), wall=Wall(rigid=True), initial=InitialState(0.1))
@@ -243,7 +243,7 @@ def bouncing(end_time: float, output: OutputOptions) -> Case:
 def test_gravity_many_bounces():
     """Three grains bouncing on a wall under strong gravity for 57 time scales.
 
-    Before the velocity anchor moved with the motion (hertzode.reference,
+    Before the velocity anchor moved with the motion (hertzode.integrate.reference,
     ``reanchor``), the velocity state grew as g t while the velocities stayed small,
     CVODE's relative tolerance loosened with it, and the error was 8.4e-10 v0; it is
     4.7e-11 now (the oracle's own error: 3.6e-12, DOP853 against Radau; restarting

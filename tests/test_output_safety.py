@@ -20,15 +20,15 @@ from pathlib import Path
 import pytest
 import xarray as xr
 
-import hertzode.archive as archive
-from hertzode.archive import (
+import hertzode.io.archive as archive
+from hertzode.cli import main
+from hertzode.io.archive import (
     ArchiveError,
     ArchiveWriter,
     partial_path,
     write_atomic,
     write_netcdf,
 )
-from hertzode.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
@@ -61,27 +61,27 @@ def mode(path: Path) -> int:
 def no_computing(monkeypatch):
     """Make every command's computation fail loudly: checks must come before it."""
     import hertzode.api
-    import hertzode.lammps
-    import hertzode.paper
-    import hertzode.plot
-    import hertzode.reference
-    import hertzode.sweep
-    import hertzode.verify
+    import hertzode.integrate.reference
+    import hertzode.io.lammps
+    import hertzode.studies.paper
+    import hertzode.studies.plot
+    import hertzode.studies.sweep
+    import hertzode.studies.verify
 
     def computed(*args, **kwargs):
         raise AssertionError("the computation started before the output was checked")
 
     for module, name in [
         (hertzode.api, "run_to_archive"),
-        (hertzode.reference, "solve_reference"),
-        (hertzode.verify, "error_estimate"),
-        (hertzode.verify, "convergence"),
-        (hertzode.verify, "compare"),
-        (hertzode.plot, "figures_for"),
-        (hertzode.paper, "run_paper"),
-        (hertzode.sweep, "sweep"),
-        (hertzode.lammps, "write_deck"),
-        (hertzode.lammps, "read_run"),
+        (hertzode.integrate.reference, "solve_reference"),
+        (hertzode.studies.verify, "error_estimate"),
+        (hertzode.studies.verify, "convergence"),
+        (hertzode.studies.verify, "compare"),
+        (hertzode.studies.plot, "figures_for"),
+        (hertzode.studies.paper, "run_paper"),
+        (hertzode.studies.sweep, "sweep"),
+        (hertzode.io.lammps, "write_deck"),
+        (hertzode.io.lammps, "read_run"),
     ]:
         monkeypatch.setattr(module, name, computed)
 
@@ -381,7 +381,7 @@ def test_report_write_failure_is_reported(small_case, tmp_path, monkeypatch, cap
 def test_interrupted_verlet_says_nothing_was_written(
     existing, small_case, tmp_path, monkeypatch, capsys
 ):
-    import hertzode.verlet
+    import hertzode.integrate.verlet
 
     out = tmp_path / "v.nc"
     if existing:
@@ -390,7 +390,7 @@ def test_interrupted_verlet_says_nothing_was_written(
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt  # as a SIGINT during the Verlet loop raises it
 
-    monkeypatch.setattr(hertzode.verlet, "solve_verlet", interrupted)
+    monkeypatch.setattr(hertzode.integrate.verlet, "solve_verlet", interrupted)
     argv = ["run", str(small_case), "-o", str(out), "--method", "verlet", "--overwrite", "-q"]
     assert main(argv) == 130
     err = capsys.readouterr().err
@@ -410,9 +410,9 @@ def test_interrupted_verlet_says_nothing_was_written(
 def test_interrupted_error_estimate_claims_no_file(which, small_case, tmp_path, capsys):
     """A KeyboardInterrupt inside CVODE's step loop (direct backend), where a SIGINT
     lands: during the run at rtol, or during the first looser run."""
-    import hertzode._cvode_direct as direct
-    from hertzode.cases import load_case
-    from hertzode.reference import solve_reference
+    import hertzode.integrate.cvode.direct as direct
+    from hertzode.integrate.reference import solve_reference
+    from hertzode.io.cases import load_case
 
     case = load_case(small_case)
     case = case.replace(reference=dataclasses.replace(case.reference, backend="direct"))
@@ -476,7 +476,7 @@ def test_cli_outputs_follow_the_umask(small_case, tmp_path, umask_027, capsys):
 def test_sweep_summary_follows_the_umask(tmp_path, umask_027):
     """The writer of summary.nc (its points are run archives, tested above); run
     without a Dask cluster, whose scheduler wants port 8787 that other work may hold."""
-    from hertzode.sweep import _write_atomic
+    from hertzode.studies.sweep import _write_atomic
 
     path = tmp_path / "summary.nc"
     _write_atomic(xr.Dataset({"F_A": ("point", [1.0, 2.0])}), path)

@@ -13,7 +13,7 @@ import xarray as xr
 from cf_checks import float_attributes_without_units
 from hertzode.cli import main
 from hertzode.model import TAU0_CONSTANT
-from hertzode.paper import QUICK
+from hertzode.studies.paper import QUICK
 
 
 @pytest.fixture(scope="module")

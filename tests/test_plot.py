@@ -1,4 +1,5 @@
-"""Figures (hertzode.plot) and ``hertzode plot``: checked on the Figure objects and files."""
+"""Figures (hertzode.studies.plot) and ``hertzode plot``: checked on the Figure objects
+and files."""
 
 from __future__ import annotations
 
@@ -11,16 +12,16 @@ import xarray as xr
 
 pytest.importorskip("matplotlib")
 
-from hertzode import analysis as an
-from hertzode import plot
-from hertzode.archive import write_archive
-from hertzode.cases import load_case
 from hertzode.cli import main
-from hertzode.paper import StudyGrid, first_maximum_study, paper_case
-from hertzode.params import OutputOptions
-from hertzode.reference import solve_reference
-from hertzode.verify import ERROR_METRICS, compare, convergence
-from hertzode.verlet import solve_verlet
+from hertzode.integrate.reference import solve_reference
+from hertzode.integrate.verlet import solve_verlet
+from hertzode.io.archive import write_archive
+from hertzode.io.cases import load_case
+from hertzode.model.params import OutputOptions
+from hertzode.studies import analysis as an
+from hertzode.studies import plot
+from hertzode.studies.paper import StudyGrid, first_maximum_study, paper_case
+from hertzode.studies.verify import ERROR_METRICS, compare, convergence
 
 LIGHT = Path(__file__).resolve().parents[1] / "cases" / "paper" / "light-impurity.toml"
 

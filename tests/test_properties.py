@@ -22,10 +22,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hertzode.events import CLOSE, FORCE_MAXIMUM, OPEN
+from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
+from hertzode.integrate.reference import solve_reference
 from hertzode.model import build_system, initial_closed
-from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
-from hertzode.reference import solve_reference
+from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 
 D = 5.0e-3
 Y_STEEL = STEEL.youngs_modulus / (1.0 - STEEL.poisson_ratio**2)

@@ -16,9 +16,10 @@ from scipy.integrate import solve_ivp
 from scipy.special import hyp2f1
 
 from event_checks import assert_alternates, assert_same_events, time_tolerance
-from hertzode.events import CLOSE, FORCE_MAXIMUM, OPEN
+from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
+from hertzode.integrate.reference import solve_reference
 from hertzode.model import TAU0_CONSTANT, build_system
-from hertzode.params import (
+from hertzode.model.params import (
     STEEL,
     Case,
     Chain,
@@ -27,7 +28,6 @@ from hertzode.params import (
     ReferenceOptions,
     Wall,
 )
-from hertzode.reference import solve_reference
 
 V0 = 0.1
 D = 5e-3
@@ -477,8 +477,8 @@ def test_maxima_located_in_compiled_code_match_the_python_driver(monkeypatch):
     states are kept (then the Python driver does, on the same interpolant).  Both run
     the same iteration, so the event logs must be equal bit for bit, also when the
     maxima buffer fills up and is emptied many times (capacity forced down to 4 N = 48)."""
-    import hertzode._cvode_direct as direct
-    import hertzode.reference as reference
+    import hertzode.integrate.cvode.direct as direct
+    import hertzode.integrate.reference as reference
 
     case = mono(12).replace(reference=ReferenceOptions(backend="direct"))
     plain = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
@@ -502,7 +502,7 @@ def test_results_do_not_depend_on_how_often_python_looks_in(monkeypatch, backend
     rows take turns holding a step's start and end in the compiled loop.  Stopping it
     after 1, 2 or 3 steps (either row last, the loop run out or broken off) must give
     the very same run, event for event and bit for bit, as stopping it rarely."""
-    import hertzode.reference as reference
+    import hertzode.integrate.reference as reference
 
     case = Case(
         chain=Chain.mono(12, D, STEEL).with_impurity(4, mass_ratio=0.3),
@@ -514,7 +514,7 @@ def test_results_do_not_depend_on_how_often_python_looks_in(monkeypatch, backend
     rare = solve_reference(case)
     assert rare.attrs["count_steps"] > 1000
     if backend == "direct":
-        import hertzode._cvode_direct as direct
+        import hertzode.integrate.cvode.direct as direct
         from hertzode.model import closing_speeds
 
         plain_advance, calls = direct.DirectCVODE.advance, []
@@ -560,7 +560,7 @@ def test_maxima_on_a_few_rows_of_the_interpolant_are_bit_identical(monkeypatch):
     own operations in its order.  The check that this matches CVodeGetDky must pass here
     (else the fast path is silently off), and a run on it must give the very same event
     log, interpolation count and steps as a run on CVodeGetDky of the whole state."""
-    import hertzode._cvode_direct as direct
+    import hertzode.integrate.cvode.direct as direct
 
     assert direct.local_interp_ok()
     case = Case(
@@ -584,7 +584,7 @@ def test_maxima_on_a_few_rows_of_the_interpolant_are_bit_identical(monkeypatch):
 def _record_solvers(monkeypatch, after_init=None) -> list:
     """Every DirectCVODE made from now on, kept alive (so its counters can be read);
     every fast path's check runs first, so that its probe solvers are not counted."""
-    import hertzode._cvode_direct as direct
+    import hertzode.integrate.cvode.direct as direct
 
     for check in (direct.fused_prediction_ok, direct.local_interp_ok,
                   direct.fast_error_weights_ok, direct.fused_scale_add_ok,
@@ -628,7 +628,7 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     direct backend up to order 8, with the same additions in the same order (above it,
     CVODE's own passes): a run must be bit for bit the run without it, and every
     prediction must have gone through the interception."""
-    import hertzode._cvode_direct as direct
+    import hertzode.integrate.cvode.direct as direct
 
     assert direct.fused_prediction_ok()
     solvers = _record_solvers(monkeypatch)
@@ -656,7 +656,7 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
     N_VScale compiled here, with the same operations per component in the same order:
     a run must be bit for bit the run without them, and every solver of the run must
     have taken them."""
-    import hertzode._cvode_direct as direct
+    import hertzode.integrate.cvode.direct as direct
 
     assert direct.fast_error_weights_ok() and direct.fused_scale_add_ok()
     assert direct.fast_scale_ok()
@@ -684,7 +684,7 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     and CVODE's own convergence test: a run must be bit for bit the run without it (its
     counters too), every solve of every solver must have run in the fused iteration;
     with two iterations allowed, through convergence failures."""
-    import hertzode._cvode_direct as direct
+    import hertzode.integrate.cvode.direct as direct
 
     assert direct.fused_fixed_point_ok()
 
@@ -715,8 +715,8 @@ def test_interrupt_after_maxima_are_logged_keeps_events_within_the_run(monkeypat
     """A KeyboardInterrupt just after the compiled loop's maxima entered the event log
     (before the driver moved its last good time on): the partial run must hold exactly
     the full run's events up to its own end time, none beyond."""
-    import hertzode.reference as reference
-    from hertzode.reference import RunInterrupted
+    import hertzode.integrate.reference as reference
+    from hertzode.integrate.reference import RunInterrupted
 
     case = mono(12).replace(
         reference=ReferenceOptions(backend="direct"), output=OutputOptions(times=(0.0,))

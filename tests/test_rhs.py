@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hertzode.model import VECTOR_RHS_MIN, _rhs_running, _rhs_vectorised, rhs
+from hertzode.model.system import VECTOR_RHS_MIN, _rhs_running, _rhs_vectorised, rhs
 
 
 def rhs_numpy(t, y, mass, stiffness, closed, velocity0, gravity):

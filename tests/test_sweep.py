@@ -17,11 +17,11 @@ import pytest
 import xarray as xr
 
 from cf_checks import float_attributes_without_units
-from hertzode import analysis
-from hertzode.cases import case_from_dict, case_from_text, case_to_json
 from hertzode.cli import main
-from hertzode.reference import solve_reference
-from hertzode.sweep import (
+from hertzode.integrate.reference import solve_reference
+from hertzode.io.cases import case_from_dict, case_from_text, case_to_json
+from hertzode.studies import analysis
+from hertzode.studies.sweep import (
     FAILED,
     MISSING,
     OK,
@@ -369,7 +369,7 @@ def test_impurity_axes_and_example_file():
 def test_sweep_summary_figure(tmp_path, scheduler):
     """The issue-8 figure of a sweep summary: F_A against N per wall stiffness, n_max marked."""
     pytest.importorskip("matplotlib")
-    from hertzode import analysis, plot
+    from hertzode.studies import analysis, plot
 
     ds = sweep(
         spec(grains__count=[1, 2, 3, 4, 6], wall__stiffness=[7.2e8, 7.2e9]),

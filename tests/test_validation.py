@@ -1,4 +1,4 @@
-"""Every validation rule of the configuration (hertzode.params), and the pair stiffness.
+"""Every validation rule of the configuration (hertzode.model.params), and the pair stiffness.
 
 Each error case names the field and the offending value in its ``match``: a message that
 does not say *what* is wrong and *with which value* is a bug too.
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from hertzode.model import build_system
-from hertzode.params import (
+from hertzode.model.params import (
     STEEL,
     Case,
     Chain,
@@ -461,7 +461,7 @@ def test_impurity_radius_keeps_density():
 
 def test_top_level_names():
     import hertzode as hz
-    from hertzode import reference
+    from hertzode.integrate import reference
 
     assert hz.solve_reference is reference.solve_reference
     assert {"Case", "Chain", "solve", "solve_verlet", "load_case"} <= set(dir(hz))
@@ -502,7 +502,7 @@ def test_top_level_names():
         (
             lambda: Chain((grain(),) * (10**6 + 1)),
             "`grains` must hold at most 1000000 grains (memory; see "
-            "hertzode.params.MAX_GRAINS), got 1000001",
+            "hertzode.model.params.MAX_GRAINS), got 1000001",
         ),
         (
             lambda: Grain.from_record(
@@ -538,7 +538,7 @@ def test_impurity_diameter_keeps_density():
 
 # ---------------------------------------------------------------------------
 # The case as a whole: geometry, representable scales, time resolution, memory and
-# tolerances (hertzode.params, "Limits").  Each message names the field, the value
+# tolerances (hertzode.model.params, "Limits").  Each message names the field, the value
 # written and the rule.
 
 R = D / 2
@@ -721,7 +721,7 @@ def test_case_rejects_what_the_model_cannot_describe(make, message):
     ids=["overlap", "wall-overlap", "velocity", "gravity"],
 )
 def test_overlaps_beyond_a_tenth_of_the_radius_warn(make, message):
-    from hertzode.params import HertzValidityWarning
+    from hertzode.model.params import HertzValidityWarning
 
     with pytest.warns(HertzValidityWarning) as record:
         make()
@@ -776,7 +776,7 @@ def test_a_touching_column_under_gravity_is_not_taken_for_a_fall():
     (0.2 m, 2 m/s) and refused it; only initial gaps can be fallen through."""
     import warnings
 
-    from hertzode.params import HertzValidityWarning
+    from hertzode.model.params import HertzValidityWarning
 
     gel = Material(density=1000.0, youngs_modulus=3e4, poisson_ratio=0.45)
     kw = dict(

@@ -11,12 +11,13 @@ import pytest
 import xarray as xr
 
 from cf_checks import float_attributes_without_units
-from hertzode.cases import load_case
 from hertzode.cli import main
-from hertzode.events import FORCE_MAXIMUM, OPEN
-from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
-from hertzode.reference import solve_reference
-from hertzode.verify import (
+from hertzode.integrate.events import FORCE_MAXIMUM, OPEN
+from hertzode.integrate.reference import solve_reference
+from hertzode.integrate.verlet import solve_verlet
+from hertzode.io.cases import load_case
+from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
+from hertzode.studies.verify import (
     check_reference,
     check_same_system,
     compare,
@@ -24,7 +25,6 @@ from hertzode.verify import (
     error_estimate,
     wall_force_at,
 )
-from hertzode.verlet import solve_verlet
 
 V0 = 0.1
 
@@ -284,8 +284,8 @@ def test_check_reference_refuses_verlet_and_partial_runs(ref, case):
 
 
 def test_cli_compare_refuses_mismatched_files(ref, case, tmp_path, capsys):
-    from hertzode.archive import write_archive
     from hertzode.cli import main
+    from hertzode.io.archive import write_archive
 
     root = Path(__file__).resolve().parents[1] / "cases" / "paper"
     mono = tmp_path / "mono.nc"

@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hertzode.cases import load_case
-from hertzode.events import CLOSE, FORCE_MAXIMUM, OPEN
+from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
+from hertzode.integrate.reference import solve_reference
+from hertzode.integrate.verlet import solve_verlet
+from hertzode.io.cases import load_case
 from hertzode.model import TAU0_CONSTANT, build_system
-from hertzode.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
-from hertzode.reference import solve_reference
-from hertzode.verify import convergence
-from hertzode.verlet import solve_verlet
+from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
+from hertzode.studies.verify import convergence
 
 ROOT = Path(__file__).resolve().parents[1]
 V0 = 0.1
@@ -213,7 +213,7 @@ def test_dt_too_large_for_the_chain_is_refused_before_any_step(dt):
 
 
 def test_dt_limit_follows_the_lightest_contact():
-    from hertzode.verlet import check_dt
+    from hertzode.integrate.verlet import check_dt
 
     light = mono(5).replace(chain=Chain.mono(5, D, STEEL).with_impurity(3, mass_ratio=0.01))
     system = build_system(light)

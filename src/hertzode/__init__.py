@@ -10,12 +10,17 @@ The names most scripts need are available here and load on first use, so that
     ds = hz.solve_reference(case)
 """
 
+import sys as _sys
 from importlib.metadata import PackageNotFoundError, version
 
 from ._jit_cache import keep_consistent as _keep_consistent
+from ._moved import MovedFinder as _MovedFinder
 
 # before any compiled kernel loads: drop numba's cache of hertzode if a source changed
 _keep_consistent()
+# the module paths of hertzode 0.1 (hertzode.reference, ...) forward, with a warning
+if not any(isinstance(f, _MovedFinder) for f in _sys.meta_path):
+    _sys.meta_path.append(_MovedFinder())
 
 try:
     __version__ = version("hertzode")
@@ -24,21 +29,23 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 #: public name -> the submodule that defines it (loaded on first use)
 _LAZY = {
-    "Case": "params",
-    "Chain": "params",
-    "Grain": "params",
-    "InitialState": "params",
-    "Material": "params",
-    "OutputOptions": "params",
-    "ReferenceOptions": "params",
-    "STEEL": "params",
-    "Wall": "params",
-    "load_case": "cases",
+    "Case": "model.params",
+    "Chain": "model.params",
+    "Grain": "model.params",
+    "InitialState": "model.params",
+    "Material": "model.params",
+    "OutputOptions": "model.params",
+    "ReferenceOptions": "model.params",
+    "STEEL": "model.params",
+    "Wall": "model.params",
+    "load_case": "io.cases",
     "solve": "api",
     "run_to_archive": "api",
-    "solve_reference": "reference",
-    "solve_verlet": "verlet",
+    "solve_reference": "integrate.reference",
+    "solve_verlet": "integrate.verlet",
 }
+
+_SUBPACKAGES = ("model", "integrate", "io", "studies", "cli", "api")
 
 __all__ = ["__version__", *sorted(_LAZY)]
 
@@ -48,11 +55,11 @@ def __getattr__(name: str):
 
     if name in _LAZY:
         return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-    # Submodules with heavy optional imports load on first use: ``hertzode.sweep``.
-    if name == "sweep":
+    # Subpackages load on first use (``hertzode.studies`` pulls in dask for sweeps).
+    if name in _SUBPACKAGES:
         return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY, "sweep"})
+    return sorted({*globals(), *_LAZY, *_SUBPACKAGES})

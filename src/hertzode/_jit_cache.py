@@ -3,7 +3,7 @@
 numba keys each cached function on the source file that defines it (its modification
 time and size), not on the files of the functions it calls and compiles into itself:
 after an edit of :func:`hertzode.model.rhs`, the compiled step loop of
-:mod:`hertzode._cvode_direct` would go on loading its cached machine code, with the
+:mod:`hertzode.integrate.cvode.direct` would go on loading its cached machine code, with the
 old right-hand side inside.  :func:`keep_consistent` runs when hertzode is imported:
 it keeps one stamp of all of hertzode's source files, in every subpackage, next to
 numba's cache, and when any of them changed (an edit, a checkout, an upgrade, a file

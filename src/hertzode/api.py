@@ -10,11 +10,11 @@ from pathlib import Path
 
 import xarray as xr
 
-from .archive import ArchiveWriter, check_output, write_archive
-from .model import build_system
-from .params import Case
-from .reference import RunInterrupted, solve_reference
-from .trajectory import SAMPLE_DIMS, SampleStream, variable_attrs
+from .integrate.reference import RunInterrupted, solve_reference
+from .io.archive import ArchiveWriter, check_output, write_archive
+from .io.dataset import SAMPLE_DIMS, SampleStream, variable_attrs
+from .model.params import Case
+from .model.system import build_system
 
 __all__ = ["run_to_archive", "solve"]
 
@@ -30,7 +30,7 @@ def solve(
     if method == "reference":
         return solve_reference(case, progress=progress)
     if method == "verlet":
-        from .verlet import solve_verlet
+        from .integrate.verlet import solve_verlet
 
         kwargs = {} if dt is None else {"dt": dt}
         return solve_verlet(case, progress=progress, **kwargs)
@@ -49,15 +49,15 @@ def run_to_archive(
 ) -> xr.Dataset:
     """Solve ``case`` and write it to ``path``; reference samples stream to the file.
 
-    ``path`` is checked before the run starts (:func:`hertzode.archive.check_output`).
+    ``path`` is checked before the run starts (:func:`hertzode.io.archive.check_output`).
     With the reference integrator the samples are appended to the file while the run
     goes on, so memory does not grow with the number of samples.  An interruption
     (KeyboardInterrupt: SIGINT, or SIGTERM as the CLI maps it) still leaves a valid file
     holding everything up to the interruption, with ``complete = 0``: under ``path``,
     or, if a file is there already (``overwrite``), beside it under
-    :func:`hertzode.archive.partial_path` (``NAME.partial.EXT``, or the first free
+    :func:`hertzode.io.archive.partial_path` (``NAME.partial.EXT``, or the first free
     ``NAME.partial-K.EXT``) so the previous file and any earlier partial file are
-    kept; then :class:`~hertzode.reference.RunInterrupted` is raised again with
+    kept; then :class:`~hertzode.integrate.reference.RunInterrupted` is raised again with
     ``path`` set to that file.  Other methods (``"verlet"``) write the file at the end
     only: interrupted, they write nothing and leave ``path`` as it was.
 
@@ -75,11 +75,11 @@ def run_to_archive(
         Replace an existing file.
     progress : callable, optional
         ``progress(t, n_events, end_time)`` now and then (see
-        :func:`hertzode.reference.integrate_reference`).
+        :func:`hertzode.integrate.reference.integrate_reference`).
     attrs : mapping of str to str, optional
         Added to the result's global attributes before it is written: the CLI records
         there the archive a re-run took its case from (``derived_from``,
-        ``derived_from_input_sha256``; :func:`hertzode.archive.global_attributes` names
+        ``derived_from_input_sha256``; :func:`hertzode.io.archive.global_attributes` names
         it in ``history`` too).
 
     Returns

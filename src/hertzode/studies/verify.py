@@ -19,10 +19,10 @@ from dataclasses import replace
 import numpy as np
 import xarray as xr
 
-from .cases import case_to_json
-from .events import CLOSE, FORCE_MAXIMUM, OPEN
-from .params import Case, OutputOptions
-from .trajectory import check_layout
+from ..integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
+from ..io.cases import case_to_json
+from ..io.dataset import check_layout
+from ..model.params import Case, OutputOptions
 
 __all__ = [
     "ERROR_METRICS",
@@ -71,7 +71,7 @@ def _system_arrays(ds: xr.Dataset) -> dict[str, np.ndarray]:
 
 
 def _system_arrays_of_case(case: Case) -> dict[str, np.ndarray]:
-    from .model import build_system
+    from ..model.system import build_system
 
     s = build_system(case)
     return {
@@ -217,7 +217,7 @@ def wall_force_at(ds: xr.Dataset, t: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     ds : xarray.Dataset
-        A result (:mod:`hertzode.trajectory` layout) with ``overlap``, ``velocity`` and
+        A result (:mod:`hertzode.io.dataset` layout) with ``overlap``, ``velocity`` and
         ``stiffness``, sampled at two or more increasing times (a sample repeated at the
         same time counts once).
     t : ndarray, shape (m,)
@@ -235,7 +235,7 @@ def wall_force_at(ds: xr.Dataset, t: np.ndarray) -> np.ndarray:
     """
     from scipy.interpolate import CubicHermiteSpline
 
-    from .model import contact_forces
+    from ..model.system import contact_forces
 
     for name in ("overlap", "velocity", "stiffness"):
         if name not in ds.variables:
@@ -529,8 +529,8 @@ def convergence(
     dts : sequence of float
         Verlet steps, s (>= 2 distinct, finite, > 0).
     reference : xarray.Dataset, optional
-        A reference result of ``case``; solved with :func:`hertzode.reference.solve_reference`
-        if not given.
+        A reference result of ``case``; solved with
+        :func:`hertzode.integrate.reference.solve_reference` if not given.
     scheme_order : float
         The order assumed by the Richardson extrapolation (Verlet: 2).
 
@@ -549,8 +549,8 @@ def convergence(
     Verlet samples at the reference's sample times, so the wall force is compared
     without interpolation.
     """
-    from .reference import solve_reference
-    from .verlet import solve_verlet
+    from ..integrate.reference import solve_reference
+    from ..integrate.verlet import solve_verlet
 
     steps = _check_dts(dts)
     if reference is None:
@@ -629,14 +629,14 @@ def error_estimate(case: Case, factors: Sequence[float] = (10.0,)) -> xr.Dataset
     Returns
     -------
     xarray.Dataset
-        The result of :func:`hertzode.reference.solve_reference` with
+        The result of :func:`hertzode.integrate.reference.solve_reference` with
         ``final_velocity_error`` (grain), ``wall_force_error`` (time) and
         ``event_time_error`` (event; NaN where the looser run has no matching event),
         linked by ``ancillary_variables``; with two or more factors also the attribute
         ``observed_tolerance_order`` (slope of the final-velocity difference against
         the tolerance).
     """
-    from .reference import solve_reference
+    from ..integrate.reference import solve_reference
 
     fs = []
     for f in factors:

@@ -275,7 +275,7 @@ class Grain:
 
     @classmethod
     def from_record(cls, record: Mapping[str, float], index: int) -> Grain:
-        """A grain from its record in :func:`hertzode.cases.case_to_json`.
+        """A grain from its record in :func:`hertzode.io.cases.case_to_json`.
 
         Parameters
         ----------
@@ -326,7 +326,7 @@ class Chain:
         if len(grains) > MAX_GRAINS:
             raise ValueError(
                 f"`grains` must hold at most {MAX_GRAINS} grains (memory; see "
-                f"hertzode.params.MAX_GRAINS), got {len(grains)}"
+                f"hertzode.model.params.MAX_GRAINS), got {len(grains)}"
             )
         for i, g in enumerate(grains, start=1):
             if not isinstance(g, Grain):
@@ -343,7 +343,7 @@ class Chain:
             raise ValueError(f"`count` must be an integer >= 1, got {_show(count)}")
         if count > MAX_GRAINS:
             raise ValueError(
-                f"`count` must be <= {MAX_GRAINS} (memory; see hertzode.params.MAX_GRAINS), "
+                f"`count` must be <= {MAX_GRAINS} (memory; see hertzode.model.params.MAX_GRAINS), "
                 f"got {count}"
             )
         return cls((Grain.sphere(diameter, material),) * count)
@@ -635,7 +635,7 @@ class ReferenceOptions:
     rtol : float
         Relative tolerance (default 1e-12), in [1e-13, 1e-3].  A target for the global
         error of the velocities in units of the largest initial speed: CVODE is given
-        ``rtol * 3e-4`` (:data:`hertzode.reference.CVODE_SAFETY`; less on chains longer
+        ``rtol * 3e-4`` (:data:`hertzode.integrate.reference.CVODE_SAFETY`; less on chains longer
         than 20 grains), never below 2.5e-16, so that tightening below about 1e-12
         gains little (README, "Tolerances").
     atol_overlap : float, optional
@@ -651,10 +651,10 @@ class ReferenceOptions:
         How CVODE is called: through scikit-sundae's Python interface, or directly
         through ctypes with a compiled right-hand side and step loop (the same SUNDIALS
         library shipped with scikit-sundae; with the same settings bit-identical
-        results, 2-5x faster; see :mod:`hertzode._cvode_direct`).  ``"auto"`` (default)
+        results, 2-5x faster; see :mod:`hertzode.integrate.cvode.direct`).  ``"auto"`` (default)
         takes ``"direct"`` when its libraries load, else ``"sksundae"``.
         ``"clusters"``: the direct backend's CVODE, one per cluster of grains in
-        contact, free grains in closed form (:mod:`hertzode._clusters`); the same
+        contact, free grains in closed form (:mod:`hertzode.integrate.cvode.clusters`); the same
         events and numbers within the tolerance, faster on long chains that break up
         (2.5x on 2000 grains, README); Adams with fixed-point iteration, no gravity,
         no event states.  With
@@ -1127,7 +1127,7 @@ def _check_tolerances(case: Case, system) -> None:
 
 def _check_physics(case: Case) -> None:
     """The rules of the case as a whole (module docstring, "Limits")."""
-    from .model import build_system, contact_scales
+    from .system import build_system, contact_scales
 
     system = build_system(case)
     _check_initial_overlaps(case, system)

@@ -1,10 +1,10 @@
-"""TOML case files to validated :class:`~hertzode.params.Case` objects.
+"""TOML case files to validated :class:`~hertzode.model.params.Case` objects.
 
 A case file (``[grains]``, ``[wall]`` and ``[initial]`` are required)::
 
     title = "Mono-dispersed steel chain on a steel wall"
     [grains]
-    count = 20                   # 1 .. 1000000 (hertzode.params.MAX_GRAINS)
+    count = 20                   # 1 .. 1000000 (hertzode.model.params.MAX_GRAINS)
     diameter = 5.0e-3            # m, > 0
     material = "steel"           # or all of density (kg/m^3, > 0),
                                  # youngs_modulus (Pa, > 0), poisson_ratio (-1 .. 0.5)
@@ -46,10 +46,10 @@ A case file (``[grains]``, ``[wall]`` and ``[initial]`` are required)::
 Unknown keys and wrong types are rejected with the list of known keys.
 
 Besides each key's own rule, the case as a whole must make sense (see
-:mod:`hertzode.params`, "Limits"): no contact compressed by a grain radius or more,
+:mod:`hertzode.model.params`, "Limits"): no contact compressed by a grain radius or more,
 initially (``overlap`` < R_i + R_(i+1), ``wall_overlap`` < R_1) or by the collision
 (the Hertz compression scale (5 m v0^2 / (4 k))^(2/5) < R), nor by the chain's weight
-under ``gravity``; a :class:`~hertzode.params.HertzValidityWarning` above a tenth of a
+under ``gravity``; a :class:`~hertzode.model.params.HertzValidityWarning` above a tenth of a
 radius; stiffnesses and the compression, time and force scales within 1e-100 .. 1e100
 (SI); ``end``, ``times`` and the time to close a gap within 1e12 collision times T,
 ``interval`` at least 1e-6 T and not past ``end``; samples x grains <= 1e9;
@@ -64,7 +64,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .params import (
+from ..model.params import (
     MAX_GRAINS,
     Case,
     Chain,
@@ -234,7 +234,7 @@ def case_from_dict(data: dict[str, Any], source_text: str = "") -> Case:
     Raises
     ------
     CaseError
-        For unknown keys, wrong types and every rule of :mod:`hertzode.params`; with
+        For unknown keys, wrong types and every rule of :mod:`hertzode.model.params`; with
         several problems the message lists them, one a line.
     """
     problems: list[str] = []
@@ -288,7 +288,7 @@ def _chain_of(data: dict[str, Any]) -> Chain:
     if count > MAX_GRAINS:
         raise CaseError(
             f"`count` in [grains] must be <= {MAX_GRAINS} (memory; see "
-            f"hertzode.params.MAX_GRAINS), got {count}"
+            f"hertzode.model.params.MAX_GRAINS), got {count}"
         )
     chain = Chain((Grain.sphere(grains["diameter"], material),) * count)
     impurities = data.get("impurity", [])

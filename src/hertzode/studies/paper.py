@@ -7,11 +7,11 @@ questions for steel grains (d = 5 mm, v0 = 0.1 m/s) and writes, in ``DIR``:
     F_A against the chain length N (dims ``stiffness_ratio`` x ``n_grains``), and per
     wall stiffness k0/kg (dim ``stiffness_ratio``): ``n_max_simulated`` (the shortest
     chain whose F_A is the long-chain F_A within 1e-6,
-    :func:`hertzode.analysis.n_max_simulated`), ``n_max_theory`` (Eq. 7 with the
+    :func:`hertzode.studies.analysis.n_max_simulated`), ``n_max_theory`` (Eq. 7 with the
     measured ``v_max``), tau_0 simulated and from Eq. (2), the leading wave's speed and
     Nesterenko's.
 ``light_impurity.nc``, ``heavy_impurity.nc``
-    F_A and F_B (:func:`hertzode.analysis.collision_forces`) of a 20-grain chain on a
+    F_A and F_B (:func:`hertzode.studies.analysis.collision_forces`) of a 20-grain chain on a
     steel wall against the impurity's mass ratio (at position 5) and against its
     position (at mass ratio 0.5, resp. 2).
 ``runs/*.nc``
@@ -36,10 +36,10 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from ..integrate.reference import solve_reference
+from ..model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
+from ..model.system import TAU0_CONSTANT, build_system
 from . import analysis as an
-from .model import TAU0_CONSTANT, build_system
-from .params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
-from .reference import solve_reference
 
 __all__ = [
     "FULL",
@@ -256,7 +256,7 @@ def first_maximum_study(
     """F_A against N, and n_max simulated and from Eq. (7), per wall stiffness.
 
     For each k0/kg: F_A(N) on ``grid.lengths``; n_max by :func:`_n_max_search`; a
-    sampled ``grid.wave_length``-grain run for v_max (:func:`hertzode.analysis.v_max`,
+    sampled ``grid.wave_length``-grain run for v_max (:func:`hertzode.studies.analysis.v_max`,
     relative to the incoming chain) and the wave speed; an N = 1 run for tau_0.
 
     Returns
@@ -453,7 +453,7 @@ def impurity_study(kind: str, grid: StudyGrid = FULL) -> xr.Dataset:
         F_B_definition=(
             "largest wall-force maximum after the first, reported only for chains with an "
             "impurity and only if it exceeds every later maximum of the same chain without "
-            "the impurity (hertzode.analysis.collision_forces with baseline)"
+            "the impurity (hertzode.studies.analysis.collision_forces with baseline)"
         ),
     )
     return out
@@ -461,8 +461,8 @@ def impurity_study(kind: str, grid: StudyGrid = FULL) -> xr.Dataset:
 
 # ------------------------------------------------------------------ output
 def _write_table(ds: xr.Dataset, path: Path, seconds: float, overwrite: bool) -> None:
-    """Atomic netCDF write (:func:`hertzode.archive.write_netcdf`)."""
-    from .archive import global_attributes, write_netcdf
+    """Atomic netCDF write (:func:`hertzode.io.archive.write_netcdf`)."""
+    from ..io.archive import global_attributes, write_netcdf
 
     out = ds.copy()
     out.attrs = global_attributes({**ds.attrs, "method": "paper", "solve_seconds": seconds})
@@ -590,7 +590,7 @@ def run_paper(
         Output name -> path.  Each netCDF table records its computing time in the
         ``solve_seconds`` attribute (left out when SOURCE_DATE_EPOCH is set).
     """
-    from .archive import write_archive, write_atomic
+    from ..io.archive import write_archive, write_atomic
 
     out = Path(output)
     if out.exists() and not out.is_dir():

@@ -76,9 +76,9 @@ from typing import Any, TextIO
 import numpy as np
 import xarray as xr
 
-from .archive import remove_stale_parts
-from .cases import _SCHEMA, CaseError, _check_table, case_from_dict, case_to_json
-from .params import Case, material_preset
+from ..io.archive import remove_stale_parts
+from ..io.cases import _SCHEMA, CaseError, _check_table, case_from_dict, case_to_json
+from ..model.params import Case, material_preset
 
 __all__ = [
     "FAILED",
@@ -196,7 +196,7 @@ class Point:
 
     @property
     def case_json(self) -> str:
-        """The resolved case as :func:`~hertzode.cases.case_to_json` writes it."""
+        """The resolved case as :func:`~hertzode.io.cases.case_to_json` writes it."""
         return case_to_json(self.case) if self.case is not None else ""
 
     @property
@@ -525,7 +525,7 @@ def sweep_from_dict(
 
 
 def _base_case_json(spec: SweepSpec) -> str:
-    """The base case, resolved, as :func:`hertzode.cases.case_to_json` ("" if invalid)."""
+    """The base case, resolved, as :func:`hertzode.io.cases.case_to_json` ("" if invalid)."""
     try:
         return case_to_json(case_from_dict(copy.deepcopy(spec.base)))
     except CaseError:
@@ -599,7 +599,7 @@ def point_scalars(ds: xr.Dataset) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``F_A``, ``t_A``, ``F_B``, ``t_B`` (:func:`~hertzode.analysis.collision_forces`),
+        ``F_A``, ``t_A``, ``F_B``, ``t_B`` (:func:`~hertzode.studies.analysis.collision_forces`),
         ``wall_leave_time``, ``energy_error``, ``run_time``, ``end_time``,
         ``n_grains`` and ``final_velocity`` (list, m/s away from the wall).
     """
@@ -631,8 +631,8 @@ def _test_hook(name: str) -> None:
 
 def _solve_point(case_json: str, source_text: str, path: str, name: str) -> dict[str, Any]:
     """Task run by a worker: solve one point straight into its archive."""
-    from .api import run_to_archive
-    from .cases import case_from_json
+    from ..api import run_to_archive
+    from ..io.cases import case_from_json
 
     _test_hook(name)
     try:
@@ -998,8 +998,8 @@ def _coord(axis: Axis) -> np.ndarray:
 
 
 def _summary(spec: SweepSpec, points: list[Point], results: dict[str, dict]) -> xr.Dataset:
-    from . import __version__
-    from .archive import global_attributes
+    from .. import __version__
+    from ..io.archive import global_attributes
 
     shape = spec.shape
     if spec.mode == "zip":
@@ -1110,6 +1110,6 @@ def _summary(spec: SweepSpec, points: list[Point], results: dict[str, dict]) -> 
 
 
 def _write_atomic(ds: xr.Dataset, path: Path) -> None:
-    from .archive import write_netcdf
+    from ..io.archive import write_netcdf
 
     write_netcdf(ds, path, overwrite=True)

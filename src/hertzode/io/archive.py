@@ -57,8 +57,8 @@ import netCDF4
 import numpy as np
 import xarray as xr
 
-from . import __version__
-from .trajectory import check_layout
+from .. import __version__
+from .dataset import check_layout
 
 __all__ = [
     "ArchiveError",
@@ -92,7 +92,7 @@ TIMING_ATTRS = ("solve_seconds",)
 #: companion attribute ``<name>_units`` (``k0 = 7.2e9`` beside ``k0_units = "N m-1.5"``):
 #: ``ncdump -h`` then says what every number is.
 ATTRIBUTE_UNITS = {
-    # the system and the result (hertzode.trajectory.build_dataset)
+    # the system and the result (hertzode.io.dataset.build_dataset)
     "k0": "N m-1.5",
     "k_grain": "N m-1.5",
     "k0_over_kg": "1",
@@ -752,7 +752,7 @@ class ArchiveWriter:
         self._dim("time", None)
         for d, s in sizes.items():
             self._dim(d, int(s))
-        from .trajectory import variable_attrs
+        from .dataset import variable_attrs
 
         self._create(
             "time", ("time",), np.float64, {**variable_attrs("time"), "axis": "T"}, (_TIME_CHUNK,)
@@ -870,7 +870,7 @@ def write_archive(ds: xr.Dataset, path: str | Path, *, overwrite: bool = False) 
     Parameters
     ----------
     ds : xarray.Dataset
-        A hertzode result (:mod:`hertzode.trajectory` layout).
+        A hertzode result (:mod:`hertzode.io.dataset` layout).
     path : str or Path
         Target file.
     overwrite : bool

@@ -1,6 +1,6 @@
 """The one result type: a labelled :class:`xarray.Dataset`.
 
-Every integrator returns a :class:`hertzode.reference.RawRun`; :func:`build_dataset`
+Every integrator returns a :class:`hertzode.integrate.reference.RawRun`; :func:`build_dataset`
 turns it into the standard layout, which analysis, comparison and archives take:
 
 ========================  =====================  ======================================
@@ -38,9 +38,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from . import __version__
-from .events import KIND_MEANINGS
-from .model import System, energy, from_state, initial_state, momentum
+from .. import __version__
+from ..integrate.events import KIND_MEANINGS
+from ..model.system import System, energy, from_state, initial_state, momentum
 
 __all__ = [
     "SAMPLE_DIMS",
@@ -55,7 +55,7 @@ __all__ = [
 
 @dataclass
 class RawRun:
-    """What an integrator hands to :func:`hertzode.trajectory.build_dataset`.
+    """What an integrator hands to :func:`hertzode.io.dataset.build_dataset`.
 
     Attributes
     ----------
@@ -64,7 +64,7 @@ class RawRun:
     y : ndarray, shape (n_samples, 2 N + 1)
         States at the sample times.
     event_time, event_contact, event_kind, event_force : ndarray, shape (n_events,)
-        The event table (s, index, :mod:`hertzode.events` kind, N).
+        The event table (s, index, :mod:`hertzode.integrate.events` kind, N).
     event_y : ndarray, shape (n_events, 2 N + 1) or None
         States at the events, if asked for.
     t_end : float
@@ -176,7 +176,7 @@ class SampleStream:
     system : System
     write : callable
         Called with the dict of :func:`sample_variables` for every chunk of samples
-        (for example :meth:`hertzode.archive.ArchiveWriter.append`).
+        (for example :meth:`hertzode.io.archive.ArchiveWriter.append`).
 
     Attributes
     ----------

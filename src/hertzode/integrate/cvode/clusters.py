@@ -3,12 +3,12 @@
 A *cluster* is a run of grains joined by closed contacts (the grain next to the wall
 with the wall contact too, open or closed).  Each cluster has its own CVODE (the direct
 backend's: the same compiled right-hand side, tolerances, Adams with fixed-point
-iteration and fast paths, :mod:`hertzode._cvode_direct`); a single grain away from the
+iteration and fast paths, :mod:`hertzode.integrate.cvode.direct`); a single grain away from the
 wall moves in closed form.  Only the grains of a cluster pay for its steps: in a long
 chain that breaks into debris, most contact events change a cluster of a few grains,
 and a single CVODE for the whole chain would shorten the steps of every grain at each.
 
-Events, with the direct backend's definitions (:mod:`hertzode.events`):
+Events, with the direct backend's definitions (:mod:`hertzode.integrate.events`):
 
 * a contact inside a cluster *opens* when its overlap falls to ``-eps_open``; the time
   is located on the cluster's interpolant where the overlap crosses zero (or
@@ -54,9 +54,9 @@ import numba
 import numpy as np
 from numba import types
 
-from ._cvode_direct import CV_ONE_STEP, _as_voidptr, _last_step
-from .events import MAX_NEWTON_ITERATIONS, hermite_root, newton_update
-from .model import contact_rates
+from ...model.system import contact_rates
+from ..events import MAX_NEWTON_ITERATIONS, hermite_root, newton_update
+from .direct import CV_ONE_STEP, _as_voidptr, _last_step
 
 __all__ = ["EPS_CLOSE", "PAD", "ClusterEngine"]
 
@@ -103,15 +103,15 @@ DONE, NEED_MEMORY, FLUSH_EVENTS, FAILED, SAMPLE, PAUSE, MAYBE_OVER = range(7)
 PM_MEM, PM_Y, PM_YDATA, PM_PAR, PM_ATOL, PM_ATOLDATA, PM_CAP, PM_ZN = range(8)
 #: columns PM_ZN..PM_ZN+12 hold the data addresses of the memory's Nordsieck vectors
 NPM = PM_ZN + 13
-# event kinds (hertzode.events)
+# event kinds (hertzode.integrate.events)
 _CLOSE, _OPEN, _MAX = 1, 2, 3
 
 
 @numba.njit(cache=True)
 def _interp(pm, m, t, tn, h, q, lo, hi, out):
     """Rows lo..hi-1 of memory m's interpolant at t into out: the operations of
-    :func:`hertzode._cvode_direct._interp_rows` (bit-identical to CVodeGetDky, checked by
-    :func:`~hertzode._cvode_direct.local_interp_ok`), reading the Nordsieck vectors'
+    :func:`hertzode.integrate.cvode.direct._interp_rows` (bit-identical to CVodeGetDky, checked by
+    :func:`~hertzode.integrate.cvode.direct.local_interp_ok`), reading the Nordsieck vectors'
     data through the pool's table instead of CVODE's memory block."""
     s = (t - tn) / h
     for j in range(q, -1, -1):
@@ -593,7 +593,7 @@ def _step_ends(y, v0, zq, sq, n):
 @numba.njit(cache=True)
 def _scan_hits(zp, sp, zq, sq, armed, hitf, eps_open, eps_track, eps_speed):
     """Branch-free (vectorised) candidate flags of one step's inner contacts, and their
-    arming (as :func:`hertzode.events.scan_step`, every contact closed); their number."""
+    arming (as :func:`hertzode.integrate.events.scan_step`, every contact closed); their number."""
     hits = 0
     for j in range(zq.size):
         a, b, c0, c1 = zp[j], zq[j], sp[j], sq[j]
@@ -958,14 +958,14 @@ class ClusterEngine:
     def __init__(
         self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out, max_events
     ):
-        from ._cvode_direct import (
+        from ...model.system import initial_closed
+        from .direct import (
             fast_error_weights_ok,
             fast_scale_ok,
             fused_fixed_point_ok,
             fused_prediction_ok,
             fused_scale_add_ok,
         )
-        from .model import initial_closed
 
         self.system = system
         n = self.n = system.n
@@ -1052,7 +1052,7 @@ class ClusterEngine:
 
     def add_memory(self, nc: int) -> None:
         """Add a CVODE memory of ``nc`` grains to the pool."""
-        from ._cvode_direct import DirectCVODE, pack_params
+        from .direct import DirectCVODE, pack_params
 
         n_state = 2 * nc + 1
         atol = np.empty(n_state)

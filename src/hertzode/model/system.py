@@ -1,7 +1,7 @@
 """The chain as a first-order ODE: state layout, right-hand side, invariants.
 
 No solver is imported here.  Every integrator builds on :class:`System` and on the
-kernels below, which all call the one contact law of :mod:`hertzode.contact`.
+kernels below, which all call the one contact law of :mod:`hertzode.model.contact`.
 
 State layout
 ------------
@@ -122,7 +122,7 @@ class System:
 
 
 def build_system(case: Case) -> System:
-    """Resolve a :class:`~hertzode.params.Case` into the arrays the kernels use."""
+    """Resolve a :class:`~hertzode.model.params.Case` into the arrays the kernels use."""
     grains = case.chain.grains
     n = len(grains)
     mass = np.array([g.mass for g in grains], dtype=np.float64)

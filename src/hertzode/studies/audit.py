@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .archive import input_hash, open_archive, read_checksums
-from .cases import case_from_json
-from .params import OutputOptions
-from .trajectory import variable_attrs
+from ..io.archive import input_hash, open_archive, read_checksums
+from ..io.cases import case_from_json
+from ..io.dataset import variable_attrs
+from ..model.params import OutputOptions
 
 #: Global attributes that the case determines: a re-run must give them again.
 DERIVED_ATTRS = (
@@ -63,7 +63,7 @@ class AuditReport:
 
 
 def case_from_archive(ds: xr.Dataset):
-    """Rebuild the :class:`~hertzode.params.Case` a result was computed from."""
+    """Rebuild the :class:`~hertzode.model.params.Case` a result was computed from."""
     if "case_json" not in ds.attrs:
         raise ValueError("the file does not record its case (no `case_json` attribute)")
     return case_from_json(ds.attrs["case_json"], ds.attrs.get("case_toml", ""))
@@ -244,7 +244,7 @@ def audit_archive(path: str | Path, *, rerun: bool = True) -> AuditReport:
         else case.output,
         end_time=case.end_time if complete else float(ds.attrs["end_time"]),
     )
-    from .api import solve
+    from ..api import solve
 
     new = solve(case, method=method, dt=ds.attrs.get("dt"))
     _check_derived(report, ds, new)

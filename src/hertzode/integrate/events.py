@@ -4,7 +4,7 @@ The reference driver steps CVODE one internal step at a time and, after each ste
 scans every contact for a change (:func:`scan_step`).  Candidates are located to
 machine precision on CVODE's own interpolant (:func:`locate_root_newton`).  Doing this here
 rather than in CVODE's root finder gives full control over the two traps of this
-problem (see :mod:`hertzode.reference`): event functions that are exactly zero for a
+problem (see :mod:`hertzode.integrate.reference`): event functions that are exactly zero for a
 while, and sign flips of round-off size ahead of the wave.
 
 Thresholds
@@ -128,7 +128,7 @@ class Scan(NamedTuple):
     """Buffers and settings of the per-step contact scan (:func:`scan_step`).
 
     The fields are in the argument order of the compiled step loop
-    (:func:`hertzode._cvode_direct._advance`), which takes them unpacked.
+    (:func:`hertzode.integrate.cvode.direct._advance`), which takes them unpacked.
     """
 
     z: np.ndarray  #: (2, N) overlaps at the start and end of the step, m

@@ -1,7 +1,7 @@
 """Collision analysis of result Datasets, and the paper's theory (Ma et al. 2017).
 
 Every function here is pure: it reads a result :class:`xarray.Dataset` in the layout
-of :mod:`hertzode.trajectory` (or plain numbers) and integrates nothing.  Quantities
+of :mod:`hertzode.io.dataset` (or plain numbers) and integrates nothing.  Quantities
 that the event table holds exactly (wall-force maxima, contact openings and closings,
 force peaks) are taken from it, never from the samples.
 
@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 import xarray as xr
 
-from .events import CLOSE, FORCE_MAXIMUM, OPEN
+from ..integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
 
 __all__ = [
     "F_A",
@@ -681,7 +681,7 @@ def first_maximum_from_sweep(summary: xr.Dataset, rtol: float = 1e-6) -> xr.Data
     Parameters
     ----------
     summary : xarray.Dataset
-        ``summary.nc`` of :func:`hertzode.sweep.sweep` with the axes ``grains.count`` and
+        ``summary.nc`` of :func:`hertzode.studies.sweep.sweep` with the axes ``grains.count`` and
         ``wall.stiffness`` (N/m^1.5) and the variable ``F_A`` (N).
     rtol : float
         Tolerance of :func:`n_max_simulated`.
@@ -694,8 +694,8 @@ def first_maximum_from_sweep(summary: xr.Dataset, rtol: float = 1e-6) -> xr.Data
         ``n_max_simulated`` on ``stiffness_ratio`` = k_0 / k_g, with k_g from the sweep's
         base case.  ``n_max_theory`` is NaN: Eq. (7) needs v_max, which a summary lacks.
     """
-    from .cases import case_from_json, case_from_text
-    from .model import build_system
+    from ..io.cases import case_from_json, case_from_text
+    from ..model.system import build_system
 
     dims = set(map(str, summary.dims))
     if not {"grains.count", "wall.stiffness"} <= dims or "F_A" not in summary.variables:

@@ -5,7 +5,7 @@ How it works
 CVODE (Adams of order up to 8 by default; each step solved by fixed-point iteration on
 the direct backend, or by Newton with a tridiagonal difference-quotient Jacobian, the
 only choice through scikit-sundae) takes one internal step at a time.  After each step
-:func:`hertzode.events.scan_step` compares every contact's overlap and closing speed
+:func:`hertzode.integrate.events.scan_step` compares every contact's overlap and closing speed
 with their values at the start of the step.  A candidate is located on CVODE's own
 interpolant (``CV_NORMAL`` output inside the last step) to a few ulps in time:
 
@@ -41,10 +41,11 @@ from pathlib import Path
 import numpy as np
 from sksundae.cvode import CVODE
 
-from . import events as ev
-from .cases import case_to_json
-from .contact import hertz_force
-from .model import (
+from ..io.cases import case_to_json
+from ..io.dataset import RawRun, SampleStream, build_dataset
+from ..model.contact import hertz_force
+from ..model.params import Case, ReferenceOptions
+from ..model.system import (
     System,
     closing_speeds,
     contact_rates,
@@ -54,9 +55,8 @@ from .model import (
     rhs,
     time_cap,
 )
-from .model import collision_over as model_collision_over
-from .params import Case, ReferenceOptions
-from .trajectory import RawRun, SampleStream, build_dataset
+from ..model.system import collision_over as model_collision_over
+from . import events as ev
 
 __all__ = [
     "CVODE_SAFETY",
@@ -78,7 +78,7 @@ class ReferenceSolverError(RuntimeError):
 class RunInterrupted(Exception):
     """A run stopped by KeyboardInterrupt; ``result`` holds it up to that point.
 
-    ``result`` is a :class:`~hertzode.trajectory.RawRun` when raised by
+    ``result`` is a :class:`~hertzode.io.dataset.RawRun` when raised by
     :func:`integrate_reference` and an :class:`xarray.Dataset` (attribute
     ``complete = 0``) when raised by :func:`solve_reference`.  ``path`` is the file
     the partial result was written to (:func:`hertzode.api.run_to_archive`), or None
@@ -108,7 +108,7 @@ RMS_REFERENCE_SIZE = 41
 #: at most 1 / rtol, so any rtol above 2.2e-16 is safe.  At 1e-15 (the floor until
 #: 2026-12) the default reached only 3.5e-12 v0 on 20 grains and 8.2e-12 on 100.
 CVODE_RTOL_FLOOR = 2.5e-16
-#: hertzode's default rtol (:class:`hertzode.params.ReferenceOptions`).
+#: hertzode's default rtol (:class:`hertzode.model.params.ReferenceOptions`).
 DEFAULT_RTOL = 1e-12
 
 #: CVODE steps at most per call of the compiled step loop before Python looks in
@@ -259,7 +259,7 @@ def resolve_backend(backend: str) -> str:
     """The backend ``"auto"`` stands for here: ``"direct"`` if it loads, else ``"sksundae"``."""
     if backend != "auto":
         return backend
-    from ._cvode_direct import available
+    from .cvode.direct import available
 
     return "direct" if available() else "sksundae"
 
@@ -316,7 +316,7 @@ class _SundaeStepper:
         """One-step CVODE calls until a candidate, ``t_stop``, a velocity component
         larger than ``drift_limit`` or ``max_steps``.
 
-        The Python twin of :meth:`hertzode._cvode_direct.DirectCVODE.advance`; same
+        The Python twin of :meth:`hertzode.integrate.cvode.direct.DirectCVODE.advance`; same
         arguments, same return value (steps, candidates, flag, start of the last step,
         its end, the states there).
         """
@@ -365,7 +365,7 @@ class _DirectStepper:
     """CVODE called through ctypes with a compiled right-hand side (backend "direct")."""
 
     def __init__(self, system: System, options: ReferenceOptions, rtol, atol) -> None:
-        from ._cvode_direct import (
+        from .cvode.direct import (
             DirectCVODE,
             available,
             fast_error_weights_ok,
@@ -825,7 +825,7 @@ def _refuse_for_clusters(system: System, options: ReferenceOptions, event_states
             "`nonlinear_solver` must be 'fixedpoint' or 'auto' with backend 'clusters', got "
             f"{options.nonlinear_solver!r}"
         )
-    from ._cvode_direct import available, local_interp_ok
+    from .cvode.direct import available, local_interp_ok
 
     if not (available() and local_interp_ok()):
         problems.append(
@@ -848,8 +848,9 @@ def _integrate_clusters(
     sink: Callable[[np.ndarray, np.ndarray], None] | None,
     expected_end: float | None,
 ) -> RawRun:
-    """:func:`integrate_reference` on the "clusters" backend (:mod:`hertzode._clusters`)."""
-    from ._clusters import DONE, FAILED, MAYBE_OVER, PAUSE, SAMPLE, ClusterEngine
+    """:func:`integrate_reference` on the "clusters" backend
+    (:mod:`hertzode.integrate.cvode.clusters`)."""
+    from .cvode.clusters import DONE, FAILED, MAYBE_OVER, PAUSE, SAMPLE, ClusterEngine
 
     n = system.n
     cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, options)
@@ -1026,7 +1027,7 @@ def solve_reference(
     Returns
     -------
     xarray.Dataset
-        The standard result layout (:mod:`hertzode.trajectory`), ``method =
+        The standard result layout (:mod:`hertzode.io.dataset`), ``method =
         "reference"``, with the case (``case_json``, ``case_toml``), the solver settings
         and counters as attributes.
 
@@ -1044,7 +1045,7 @@ def solve_reference(
     samples are interpolated and never change the steps).  ``interval`` or ``times``
     need one pass.
     """
-    from .model import build_system
+    from ..model.system import build_system
 
     system = build_system(case)
     out = case.output

@@ -11,7 +11,7 @@ right-hand side is a numba ``cfunc`` that CVODE calls as a C function pointer, t
 is a zero-copy numpy view of CVODE's own vector, the step loop and the location of force
 maxima run in compiled code (:func:`_advance`), and only openings, closings, samples and
 the end return to Python.  This backend also offers CVODE's fixed-point nonlinear solver
-(the default here, see :class:`hertzode.params.ReferenceOptions`), which scikit-sundae
+(the default here, see :class:`hertzode.model.params.ReferenceOptions`), which scikit-sundae
 does not.
 
 Seven more things make a step cheaper here.  All but the third are checked against
@@ -20,7 +20,7 @@ it ships); the third is used if its slot is found, and tested against SUNDIALS' 
 the test suite.  A result records which were taken (``cvode_fast_paths``):
 
 * CVODE's prediction, 36 passes over the state at order 8, runs as one pass with the same
-  additions in the same order, up to order 8 (:mod:`hertzode._nordsieck`,
+  additions in the same order, up to order 8 (:mod:`hertzode.integrate.cvode.nordsieck`,
   :func:`fused_prediction_ok`): bit-identical;
 * a force maximum is located on the five components of CVODE's interpolant it needs,
   read from the Nordsieck array, instead of the whole state (:func:`_interp_rows`,
@@ -71,10 +71,10 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-from ._nordsieck import Q_FUSED, predict
-from .contact import hertz_force
-from .events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
-from .model import contact_rates, overlaps_and_speeds, rhs
+from ...model.contact import hertz_force
+from ...model.system import contact_rates, overlaps_and_speeds, rhs
+from ..events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
+from .nordsieck import Q_FUSED, predict
 
 __all__ = ["DirectCVODE", "available", "pack_params"]
 
@@ -447,7 +447,7 @@ def _zn_linear_sum(a, x, b, y, z):
 
     CVODE predicts with ``for k in 1..q: for j in q..k: N_VLinearSum(1, zn[j-1], 1,
     zn[j], zn[j-1])``.  For q <= Q_FUSED (8) the first of these calls (j = q) does all
-    of them at once (:func:`hertzode._nordsieck.predict`: the same additions per
+    of them at once (:func:`hertzode.integrate.cvode.nordsieck.predict`: the same additions per
     component, in the same order) and the q (q + 1) / 2 - 1 calls that follow are
     skipped; above it they all go to SUNDIALS, as does every other call.  The state
     (see :data:`_ZN_STATE_WORDS`) is found through z's operations table
@@ -800,7 +800,7 @@ def fused_prediction_ok() -> bool:
 
     Checked once per process on a three-grain collision, 300 steps in each of three
     settings: fixed point (orders 1 to 12, so CVODE's own passes above
-    :data:`~hertzode._nordsieck.Q_FUSED` too, with error-test failures and order
+    :data:`~hertzode.integrate.cvode.nordsieck.Q_FUSED` too, with error-test failures and order
     changes), fixed point limited to one iteration (convergence failures: CVODE's
     restore, rescale and predict-again path) and Newton.  Every state is compared, the
     fusion must have run, the convergence failures must have happened, and a clone of a
@@ -1632,7 +1632,7 @@ class DirectCVODE:
         return -1
 
     def _fuse_prediction(self) -> bool:
-        """Let CVODE's prediction run as one pass (:mod:`hertzode._nordsieck`).
+        """Let CVODE's prediction run as one pass (:mod:`hertzode.integrate.cvode.nordsieck`).
 
         Each Nordsieck vector zn[j] gets a private copy of its operations table, whose
         ``nvlinearsum`` is :func:`_zn_linear_sum_c`, with the address of
@@ -1724,7 +1724,7 @@ class DirectCVODE:
 
     def advance(self, t_start, t_out, t_stop, max_steps, drift_limit, scan):
         """Steps in compiled code (see :func:`_advance`) with the scan buffers ``scan``
-        (:class:`hertzode.events.Scan`).
+        (:class:`hertzode.integrate.events.Scan`).
 
         Returns (steps, candidates, flag, t_start_of_last_step, t_new, y_start copy, y copy).
         """
@@ -1883,8 +1883,8 @@ def _locate_maxima(
 ):  # fmt: skip
     """Locate the force maxima of one step on CVODE's interpolant, in time order.
 
-    The same iteration as the Python driver (:func:`hertzode.events.hermite_root`, then
-    :func:`hertzode.events.newton_update` on ``CVodeGetDky``), so the times and forces
+    The same iteration as the Python driver (:func:`hertzode.integrate.events.hermite_root`, then
+    :func:`hertzode.integrate.events.newton_update` on ``CVodeGetDky``), so the times and forces
     are bit-identical to the scikit-sundae backend's.  Appends the maxima at or before
     ``t_limit`` to the buffers ``m_t`` (s), ``m_j`` (contact) and ``m_f`` (N), counted
     in ``m_n[0]`` (``m_n[1]`` counts the interpolations); returns the CVodeGetDky flag
@@ -1977,7 +1977,7 @@ def _advance(
     """CVODE steps without leaving compiled code, until something needs Python.
 
     Takes one-step CVode calls until a contact candidate appears in a step
-    (:func:`hertzode.events.scan_step`), the step ends at or past ``t_stop``, a
+    (:func:`hertzode.integrate.events.scan_step`), the step ends at or past ``t_stop``, a
     velocity component of the state exceeds ``drift_limit`` in size (m/s; ``inf``
     turns the test off), or ``max_steps`` were taken.  With ``m_n[2] = 1``, steps
     whose only candidates are force maxima do not return: the maxima are located here

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from .. import __version__
 
 EXAMPLES = textwrap.dedent(
     """\
@@ -241,9 +241,9 @@ def _load(args: argparse.Namespace):
     """The case to run, and the provenance attributes of a re-run from an archive
     (``derived_from``: its file name, ``derived_from_input_sha256``; empty for a case
     file)."""
-    from .archive import open_archive
-    from .audit import case_from_archive
-    from .cases import load_case
+    from ..io.archive import open_archive
+    from ..io.cases import load_case
+    from ..studies.audit import case_from_archive
 
     if (args.case is None) == (args.from_archive is None):
         raise _BadInput("give a case file or --from-archive FILE.nc (one of the two)")
@@ -266,10 +266,10 @@ def _load(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     import signal
 
-    from .api import run_to_archive
-    from .archive import check_output, partial_path
-    from .progress import Progress
-    from .reference import RunInterrupted
+    from ..api import run_to_archive
+    from ..integrate.reference import RunInterrupted
+    from ..io.archive import check_output, partial_path
+    from ..io.progress import Progress
 
     out = check_output(
         args.output,
@@ -358,8 +358,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _check_verlet_steps(case, dts, *, given: bool = True) -> None:
     """Every Verlet step against the case's collision time scale, before any solve."""
-    from .model import build_system
-    from .verlet import DEFAULT_DT, check_dt
+    from ..integrate.verlet import DEFAULT_DT, check_dt
+    from ..model.system import build_system
 
     system = build_system(case)
     for dt in dts:
@@ -396,8 +396,8 @@ def _not_written(out: Path, before: tuple | None) -> str:
 def _run_error_estimate(case, out, overwrite: bool, attrs: dict[str, str]):
     """The reference at rtol, rtol*10, rtol*100 with error estimates, written to ``out``
     with the extra global attributes ``attrs`` (a re-run's provenance)."""
-    from .archive import write_archive
-    from .verify import error_estimate
+    from ..io.archive import write_archive
+    from ..studies.verify import error_estimate
 
     try:
         ds = error_estimate(case, (10.0, 100.0))
@@ -410,7 +410,7 @@ def _run_error_estimate(case, out, overwrite: bool, attrs: dict[str, str]):
 
 def _write_report(report, path, overwrite: bool) -> None:
     """Write a comparison report as netCDF, atomically (temporary file, then rename)."""
-    from .archive import global_attributes, write_netcdf
+    from ..io.archive import global_attributes, write_netcdf
 
     out = report.copy()
     out.attrs = global_attributes({**report.attrs, "method": "compare"})
@@ -419,7 +419,7 @@ def _write_report(report, path, overwrite: bool) -> None:
 
 def _report_table(report) -> str:
     """The errors of a comparison or convergence report, one line each."""
-    from .verify import ERROR_METRICS
+    from ..studies.verify import ERROR_METRICS
 
     names = list(ERROR_METRICS)
     short = [n.removeprefix("largest_") for n in names]
@@ -442,10 +442,10 @@ def _report_table(report) -> str:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .archive import check_output, open_archive
-    from .cases import load_case
-    from .reference import solve_reference
-    from .verify import check_reference, compare, convergence
+    from ..integrate.reference import solve_reference
+    from ..io.archive import check_output, open_archive
+    from ..io.cases import load_case
+    from ..studies.verify import check_reference, compare, convergence
 
     if (args.dt is None) == (args.against is None):
         raise _BadInput("give either --dt (two or more) or --against RESULT.nc")
@@ -491,7 +491,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from .audit import audit_archive
+    from ..studies.audit import audit_archive
 
     report = audit_archive(args.file, rerun=not args.no_rerun)
     print(report)
@@ -501,8 +501,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_paper(args: argparse.Namespace) -> int:
     import time
 
-    from .archive import check_output_folder
-    from .paper import run_paper
+    from ..io.archive import check_output_folder
+    from ..studies.paper import run_paper
 
     check_output_folder(args.output, option="--output")
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr))
@@ -522,7 +522,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     import xarray as xr
 
-    from .archive import check_output_folder
+    from ..io.archive import check_output_folder
 
     path = Path(args.file)
     if not path.is_file():
@@ -537,7 +537,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
                 f"--grains must be grain numbers like 1,2,5, got {args.grains!r}"
             ) from None
     try:
-        from . import plot
+        from ..studies import plot
     except ImportError as err:  # pragma: no cover - matplotlib is an optional extra
         raise _BadInput(f'{err}; install it with pip install "hertzode[plot]"') from err
     try:
@@ -564,10 +564,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import signal
     import time
 
-    from .archive import check_output_folder
+    from ..io.archive import check_output_folder
 
     try:
-        from .sweep import FAILED, sweep
+        from ..studies.sweep import FAILED, sweep
     except ImportError as err:  # pragma: no cover - dask is an optional extra
         raise _BadInput(f'{err}; install it with pip install "hertzode[sweep]"') from err
 
@@ -668,9 +668,9 @@ def _add_lammps_parser(sub) -> None:
 def _cmd_lammps(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .archive import check_output, check_output_folder
-    from .cases import load_case
-    from .lammps import DECK_FILES, LammpsError, LammpsExportError, read_run, write_deck
+    from ..io.archive import check_output, check_output_folder
+    from ..io.cases import load_case
+    from ..io.lammps import DECK_FILES, LammpsError, LammpsExportError, read_run, write_deck
 
     if args.lammps_command is None:
         raise _BadInput("give a lammps command: export or import (hertzode lammps -h)")
@@ -695,7 +695,7 @@ def _cmd_lammps(args: argparse.Namespace) -> int:
                     f"then:    hertzode lammps import {deck.directory} --output RUN.nc"
                 )
             return 0
-        from .archive import write_archive
+        from ..io.archive import write_archive
 
         deck = Path(args.directory)
         out = check_output(
@@ -725,7 +725,7 @@ def _show_case_warnings() -> None:
     the user, not source locations.  Other warnings keep Python's display."""
     import warnings
 
-    from .params import HertzValidityWarning
+    from ..model.params import HertzValidityWarning
 
     show_other = warnings.showwarning
 
@@ -741,10 +741,10 @@ def _show_case_warnings() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hertzode`` console script."""
-    from .archive import ArchiveError, ArchiveWriteError
-    from .cases import CaseError
-    from .reference import ReferenceSolverError
-    from .verlet import VerletError
+    from ..integrate.reference import ReferenceSolverError
+    from ..integrate.verlet import VerletError
+    from ..io.archive import ArchiveError, ArchiveWriteError
+    from ..io.cases import CaseError
 
     parser = _parser()
     args = parser.parse_args(argv)
@@ -778,7 +778,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as err:  # e.g. a folder that could not be created after the checks
         print(f"hertzode: error: {err}", file=sys.stderr)
         return 1
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -6,7 +6,7 @@ Standard kick-drift-kick velocity Verlet, as LAMMPS ``run_style verlet``::
 
     v += a dt/2;   x += v dt;   a = a(x);   v += a dt/2
 
-with the forces of :func:`hertzode.contact.hertz_force` and the stiffnesses of
+with the forces of :func:`hertzode.model.contact.hertz_force` and the stiffnesses of
 :func:`hertzode.model.build_system`, so a difference from the reference measures the
 integrator, not the physics.  Velocities are lab velocities, positive away from the
 wall; gravity is the acceleration ``-g`` of every grain.  The default step is the
@@ -79,10 +79,11 @@ import numba
 import numpy as np
 import xarray as xr
 
-from .cases import case_to_json
-from .contact import hertz_force
-from .events import CLOSE, FORCE_MAXIMUM, OPEN
-from .model import (
+from ..io.cases import case_to_json
+from ..io.dataset import RawRun, build_dataset
+from ..model.contact import hertz_force
+from ..model.params import Case
+from ..model.system import (
     System,
     build_system,
     closing_speeds,
@@ -90,8 +91,7 @@ from .model import (
     initial_closed,
     time_cap,
 )
-from .params import Case
-from .trajectory import RawRun, build_dataset
+from .events import CLOSE, FORCE_MAXIMUM, OPEN
 
 __all__ = [
     "DEFAULT_DT",
@@ -715,7 +715,7 @@ def solve_verlet(
     Returns
     -------
     xarray.Dataset
-        The standard result layout (:mod:`hertzode.trajectory`), ``method = "verlet"``,
+        The standard result layout (:mod:`hertzode.io.dataset`), ``method = "verlet"``,
         with attributes ``dt``, ``interpolation``, ``event_threshold`` and the case
         (``case_json``, ``case_toml``).
 

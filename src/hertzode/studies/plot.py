@@ -15,11 +15,11 @@ function                       what it draws
 :func:`velocity_figure`        velocities of a few grains against time, and the final
                                velocity profile along the chain
 :func:`comparison_figure`      wall-force error against time, event-time errors
-                               (a :func:`hertzode.verify.compare` report)
+                               (a :func:`hertzode.studies.verify.compare` report)
 :func:`convergence_figure`     errors against the Verlet step, log-log, fitted slopes
-                               (a :func:`hertzode.verify.convergence` report)
+                               (a :func:`hertzode.studies.verify.convergence` report)
 :func:`first_maximum_figure`   F_A against N per wall stiffness, n_max marked
-                               (``first_maximum.nc`` of :func:`hertzode.paper.run_paper`)
+                               (``first_maximum.nc`` of :func:`hertzode.studies.paper.run_paper`)
 :func:`impurity_figure`        F_A and F_B against the impurity's mass and position
                                (``light_impurity.nc``, ``heavy_impurity.nc``)
 =============================  ==========================================================
@@ -38,9 +38,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import xarray as xr
 
+from ..integrate.events import OPEN
+from ..io.dataset import REQUIRED
 from . import analysis as an
-from .events import OPEN
-from .trajectory import REQUIRED
 from .verify import ERROR_METRICS
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -65,7 +65,7 @@ __all__ = [
 #: File formats :func:`save_figures` writes.
 FORMATS = ("png", "svg")
 
-#: Short legend names of the :data:`hertzode.verify.ERROR_METRICS` errors.
+#: Short legend names of the :data:`hertzode.studies.verify.ERROR_METRICS` errors.
 _METRIC_LABELS = {
     "largest_final_velocity_error": "final velocity / $v_0$",
     "largest_wall_force_error_relative": "wall force / peak wall force",
@@ -84,7 +84,9 @@ def _figure(size: tuple[float, float] = _SIZE) -> Figure:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError as err:  # pragma: no cover - depends on the installation
-        raise ImportError('hertzode.plot needs matplotlib: pip install "hertzode[plot]"') from err
+        raise ImportError(
+            'hertzode.studies.plot needs matplotlib: pip install "hertzode[plot]"'
+        ) from err
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
@@ -146,9 +148,9 @@ def dataset_kind(ds: xr.Dataset) -> str:
     Returns
     -------
     str
-        ``"result"`` (a run, :mod:`hertzode.trajectory` layout), ``"convergence"``
-        (:func:`hertzode.verify.convergence`: errors on a ``dt`` dimension),
-        ``"comparison"`` (:func:`hertzode.verify.compare`), ``"first_maximum"``
+        ``"result"`` (a run, :mod:`hertzode.io.dataset` layout), ``"convergence"``
+        (:func:`hertzode.studies.verify.convergence`: errors on a ``dt`` dimension),
+        ``"comparison"`` (:func:`hertzode.studies.verify.compare`), ``"first_maximum"``
         (F_A on ``stiffness_ratio`` x ``n_grains`` with ``n_max_simulated``) or
         ``"impurity"`` (F_A and F_B on ``mass_ratio`` and ``position``), ``"sweep"`` (a
         sweep summary with the axes ``grains.count`` and ``wall.stiffness``).
@@ -199,7 +201,7 @@ def wall_force_figure(ds: xr.Dataset) -> Figure:
     The curve is the sampled ``wall_force``; the maxima (line with gid
     ``"wall-maxima"``, one marker per maximum) and the openings come from the event
     table, so they are exact even between samples.  F_A and F_B are those of
-    :func:`hertzode.analysis.collision_forces` (F_B only for a chain with an impurity).
+    :func:`hertzode.studies.analysis.collision_forces` (F_B only for a chain with an impurity).
     Vertical lines mark when grain 1 leaves the wall (contact 0 opens, gid
     ``"wall-openings"``) and when it separates from grain 2 (contact 1 opens, gid
     ``"grain-openings"``).
@@ -444,14 +446,14 @@ def velocity_figure(ds: xr.Dataset, grains: Sequence[int] | None = None) -> Figu
 def convergence_figure(report: xr.Dataset) -> Figure:
     """Errors against the Verlet step on log-log axes, each with its fitted slope.
 
-    Every error of :data:`hertzode.verify.ERROR_METRICS` in the report is drawn against
+    Every error of :data:`hertzode.studies.verify.ERROR_METRICS` in the report is drawn against
     ``dt`` with its least-squares line; the legend gives the slope (the report's
     ``observed_order_*``, or a fit if the report lacks it).
 
     Parameters
     ----------
     report : xarray.Dataset
-        A :func:`hertzode.verify.convergence` report (errors on a ``dt`` dimension).
+        A :func:`hertzode.studies.verify.convergence` report (errors on a ``dt`` dimension).
 
     Returns
     -------
@@ -509,14 +511,14 @@ def comparison_figure(report: xr.Dataset) -> Figure:
     Parameters
     ----------
     report : xarray.Dataset
-        A :func:`hertzode.verify.compare` report.
+        A :func:`hertzode.studies.verify.compare` report.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     if dataset_kind(report) != "comparison":
-        raise ValueError("the comparison figure needs a hertzode.verify.compare report")
+        raise ValueError("the comparison figure needs a hertzode.studies.verify.compare report")
     t_all = []
     if "time" in report.variables and report.sizes.get("time", 0):
         t_all.append(float(np.max(report["time"].values)))
@@ -562,8 +564,8 @@ def first_maximum_figure(summary: xr.Dataset) -> Figure:
     Parameters
     ----------
     summary : xarray.Dataset
-        ``first_maximum.nc`` of :func:`hertzode.paper.run_paper` (or
-        :func:`hertzode.paper.first_maximum_study`).
+        ``first_maximum.nc`` of :func:`hertzode.studies.paper.run_paper` (or
+        :func:`hertzode.studies.paper.first_maximum_study`).
 
     Returns
     -------
@@ -690,7 +692,7 @@ def impurity_figure(summary: xr.Dataset) -> Figure:
     Parameters
     ----------
     summary : xarray.Dataset
-        ``light_impurity.nc`` or ``heavy_impurity.nc`` of :func:`hertzode.paper.run_paper`.
+        ``light_impurity.nc`` or ``heavy_impurity.nc`` of :func:`hertzode.studies.paper.run_paper`.
 
     Returns
     -------
@@ -771,8 +773,8 @@ def sweep_figure(summary: xr.Dataset) -> Figure:
     """F_A against N for each wall stiffness of a sweep summary, n_max marked.
 
     The summary of a sweep over ``grains.count`` and ``wall.stiffness``
-    (:func:`hertzode.sweep.sweep`) turned into the first-maximum table by
-    :func:`hertzode.analysis.first_maximum_from_sweep`, drawn by
+    (:func:`hertzode.studies.sweep.sweep`) turned into the first-maximum table by
+    :func:`hertzode.studies.analysis.first_maximum_from_sweep`, drawn by
     :func:`first_maximum_figure` (Eq. (7)'s n_max is not marked: it needs v_max).
     """
     from .analysis import first_maximum_from_sweep
@@ -820,7 +822,7 @@ def save_figures(
         existing = [str(p) for p in paths.values() if p.exists()]
         if existing:
             raise ValueError(f"{existing} exist; pass --overwrite to replace them")
-    from .archive import check_output, write_atomic
+    from ..io.archive import check_output, write_atomic
 
     if out.is_dir():  # no folder, device, FIFO or link under a figure's name
         for p in paths.values():

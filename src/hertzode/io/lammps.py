@@ -3,8 +3,8 @@
 A real DEM code measured against the reference: :func:`write_deck` writes a LAMMPS
 input deck that integrates exactly the case's physics with LAMMPS's velocity Verlet,
 and :func:`read_run` turns what LAMMPS wrote into the standard result layout
-(:mod:`hertzode.trajectory`, ``method = "lammps"``), so that
-:func:`hertzode.verify.compare` (``hertzode compare CASE --against RUN.nc``) reports
+(:mod:`hertzode.io.dataset`, ``method = "lammps"``), so that
+:func:`hertzode.studies.verify.compare` (``hertzode compare CASE --against RUN.nc``) reports
 LAMMPS's error against the reference.
 
 The deck
@@ -20,7 +20,7 @@ stiffnesses).  Run it in its folder: ``cd DIR && lmp -in in.hertzode``.
 * ``pair_style granular`` with ``hertz/material E 0 0 damping velocity tangential
   linear_nohistory 0 0``: no damping, no tangential force, so no torque and rotation
   never couples; ``fix nve`` is then translational velocity Verlet (``run_style
-  verlet``), the same kick-drift-kick scheme as :mod:`hertzode.verlet`.
+  verlet``), the same kick-drift-kick scheme as :mod:`hertzode.integrate.verlet`.
 * ``fix wall/gran`` (granular, the same model) on grain 1 for the wall at ``x = 0``,
   ``fix setforce NULL 0 0`` to hold the motion on the x axis, ``fix gravity`` with the
   case's gravity (along ``-x``).
@@ -44,7 +44,7 @@ damping and zero tangential force.
 
 What the deck cannot express (refused with :class:`LammpsExportError`): an end time
 that is not a whole number of steps (LAMMPS cannot shorten its last step as
-:mod:`hertzode.verlet` does) and LAMMPS versions older than :data:`MIN_VERSION`.
+:mod:`hertzode.integrate.verlet` does) and LAMMPS versions older than :data:`MIN_VERSION`.
 
 Reading back
 ------------
@@ -54,7 +54,7 @@ the dumped positions (as LAMMPS computes them), velocities relative to free flig
 ``vx``, the wall impulse from the momentum balance ``J = sum m v - sum m v(0) + g t sum
 m`` (Verlet's discrete momentum balance holds exactly), and LAMMPS's own forces ``fx``
 are checked against the case's Hertz forces at every sample.  Contact events are
-located between the dumped samples as :mod:`hertzode.verlet` locates them between
+located between the dumped samples as :mod:`hertzode.integrate.verlet` locates them between
 steps: on cubic Hermite interpolants of (z, dz/dt) and of the closing speed and its
 rate (from ``fx / m``), with the same hysteresis threshold, raised to 64 ulps of the
 absolute positions (LAMMPS's overlaps are differences of positions near 0.1 m).
@@ -76,14 +76,9 @@ import numba
 import numpy as np
 import xarray as xr
 
-from . import __version__
-from .cases import case_to_json
-from .contact import hertz_force
-from .events import CLOSE, FORCE_MAXIMUM, OPEN
-from .model import System, build_system, collision_over
-from .params import Case
-from .trajectory import RawRun, build_dataset
-from .verlet import (
+from .. import __version__
+from ..integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
+from ..integrate.verlet import (
     DEFAULT_DT,
     EVENT_THRESHOLD,
     _hermite,
@@ -91,6 +86,11 @@ from .verlet import (
     check_dt,
     integrate_verlet,
 )
+from ..model.contact import hertz_force
+from ..model.params import Case
+from ..model.system import System, build_system, collision_over
+from .cases import case_to_json
+from .dataset import RawRun, build_dataset
 
 __all__ = [
     "DECK_FILES",
@@ -352,7 +352,7 @@ def _target_version(lammps_version: str | None, lmp: str) -> LammpsVersion | Non
 
 
 def _write_text(path: Path, text: str) -> None:
-    """One file of the deck, atomically (:func:`hertzode.archive.write_atomic`)."""
+    """One file of the deck, atomically (:func:`hertzode.io.archive.write_atomic`)."""
     from .archive import write_atomic
 
     write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"), overwrite=True)
@@ -432,7 +432,7 @@ def write_deck(
     r_max = float(system.radius.max())
     end_time = steps * dt
     # room for the chain to fly apart: no grain outruns sqrt(2 E / m_min) + g t
-    from .trajectory import initial_energy
+    from .dataset import initial_energy
 
     e0 = max(initial_energy(system), 0.0)
     v_bound = math.sqrt(2.0 * e0 / float(system.mass.min())) + system.gravity * end_time
@@ -835,7 +835,7 @@ def _check_same_case(system: System, deck_system: System, folder: Path) -> None:
 
 @numba.njit(cache=True)
 def _sample_events(t, Z, S, C, stiffness, eps, closed0, ended):
-    """Contact events between samples; see the module docstring and hertzode.verlet."""
+    """Contact events between samples; see the module docstring and hertzode.integrate.verlet."""
     ns, n = Z.shape
     cap = 64 + 4 * n
     ev_t = np.empty(cap)

@@ -1,0 +1,2 @@
+"""What is done with results: analysis, verification against the reference, audits of
+archives, the paper's study, parameter sweeps and figures."""
