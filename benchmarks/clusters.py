@@ -25,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from work_precision import V0, chain_case
 
-from hertzode.integrate.reference import solve_reference
+from hertzode.api import solve_reference
 
 
 def one(n: int, backend: str) -> dict:

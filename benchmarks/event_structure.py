@@ -78,7 +78,7 @@ def main() -> int:
     else:
         from work_precision import chain_case
 
-        from hertzode.integrate.reference import solve_reference
+        from hertzode.api import solve_reference
 
         ds = solve_reference(chain_case(args.n))
         seconds = float(ds.attrs["solve_seconds"])

@@ -58,7 +58,7 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hertzode.integrate.reference import solve_reference
+from hertzode.api import solve_reference
 from hertzode.model import build_system, initial_closed, initial_state, rhs
 from hertzode.model.params import (
     STEEL,

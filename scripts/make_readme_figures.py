@@ -23,7 +23,7 @@ OUT = ROOT / "docs" / "figures"
 
 def main() -> int:
     """Solve the case and write the two PNGs; print their paths."""
-    from hertzode.integrate.reference import solve_reference
+    from hertzode.api import solve_reference
     from hertzode.io.cases import load_case
     from hertzode.studies import plot
 

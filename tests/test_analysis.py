@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from hertzode.integrate.reference import solve_reference
+from hertzode.api import solve_reference
 from hertzode.model import TAU0_CONSTANT, build_system
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.studies import analysis as an

@@ -21,10 +21,10 @@ import xarray as xr
 
 import hertzode
 from cf_checks import float_attributes_without_units
-from hertzode.api import run_to_archive
+from hertzode.api import run_to_archive, solve_reference, solve_verlet
 from hertzode.cli import main
-from hertzode.integrate.reference import RunInterrupted, solve_reference, tolerances
-from hertzode.integrate.verlet import solve_verlet
+from hertzode.integrate.reference import tolerances
+from hertzode.integrate.run import RunInterrupted, SampleStream
 from hertzode.io.archive import (
     CHECKSUM_ATTR,
     ArchiveError,
@@ -34,7 +34,7 @@ from hertzode.io.archive import (
     write_archive,
 )
 from hertzode.io.cases import case_to_json, load_case
-from hertzode.io.dataset import SAMPLE_DIMS, SampleStream
+from hertzode.io.dataset import SAMPLE_DIMS
 from hertzode.model import build_system
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.studies.audit import audit_archive

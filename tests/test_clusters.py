@@ -17,7 +17,9 @@ import numpy as np
 import pytest
 
 from event_checks import assert_alternates, assert_same_events, time_differences
-from hertzode.integrate.reference import ReferenceSolverError, RunInterrupted, solve_reference
+from hertzode.api import solve_reference
+from hertzode.integrate.reference import ReferenceSolverError
+from hertzode.integrate.run import RunInterrupted
 from hertzode.io.cases import load_case
 from hertzode.model import build_system, momentum
 from hertzode.model.params import (

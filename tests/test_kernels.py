@@ -353,7 +353,7 @@ def test_results_record_the_fast_paths_taken():
     seven by default, five with Newton (the norm and the fixed-point iteration are only
     replaced under fixed point, so that Newton stays bit-identical to scikit-sundae),
     none through scikit-sundae."""
-    from hertzode.integrate.reference import solve_reference
+    from hertzode.api import solve_reference
     from hertzode.model.params import (
         STEEL,
         Case,

@@ -27,10 +27,9 @@ import numpy as np
 import pytest
 
 from event_checks import assert_same_events
+from hertzode.api import solve_reference, solve_verlet
 from hertzode.cli import main
 from hertzode.integrate.events import FORCE_MAXIMUM
-from hertzode.integrate.reference import solve_reference
-from hertzode.integrate.verlet import solve_verlet
 from hertzode.io.cases import load_case
 from hertzode.io.lammps import (
     DECK_FILES,

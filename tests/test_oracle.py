@@ -24,7 +24,7 @@ from event_checks import (
     first_difference,
     time_tolerance,
 )
-from hertzode.integrate.reference import solve_reference
+from hertzode.api import solve_reference
 from hertzode.model import build_system
 from hertzode.model.params import (
     STEEL,

@@ -73,7 +73,8 @@ def no_computing(monkeypatch):
 
     for module, name in [
         (hertzode.api, "run_to_archive"),
-        (hertzode.integrate.reference, "solve_reference"),
+        (hertzode.api, "solve_reference"),
+        (hertzode.integrate.reference, "run_reference"),
         (hertzode.studies.verify, "error_estimate"),
         (hertzode.studies.verify, "convergence"),
         (hertzode.studies.verify, "compare"),
@@ -390,7 +391,7 @@ def test_interrupted_verlet_says_nothing_was_written(
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt  # as a SIGINT during the Verlet loop raises it
 
-    monkeypatch.setattr(hertzode.integrate.verlet, "solve_verlet", interrupted)
+    monkeypatch.setattr(hertzode.integrate.verlet, "integrate_verlet", interrupted)
     argv = ["run", str(small_case), "-o", str(out), "--method", "verlet", "--overwrite", "-q"]
     assert main(argv) == 130
     err = capsys.readouterr().err
@@ -411,7 +412,7 @@ def test_interrupted_error_estimate_claims_no_file(which, small_case, tmp_path, 
     """A KeyboardInterrupt inside CVODE's step loop (direct backend), where a SIGINT
     lands: during the run at rtol, or during the first looser run."""
     import hertzode.integrate.cvode.direct as direct
-    from hertzode.integrate.reference import solve_reference
+    from hertzode.api import solve_reference
     from hertzode.io.cases import load_case
 
     case = load_case(small_case)

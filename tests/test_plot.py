@@ -12,9 +12,8 @@ import xarray as xr
 
 pytest.importorskip("matplotlib")
 
+from hertzode.api import solve_reference, solve_verlet
 from hertzode.cli import main
-from hertzode.integrate.reference import solve_reference
-from hertzode.integrate.verlet import solve_verlet
 from hertzode.io.archive import write_archive
 from hertzode.io.cases import load_case
 from hertzode.model.params import OutputOptions

@@ -22,8 +22,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hertzode.api import solve_reference
 from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
-from hertzode.integrate.reference import solve_reference
 from hertzode.model import build_system, initial_closed
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 

@@ -16,8 +16,8 @@ from scipy.integrate import solve_ivp
 from scipy.special import hyp2f1
 
 from event_checks import assert_alternates, assert_same_events, time_tolerance
+from hertzode.api import solve_reference
 from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
-from hertzode.integrate.reference import solve_reference
 from hertzode.model import TAU0_CONSTANT, build_system
 from hertzode.model.params import (
     STEEL,
@@ -716,7 +716,7 @@ def test_interrupt_after_maxima_are_logged_keeps_events_within_the_run(monkeypat
     (before the driver moved its last good time on): the partial run must hold exactly
     the full run's events up to its own end time, none beyond."""
     import hertzode.integrate.reference as reference
-    from hertzode.integrate.reference import RunInterrupted
+    from hertzode.integrate.run import RunInterrupted
 
     case = mono(12).replace(
         reference=ReferenceOptions(backend="direct"), output=OutputOptions(times=(0.0,))

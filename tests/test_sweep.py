@@ -17,8 +17,8 @@ import pytest
 import xarray as xr
 
 from cf_checks import float_attributes_without_units
+from hertzode.api import solve_reference
 from hertzode.cli import main
-from hertzode.integrate.reference import solve_reference
 from hertzode.io.cases import case_from_dict, case_from_text, case_to_json
 from hertzode.studies import analysis
 from hertzode.studies.sweep import (

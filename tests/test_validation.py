@@ -461,9 +461,10 @@ def test_impurity_radius_keeps_density():
 
 def test_top_level_names():
     import hertzode as hz
-    from hertzode.integrate import reference
+    from hertzode import api
 
-    assert hz.solve_reference is reference.solve_reference
+    assert hz.solve_reference is api.solve_reference
+    assert hz.solve_verlet is api.solve_verlet
     assert {"Case", "Chain", "solve", "solve_verlet", "load_case"} <= set(dir(hz))
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         hz.nope  # noqa: B018

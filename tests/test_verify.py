@@ -11,10 +11,9 @@ import pytest
 import xarray as xr
 
 from cf_checks import float_attributes_without_units
+from hertzode.api import solve_reference, solve_verlet
 from hertzode.cli import main
 from hertzode.integrate.events import FORCE_MAXIMUM, OPEN
-from hertzode.integrate.reference import solve_reference
-from hertzode.integrate.verlet import solve_verlet
 from hertzode.io.cases import load_case
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.studies.verify import (

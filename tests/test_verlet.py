@@ -15,9 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hertzode.api import solve_reference, solve_verlet
 from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
-from hertzode.integrate.reference import solve_reference
-from hertzode.integrate.verlet import solve_verlet
 from hertzode.io.cases import load_case
 from hertzode.model import TAU0_CONSTANT, build_system
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall

@@ -41,8 +41,8 @@ _LAZY = {
     "load_case": "io.cases",
     "solve": "api",
     "run_to_archive": "api",
-    "solve_reference": "integrate.reference",
-    "solve_verlet": "integrate.verlet",
+    "solve_reference": "api",
+    "solve_verlet": "api",
 }
 
 _SUBPACKAGES = ("model", "integrate", "io", "studies", "cli", "api")

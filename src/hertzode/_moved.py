@@ -13,7 +13,7 @@ import importlib.machinery
 import importlib.util
 import warnings
 
-__all__ = ["MOVED", "MovedFinder"]
+__all__ = ["MOVED", "MOVED_NAMES", "MovedFinder"]
 
 #: old module path -> new module path
 MOVED = {
@@ -36,6 +36,18 @@ MOVED = {
 }
 
 
+#: names that went elsewhere than the rest of their module: (old path, name) -> new path
+MOVED_NAMES = {
+    ("hertzode.reference", "solve_reference"): "hertzode.api",
+    ("hertzode.reference", "RunInterrupted"): "hertzode.integrate.run",
+    ("hertzode.verlet", "solve_verlet"): "hertzode.api",
+    ("hertzode.trajectory", "RawRun"): "hertzode.integrate.run",
+    ("hertzode.trajectory", "SampleStream"): "hertzode.integrate.run",
+    ("hertzode.trajectory", "sample_variables"): "hertzode.integrate.run",
+    ("hertzode.trajectory", "initial_energy"): "hertzode.integrate.run",
+}
+
+
 class MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     """Finds the old module paths of :data:`MOVED` and loads forwarding modules."""
 
@@ -48,12 +60,13 @@ class MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         return None  # the default module
 
     def exec_module(self, module) -> None:
-        old, new = module.__name__, MOVED[module.__name__]
-        module.__doc__ = f"Moved to :mod:`{new}`; this path goes in hertzode 0.3."
+        old, default = module.__name__, MOVED[module.__name__]
+        module.__doc__ = f"Moved to :mod:`{default}`; this path goes in hertzode 0.3."
 
         def __getattr__(name: str):
             if name.startswith("__"):
                 raise AttributeError(name)
+            new = MOVED_NAMES.get((old, name), default)
             warnings.warn(
                 f"{old} moved to {new}: import {name} from {new} (the old path goes in "
                 "hertzode 0.3)",
@@ -63,7 +76,8 @@ class MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
             return getattr(importlib.import_module(new), name)
 
         def __dir__() -> list[str]:
-            return sorted(dir(importlib.import_module(new)))
+            names = set(dir(importlib.import_module(default)))
+            return sorted(names | {n for (o, n) in MOVED_NAMES if o == old})
 
         module.__getattr__ = __getattr__
         module.__dir__ = __dir__

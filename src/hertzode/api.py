@@ -1,6 +1,8 @@
-"""High-level entry points: solve a case, solve it straight into an archive.
+"""High-level entry points: solve a case into a result Dataset, or straight into an
+archive.
 
-These wire the integrators to the archive writer; the CLI calls them and nothing else.
+This layer joins the integrators (:mod:`hertzode.integrate`), which return raw runs, to
+the result layout and the files (:mod:`hertzode.io`); the studies and the CLI call it.
 """
 
 from __future__ import annotations
@@ -10,13 +12,113 @@ from pathlib import Path
 
 import xarray as xr
 
-from .integrate.reference import RunInterrupted, solve_reference
+from .integrate.reference import run_reference
+from .integrate.run import RunInterrupted, SampleStream
+from .integrate.verlet import DEFAULT_DT, run_verlet
 from .io.archive import ArchiveWriter, check_output, write_archive
-from .io.dataset import SAMPLE_DIMS, SampleStream, variable_attrs
+from .io.cases import case_to_json
+from .io.dataset import SAMPLE_DIMS, build_dataset, variable_attrs
 from .model.params import Case
 from .model.system import build_system
 
-__all__ = ["run_to_archive", "solve"]
+__all__ = ["run_to_archive", "solve", "solve_reference", "solve_verlet"]
+
+
+def _case_attrs(case: Case) -> dict:
+    """The case as the result records it: JSON (exact) and the file's own text."""
+    return {"case_json": case_to_json(case), "case_toml": case.source_text}
+
+
+def solve_reference(
+    case: Case,
+    *,
+    progress: Callable[[float, int, float | None], None] | None = None,
+    stream: SampleStream | None = None,
+) -> xr.Dataset:
+    """Solve a case with the CVODE reference integrator.
+
+    Parameters
+    ----------
+    case : Case
+        The validated problem.
+    progress : callable, optional
+        ``progress(t, n_events, end_time)``, called about twice a second.
+    stream : SampleStream, optional
+        Hand the samples to this stream (e.g. an archive being written) instead of
+        keeping them: the returned Dataset then has an empty ``time`` dimension.
+
+    Returns
+    -------
+    xarray.Dataset
+        The standard result layout (:mod:`hertzode.io.dataset`), ``method =
+        "reference"``, with the case (``case_json``, ``case_toml``), the solver settings
+        and counters as attributes.
+
+    Raises
+    ------
+    RunInterrupted
+        On KeyboardInterrupt; its ``result`` is the Dataset up to the interruption, with
+        ``complete = 0``.
+
+    Notes
+    -----
+    ``[output] samples = n`` spreads ``n`` samples over the whole run.  Without an end
+    time the end of the collision is not known in advance, so the run is made twice
+    (:func:`hertzode.integrate.run.run_with_samples`); ``interval`` or ``times`` need
+    one pass.
+    """
+    system = build_system(case)
+    complete = True
+    try:
+        raw = run_reference(case, system, progress=progress, sink=stream)
+    except RunInterrupted as stop:
+        raw, complete = stop.result, False
+    attrs = {**raw.solver_attrs, "complete": int(complete), **_case_attrs(case)}
+    ds = build_dataset(
+        system, raw, method="reference", title=case.title, solver_attrs=attrs, stream=stream
+    )
+    if not complete:
+        raise RunInterrupted(ds)
+    return ds
+
+
+def solve_verlet(
+    case: Case,
+    dt: float = DEFAULT_DT,
+    progress: Callable[[float, int, float | None], None] | None = None,
+) -> xr.Dataset:
+    """Solve a case with the paper's fixed-step velocity Verlet.
+
+    Parameters
+    ----------
+    case : Case
+        The validated problem; its ``output`` options choose the samples as for the
+        reference (``[reference]`` options are ignored).
+    dt : float
+        Step, s (default 1.0e-8, the paper's).
+    progress : callable, optional
+        ``progress(t, n_events, end_time)``, called after each chunk of steps.
+
+    Returns
+    -------
+    xarray.Dataset
+        The standard result layout (:mod:`hertzode.io.dataset`), ``method = "verlet"``,
+        with attributes ``dt``, ``interpolation``, ``event_threshold`` and the case
+        (``case_json``, ``case_toml``).
+
+    Raises
+    ------
+    ValueError
+        For a ``dt`` Verlet cannot integrate the case with
+        (:func:`hertzode.integrate.verlet.check_dt`), before any step is taken, or for
+        ``event_states``.
+    VerletError
+        If the collision does not end by the time cap.
+    """
+    system = build_system(case)
+    raw = run_verlet(case, system, dt, progress=progress)
+    attrs = {**raw.solver_attrs, **_case_attrs(case)}
+    return build_dataset(system, raw, method="verlet", title=case.title, solver_attrs=attrs)
 
 
 def solve(
@@ -30,8 +132,6 @@ def solve(
     if method == "reference":
         return solve_reference(case, progress=progress)
     if method == "verlet":
-        from .integrate.verlet import solve_verlet
-
         kwargs = {} if dt is None else {"dt": dt}
         return solve_verlet(case, progress=progress, **kwargs)
     raise ValueError(f"`method` must be 'reference' or 'verlet', got {method!r}")
@@ -57,7 +157,7 @@ def run_to_archive(
     or, if a file is there already (``overwrite``), beside it under
     :func:`hertzode.io.archive.partial_path` (``NAME.partial.EXT``, or the first free
     ``NAME.partial-K.EXT``) so the previous file and any earlier partial file are
-    kept; then :class:`~hertzode.integrate.reference.RunInterrupted` is raised again with
+    kept; then :class:`~hertzode.integrate.run.RunInterrupted` is raised again with
     ``path`` set to that file.  Other methods (``"verlet"``) write the file at the end
     only: interrupted, they write nothing and leave ``path`` as it was.
 

@@ -267,7 +267,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     import signal
 
     from ..api import run_to_archive
-    from ..integrate.reference import RunInterrupted
+    from ..integrate.run import RunInterrupted
     from ..io.archive import check_output, partial_path
     from ..io.progress import Progress
 
@@ -442,7 +442,7 @@ def _report_table(report) -> str:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from ..integrate.reference import solve_reference
+    from ..api import solve_reference
     from ..io.archive import check_output, open_archive
     from ..io.cases import load_case
     from ..studies.verify import check_reference, compare, convergence

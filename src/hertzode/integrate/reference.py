@@ -36,13 +36,10 @@ from __future__ import annotations
 import math
 import time as _time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 from sksundae.cvode import CVODE
 
-from ..io.cases import case_to_json
-from ..io.dataset import RawRun, SampleStream, build_dataset
 from ..model.contact import hertz_force
 from ..model.params import Case, ReferenceOptions
 from ..model.system import (
@@ -57,6 +54,7 @@ from ..model.system import (
 )
 from ..model.system import collision_over as model_collision_over
 from . import events as ev
+from .run import RawRun, RunInterrupted, run_with_samples
 
 __all__ = [
     "CVODE_SAFETY",
@@ -66,29 +64,13 @@ __all__ = [
     "cvode_factor",
     "integrate_reference",
     "resolve_backend",
-    "solve_reference",
+    "run_reference",
     "tolerances",
 ]
 
 
 class ReferenceSolverError(RuntimeError):
     """CVODE failed; the message names the time, the contact states and the counters."""
-
-
-class RunInterrupted(Exception):
-    """A run stopped by KeyboardInterrupt; ``result`` holds it up to that point.
-
-    ``result`` is a :class:`~hertzode.io.dataset.RawRun` when raised by
-    :func:`integrate_reference` and an :class:`xarray.Dataset` (attribute
-    ``complete = 0``) when raised by :func:`solve_reference`.  ``path`` is the file
-    the partial result was written to (:func:`hertzode.api.run_to_archive`), or None
-    if it was written nowhere.
-    """
-
-    def __init__(self, result) -> None:
-        super().__init__("the run was interrupted")
-        self.result = result
-        self.path: Path | None = None
 
 
 #: hertzode's tolerances are targets for the *global* error; CVODE's are local and are
@@ -1006,105 +988,72 @@ _NONLINEAR_SOLVER_TEXT = {
 }
 
 
-def solve_reference(
+def run_reference(
     case: Case,
+    system: System,
     *,
     progress: Callable[[float, int, float | None], None] | None = None,
-    stream: SampleStream | None = None,
-):
-    """Solve a case with the CVODE reference integrator.
+    sink: Callable[[np.ndarray, np.ndarray], None] | None = None,
+) -> RawRun:
+    """Integrate a case with the sampling of its ``[output]`` options.
+
+    :func:`integrate_reference` once or twice
+    (:func:`hertzode.integrate.run.run_with_samples`); the returned run's
+    ``solver_attrs`` hold the tolerances CVODE was given, the backend, the nonlinear
+    solver, the event thresholds and the number of passes.
 
     Parameters
     ----------
     case : Case
         The validated problem.
+    system : System
+        ``build_system(case)``.
     progress : callable, optional
         ``progress(t, n_events, end_time)``, called about twice a second.
-    stream : SampleStream, optional
-        Hand the samples to this stream (e.g. an archive being written) instead of
-        keeping them: the returned Dataset then has an empty ``time`` dimension.
-
-    Returns
-    -------
-    xarray.Dataset
-        The standard result layout (:mod:`hertzode.io.dataset`), ``method =
-        "reference"``, with the case (``case_json``, ``case_toml``), the solver settings
-        and counters as attributes.
+    sink : callable, optional
+        Takes the samples of the sampling pass (:func:`integrate_reference`).
 
     Raises
     ------
     RunInterrupted
-        On KeyboardInterrupt; its ``result`` is the Dataset up to the interruption, with
-        ``complete = 0``.
-
-    Notes
-    -----
-    ``[output] samples = n`` spreads ``n`` samples over the whole run.  Without an end
-    time the end of the collision is not known in advance, so the run is made twice:
-    once to find the end, once to sample (the two are identical step for step, because
-    samples are interpolated and never change the steps).  ``interval`` or ``times``
-    need one pass.
+        On KeyboardInterrupt, holding the raw run up to the interruption, its
+        ``solver_attrs`` filled.
     """
-    from ..model.system import build_system
+    options = case.reference
 
-    system = build_system(case)
-    out = case.output
-    end = case.end_time
-    times = None
-    interval = out.interval
-    passes = 1
-    complete = True
-    first_seconds = 0.0
+    def integrate(final: bool, **when) -> RawRun:
+        return integrate_reference(
+            system, options, event_states=final and case.output.event_states,
+            progress=progress, sink=sink if final else None, **when,
+        )  # fmt: skip
+
     try:
-        if out.times is not None:
-            times = np.asarray(out.times, dtype=np.float64)
-        elif out.samples is not None:
-            end_found = end
-            if end is None:
-                first = integrate_reference(
-                    system, case.reference, end_time=None, progress=progress
-                )
-                end_found, first_seconds, passes = first.t_end, first.solve_seconds, 2
-            times = np.linspace(0.0, end_found, out.samples)
-        raw = integrate_reference(
-            system,
-            case.reference,
-            end_time=end,
-            sample_times=times,
-            sample_interval=interval,
-            event_states=out.event_states,
-            progress=progress,
-            sink=stream,
-            expected_end=None if passes == 1 else end_found,
-        )
+        raw = run_with_samples(case, integrate)
     except RunInterrupted as stop:
-        raw, complete = stop.result, False
-    raw.solve_seconds += first_seconds
-    cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, case.reference)
-    solver = resolve_nonlinear_solver(case.reference)
-    attrs = {
-        "rtol": case.reference.rtol,
-        "cvode_method": case.reference.method,
-        "cvode_backend": resolve_backend(case.reference.backend),
+        part = stop.result
+        part.solver_attrs = {**_solver_attrs(system, options, part), **part.solver_attrs}
+        raise
+    raw.solver_attrs = {**_solver_attrs(system, options, raw), **raw.solver_attrs}
+    return raw
+
+
+def _solver_attrs(system: System, options: ReferenceOptions, raw: RawRun) -> dict:
+    """The settings of a reference run, as global attributes of its result."""
+    cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, options)
+    solver = resolve_nonlinear_solver(options)
+    return {
+        "rtol": options.rtol,
+        "cvode_method": options.method,
+        "cvode_backend": resolve_backend(options.backend),
         "cvode_rtol": cvode_rtol,
         "cvode_atol_overlap": atol_z,
         "cvode_atol_velocity": atol_v,
         "cvode_atol_impulse": atol_j,
-        "cvode_max_order": case.reference.order,
+        "cvode_max_order": options.order,
         "cvode_nonlinear_solver": solver,
         "cvode_nonlinear_solver_description": _NONLINEAR_SOLVER_TEXT[solver],
         "cvode_fast_paths": raw.fast_paths,
         "event_open_threshold": atol_z,
         "event_force_maximum_threshold": 100.0 * atol_z,
         "event_force_maximum_speed_threshold": atol_v,
-        "passes": passes,
-        "complete": int(complete),
-        "case_json": case_to_json(case),
-        "case_toml": case.source_text,
     }
-    ds = build_dataset(
-        system, raw, method="reference", title=case.title, solver_attrs=attrs, stream=stream
-    )
-    if not complete:
-        raise RunInterrupted(ds)
-    return ds

@@ -77,21 +77,18 @@ from collections.abc import Callable
 
 import numba
 import numpy as np
-import xarray as xr
 
-from ..io.cases import case_to_json
-from ..io.dataset import RawRun, build_dataset
 from ..model.contact import hertz_force
 from ..model.params import Case
 from ..model.system import (
     System,
-    build_system,
     closing_speeds,
     contact_scales,
     initial_closed,
     time_cap,
 )
 from .events import CLOSE, FORCE_MAXIMUM, OPEN
+from .run import RawRun, run_with_samples
 
 __all__ = [
     "DEFAULT_DT",
@@ -100,7 +97,7 @@ __all__ = [
     "VerletError",
     "check_dt",
     "integrate_verlet",
-    "solve_verlet",
+    "run_verlet",
 ]
 
 #: The paper's step, s.
@@ -695,29 +692,18 @@ def integrate_verlet(
     )
 
 
-def solve_verlet(
+def run_verlet(
     case: Case,
+    system: System,
     dt: float = DEFAULT_DT,
     progress: Callable[[float, int, float | None], None] | None = None,
-) -> xr.Dataset:
-    """Solve a case with the paper's fixed-step velocity Verlet.
+) -> RawRun:
+    """Integrate a case with Verlet and the sampling of its ``[output]`` options.
 
-    Parameters
-    ----------
-    case : Case
-        The validated problem; its ``output`` options choose the samples as for the
-        reference (``[reference]`` options are ignored).
-    dt : float
-        Step, s (default 1.0e-8, the paper's).
-    progress : callable, optional
-        ``progress(t, n_events, end_time)``, called after each chunk of steps.
-
-    Returns
-    -------
-    xarray.Dataset
-        The standard result layout (:mod:`hertzode.io.dataset`), ``method = "verlet"``,
-        with attributes ``dt``, ``interpolation``, ``event_threshold`` and the case
-        (``case_json``, ``case_toml``).
+    :func:`integrate_verlet` once or twice (:func:`hertzode.integrate.run.run_with_samples`:
+    ``samples = n`` without an end time needs the collision's end first); the returned
+    run's ``solver_attrs`` hold ``dt``, the scheme, the interpolation, the event
+    threshold and the number of passes.
 
     Raises
     ------
@@ -726,43 +712,16 @@ def solve_verlet(
         any step is taken, or for ``event_states``.
     VerletError
         If the collision does not end by the time cap.
-
-    Notes
-    -----
-    ``[output] samples = n`` without an end time spreads the samples over the whole
-    collision, whose end is known only once it is reached: the run is then made twice,
-    identically step for step.
     """
     if case.output.event_states:
         raise ValueError("`event_states` is not supported by the Verlet integrator")
-    system = build_system(case)
     dt = check_dt(dt, system)
-    out = case.output
-    end = case.end_time
-    times = None
-    passes = 1
-    first_seconds = 0.0
-    if out.times is not None:
-        times = np.asarray(out.times, dtype=np.float64)
-    elif out.samples is not None:
-        if end is None:
-            first = integrate_verlet(system, dt, end_time=None, progress=progress)
-            end_found = first.t_end
-            first_seconds = first.solve_seconds
-            passes = 2
-        else:
-            end_found = end
-        times = np.linspace(0.0, end_found, out.samples)
-    raw = integrate_verlet(
-        system,
-        dt,
-        end_time=end,
-        sample_times=times,
-        sample_interval=out.interval,
-        progress=progress,
-    )
-    raw.solve_seconds += first_seconds
-    attrs = {
+
+    def integrate(final: bool, *, expected_end, **when) -> RawRun:
+        return integrate_verlet(system, dt, progress=progress, **when)
+
+    raw = run_with_samples(case, integrate)
+    raw.solver_attrs = {
         "dt": dt,
         "scheme": "velocity Verlet, kick-drift-kick (LAMMPS run_style verlet)",
         "interpolation": (
@@ -771,8 +730,6 @@ def solve_verlet(
         ),
         "event_threshold": EVENT_THRESHOLD * system.length_scale,
         "event_threshold_relative": EVENT_THRESHOLD,
-        "passes": passes,
-        "case_json": case_to_json(case),
-        "case_toml": case.source_text,
+        **raw.solver_attrs,
     }
-    return build_dataset(system, raw, method="verlet", title=case.title, solver_attrs=attrs)
+    return raw

@@ -1,6 +1,6 @@
 """The one result type: a labelled :class:`xarray.Dataset`.
 
-Every integrator returns a :class:`hertzode.integrate.reference.RawRun`; :func:`build_dataset`
+Every integrator returns a :class:`hertzode.integrate.run.RawRun`; :func:`build_dataset`
 turns it into the standard layout, which analysis, comparison and archives take:
 
 ========================  =====================  ======================================
@@ -33,68 +33,20 @@ With ``event_states`` also ``event_position``, ``event_velocity`` (event, grain)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 import xarray as xr
 
 from .. import __version__
 from ..integrate.events import KIND_MEANINGS
-from ..model.system import System, energy, from_state, initial_state, momentum
+from ..integrate.run import RawRun, SampleStream, initial_energy, sample_variables
+from ..model.system import System, energy, from_state
 
 __all__ = [
     "SAMPLE_DIMS",
-    "RawRun",
-    "SampleStream",
     "build_dataset",
     "check_layout",
-    "sample_variables",
     "variable_attrs",
 ]
-
-
-@dataclass
-class RawRun:
-    """What an integrator hands to :func:`hertzode.io.dataset.build_dataset`.
-
-    Attributes
-    ----------
-    t : ndarray, shape (n_samples,)
-        Sample times, s.
-    y : ndarray, shape (n_samples, 2 N + 1)
-        States at the sample times.
-    event_time, event_contact, event_kind, event_force : ndarray, shape (n_events,)
-        The event table (s, index, :mod:`hertzode.integrate.events` kind, N).
-    event_y : ndarray, shape (n_events, 2 N + 1) or None
-        States at the events, if asked for.
-    t_end : float
-        End of the run, s.
-    y_end : ndarray, shape (2 N + 1,)
-        State at ``t_end``.
-    collision_ended : bool
-        True if the run ended because the collision was over.
-    counters : dict
-        Integer counters of the run.
-    solve_seconds : float
-        Wall-clock time of the integration alone.
-    fast_paths : str
-        The direct backend's fast paths the reference integrator took ("none" for the
-        others).
-    """
-
-    t: np.ndarray
-    y: np.ndarray
-    event_time: np.ndarray
-    event_contact: np.ndarray
-    event_kind: np.ndarray
-    event_force: np.ndarray
-    event_y: np.ndarray | None
-    t_end: float
-    y_end: np.ndarray
-    collision_ended: bool
-    counters: dict = field(default_factory=dict)
-    solve_seconds: float = 0.0
-    fast_paths: str = "none"
 
 
 _VAR_ATTRS = {
@@ -140,68 +92,6 @@ SAMPLE_DIMS = {
     "energy": ("time",),
     "momentum": ("time",),
 }
-
-
-def sample_variables(system: System, t, y) -> dict[str, np.ndarray]:
-    """The per-sample variables of states ``y`` (n, 2 N + 1) at times ``t`` (n,).
-
-    Returns arrays shaped as :data:`SAMPLE_DIMS` (time first), plus ``time``.
-    """
-    q = from_state(system, t, y)
-    return {
-        "time": np.asarray(t, dtype=np.float64).reshape(-1),
-        "position": q["position"],
-        "velocity": q["velocity"],
-        "overlap": q["overlap"],
-        "force": q["force"],
-        "wall_force": q["force"][:, 0].copy(),
-        "wall_impulse": q["wall_impulse"],
-        "energy": energy(system, q["velocity"], q["overlap"], q["position"]),
-        "momentum": momentum(system, q["velocity"]),
-    }
-
-
-def initial_energy(system: System) -> float:
-    """Total energy at t = 0, J."""
-    y0 = initial_state(system)[None, :]
-    q = from_state(system, np.zeros(1), y0)
-    return float(energy(system, q["velocity"], q["overlap"], q["position"])[0])
-
-
-class SampleStream:
-    """Takes raw samples from an integrator and hands their variables to a writer.
-
-    Parameters
-    ----------
-    system : System
-    write : callable
-        Called with the dict of :func:`sample_variables` for every chunk of samples
-        (for example :meth:`hertzode.io.archive.ArchiveWriter.append`).
-
-    Attributes
-    ----------
-    max_energy_deviation : float
-        Largest |E - E(0)| over the samples seen, J.
-    count : int
-        Samples seen.
-    """
-
-    def __init__(self, system: System, write) -> None:
-        self.system = system
-        self.write = write
-        self.e0 = initial_energy(system)
-        self.max_energy_deviation = 0.0
-        self.count = 0
-
-    def __call__(self, t: np.ndarray, y: np.ndarray) -> None:
-        if len(t) == 0:
-            return
-        v = sample_variables(self.system, t, y)
-        self.max_energy_deviation = max(
-            self.max_energy_deviation, float(np.max(np.abs(v["energy"] - self.e0)))
-        )
-        self.count += len(t)
-        self.write(v)
 
 
 def variable_attrs(name: str) -> dict:

@@ -78,6 +78,7 @@ import xarray as xr
 
 from .. import __version__
 from ..integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
+from ..integrate.run import RawRun
 from ..integrate.verlet import (
     DEFAULT_DT,
     EVENT_THRESHOLD,
@@ -90,7 +91,7 @@ from ..model.contact import hertz_force
 from ..model.params import Case
 from ..model.system import System, build_system, collision_over
 from .cases import case_to_json
-from .dataset import RawRun, build_dataset
+from .dataset import build_dataset
 
 __all__ = [
     "DECK_FILES",
@@ -432,7 +433,7 @@ def write_deck(
     r_max = float(system.radius.max())
     end_time = steps * dt
     # room for the chain to fly apart: no grain outruns sqrt(2 E / m_min) + g t
-    from .dataset import initial_energy
+    from ..integrate.run import initial_energy
 
     e0 = max(initial_energy(system), 0.0)
     v_bound = math.sqrt(2.0 * e0 / float(system.mass.min())) + system.gravity * end_time

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ..integrate.reference import solve_reference
+from ..api import solve_reference
 from ..model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from ..model.system import TAU0_CONSTANT, build_system
 from . import analysis as an

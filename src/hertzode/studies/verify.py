@@ -530,7 +530,7 @@ def convergence(
         Verlet steps, s (>= 2 distinct, finite, > 0).
     reference : xarray.Dataset, optional
         A reference result of ``case``; solved with
-        :func:`hertzode.integrate.reference.solve_reference` if not given.
+        :func:`hertzode.api.solve_reference` if not given.
     scheme_order : float
         The order assumed by the Richardson extrapolation (Verlet: 2).
 
@@ -549,8 +549,7 @@ def convergence(
     Verlet samples at the reference's sample times, so the wall force is compared
     without interpolation.
     """
-    from ..integrate.reference import solve_reference
-    from ..integrate.verlet import solve_verlet
+    from ..api import solve_reference, solve_verlet
 
     steps = _check_dts(dts)
     if reference is None:
@@ -629,14 +628,14 @@ def error_estimate(case: Case, factors: Sequence[float] = (10.0,)) -> xr.Dataset
     Returns
     -------
     xarray.Dataset
-        The result of :func:`hertzode.integrate.reference.solve_reference` with
+        The result of :func:`hertzode.api.solve_reference` with
         ``final_velocity_error`` (grain), ``wall_force_error`` (time) and
         ``event_time_error`` (event; NaN where the looser run has no matching event),
         linked by ``ancillary_variables``; with two or more factors also the attribute
         ``observed_tolerance_order`` (slope of the final-velocity difference against
         the tolerance).
     """
-    from ..integrate.reference import solve_reference
+    from ..api import solve_reference
 
     fs = []
     for f in factors:

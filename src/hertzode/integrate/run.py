@@ -1,0 +1,211 @@
+"""What every integrator returns: the raw run, and the sampling policy they share.
+
+An integrator (:func:`hertzode.integrate.reference.integrate_reference`,
+:func:`hertzode.integrate.verlet.integrate_verlet`, the LAMMPS import) hands back a
+:class:`RawRun`: states at the sample times, the event table, the end state, counters
+and its solver's settings.  It never builds a Dataset or writes a file; that is done
+above (:func:`hertzode.io.dataset.build_dataset`, :mod:`hertzode.api`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..model.params import Case
+from ..model.system import System, energy, from_state, initial_state, momentum
+
+__all__ = [
+    "RawRun",
+    "RunInterrupted",
+    "SampleStream",
+    "initial_energy",
+    "run_with_samples",
+    "sample_variables",
+]
+
+
+@dataclass
+class RawRun:
+    """What an integrator hands to :func:`hertzode.io.dataset.build_dataset`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n_samples,)
+        Sample times, s.
+    y : ndarray, shape (n_samples, 2 N + 1)
+        States at the sample times.
+    event_time, event_contact, event_kind, event_force : ndarray, shape (n_events,)
+        The event table (s, index, :mod:`hertzode.integrate.events` kind, N).
+    event_y : ndarray, shape (n_events, 2 N + 1) or None
+        States at the events, if asked for.
+    t_end : float
+        End of the run, s.
+    y_end : ndarray, shape (2 N + 1,)
+        State at ``t_end``.
+    collision_ended : bool
+        True if the run ended because the collision was over.
+    counters : dict
+        Integer counters of the run.
+    solve_seconds : float
+        Wall-clock time of the integration alone.
+    fast_paths : str
+        The direct backend's fast paths the reference integrator took ("none" for the
+        others).
+    solver_attrs : dict
+        The solver's settings, recorded as global attributes of the result (tolerances,
+        step size, passes, ...).
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    event_time: np.ndarray
+    event_contact: np.ndarray
+    event_kind: np.ndarray
+    event_force: np.ndarray
+    event_y: np.ndarray | None
+    t_end: float
+    y_end: np.ndarray
+    collision_ended: bool
+    counters: dict = field(default_factory=dict)
+    solve_seconds: float = 0.0
+    fast_paths: str = "none"
+    solver_attrs: dict = field(default_factory=dict)
+
+
+class RunInterrupted(Exception):
+    """A run stopped by KeyboardInterrupt; ``result`` holds it up to that point.
+
+    ``result`` is a :class:`RawRun` when raised by an integrator and an
+    :class:`xarray.Dataset` (attribute ``complete = 0``) when raised by
+    :func:`hertzode.api.solve_reference`.  ``path`` is the file the partial result was
+    written to (:func:`hertzode.api.run_to_archive`), or None if it was written nowhere.
+    """
+
+    def __init__(self, result) -> None:
+        super().__init__("the run was interrupted")
+        self.result = result
+        self.path: Path | None = None
+
+
+def sample_variables(system: System, t, y) -> dict[str, np.ndarray]:
+    """The per-sample variables of states ``y`` (n, 2 N + 1) at times ``t`` (n,).
+
+    Returns arrays shaped as :data:`hertzode.io.dataset.SAMPLE_DIMS` (time first),
+    plus ``time``.
+    """
+    q = from_state(system, t, y)
+    return {
+        "time": np.asarray(t, dtype=np.float64).reshape(-1),
+        "position": q["position"],
+        "velocity": q["velocity"],
+        "overlap": q["overlap"],
+        "force": q["force"],
+        "wall_force": q["force"][:, 0].copy(),
+        "wall_impulse": q["wall_impulse"],
+        "energy": energy(system, q["velocity"], q["overlap"], q["position"]),
+        "momentum": momentum(system, q["velocity"]),
+    }
+
+
+def initial_energy(system: System) -> float:
+    """Total energy at t = 0, J."""
+    y0 = initial_state(system)[None, :]
+    q = from_state(system, np.zeros(1), y0)
+    return float(energy(system, q["velocity"], q["overlap"], q["position"])[0])
+
+
+class SampleStream:
+    """Takes raw samples from an integrator and hands their variables to a writer.
+
+    Parameters
+    ----------
+    system : System
+    write : callable
+        Called with the dict of :func:`sample_variables` for every chunk of samples
+        (for example :meth:`hertzode.io.archive.ArchiveWriter.append`).
+
+    Attributes
+    ----------
+    max_energy_deviation : float
+        Largest |E - E(0)| over the samples seen, J.
+    count : int
+        Samples seen.
+    """
+
+    def __init__(self, system: System, write) -> None:
+        self.system = system
+        self.write = write
+        self.e0 = initial_energy(system)
+        self.max_energy_deviation = 0.0
+        self.count = 0
+
+    def __call__(self, t: np.ndarray, y: np.ndarray) -> None:
+        if len(t) == 0:
+            return
+        v = sample_variables(self.system, t, y)
+        self.max_energy_deviation = max(
+            self.max_energy_deviation, float(np.max(np.abs(v["energy"] - self.e0)))
+        )
+        self.count += len(t)
+        self.write(v)
+
+
+def run_with_samples(case: Case, integrate: Callable[..., RawRun]) -> RawRun:
+    """Run an integrator with the sampling of ``case.output``.
+
+    ``times`` and ``interval`` need one pass.  ``samples = n`` spreads ``n`` samples over
+    the whole run; without an end time the end of the collision is not known in
+    advance, so the run is made twice: once to find the end, once to sample (the two are
+    identical step for step, because samples are interpolated and never change the
+    steps).
+
+    Parameters
+    ----------
+    case : Case
+    integrate : callable
+        ``integrate(final, end_time=, sample_times=, sample_interval=, expected_end=)``
+        returning a :class:`RawRun`; ``final`` is False for the pass that only finds
+        the end (no samples, no event states, nothing streamed).
+
+    Returns
+    -------
+    RawRun
+        The run that sampled, its ``solve_seconds`` the sum of both passes and its
+        ``solver_attrs["passes"]`` the number of passes.
+
+    Raises
+    ------
+    RunInterrupted
+        From either pass, with the same bookkeeping on its ``result``.
+    """
+    out, end = case.output, case.end_time
+    times, end_found, passes, first_seconds = None, end, 1, 0.0
+    try:
+        if out.times is not None:
+            times = np.asarray(out.times, dtype=np.float64)
+        elif out.samples is not None:
+            if end is None:
+                first = integrate(
+                    False, end_time=None, sample_times=None, sample_interval=None,
+                    expected_end=None,
+                )  # fmt: skip
+                end_found, first_seconds, passes = first.t_end, first.solve_seconds, 2
+            times = np.linspace(0.0, end_found, out.samples)
+        raw = integrate(
+            True,
+            end_time=end,
+            sample_times=times,
+            sample_interval=out.interval,
+            expected_end=None if passes == 1 else end_found,
+        )
+    except RunInterrupted as stop:
+        stop.result.solve_seconds += first_seconds
+        stop.result.solver_attrs["passes"] = passes
+        raise
+    raw.solve_seconds += first_seconds
+    raw.solver_attrs["passes"] = passes
+    return raw
