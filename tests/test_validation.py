@@ -239,7 +239,8 @@ BAD = [
     (
         "fixedpoint-on-sksundae",
         lambda: ReferenceOptions(nonlinear_solver="fixedpoint", backend="sksundae"),
-        r"`nonlinear_solver` 'fixedpoint' needs backend 'direct'.*got backend 'sksundae'",
+        r"`nonlinear_solver` must be 'newton' or 'auto' with backend 'sksundae', got "
+        r"'fixedpoint' \(scikit-sundae offers Newton only\)",
     ),
     *[
         (f"max-order-{m!r}", lambda m=m: ReferenceOptions(max_order=m), names("max_order", m))

@@ -38,23 +38,24 @@ import time as _time
 from collections.abc import Callable
 
 import numpy as np
-from sksundae.cvode import CVODE
 
+from ..model.backends import unsupported
 from ..model.contact import hertz_force
 from ..model.params import Case, ReferenceOptions
 from ..model.system import (
     System,
     closing_speeds,
     contact_rates,
-    initial_closed,
     initial_state,
     overlaps_and_speeds,
-    rhs,
     time_cap,
 )
 from ..model.system import collision_over as model_collision_over
 from . import events as ev
-from .run import RawRun, RunInterrupted, run_with_samples
+from .backends import make_stepper, resolve_backend, resolve_nonlinear_solver
+from .cvode import direct
+from .cvode.clusters import DONE, FAILED, MAYBE_OVER, PAUSE, SAMPLE, ClusterEngine
+from .run import RawRun, ReferenceSolverError, RunInterrupted, run_with_samples
 
 __all__ = [
     "CVODE_SAFETY",
@@ -67,10 +68,6 @@ __all__ = [
     "run_reference",
     "tolerances",
 ]
-
-
-class ReferenceSolverError(RuntimeError):
-    """CVODE failed; the message names the time, the contact states and the counters."""
 
 
 #: hertzode's tolerances are targets for the *global* error; CVODE's are local and are
@@ -237,199 +234,6 @@ class _Samples:
             self.flush()
 
 
-def resolve_backend(backend: str) -> str:
-    """The backend ``"auto"`` stands for here: ``"direct"`` if it loads, else ``"sksundae"``."""
-    if backend != "auto":
-        return backend
-    from .cvode.direct import available
-
-    return "direct" if available() else "sksundae"
-
-
-def resolve_nonlinear_solver(options: ReferenceOptions) -> str:
-    """The nonlinear solver ``"auto"`` stands for: fixed point for Adams on the direct
-    backend, Newton otherwise."""
-    if options.nonlinear_solver != "auto":
-        return options.nonlinear_solver
-    if options.method == "Adams" and resolve_backend(options.backend) in ("direct", "clusters"):
-        return "fixedpoint"
-    return "newton"
-
-
-class _SundaeStepper:
-    """CVODE through scikit-sundae (the default backend)."""
-
-    def __init__(self, system: System, options: ReferenceOptions, rtol, atol) -> None:
-        self.closed = initial_closed(system)
-        #: the velocity anchor the state is measured from (see :func:`integrate_reference`)
-        self.velocity0 = system.velocity0.copy()
-        #: scikit-sundae gives no access to CVODE's history: a shift needs a restart
-        self.shifts_in_place = False
-        self._calls = 0
-        mass, stiffness, v0, g = system.mass, system.stiffness, self.velocity0, system.gravity
-        closed = self.closed
-
-        def rhsfn(t, y, yp):
-            self._calls += 1
-            rhs(t, y, yp, mass, stiffness, closed, v0, g)
-
-        self.solver = CVODE(
-            rhsfn,
-            method=options.method,
-            max_order=options.order,
-            rtol=rtol,
-            atol=atol,
-            linsolver="band",
-            lband=1,
-            uband=1,
-            max_num_steps=100_000,
-        )
-
-    def _check(self, r):
-        if r.status < 0:
-            raise RuntimeError(f"status {r.status} ({r.message})")
-        return r
-
-    def init(self, t: float, y: np.ndarray) -> None:
-        self._check(self.solver.init_step(t, y))
-        self._t, self._y = float(t), np.array(y, dtype=np.float64)
-
-    def advance(self, t_start, t_out, t_stop, max_steps, drift_limit, scan: ev.Scan):
-        """One-step CVODE calls until a candidate, ``t_stop``, a velocity component
-        larger than ``drift_limit`` or ``max_steps``.
-
-        The Python twin of :meth:`hertzode.integrate.cvode.direct.DirectCVODE.advance`; same
-        arguments, same return value (steps, candidates, flag, start of the last step,
-        its end, the states there).
-        """
-        steps, nc = 0, 0
-        t0, y_start = self._t, self._y
-        while steps < max_steps:
-            t0, y_start = self._t, self._y
-            r = self._check(self.solver.step(t_out, method="onestep"))
-            if r.t <= t0:
-                continue  # scikit-sundae hands back tn once more after an interpolation
-            steps += 1
-            self._t, self._y = float(r.t), r.y
-            overlaps_and_speeds(self._t, r.y, scan.velocity0, scan.gravity, scan.z[1], scan.s[1])
-            nc = scan.run()
-            if nc or self._t >= t_stop:
-                break
-            if drift_limit < math.inf and np.abs(r.y[2::2]).max() > drift_limit:
-                break
-            scan.z[0] = scan.z[1]
-            scan.s[0] = scan.s[1]
-        return steps, nc, 0, t0, self._t, y_start, self._y
-
-    def interp(self, t: float) -> np.ndarray:
-        return self._check(self.solver.step(t, method="normal")).y
-
-    #: the SUNDIALS call behind a negative flag of :meth:`advance`
-    failed_in = "CVode"
-
-    def last_error_text(self) -> str:
-        """``""``: scikit-sundae prints SUNDIALS' messages itself (on stdout)."""
-        return ""
-
-    def locate_maxima_here(self, enabled: bool, t_limit: float = math.inf) -> bool:
-        """Force maxima are always located by the Python driver here: False."""
-        return False
-
-    def fast_paths(self) -> str:
-        """None of the direct backend's fast paths: "none"."""
-        return "none"
-
-    def rhs_calls(self) -> int:
-        return self._calls
-
-
-class _DirectStepper:
-    """CVODE called through ctypes with a compiled right-hand side (backend "direct")."""
-
-    def __init__(self, system: System, options: ReferenceOptions, rtol, atol) -> None:
-        from .cvode.direct import (
-            DirectCVODE,
-            available,
-            fast_error_weights_ok,
-            fast_scale_ok,
-            fused_fixed_point_ok,
-            fused_prediction_ok,
-            fused_scale_add_ok,
-            pack_params,
-        )
-
-        if not available():
-            raise ReferenceSolverError(
-                "backend 'direct' is not available: scikit-sundae's SUNDIALS libraries "
-                "could not be loaded or have an unexpected layout; use backend = 'sksundae'"
-            )
-        n = system.n
-        self.params = pack_params(
-            system.mass, system.stiffness, initial_closed(system), system.velocity0, system.gravity
-        )
-        self.closed = self.params[1 + 2 * n : 1 + 3 * n]
-        #: the velocity anchor the right-hand side reads (a view into ``params``)
-        self.velocity0 = self.params[1 + 3 * n : 1 + 4 * n]
-        #: the anchor can move without a restart (:meth:`DirectCVODE.shift_state`)
-        self.shifts_in_place = True
-        solver = resolve_nonlinear_solver(options)
-        self.cv = DirectCVODE(
-            self.params,
-            system.n_state,
-            method=options.method,
-            rtol=rtol,
-            atol=atol,
-            t0=0.0,
-            y0=np.zeros(system.n_state),
-            nonlinear_solver=solver,
-            max_order=options.order,
-            fused_prediction=options.method == "Adams" and fused_prediction_ok(),
-            fast_norm=solver == "fixedpoint",
-            fast_error_weights=fast_error_weights_ok(),
-            fused_scale_add=fused_scale_add_ok(),
-            fast_scale=fast_scale_ok(),
-            fused_fixed_point=solver == "fixedpoint" and fused_fixed_point_ok(),
-        )
-
-    def init(self, t: float, y: np.ndarray) -> None:
-        self.cv.reinit(t, y)
-
-    def shift(self, delta: np.ndarray) -> None:
-        """Subtract ``delta`` from the solution, keeping CVODE's history."""
-        self.cv.shift_state(delta)
-
-    def advance(self, *args):
-        """Steps in compiled code: :meth:`DirectCVODE.advance`."""
-        return self.cv.advance(*args)
-
-    def interp(self, t: float) -> np.ndarray:
-        return self.cv.interp(t)
-
-    def locate_maxima_here(self, enabled: bool, t_limit: float = math.inf) -> bool:
-        """Let the compiled loop locate force maxima (:meth:`DirectCVODE.advance`)."""
-        self.cv.locate_maxima_here(enabled, t_limit)
-        return enabled
-
-    def take_maxima(self):
-        return self.cv.take_maxima()
-
-    def fast_paths(self) -> str:
-        """The fast paths this solver takes (:meth:`DirectCVODE.fast_paths`)."""
-        return self.cv.fast_paths()
-
-    @property
-    def failed_in(self) -> str:
-        """Which SUNDIALS call set the last negative flag of :meth:`advance`."""
-        return self.cv.failed_in
-
-    def last_error_text(self) -> str:
-        """SUNDIALS' last error message, recorded instead of printed (or ``""``)."""
-        return self.cv.last_error_text()
-
-    def rhs_calls(self) -> int:
-        return self.cv.rhs_calls()
-
-
 def integrate_reference(
     system: System,
     options: ReferenceOptions,
@@ -481,8 +285,8 @@ def integrate_reference(
     """
     if system.gravity > 0 and end_time is None:
         raise ValueError("a run under gravity needs an end time")
+    _refuse_unsupported(system, options, event_states)
     if options.backend == "clusters":
-        _refuse_for_clusters(system, options, event_states)
         return _integrate_clusters(
             system, options, end_time=end_time, sample_times=sample_times,
             sample_interval=sample_interval, progress=progress, sink=sink,
@@ -502,16 +306,7 @@ def integrate_reference(
     counters = {"steps": 0, "rhs_calls": 0, "restarts": 0, "interpolations": 0}
     if g > 0.0:
         counters["reanchors"] = 0
-    backend = resolve_backend(options.backend)
-    if backend == "direct":
-        stepper = _DirectStepper(system, options, cvode_rtol, atol)
-    elif resolve_nonlinear_solver(options) == "fixedpoint":
-        raise ReferenceSolverError(
-            "`nonlinear_solver` 'fixedpoint' needs the direct backend, which is not "
-            "available here; use nonlinear_solver = 'newton'"
-        )
-    else:
-        stepper = _SundaeStepper(system, options, cvode_rtol, atol)
+    stepper = make_stepper(system, options, cvode_rtol, atol)
     closed = stepper.closed  # writing a mode here switches it in the right-hand side
     # The velocity state is measured from the anchor v0 - g t (grains that no contact has
     # touched keep it exactly).  Under gravity the wall's impulses make that difference
@@ -793,30 +588,21 @@ def _free_flight_after(system, ended, t_end, y_end, end_time, sample_times, emit
     return t_end, y_end
 
 
-def _refuse_for_clusters(system: System, options: ReferenceOptions, event_states: bool) -> None:
-    """What the "clusters" backend does not do, each with field, value and rule."""
-    problems = []
-    if system.gravity > 0:
-        problems.append(f"`gravity` must be 0 with backend 'clusters', got {system.gravity!r}")
-    if event_states:
-        problems.append("`event_states` must be false with backend 'clusters', got true")
-    if options.method != "Adams":
-        problems.append(f"`method` must be 'Adams' with backend 'clusters', got {options.method!r}")
-    if resolve_nonlinear_solver(options) != "fixedpoint":
-        problems.append(
-            "`nonlinear_solver` must be 'fixedpoint' or 'auto' with backend 'clusters', got "
-            f"{options.nonlinear_solver!r}"
-        )
-    from .cvode.direct import available, local_interp_ok
-
-    if not (available() and local_interp_ok()):
+def _refuse_unsupported(system: System, options: ReferenceOptions, event_states: bool) -> None:
+    """What the chosen backend does not do (:func:`hertzode.model.backends.unsupported`),
+    and a "clusters" backend this machine cannot run."""
+    problems = unsupported(
+        options.backend, gravity=system.gravity, event_states=event_states,
+        method=options.method, nonlinear_solver=options.nonlinear_solver,
+    )  # fmt: skip
+    if options.backend == "clusters" and not (direct.available() and direct.local_interp_ok()):
         problems.append(
             "backend 'clusters' needs the direct backend's SUNDIALS libraries and CVODE's "
             "Nordsieck array where hertzode expects it, which this machine does not have; "
             "use backend = 'direct' or 'sksundae'"
         )
     if problems:
-        raise ReferenceSolverError("; ".join(problems) + " (use backend 'direct' for these)")
+        raise ReferenceSolverError("; ".join(problems))
 
 
 def _integrate_clusters(
@@ -832,7 +618,6 @@ def _integrate_clusters(
 ) -> RawRun:
     """:func:`integrate_reference` on the "clusters" backend
     (:mod:`hertzode.integrate.cvode.clusters`)."""
-    from .cvode.clusters import DONE, FAILED, MAYBE_OVER, PAUSE, SAMPLE, ClusterEngine
 
     n = system.n
     cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, options)

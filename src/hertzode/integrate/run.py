@@ -20,6 +20,7 @@ from ..model.system import System, energy, from_state, initial_state, momentum
 
 __all__ = [
     "RawRun",
+    "ReferenceSolverError",
     "RunInterrupted",
     "SampleStream",
     "initial_energy",
@@ -74,6 +75,10 @@ class RawRun:
     solve_seconds: float = 0.0
     fast_paths: str = "none"
     solver_attrs: dict = field(default_factory=dict)
+
+
+class ReferenceSolverError(RuntimeError):
+    """CVODE failed; the message names the time, the contact states and the counters."""
 
 
 class RunInterrupted(Exception):

@@ -38,6 +38,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .backends import BACKENDS, unsupported
+
 __all__ = [
     "HERTZ_OVERLAP_WARNING",
     "MAX_ATOL_FRACTION",
@@ -692,10 +694,10 @@ class ReferenceOptions:
             v = getattr(self, name)
             if v is not None:
                 object.__setattr__(self, name, _check_positive(v, name))
-        if self.backend not in ("auto", "sksundae", "direct", "clusters"):
+        if self.backend != "auto" and self.backend not in BACKENDS:
+            *first, last = (repr(b) for b in ("auto", *BACKENDS))
             raise ValueError(
-                "`backend` must be 'auto', 'sksundae', 'direct' or 'clusters', "
-                f"got {_show(self.backend)}"
+                f"`backend` must be {', '.join(first)} or {last}, got {_show(self.backend)}"
             )
         if self.method not in ("Adams", "BDF"):
             raise ValueError(f"`method` must be 'Adams' or 'BDF', got {_show(self.method)}")
@@ -710,20 +712,11 @@ class ReferenceOptions:
                 "`nonlinear_solver` must be 'auto', 'fixedpoint' or 'newton', "
                 f"got {_show(self.nonlinear_solver)}"
             )
-        if self.nonlinear_solver == "fixedpoint" and self.backend == "sksundae":
-            raise ValueError(
-                "`nonlinear_solver` 'fixedpoint' needs backend 'direct' or 'auto' "
-                "(scikit-sundae offers Newton only), got backend 'sksundae'"
-            )
-        if self.backend == "clusters" and self.method != "Adams":
-            raise ValueError(
-                f"`method` must be 'Adams' with backend 'clusters', got {_show(self.method)}"
-            )
-        if self.backend == "clusters" and self.nonlinear_solver == "newton":
-            raise ValueError(
-                "`nonlinear_solver` must be 'fixedpoint' or 'auto' with backend 'clusters', "
-                "got 'newton'"
-            )
+        problems = unsupported(
+            self.backend, method=self.method, nonlinear_solver=self.nonlinear_solver
+        )
+        if problems:
+            raise ValueError("; ".join(problems))
         top = 12 if self.method == "Adams" else 5
         if self.max_order is not None and (
             isinstance(self.max_order, bool)
@@ -1226,17 +1219,11 @@ class Case:
                 f"`gravity` = {_show(self.gravity)} > 0: grains fall back forever, so the "
                 "collision has no natural end; give `[time] end`"
             )
-        if self.reference.backend == "clusters":
-            if self.gravity > 0:
-                raise ValueError(
-                    f"`gravity` must be 0 with backend 'clusters', got {_show(self.gravity)} "
-                    "(backend 'direct' integrates under gravity)"
-                )
-            if self.output.event_states:
-                raise ValueError(
-                    "`event_states` must be false with backend 'clusters', got true "
-                    "(backend 'direct' keeps the states at events)"
-                )
+        problems = unsupported(
+            self.reference.backend, gravity=self.gravity, event_states=self.output.event_states
+        )
+        if problems:
+            raise ValueError("; ".join(problems))
         n = len(self.chain)
         self.initial.speeds(n)  # validates lengths
         self.initial.contact_overlaps(n)
