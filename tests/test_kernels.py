@@ -297,7 +297,7 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
         @numba.cfunc(types.void(types.double, types.voidptr, types.voidptr))
         def bad(c, x_nv, z_nv):
             n = numba.carray(
-                direct._as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32
+                direct.as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32
             )[0]
             x = numba.carray(direct._nvector_data(x_nv), n, dtype=np.float64)
             z = numba.carray(direct._nvector_data(z_nv), n, dtype=np.float64)
@@ -312,7 +312,7 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
             def bad(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
                 flag = direct._call_solve(good, nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
                 n = numba.carray(
-                    direct._as_voidptr(numba.carray(ycor_nv, 1, dtype=np.uint64)[0]),
+                    direct.as_voidptr(numba.carray(ycor_nv, 1, dtype=np.uint64)[0]),
                     1,
                     dtype=np.int32,
                 )[0]
@@ -334,11 +334,11 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
             ys = numba.carray(y_p, nvec, dtype=np.uint64)
             a = numba.carray(a_p, nvec, dtype=np.float64)
             n = numba.carray(
-                direct._as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32
+                direct.as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32
             )[0]
             x = numba.carray(direct._nvector_data(x_nv), n, dtype=np.float64)
             for i in range(nvec):
-                y_nv = direct._as_voidptr(ys[i])
+                y_nv = direct.as_voidptr(ys[i])
                 y = numba.carray(direct._nvector_data(y_nv), n, dtype=np.float64)
                 for j in range(n):
                     y[j] += (a[i] * x[j]) * (1.0 + 2.0**-52)

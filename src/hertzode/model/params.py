@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .backends import BACKENDS, unsupported
+from .system import build_system, contact_scales
 
 __all__ = [
     "HERTZ_OVERLAP_WARNING",
@@ -1120,8 +1121,6 @@ def _check_tolerances(case: Case, system) -> None:
 
 def _check_physics(case: Case) -> None:
     """The rules of the case as a whole (module docstring, "Limits")."""
-    from .system import build_system, contact_scales
-
     system = build_system(case)
     _check_initial_overlaps(case, system)
     _check_grains(case, system)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -35,7 +36,9 @@ from .contact import (
     rigid_wall_stiffness,
     wall_stiffness,
 )
-from .params import Case
+
+if TYPE_CHECKING:  # the configuration imports this module for its whole-case limits
+    from .params import Case
 
 __all__ = [
     "ContactScales",

@@ -54,9 +54,10 @@ import numba
 import numpy as np
 from numba import types
 
-from ...model.system import contact_rates
+from ...model.system import contact_rates, initial_closed
 from ..events import MAX_NEWTON_ITERATIONS, hermite_root, newton_update
-from .direct import CV_ONE_STEP, _as_voidptr, _last_step
+from . import direct
+from .direct import CV_ONE_STEP, as_voidptr, last_step
 
 __all__ = ["EPS_CLOSE", "PAD", "ClusterEngine"]
 
@@ -118,7 +119,7 @@ def _interp(pm, m, t, tn, h, q, lo, hi, out):
         cj = 1.0
         for _ in range(j):
             cj *= s
-        x = numba.carray(_as_voidptr(pm[m, PM_ZN + j]), hi, dtype=np.float64)
+        x = numba.carray(as_voidptr(pm[m, PM_ZN + j]), hi, dtype=np.float64)
         if j == q:
             for i in range(lo, hi):
                 out[i] = cj * x[i]
@@ -228,7 +229,7 @@ def _params(pm, ci, s):
     """The parameter block of slot s's memory, and the memory's grains nc."""
     m = ci[s, CI_MEM]
     nc = int(pm[m, PM_CAP])
-    return numba.carray(_as_voidptr(pm[m, PM_PAR]), 2 + 4 * nc, dtype=np.float64), nc
+    return numba.carray(as_voidptr(pm[m, PM_PAR]), 2 + 4 * nc, dtype=np.float64), nc
 
 
 @numba.njit(cache=True)
@@ -237,7 +238,7 @@ def _rows(pm, ci, cf, s, t, lo, hi, out, ints):
     m = ci[s, CI_MEM]
     ints[I_INTERP] += 1
     if ci[s, CI_STEPS] == 0:
-        y = numba.carray(_as_voidptr(pm[m, PM_YDATA]), hi, dtype=np.float64)
+        y = numba.carray(as_voidptr(pm[m, PM_YDATA]), hi, dtype=np.float64)
         for i in range(lo, hi):
             out[i] = y[i]
         return
@@ -276,7 +277,7 @@ def _last_disp(pm, ci, cf, s, t, Z0, scratch, ints):
     power = sv
     minus_one = -1.0
     for j in range(q + 1):
-        x = numba.carray(_as_voidptr(pm[m, PM_ZN + j]), row + 1, dtype=np.float64)
+        x = numba.carray(as_voidptr(pm[m, PM_ZN + j]), row + 1, dtype=np.float64)
         acc += x[row] * (power - minus_one) / (j + 1)
         power *= sv
         minus_one = -minus_one
@@ -410,7 +411,7 @@ def _retire(pm, ci, cf, key, heap, pos, hn, s, pool_head, pool_next, free_slots,
     m = ci[s, CI_MEM]
     if m >= 0:
         nev = np.zeros(1, dtype=np.int64)
-        _CVodeGetNumRhsEvals(_as_voidptr(pm[m, PM_MEM]), _as_voidptr(np.uint64(nev.ctypes.data)))
+        _CVodeGetNumRhsEvals(as_voidptr(pm[m, PM_MEM]), as_voidptr(np.uint64(nev.ctypes.data)))
         ints[I_RHS] += nev[0]
         nc = int(pm[m, PM_CAP])
         pool_next[m] = pool_head[nc]
@@ -473,8 +474,8 @@ def _make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zpre
     m = pool_head[nc]
     pool_head[nc] = pool_next[m]
     ci[s, CI_MEM] = m
-    p = numba.carray(_as_voidptr(pm[m, PM_PAR]), 2 + 4 * nc, dtype=np.float64)
-    y = numba.carray(_as_voidptr(pm[m, PM_YDATA]), 2 * nc + 1, dtype=np.float64)
+    p = numba.carray(as_voidptr(pm[m, PM_PAR]), 2 + 4 * nc, dtype=np.float64)
+    y = numba.carray(as_voidptr(pm[m, PM_YDATA]), 2 * nc + 1, dtype=np.float64)
     p[0] = nc
     for i in range(nc):
         real = i < n
@@ -494,13 +495,13 @@ def _make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zpre
         # grains n..nc-1 out of the norm, the others' tolerances scaled (module docstring)
         scale = math.sqrt((2 * n + 1) / (2 * nc + 1))
         if fl[F_EWT_PARAMS] != 0.0:
-            full = numba.carray(_as_voidptr(pm[m, PM_PAR]), 4 + 4 * nc + 2 * nc + 1,
+            full = numba.carray(as_voidptr(pm[m, PM_PAR]), 4 + 4 * nc + 2 * nc + 1,
                                 dtype=np.float64)  # fmt: skip
             full[2 + 4 * nc] = fl[F_RTOL] * scale
             full[3 + 4 * nc] = 0.0  # no atol is 0
             atol = full[4 + 4 * nc :]
         else:
-            atol = numba.carray(_as_voidptr(pm[m, PM_ATOLDATA]), 2 * nc + 1, dtype=np.float64)
+            atol = numba.carray(as_voidptr(pm[m, PM_ATOLDATA]), 2 * nc + 1, dtype=np.float64)
         for r in range(2 * nc + 1):
             if r > 2 * n:
                 atol[r] = 1e300
@@ -512,11 +513,11 @@ def _make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zpre
                 atol[r] = fl[F_EPS_SPEED] * scale
         if fl[F_EWT_PARAMS] == 0.0:
             flag = _CVodeSVtolerances(
-                _as_voidptr(pm[m, PM_MEM]), fl[F_RTOL] * scale, _as_voidptr(pm[m, PM_ATOL])
+                as_voidptr(pm[m, PM_MEM]), fl[F_RTOL] * scale, as_voidptr(pm[m, PM_ATOL])
             )
             if flag < 0:
                 ints[I_FLAG] = flag
-    flag = _CVodeReInit(_as_voidptr(pm[m, PM_MEM]), t, _as_voidptr(pm[m, PM_Y]))
+    flag = _CVodeReInit(as_voidptr(pm[m, PM_MEM]), t, as_voidptr(pm[m, PM_Y]))
     if flag < 0:
         ints[I_FLAG] = flag
     ints[I_REINITS] += 1
@@ -635,15 +636,15 @@ def _step(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, 
     t_old = cf[s, CF_T]
     u_old = cf[s, CF_U]
     flag = _CVode(
-        _as_voidptr(mem), fl[F_T_OUT], _as_voidptr(pm[m, PM_Y]),
-        _as_voidptr(np.uint64(tbuf.ctypes.data)), CV_ONE_STEP,
+        as_voidptr(mem), fl[F_T_OUT], as_voidptr(pm[m, PM_Y]),
+        as_voidptr(np.uint64(tbuf.ctypes.data)), CV_ONE_STEP,
     )  # fmt: skip
     if flag < 0:
         ints[I_FLAG] = flag
         ints[I_FAILED_SLOT] = s
         return
     t = tbuf[0]
-    q = _last_step(mem, hq)
+    q = last_step(mem, hq)
     h = hq[0]
     cf[s, CF_TP], cf[s, CF_T], cf[s, CF_H] = t_old, t, h
     ci[s, CI_Q] = q
@@ -651,7 +652,7 @@ def _step(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, 
     ints[I_STEPS] += 1
     cf[s, CF_UP] = u_old
     cf[s, CF_U] = _last_disp(pm, ci, cf, s, t, Z0, scratch, ints)
-    y = numba.carray(_as_voidptr(pm[m, PM_YDATA]), 2 * n + 1, dtype=np.float64)
+    y = numba.carray(as_voidptr(pm[m, PM_YDATA]), 2 * n + 1, dtype=np.float64)
     p, nc = _params(pm, ci, s)
     mass = p[1 : 1 + n]
     stiff = p[1 + nc : 1 + nc + n]
@@ -926,8 +927,8 @@ def _rhs_evals_alive(pm, ci):
     for s in range(ci.shape[0]):
         m = ci[s, CI_MEM]
         if ci[s, CI_ALIVE] != 0 and m >= 0:
-            address = _as_voidptr(np.uint64(nev.ctypes.data))
-            _CVodeGetNumRhsEvals(_as_voidptr(pm[m, PM_MEM]), address)
+            address = as_voidptr(np.uint64(nev.ctypes.data))
+            _CVodeGetNumRhsEvals(as_voidptr(pm[m, PM_MEM]), address)
             total += nev[0]
     return total
 
@@ -958,26 +959,17 @@ class ClusterEngine:
     def __init__(
         self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out, max_events
     ):
-        from ...model.system import initial_closed
-        from .direct import (
-            fast_error_weights_ok,
-            fast_scale_ok,
-            fused_fixed_point_ok,
-            fused_prediction_ok,
-            fused_scale_add_ok,
-        )
-
         self.system = system
         n = self.n = system.n
         self.rtol, self.atol_j, self.atol_z, self.atol_v = rtol, atol_j, atol_z, atol_v
         self.max_order = max_order
         self.max_events = max_events
         self._fast = {
-            "fused_prediction": fused_prediction_ok(),
-            "fast_error_weights": fast_error_weights_ok(),
-            "fused_scale_add": fused_scale_add_ok(),
-            "fast_scale": fast_scale_ok(),
-            "fused_fixed_point": fused_fixed_point_ok(),
+            "fused_prediction": direct.fused_prediction_ok(),
+            "fast_error_weights": direct.fast_error_weights_ok(),
+            "fused_scale_add": direct.fused_scale_add_ok(),
+            "fast_scale": direct.fast_scale_ok(),
+            "fused_fixed_point": direct.fused_fixed_point_ok(),
         }
         self.solvers = []  # every DirectCVODE of the pool, kept alive here
         slots = n + 8
@@ -1052,15 +1044,13 @@ class ClusterEngine:
 
     def add_memory(self, nc: int) -> None:
         """Add a CVODE memory of ``nc`` grains to the pool."""
-        from .direct import DirectCVODE, pack_params
-
         n_state = 2 * nc + 1
         atol = np.empty(n_state)
         atol[0] = self.atol_j
         atol[1::2] = self.atol_z
         atol[2::2] = self.atol_v
-        params = pack_params(np.ones(nc), np.zeros(nc), np.ones(nc), np.zeros(nc), 0.0)
-        cv = DirectCVODE(
+        params = direct.pack_params(np.ones(nc), np.zeros(nc), np.ones(nc), np.zeros(nc), 0.0)
+        cv = direct.DirectCVODE(
             params, n_state, method="Adams", rtol=self.rtol, atol=atol, t0=0.0,
             y0=np.zeros(n_state), nonlinear_solver="fixedpoint", max_order=self.max_order,
             fast_norm=True, **self._fast,

@@ -207,7 +207,7 @@ def _lib():
 
 
 @intrinsic
-def _as_voidptr(typingctx, addr):
+def as_voidptr(typingctx, addr):
     """Reinterpret an integer address as a void pointer (inside numba code)."""
     sig = types.voidptr(types.uint64)
 
@@ -228,8 +228,8 @@ def _nvector_data(nv):
     ``N_VGetArrayPointer_Serial`` before the backend is used.
     """
     content = numba.carray(nv, 1, dtype=np.uint64)[0]
-    data = numba.carray(_as_voidptr(content), 2, dtype=np.uint64)[1]
-    return _as_voidptr(data)
+    data = numba.carray(as_voidptr(content), 2, dtype=np.uint64)[1]
+    return as_voidptr(data)
 
 
 @numba.cfunc(types.double(types.voidptr, types.voidptr), cache=True)
@@ -241,7 +241,7 @@ def _wrms_norm_c(x_nv, w_nv):
     chains run about four times faster.  The value differs from SUNDIALS' in the last
     bits only (another summation order); it steers CVODE's step size and its tests.
     """
-    n = numba.carray(_as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
+    n = numba.carray(as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
     x = numba.carray(_nvector_data(x_nv), n, dtype=np.float64)
     w = numba.carray(_nvector_data(w_nv), n, dtype=np.float64)
     acc = np.zeros(8)  # (an array: LLVM vectorizes the eight sums; scalars it does not)
@@ -362,7 +362,7 @@ def _scale_c(c, x_nv, z_nv):
     rl1 and tq[2]; compiled here for this machine's vector instructions (the wheel's
     SUNDIALS is built for any x86-64).
     """
-    n = numba.carray(_as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
+    n = numba.carray(as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
     x = numba.carray(_nvector_data(x_nv), n, dtype=np.float64)
     if _address(z_nv) == _address(x_nv):
         for i in range(n):
@@ -392,8 +392,8 @@ _NVCloneEmptySerial = types.ExternalFunction("N_VCloneEmpty_Serial", types.voidp
 def _zn_state(nv):
     """The state of the fused prediction, through Nordsieck vector ``nv``'s own table."""
     ops = numba.carray(nv, 2, dtype=np.uint64)[1]
-    at = numba.carray(_as_voidptr(ops + np.uint64(_ZN_STATE_AT)), 1, dtype=np.uint64)[0]
-    return numba.carray(_as_voidptr(at), _ZN_STATE_WORDS, dtype=np.uint64)
+    at = numba.carray(as_voidptr(ops + np.uint64(_ZN_STATE_AT)), 1, dtype=np.uint64)[0]
+    return numba.carray(as_voidptr(at), _ZN_STATE_WORDS, dtype=np.uint64)
 
 
 @numba.njit(cache=True)
@@ -405,7 +405,7 @@ def _plain_clone(w, v):
     st = _zn_state(w)
     ops = numba.carray(v, 2, dtype=np.uint64)[1]
     top = int(max(st[_ZN_SLOTS], max(st[_ZN_SLOTS + 1], st[_ZN_SLOTS + 2]))) + 1
-    slots = numba.carray(_as_voidptr(ops), top, dtype=np.uint64)
+    slots = numba.carray(as_voidptr(ops), top, dtype=np.uint64)
     for k in range(3):
         slots[st[_ZN_SLOTS + k]] = st[_ZN_ORIGINAL + k]
     return v
@@ -428,15 +428,15 @@ def _fused_predict(st, q):
     d = st[3 + _ZN_VECTORS : 3 + 2 * _ZN_VECTORS]
     pad = st[_ZN_PAD]
     z = (
-        numba.carray(_as_voidptr(d[0] if 0 <= q else pad), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[1] if 1 <= q else pad), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[2] if 2 <= q else pad), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[3] if 3 <= q else pad), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[4] if 4 <= q else pad), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[5] if 5 <= q else pad), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[6] if 6 <= q else pad), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[7] if 7 <= q else pad), n, dtype=np.float64),
-        numba.carray(_as_voidptr(d[8] if 8 <= q else pad), n, dtype=np.float64),
+        numba.carray(as_voidptr(d[0] if 0 <= q else pad), n, dtype=np.float64),
+        numba.carray(as_voidptr(d[1] if 1 <= q else pad), n, dtype=np.float64),
+        numba.carray(as_voidptr(d[2] if 2 <= q else pad), n, dtype=np.float64),
+        numba.carray(as_voidptr(d[3] if 3 <= q else pad), n, dtype=np.float64),
+        numba.carray(as_voidptr(d[4] if 4 <= q else pad), n, dtype=np.float64),
+        numba.carray(as_voidptr(d[5] if 5 <= q else pad), n, dtype=np.float64),
+        numba.carray(as_voidptr(d[6] if 6 <= q else pad), n, dtype=np.float64),
+        numba.carray(as_voidptr(d[7] if 7 <= q else pad), n, dtype=np.float64),
+        numba.carray(as_voidptr(d[8] if 8 <= q else pad), n, dtype=np.float64),
     )
     predict(z, q, n)
 
@@ -521,18 +521,18 @@ def _scale_add_multi(nvec, a_p, x_nv, y_p, z_p):
             fused = False
     if not fused:
         for i in range(nvec):
-            _NVLinearSumSerial(a[i], x_nv, 1.0, _as_voidptr(ys[i]), _as_voidptr(zs[i]))
+            _NVLinearSumSerial(a[i], x_nv, 1.0, as_voidptr(ys[i]), as_voidptr(zs[i]))
         return 0
-    n = numba.carray(_as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
+    n = numba.carray(as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
     x0 = _address(_nvector_data(x_nv))
     for lo in range(0, n, _SAM_BLOCK):
         size = min(n - lo, _SAM_BLOCK)
         at = np.uint64(8 * lo)
         # (views from 0: indices numba knows are >= 0, so the loop is vectorized)
-        x = numba.carray(_as_voidptr(x0 + at), size, dtype=np.float64)
+        x = numba.carray(as_voidptr(x0 + at), size, dtype=np.float64)
         for i in range(nvec):
             y = numba.carray(
-                _as_voidptr(_address(_nvector_data(_as_voidptr(ys[i]))) + at),
+                as_voidptr(_address(_nvector_data(as_voidptr(ys[i]))) + at),
                 size,
                 dtype=np.float64,
             )
@@ -616,7 +616,7 @@ _CVodeGetNonlinearSystemData = types.ExternalFunction(
 
 @numba.njit(cache=True, inline="always")
 def _word_ptr(address):
-    return _as_voidptr(np.uint64(address))
+    return as_voidptr(np.uint64(address))
 
 
 @numba.njit(cache=True)
@@ -1272,7 +1272,7 @@ def local_interp_ok() -> bool:
         mine = np.zeros(cv.n_state)
         t_prev = 0.0
         for tn in _probe_steps(cv):
-            q = _last_step(np.uint64(cv.mem.value), cv._hq)
+            q = last_step(np.uint64(cv.mem.value), cv._hq)
             for frac in (0.0, 0.1, 0.5, 0.93, 1.0):
                 t = t_prev + frac * (tn - t_prev)
                 if cv.lib["CVodeGetDky"](cv.mem, t, 0, cv.dky) < 0:
@@ -1839,13 +1839,13 @@ _CVodeGetLastOrder = types.ExternalFunction(
 
 
 @numba.njit(cache=True)
-def _last_step(mem, hq):
+def last_step(mem, hq):
     """Step size h (into ``hq[0]``) and order q (returned) of CVODE's last step; between
     steps these are the h and q that CVodeGetDky interpolates with.  ``mem`` is the
     address of CVODE's memory block."""
-    mem_p = _as_voidptr(np.uint64(mem))
-    _CVodeGetLastStep(mem_p, _as_voidptr(np.uint64(hq.ctypes.data)))
-    _CVodeGetLastOrder(mem_p, _as_voidptr(np.uint64(hq.ctypes.data) + np.uint64(8)))
+    mem_p = as_voidptr(np.uint64(mem))
+    _CVodeGetLastStep(mem_p, as_voidptr(np.uint64(hq.ctypes.data)))
+    _CVodeGetLastOrder(mem_p, as_voidptr(np.uint64(hq.ctypes.data) + np.uint64(8)))
     return int(hq[1:].view(np.int32)[0])
 
 
@@ -1860,14 +1860,14 @@ def _interp_rows(mem, zn_offset, t, tn, h, q, lo, hi, out):
     zn[j] are read from the array of N_Vector pointers at byte ``zn_offset`` of
     CVODE's memory block.  O(q (hi - lo)) instead of O(q N).
     """
-    zn = numba.carray(_as_voidptr(np.uint64(mem) + np.uint64(zn_offset)), q + 1, dtype=np.uint64)
+    zn = numba.carray(as_voidptr(np.uint64(mem) + np.uint64(zn_offset)), q + 1, dtype=np.uint64)
     s = (t - tn) / h
     n = out.size
     for j in range(q, -1, -1):
         cj = 1.0  # s^j as CVODE forms it (no array: no allocation per call)
         for _ in range(j):
             cj *= s
-        x = numba.carray(_nvector_data(_as_voidptr(zn[j])), n, dtype=np.float64)
+        x = numba.carray(_nvector_data(as_voidptr(zn[j])), n, dtype=np.float64)
         if j == q:
             for i in range(lo, hi):
                 out[i] = cj * x[i]
@@ -1894,11 +1894,11 @@ def _locate_maxima(
     are interpolated (:func:`_interp_rows`, bit-identical to CVodeGetDky): the cost of
     a maximum no longer grows with N.
     """
-    mem_p = _as_voidptr(np.uint64(mem))
+    mem_p = as_voidptr(np.uint64(mem))
     first = m_n[0]
     n_state = dky.size
     local = zn_offset >= 0
-    q = _last_step(mem, hq) if local else 0
+    q = last_step(mem, hq) if local else 0
     for c in range(nc):
         j = cand_contact[c]
         lo, hi = max(0, 2 * j - 1), min(n_state, 2 * j + 4)
@@ -1990,10 +1990,10 @@ def _advance(
     the overlaps and closing speeds at both ends, as the Python driver keeps them.
     ``out`` = (steps taken, candidates, flag, 1 if the flag is CVodeGetDky's else 0).
     """
-    mem_p = _as_voidptr(mem)
-    y_p = _as_voidptr(y_nv)
-    dky_p = _as_voidptr(dky_nv)
-    t_p = _as_voidptr(np.uint64(tbuf.ctypes.data) + np.uint64(8))
+    mem_p = as_voidptr(mem)
+    y_p = as_voidptr(y_nv)
+    dky_p = as_voidptr(dky_nv)
+    t_p = as_voidptr(np.uint64(tbuf.ctypes.data) + np.uint64(8))
     n = velocity0.size
     compiled_maxima = m_n[2] > 0
     room = m_t.size - n
