@@ -613,7 +613,7 @@ def test_module_docstring_lists_every_key():
     # backend, nonlinear_solver and max_order missing from it.
     import hertzode.io.cases as cases
 
-    for section, keys in cases._SCHEMA.items():
+    for section, keys in cases.SCHEMA.items():
         for key in keys:
             assert re.search(rf"\b{key}\b", cases.__doc__), (section, key)
         if section:

@@ -78,11 +78,13 @@ from ..model.params import (
 )
 
 __all__ = [
+    "SCHEMA",
     "CaseError",
     "case_from_dict",
     "case_from_json",
     "case_from_text",
     "case_to_json",
+    "check_table",
     "load_case",
 ]
 
@@ -93,7 +95,9 @@ class CaseError(ValueError):
 
 _NUM = (int, float)
 _NUMS = (int, float, list)
-_SCHEMA: dict[str, dict[str, tuple]] = {
+#: Every key a case file may hold: section ("" = top level) -> key -> accepted types.
+#: The sweep file's axes and the documentation's key table are checked against it.
+SCHEMA: dict[str, dict[str, tuple]] = {
     "": {"title": (str,)},
     "grains": {
         "count": (int,),
@@ -144,7 +148,7 @@ _SCHEMA: dict[str, dict[str, tuple]] = {
         "event_states": (bool,),
     },
 }
-_SECTIONS = [s for s in _SCHEMA if s]
+_SECTIONS = [s for s in SCHEMA if s]
 
 
 def _type_name(types: tuple) -> str:
@@ -160,8 +164,10 @@ def _article(noun: str) -> str:
     return ("an " if noun[0] in "aeiou" else "a ") + noun
 
 
-def _check_table(table: dict, section: str, where: str) -> dict:
-    known = _SCHEMA[section]
+def check_table(table: dict, section: str, where: str) -> dict:
+    """Check the keys and value types of one table of ``section`` against
+    :data:`SCHEMA`; ``where`` names it in the error (:class:`CaseError`).  Returns it."""
+    known = SCHEMA[section]
     for key, value in table.items():
         if section == "" and key in _SECTIONS:
             continue
@@ -190,7 +196,7 @@ def _section(data: dict, name: str, required: bool = False) -> dict:
     table = data[name]
     if not isinstance(table, dict):
         raise CaseError(f"[{name}] must be a table, got {table!r}")
-    return _check_table(table, name, f"[{name}]")
+    return check_table(table, name, f"[{name}]")
 
 
 def _keys(names: list[str]) -> str:
@@ -246,7 +252,7 @@ def case_from_dict(data: dict[str, Any], source_text: str = "") -> Case:
             problems.append(str(err))
             return None
 
-    attempt(lambda: _check_table(data, "", "the case file"))
+    attempt(lambda: check_table(data, "", "the case file"))
     chain = attempt(lambda: _chain_of(data))
     wall = attempt(lambda: _wall_of(data))
     initial = attempt(lambda: _initial_of(data))
@@ -300,13 +306,13 @@ def _chain_of(data: dict[str, Any]) -> Chain:
     for k, imp in enumerate(impurities, 1):
         if not isinstance(imp, dict):
             raise CaseError(f"[[impurity]] number {k} must be a table")
-        _check_table(imp, "impurity", f"[[impurity]] number {k}")
+        check_table(imp, "impurity", f"[[impurity]] number {k}")
         if "position" not in imp:
             raise CaseError(f"[[impurity]] number {k} needs `position`")
         if imp["position"] in seen:
             raise CaseError(f"[[impurity]] number {k}: position {imp['position']} is given twice")
         seen.add(imp["position"])
-        changes = [key for key in _SCHEMA["impurity"] if key != "position"]
+        changes = [key for key in SCHEMA["impurity"] if key != "position"]
         if not any(key in imp for key in changes):
             raise CaseError(
                 f"[[impurity]] number {k} (position {imp['position']}) changes nothing: "

@@ -77,7 +77,7 @@ import numpy as np
 import xarray as xr
 
 from ..io.archive import remove_stale_parts
-from ..io.cases import _SCHEMA, CaseError, _check_table, case_from_dict, case_to_json
+from ..io.cases import SCHEMA, CaseError, case_from_dict, case_to_json, check_table
 from ..model.params import Case, material_preset
 
 __all__ = [
@@ -273,13 +273,13 @@ def _parse_key(key: str, base: dict) -> tuple:
     if not isinstance(key, str) or "." not in key:
         raise SweepError(
             f"{where}: an axis key must be `section.key` as in the case file "
-            f"(sections: {', '.join(s for s in _SCHEMA if s)})"
+            f"(sections: {', '.join(s for s in SCHEMA if s)})"
         )
     parts = key.split(".")
     section = parts[0]
-    if section not in _SCHEMA or section == "":
+    if section not in SCHEMA or section == "":
         raise SweepError(
-            f"{where}: unknown section `{section}`; sections: {', '.join(s for s in _SCHEMA if s)}"
+            f"{where}: unknown section `{section}`; sections: {', '.join(s for s in SCHEMA if s)}"
         )
     if section == "impurity":
         if len(parts) == 2:
@@ -304,10 +304,10 @@ def _parse_key(key: str, base: dict) -> tuple:
             raise SweepError(f"{where}: an axis key must be `section.key` (one dot)")
         name = parts[1]
         path = (section, name)
-    if name not in _SCHEMA[section]:
+    if name not in SCHEMA[section]:
         raise SweepError(
             f"{where}: unknown key `{name}` in [{section}]; known keys: "
-            f"{', '.join(sorted(_SCHEMA[section]))}"
+            f"{', '.join(sorted(SCHEMA[section]))}"
         )
     return path
 
@@ -315,7 +315,7 @@ def _parse_key(key: str, base: dict) -> tuple:
 def _axis_values(key: str, path: tuple, raw: Any) -> tuple:
     where = f"axis `{key}`"
     section, name = path[0], path[-1]
-    types = _SCHEMA[section][name]
+    types = SCHEMA[section][name]
     if isinstance(raw, dict):
         space = [s for s in _SPACES if s in raw]
         unknown = sorted(set(raw) - {*_SPACES, "num"})
@@ -358,7 +358,7 @@ def _axis_values(key: str, path: tuple, raw: Any) -> tuple:
     table_name = "[[impurity]]" if section == "impurity" else f"[{section}]"
     for i, v in enumerate(values, 1):
         try:
-            _check_table({name: v}, section, table_name)
+            check_table({name: v}, section, table_name)
         except CaseError as err:
             raise SweepError(f"{where}, value {i} of {len(values)}: {err}") from None
     seen: list = []
