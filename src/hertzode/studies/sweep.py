@@ -66,18 +66,18 @@ import math
 import os
 import re
 import sys
-import time
 import tomllib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 import xarray as xr
 
 from ..io.archive import remove_stale_parts
 from ..io.cases import SCHEMA, CaseError, case_from_dict, case_to_json, check_table
+from ..io.progress import SweepProgress
 from ..model.params import Case, material_preset
 
 __all__ = [
@@ -663,46 +663,6 @@ def _read_done(path: Path, case_json: str) -> dict[str, Any] | None:
 
 
 # ------------------------------------------------------------------ running
-class _Bar:
-    """One progress line on stderr: done, failed, left, time left."""
-
-    def __init__(self, total: int, skipped: int, enabled: bool | None, stream: TextIO) -> None:
-        self.stream = stream
-        if enabled is None:
-            enabled = bool(getattr(stream, "isatty", lambda: False)())
-        self.enabled = enabled and total > 0
-        self.total, self.skipped = total, skipped
-        self.done = self.failed = 0
-        self.start = time.perf_counter()
-        self.draw()
-
-    def update(self, failed: bool) -> None:
-        self.done += 1
-        self.failed += int(failed)
-        self.draw()
-
-    def draw(self) -> None:
-        if not self.enabled:
-            return
-        elapsed = time.perf_counter() - self.start
-        left = self.total - self.done
-        line = (
-            f"hertzode sweep: {self.done}/{self.total} done ({self.failed} failed), "
-            f"{left} left, {elapsed:.1f} s"
-        )
-        if self.done and left:
-            line += f", about {elapsed / self.done * left:.0f} s left"
-        if self.skipped:
-            line += f"; {self.skipped} done before"
-        self.stream.write("\r" + line.ljust(100)[:120])
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 @contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None, n_tasks: int) -> Iterator[Any]:
     import dask
@@ -775,7 +735,7 @@ def _run(
     *,
     workers: int | None,
     scheduler: str | None,
-    bar: _Bar,
+    bar: SweepProgress,
 ) -> None:
     import uuid
 
@@ -895,7 +855,7 @@ def sweep(
             results[p.digest] = done
         else:
             todo[p.digest] = p
-    bar = _Bar(len(todo), len(results), progress, sys.stderr)
+    bar = SweepProgress(len(todo), len(results), sys.stderr, progress)
     try:
         if todo:
             _run(todo, points_dir, results, workers=workers, scheduler=scheduler, bar=bar)
