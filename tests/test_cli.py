@@ -14,6 +14,7 @@ import xarray as xr
 
 import hertzode
 from hertzode.cli import main
+from hertzode.cli.parser import build_parser
 
 MONO = Path(__file__).resolve().parents[1] / "cases" / "paper" / "mono-steel.toml"
 
@@ -67,6 +68,80 @@ def test_run_help_shows_examples(capsys):
 def test_no_command_prints_help_and_exits_2(capsys):
     assert main([]) == 2
     assert "usage:" in capsys.readouterr().err
+
+
+#: what the command line must not load to print its help or a usage error
+HEAVY = ("numba", "sksundae", "xarray", "netCDF4", "scipy", "dask", "distributed", "matplotlib")
+
+HELP_ARGV = [
+    (["--help"], 0),
+    (["run", "--help"], 0),
+    (["compare", "--help"], 0),
+    (["verify", "--help"], 0),
+    (["paper", "--help"], 0),
+    (["plot", "--help"], 0),
+    (["sweep", "--help"], 0),
+    (["lammps", "--help"], 0),
+    (["lammps", "export", "--help"], 0),
+    (["lammps", "import", "--help"], 0),
+    ([], 2),
+    (["run"], 2),
+]
+
+
+@pytest.mark.parametrize(
+    ("argv", "status"), HELP_ARGV, ids=[" ".join(a) or "no-command" for a, _ in HELP_ARGV]
+)
+def test_help_and_usage_errors_import_nothing_heavy(argv, status):
+    """`python -X importtime` lists every module imported: none of the heavy ones."""
+    result = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "hertzode", *argv],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == status, result.stderr
+    assert "usage: hertzode" in result.stdout + result.stderr
+    imported = {
+        line.rpartition("|")[2].strip()
+        for line in result.stderr.splitlines()
+        if line.startswith("import time:")
+    }
+    assert "hertzode.cli.parser" in imported  # the listing is there
+    heavy = sorted(m for m in imported if m.partition(".")[0] in HEAVY)
+    assert heavy == [], f"hertzode {' '.join(argv)} imported {heavy}"
+
+
+# every subcommand that writes, with its required arguments other than --output
+WRITERS = [
+    ["run", "case.toml"],
+    ["compare", "case.toml"],
+    ["paper"],
+    ["plot", "run.nc"],
+    ["sweep", "sweep.toml"],
+    ["lammps", "export", "case.toml"],
+    ["lammps", "import", "deck"],
+]
+
+
+@pytest.mark.parametrize("head", WRITERS, ids=[" ".join(w) for w in WRITERS])
+def test_writing_subcommands_share_the_output_options(head):
+    parser = build_parser()
+    args = parser.parse_args([*head, "-o", "out"])
+    assert (args.output, args.overwrite, args.quiet) == ("out", False, False)
+    args = parser.parse_args([*head, "--output", "out", "--overwrite", "--quiet"])
+    assert (args.output, args.overwrite, args.quiet) == ("out", True, True)
+    args = parser.parse_args([*head, "-q", "-o", "out"])
+    assert args.quiet
+
+
+@pytest.mark.parametrize("head", [w for w in WRITERS if w[0] != "compare"], ids=" ".join)
+def test_output_is_required_except_for_compare(head, capsys):
+    with pytest.raises(SystemExit) as info:
+        build_parser().parse_args(head)
+    assert info.value.code == 2
+    assert "the following arguments are required: -o/--output" in capsys.readouterr().err
+    assert build_parser().parse_args(["compare", "case.toml"]).output is None
 
 
 def test_run_mono_steel(tmp_path, capsys):
@@ -167,7 +242,7 @@ def test_rtol_not_a_number_is_a_usage_error(tmp_path, capsys):
 
 
 def test_output_folder_missing_exits_2_before_solving(tmp_path, capsys):
-    # Today the ArchiveError escapes main() as a traceback after the whole solve.
+    # The ArchiveError is raised before the solve and becomes exit 2, not a traceback.
     out = tmp_path / "no" / "such" / "folder" / "out.nc"
     assert main(["run", str(MONO), "-o", str(out)]) == 2
     err = capsys.readouterr().err
@@ -175,7 +250,7 @@ def test_output_folder_missing_exits_2_before_solving(tmp_path, capsys):
 
 
 def test_case_not_utf8_exits_2(tmp_path, capsys):
-    # Today a UnicodeDecodeError escapes load_case and main() (traceback, exit 1).
+    # A UnicodeDecodeError in load_case becomes a CaseError naming the file (exit 2).
     p = tmp_path / "latin1.toml"
     p.write_bytes(MONO.read_text().replace("Ma et al.", "Ma \xe9t al.").encode("latin-1"))
     assert main(["run", str(p), "-o", str(tmp_path / "out.nc")]) == 2
@@ -205,8 +280,8 @@ def test_subprocess_exit_codes(small_case, tmp_path):
 
 
 # ---------------------------------------------------------------------------
-# Hostile and impossible case files (the review's /tmp/ux5/bad): exit 2 before any
-# solve, the message on stderr naming the field, the value written and the rule.
+# Hostile and impossible case files: exit 2 before any solve, the message on stderr
+# naming the field, the value written and the rule.
 
 BASE = """title = "t"
 [grains]
@@ -354,7 +429,7 @@ def test_hostile_case_exits_2_naming_the_field(tmp_path, capsys, old, new, messa
     ids=["run-dt-1e-5", "run-dt-1", "compare-dt-too-large", "compare-one-dt", "compare-same-dt"],
 )
 def test_verlet_step_checked_before_any_solve(tmp_path, capsys, argv, message):
-    # These gave a RuntimeError traceback, for compare after solving the reference.
+    # Checked before any solve (for compare, before the reference), not a RuntimeError.
     case = tmp_path / "base.toml"
     case.write_text(BASE, encoding="utf-8")
     out = tmp_path / "x.nc"
@@ -419,7 +494,7 @@ def test_subprocess_hostile_input_exits_2_without_traceback(tmp_path, old, new, 
 
 @pytest.mark.parametrize("flag", [["--rtol", "1e-10"], ["--backend", "sksundae"]])
 def test_reference_options_are_refused_with_verlet(tmp_path, capsys, flag):
-    """They used to be ignored silently: a user asking for rtol 1e-10 got plain Verlet."""
+    """Refused, not ignored: a user asking for rtol 1e-10 must not get plain Verlet."""
     case = Path(__file__).resolve().parents[1] / "cases" / "paper" / "mono-steel.toml"
     out = tmp_path / "v.nc"
     assert main(["run", str(case), "-o", str(out), "--method", "verlet", "-q", *flag]) == 2
