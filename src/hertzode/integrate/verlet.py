@@ -117,7 +117,7 @@ _ENDED = 3
 
 
 #: Verlet's step must stay below this fraction of the shortest contact time scale T
-#: (:func:`hertzode.model.contact_scales`; physics.md's T = L / v0 for the grain
+#: (:func:`hertzode.model.contact_scales`; the chain's T = L / v0 for the grain
 #: contacts of a mono-dispersed chain).  A contact is loaded and unloaded in about
 #: 3 T, and a second-order step must resolve that: measured on 5 grains of the paper's
 #: steel (rigid and steel walls, a light impurity), the final velocities are off by

@@ -165,8 +165,9 @@ class ContactScales:
     For contact j with stiffness k_j, the lighter of its grains' masses m_j (grain 1's
     for the wall) and a speed v: the compression z_j = (5 m_j v^2 / (4 k_j))^(2/5), the
     time z_j / v and the force k_j z_j^(3/2).  For a mono-dispersed chain these are the
-    L, T and F* of physics.md for every grain contact and delta_max, its time and force
-    for the wall; a light impurity has shorter ones, as its motion is faster.
+    chain's scales L, T = L / v0 and F* = k_g L^(3/2) for every grain contact, and
+    delta_max, its time and force for the wall; a light impurity has shorter ones, as
+    its motion is faster.
 
     Attributes
     ----------
