@@ -206,6 +206,7 @@ def test_cf_acdd_and_provenance_attributes(archive, case_path, case):
     assert len(a["input_sha256"]) == 64 and int(a["input_sha256"], 16) >= 0
 
 
+@pytest.mark.slow
 def test_every_number_in_the_global_attributes_has_its_units(archive, case, tmp_path):
     # netCDF attributes carry no units: each dimensional one has a ``<name>_units``
     # companion; every float attribute must have one (integers are counts and flags)
@@ -373,9 +374,10 @@ def test_verify_detects_an_edited_case(copy_of_archive):
     assert any("input_sha256 does not match" in t for ok, t in report.lines if not ok)
 
 
+@pytest.mark.slow
 def test_verify_says_a_partial_file_is_partial(tmp_path, capsys):
     proc, out = _start_long_run(tmp_path)
-    _signal_and_wait(proc, signal.SIGINT, timeout=120)
+    _signal_and_wait(proc, signal.SIGINT)
     assert proc.returncode == 130
     report = audit_archive(out, rerun=False)
     assert report.ok, str(report)
@@ -489,6 +491,11 @@ def test_failure_leaves_an_existing_file_untouched(ref, tmp_path, monkeypatch):
     assert p.read_bytes() == b"old" and names(tmp_path) == {"out.nc"}
 
 
+#: Safety nets (s) of the subprocess tests: never reached unless something hangs.
+STARTUP_LIMIT = 600.0
+EXIT_LIMIT = 600.0
+
+
 def _sigint_default() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
@@ -507,7 +514,8 @@ def _start_long_run(folder: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
         preexec_fn=_sigint_default,
     )
     # wait until it integrates: the temporary file exists and has received samples
-    deadline = time.monotonic() + 60.0
+    # (the time limit is a safety net only: a cold numba cache under load takes minutes)
+    deadline = time.monotonic() + STARTUP_LIMIT
     while time.monotonic() < deadline:
         for part in folder.glob(".long.nc.*.part"):
             try:
@@ -521,15 +529,22 @@ def _start_long_run(folder: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
         time.sleep(0.02)
     proc.kill()
     proc.wait()
-    pytest.fail("`hertzode run` did not start writing samples within 60 s")
+    pytest.fail(f"`hertzode run` did not start writing samples within {STARTUP_LIMIT:.0f} s")
 
 
-def _signal_and_wait(proc: subprocess.Popen, sig: int, timeout: float = 60.0) -> str:
-    """Send ``sig`` to a run of :func:`_start_long_run`, wait for it, return its stderr
-    (the process is killed if it does not end)."""
+def _signal_and_wait(proc: subprocess.Popen, sig: int) -> str:
+    """Send ``sig`` to a run of :func:`_start_long_run`, wait for it to end, return its
+    stderr (the process is killed, and the test fails, if it has not ended after
+    :data:`EXIT_LIMIT`)."""
     try:
         proc.send_signal(sig)
-        _, err = proc.communicate(timeout=timeout)
+        try:
+            _, err = proc.communicate(timeout=EXIT_LIMIT)
+        except subprocess.TimeoutExpired:
+            pytest.fail(
+                f"`hertzode run` did not end within {EXIT_LIMIT:.0f} s of "
+                f"{signal.Signals(sig).name}"
+            )
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -537,10 +552,11 @@ def _signal_and_wait(proc: subprocess.Popen, sig: int, timeout: float = 60.0) ->
     return err
 
 
+@pytest.mark.slow
 def test_sigkill_leaves_nothing_under_the_final_name(case_path, tmp_path, capsys):
     proc, out = _start_long_run(tmp_path)
     during = out.exists()
-    _signal_and_wait(proc, signal.SIGKILL, timeout=30)
+    _signal_and_wait(proc, signal.SIGKILL)
     assert not during
     assert proc.returncode == -signal.SIGKILL
     assert not out.exists()
@@ -550,6 +566,7 @@ def test_sigkill_leaves_nothing_under_the_final_name(case_path, tmp_path, capsys
     assert names(tmp_path) == {"long.toml", "long.nc"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_interrupt_leaves_a_valid_incomplete_file(sig, tmp_path):
     proc, out = _start_long_run(tmp_path)
@@ -571,6 +588,7 @@ def test_interrupt_leaves_a_valid_incomplete_file(sig, tmp_path):
     assert report.ok, str(report)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("sig", "earlier_partial"),
     [(signal.SIGINT, False), (signal.SIGTERM, False), (signal.SIGINT, True)],
@@ -641,7 +659,7 @@ def many_full(many):
     return solve_reference(many)
 
 
-@pytest.mark.parametrize("backend", ["sksundae", "direct"])
+@pytest.mark.parametrize("backend", [pytest.param("sksundae", marks=pytest.mark.slow), "direct"])
 def test_interrupt_between_steps_keeps_the_file_consistent(backend, many, many_full, tmp_path):
     """A KeyboardInterrupt where the driver regains control between steps: the Python
     event scan (scikit-sundae backend) or the return from the compiled step loop
@@ -735,6 +753,7 @@ def test_archive_permissions_follow_the_umask(ref, tmp_path):
 
 
 # ------------------------------------------------------------------ streaming memory
+@pytest.mark.slow
 def test_long_runs_stream_in_bounded_memory(case, ref, tmp_path):
     n_samples = 100_000
     end = float(ref.attrs["end_time"])

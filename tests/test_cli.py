@@ -171,7 +171,9 @@ def test_run_mono_steel(tmp_path, capsys):
 def test_quiet_prints_nothing(small_case, tmp_path, capsys):
     assert main(["run", str(small_case), "-o", str(tmp_path / "q.nc"), "-q"]) == 0
     assert capsys.readouterr().out == ""
-    assert (tmp_path / "q.nc").is_file()
+    with xr.open_dataset(tmp_path / "q.nc", decode_times=False, decode_timedelta=False) as ds:
+        assert ds.attrs["complete"] == 1 and ds.attrs["collision_ended"] == 1
+        assert ds.sizes["time"] == 200 and ds.sizes["grain"] == 20
 
 
 def test_overwrite_replaces(small_case, tmp_path, capsys):
@@ -262,16 +264,18 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
         [sys.executable, "-m", "hertzode.cli", *args],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=600,  # a safety net only
     )
 
 
+@pytest.mark.slow
 def test_subprocess_exit_codes(small_case, tmp_path):
     out = tmp_path / "sub.nc"
     ok = _cli("run", str(small_case), "--output", str(out))
     assert ok.returncode == 0, ok.stderr
     assert "N = 20" in ok.stdout
-    assert out.is_file()
+    with xr.open_dataset(out, decode_times=False, decode_timedelta=False) as ds:
+        assert ds.attrs["complete"] == 1 and ds.sizes["time"] == 200
 
     again = _cli("run", str(small_case), "--output", str(out))
     assert again.returncode == 2

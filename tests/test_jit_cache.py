@@ -76,6 +76,8 @@ def test_a_read_only_cache_is_left_alone(tmp_path):
     (pkg / "model.py").write_text("x = 1\n")
     (pkg / "__pycache__").write_text("not a folder")
     assert keep_consistent(pkg) == 0
+    assert (pkg / "__pycache__").read_text() == "not a folder"  # left as it was
+    assert sorted(p.name for p in pkg.iterdir()) == ["__pycache__", "model.py"]
 
 
 def test_importing_hertzode_stamps_its_sources():

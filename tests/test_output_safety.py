@@ -14,7 +14,6 @@ import socket
 import stat
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -187,9 +186,8 @@ def test_unsafe_output_file_is_refused_before_computing(
         out = make(tmp_path)
     names = {"case": small_case, "out": out, "deck": tmp_path}
     before = tree(tmp_path)
-    start = time.perf_counter()
+    # refused before computing: `no_computing` makes any computation raise
     code = main([a.format(**names) for a in argv] + ["--overwrite", "-q"])
-    assert time.perf_counter() - start < 5.0
     err = capsys.readouterr().err
     assert code == 2, err
     assert err.startswith("hertzode: error: ") and "Traceback" not in err
@@ -312,6 +310,30 @@ def ref_like() -> xr.Dataset:
     return xr.Dataset({"a": ("x", [1.0, 2.0])})
 
 
+#: ``python -m hertzode.cli`` with every computation the commands below could start
+#: replaced by an exit with status 99 and a message on stderr
+NO_COMPUTING_CLI = """\
+import runpy, sys
+import hertzode.api, hertzode.integrate.reference, hertzode.studies.verify
+
+def computed(*args, **kwargs):
+    sys.stderr.write("the computation started before the output was checked\\n")
+    sys.stderr.flush()
+    raise SystemExit(99)
+
+for module, name in [
+    (hertzode.api, "run_to_archive"),
+    (hertzode.api, "solve_reference"),
+    (hertzode.integrate.reference, "run_reference"),
+    (hertzode.studies.verify, "compare"),
+    (hertzode.studies.verify, "convergence"),
+    (hertzode.studies.verify, "error_estimate"),
+]:
+    setattr(module, name, computed)
+runpy.run_module("hertzode.cli", run_name="__main__", alter_sys=True)
+"""
+
+
 @pytest.mark.parametrize(
     ("argv", "make"),
     [
@@ -322,18 +344,16 @@ def ref_like() -> xr.Dataset:
 )
 def test_subprocess_refuses_at_once_without_traceback(argv, make, tmp_path):
     out = make(tmp_path)
-    start = time.monotonic()
     r = subprocess.run(
-        [sys.executable, "-m", "hertzode.cli", *(a.format(out=out) for a in argv)],
+        [sys.executable, "-c", NO_COMPUTING_CLI, *(a.format(out=out) for a in argv)],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=600,  # a safety net only: a refusal takes the interpreter's start
     )
-    seconds = time.monotonic() - start
+    assert "the computation started" not in r.stderr, r.stderr
     assert r.returncode == 2, r.stderr
     assert r.stderr.startswith("hertzode: error: --output") or "cannot write --output" in r.stderr
     assert "Traceback" not in r.stderr
-    assert seconds < 30  # interpreter start and imports only: the 20-grain solve is not run
     if make is _fifo:
         assert stat.S_ISFIFO(out.lstat().st_mode)
 
@@ -495,15 +515,15 @@ def _dead_pid() -> int:
 def test_temporary_files_of_killed_processes_are_removed(tmp_path):
     out = tmp_path / "out.nc"
     host = archive._HOST
-    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    # alive until this test ends (it waits for its stdin to close)
+    wait = [sys.executable, "-c", "import sys; sys.stdin.read()"]
+    sleeper = subprocess.Popen(wait, stdin=subprocess.PIPE)
     # killed, not yet reaped by its parent (as when `timeout -s KILL` dies with it)
-    zombie = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    zombie = subprocess.Popen(wait, stdin=subprocess.PIPE)
     zombie.kill()
     try:
-        deadline = time.monotonic() + 10
-        while os.waitid(os.P_PID, zombie.pid, os.WEXITED | os.WNOWAIT | os.WNOHANG) is None:
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
+        # until it has died (SIGKILL cannot be caught), left unreaped (WNOWAIT)
+        os.waitid(os.P_PID, zombie.pid, os.WEXITED | os.WNOWAIT)
         stale = tmp_path / f".out.nc.{host}-{_dead_pid()}-0123abcd.part"
         killed = tmp_path / f".out.nc.{host}-{zombie.pid}-0123abcd.part"
         alive = tmp_path / f".out.nc.{host}-{sleeper.pid}-0123abcd.part"
@@ -519,6 +539,7 @@ def test_temporary_files_of_killed_processes_are_removed(tmp_path):
         for proc in (sleeper, zombie):
             proc.kill()
             proc.wait()
+            proc.stdin.close()
     assert out.read_text() == "new"
     assert left == {p.name for p in (out, alive, mine, elsewhere, legacy, other)}
 

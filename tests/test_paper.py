@@ -19,9 +19,11 @@ from hertzode.studies.paper import QUICK
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper") / "study"
-    start = time.perf_counter()
+    # CPU time of this process (the study runs in it, in one thread): other processes
+    # competing for the cores do not stretch it as they stretch the wall clock
+    start = time.process_time()
     rc = main(["paper", "--output", str(out), "--quick", "--quiet"])
-    return rc, out, time.perf_counter() - start
+    return rc, out, time.process_time() - start
 
 
 def _open(path):
@@ -38,7 +40,7 @@ def _has_metadata(ds):
 def test_quick_runs_in_time(quick_run):
     rc, out, seconds = quick_run
     assert rc == 0
-    assert seconds < 30  # the CI budget (measured ~6 s on 2 cores)
+    assert seconds < 30, f"{seconds:.1f} s of CPU"  # the CI budget (measured ~6 s)
     for name in ("first_maximum.nc", "light_impurity.nc", "heavy_impurity.nc", "tables.md"):
         assert (out / name).is_file(), name
     assert not list(out.rglob(".*.part"))  # atomic writes leave no temporaries

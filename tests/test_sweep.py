@@ -67,6 +67,12 @@ def scheduler(tmp_path_factory):
                 {
                     "distributed.scheduler.allowed-failures": 1,
                     "distributed.scheduler.worker-saturation": 1.0,
+                    # the cluster drops a worker for good (closes its nanny) if, this
+                    # long after the worker died, no worker of its name is connected:
+                    # with the default 15 s a worker killed twice in a row by the test
+                    # hook (the second time while its first restart is under way) is
+                    # gone, and its points queue on the other worker or never run
+                    "distributed.deploy.lost-worker-timeout": "1h",
                 }
             ),
             LocalCluster(
@@ -113,6 +119,19 @@ def write_sweep(tmp_path: Path, counts) -> Path:
     return path
 
 
+def wait_for_a_point(proc: subprocess.Popen, points: Path, timeout: float = 600.0) -> None:
+    """Until the sweep run by ``proc`` has written its first point into ``points``.
+
+    Fails if the sweep ends first; ``timeout`` (s) is a safety net only."""
+    deadline = time.monotonic() + timeout
+    while not list(points.glob("*.nc")):
+        if proc.poll() is not None:
+            pytest.fail(f"the sweep ended (exit {proc.returncode}) before writing any point")
+        if time.monotonic() > deadline:
+            pytest.fail(f"the sweep wrote no point within {timeout:.0f} s")
+        time.sleep(0.01)
+
+
 def cli_command(path: Path, out: Path, *extra: str) -> list[str]:
     """``hertzode sweep PATH -o OUT --workers 1`` in a fresh interpreter."""
     head = [sys.executable, "-m", "hertzode.cli", "sweep"]
@@ -120,6 +139,7 @@ def cli_command(path: Path, out: Path, *extra: str) -> list[str]:
 
 
 # ------------------------------------------------------------------ results
+@pytest.mark.slow
 def test_two_workers_match_single_runs(tmp_path):
     counts = [1, 2, 3, 5]
     ds = sweep(spec(grains__count=counts), tmp_path / "out", workers=2)
@@ -144,6 +164,7 @@ def test_two_workers_match_single_runs(tmp_path):
     assert not list((tmp_path / "out").glob(".*.part"))
 
 
+@pytest.mark.slow
 def test_zip_mode_fixed_chain_has_final_velocities(tmp_path, scheduler):
     s = spec(initial__velocity=[0.1, 0.2], wall__stiffness=[7.2e9, 1e10])
     s["mode"] = "zip"
@@ -178,6 +199,7 @@ def test_cli_exit_status_one_when_a_point_fails(tmp_path, capsys, scheduler):
 
 
 # ------------------------------------------------------------------ resuming
+@pytest.mark.slow
 def test_killed_sweep_resumes_without_rerunning_finished_points(tmp_path, scheduler):
     counts = list(range(1, 17))
     path = write_sweep(tmp_path, counts)
@@ -189,11 +211,7 @@ def test_killed_sweep_resumes_without_rerunning_finished_points(tmp_path, schedu
         stderr=subprocess.DEVNULL,
     )
     try:
-        deadline = time.monotonic() + 60
-        while not list((out / "points").glob("*.nc")):
-            assert proc.poll() is None, "the sweep ended before any point was written"
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
+        wait_for_a_point(proc, out / "points")
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the CLI, its scheduler and its workers
         proc.wait()
@@ -217,6 +235,7 @@ def test_killed_sweep_resumes_without_rerunning_finished_points(tmp_path, schedu
     np.testing.assert_array_equal(ds2["F_A"].values, ds["F_A"].values)
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_finished_points_and_writes_the_summary(tmp_path):
     path = write_sweep(tmp_path, list(range(1, 17)))
     out = tmp_path / "out"
@@ -237,12 +256,12 @@ def test_ctrl_c_keeps_finished_points_and_writes_the_summary(tmp_path):
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
-        deadline = time.monotonic() + 60
-        while not list((out / "points").glob("*.nc")):
-            assert proc.poll() is None and time.monotonic() < deadline
-            time.sleep(0.01)
+        wait_for_a_point(proc, out / "points")
         os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
-        _, err = proc.communicate(timeout=60)
+        try:
+            _, err = proc.communicate(timeout=600)  # a safety net only
+        except subprocess.TimeoutExpired:
+            pytest.fail("the sweep did not end within 600 s of Ctrl-C")
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -274,13 +293,16 @@ def test_incomplete_or_foreign_archive_is_rerun(tmp_path, scheduler):
 
 
 # ------------------------------------------------------------------ lost workers
+@pytest.mark.slow
 def test_killed_worker_is_retried_or_recorded(tmp_path, scheduler):
     # the hook kills the worker of KILL_ALWAYS on every attempt (allowed-failures = 1:
     # two deaths, then KilledWorker), and that of KILL_ONCE once (the retry succeeds)
     speeds = [0.102, 0.103, 0.104, 0.105]
     ds = sweep(spec(initial__velocity=speeds), tmp_path / "out", scheduler=scheduler)
-    status = dict(zip(ds["initial.velocity"].values.tolist(), ds["status"].values, strict=True))
-    assert status == {0.102: OK, 0.103: FAILED, 0.104: OK, 0.105: OK}
+    speed = ds["initial.velocity"].values.tolist()
+    status = dict(zip(speed, ds["status"].values, strict=True))
+    messages = dict(zip(speed, ds["message"].values.tolist(), strict=True))
+    assert status == {0.102: OK, 0.103: FAILED, 0.104: OK, 0.105: OK}, messages
     assert HOOK["marker"].is_file()
     msg = str(ds.sel({"initial.velocity": 0.103})["message"].values)
     assert "KilledWorker" in msg and "worker" in msg
@@ -393,6 +415,7 @@ def test_sweep_summary_figure(tmp_path, scheduler):
     np.testing.assert_array_equal(stars[0].get_xdata(), n_sim[np.isfinite(n_sim)])
 
 
+@pytest.mark.slow
 def test_another_sweep_into_the_same_folder_is_refused(tmp_path, scheduler):
     """A second, different sweep must not silently replace the first one's summary."""
     out = tmp_path / "out"
@@ -410,7 +433,9 @@ def test_another_sweep_into_the_same_folder_is_refused(tmp_path, scheduler):
     # the CLI: exit 2, the summary untouched
     after = (out / "summary.nc").read_bytes()
     other = write_sweep(tmp_path, [2, 5])
-    r = subprocess.run(cli_command(other, out, "-q"), capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        cli_command(other, out, "-q"), capture_output=True, text=True, timeout=600
+    )  # (a safety net only: the refusal comes before any worker starts)
     assert r.returncode == 2 and "holds another sweep" in r.stderr, r.stderr
     assert (out / "summary.nc").read_bytes() == after
 

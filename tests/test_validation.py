@@ -314,35 +314,234 @@ def test_invalid_raises_naming_field_and_value(make, match):
         make()
 
 
-# (id, callable that must succeed)
+# (id, callable that must succeed, check of what it built)
+#
+# Tolerances: a value given is stored as given (==).  A derived value is compared with
+# its closed form written out here, at rel = 1e-14 (a few roundings of double precision:
+# the code evaluates the same formula in another order, e.g. rho pi d^3 / 6).
+REL = 1e-14
+RHO_S, E_S, NU_S = 7.9e3, 200e9, 0.28  # the paper's steel, written out
+R_D = D / 2
+
+
+def plane(e: float, nu: float) -> float:
+    """Y = E / (1 - nu^2)."""
+    return e / (1.0 - nu**2)
+
+
+def sphere_mass(rho: float, r: float) -> float:
+    """m = rho (4/3) pi R^3."""
+    return rho * (4.0 / 3.0) * math.pi * r**3
+
+
+def hertz_pair(yi: float, yj: float, ri: float, rj: float) -> float:
+    """k = (4/3) Yi Yj / (Yi + Yj) sqrt(Ri Rj / (Ri + Rj))."""
+    return (4.0 / 3.0) * yi * yj / (yi + yj) * math.sqrt(ri * rj / (ri + rj))
+
+
+def hertz_flat_wall(y1: float, yw: float, r1: float) -> float:
+    """A flat wall is a sphere of infinite radius: sqrt(R*) -> sqrt(R_1)."""
+    return (4.0 / 3.0) * y1 * yw / (y1 + yw) * math.sqrt(r1)
+
+
+def has(obj, **fields) -> None:
+    """Each field given comes back unchanged."""
+    for name, want in fields.items():
+        got = getattr(obj, name)
+        assert got == want, f"{type(obj).__name__}.{name} = {got!r}, given {want!r}"
+        assert type(got) is type(want), f"{type(obj).__name__}.{name}: {type(got)}"
+
+
+def check_material(m: Material, rho, e, nu) -> None:
+    has(m, density=rho, youngs_modulus=e, poisson_ratio=nu)
+    assert m.plane_modulus == pytest.approx(plane(e, nu), rel=REL)
+
+
+def check_steel_grain(g: Grain) -> None:
+    has(g, radius=R_D, youngs_modulus=E_S, poisson_ratio=NU_S)
+    assert g.mass == pytest.approx(sphere_mass(RHO_S, R_D), rel=REL)
+    assert g.plane_modulus == pytest.approx(plane(E_S, NU_S), rel=REL)
+
+
+def check_masses(chain: Chain, ratios) -> None:
+    """Grain i weighs ratios[i] steel spheres of diameter D; radii and moduli stay steel's."""
+    m = sphere_mass(RHO_S, R_D)
+    assert len(chain) == len(ratios)
+    for g, ratio in zip(chain.grains, ratios, strict=True):
+        assert g.mass == pytest.approx(ratio * m, rel=REL)
+        has(g, radius=R_D, youngs_modulus=E_S, poisson_ratio=NU_S)
+
+
+def check_wall(wall: Wall, kind: str, k0: float) -> None:
+    """``kind`` and the wall stiffness a 3-grain steel chain gets from it."""
+    assert wall.kind == kind
+    s = build_system(case(3, wall=wall))
+    assert s.stiffness[0] == pytest.approx(k0, rel=REL)
+
+
+def check_system(c: Case, speed=0.1, overlaps=None, k0=None) -> None:
+    """A chain of steel spheres of diameter D: masses, stiffnesses (Hertz; a steel wall
+    unless ``k0`` is given) and the initial state from the closed forms.  ``speed``:
+    one for every grain or one per grain; ``overlaps``: per contact, wall first
+    (default none)."""
+    s = build_system(c)
+    n = len(c.chain)
+    y = plane(E_S, NU_S)
+    speeds = np.broadcast_to(np.asarray(speed, dtype=float), (n,))
+    np.testing.assert_allclose(s.mass, sphere_mass(RHO_S, R_D), rtol=REL)
+    np.testing.assert_array_equal(s.radius, R_D)
+    wall = hertz_flat_wall(y, y, R_D) if k0 is None else k0
+    k = [wall] + [hertz_pair(y, y, R_D, R_D)] * (n - 1)
+    np.testing.assert_allclose(s.stiffness, k, rtol=REL)
+    assert s.k_grain == pytest.approx(hertz_pair(y, y, R_D, R_D), rel=REL)
+    np.testing.assert_array_equal(s.velocity0, -speeds)  # + away from the wall
+    np.testing.assert_array_equal(s.overlap0, np.zeros(n) if overlaps is None else overlaps)
+    assert s.v_ref == np.abs(speeds).max()
+    assert s.gravity == c.gravity
+
+
 GOOD = [
-    ("steel", lambda: material()),
-    ("poisson-just-inside", lambda: material(poisson_ratio=0.4999)),
-    ("poisson-auxetic", lambda: material(poisson_ratio=-0.9)),
-    ("grain", lambda: grain()),
-    ("mono-1", lambda: Chain.mono(1, D, STEEL)),
-    ("impurity-first", lambda: chain3().with_impurity(1, mass_ratio=0.5)),
-    ("impurity-last", lambda: chain3().with_impurity(3, mass=1e-3)),
-    ("wall-stiffness", lambda: Wall(stiffness=7.2e9)),
-    ("wall-material", lambda: Wall(material=STEEL)),
-    ("wall-rigid", lambda: Wall(rigid=True)),
-    ("speed-per-grain", lambda: InitialState(velocity=[0.1, 0.2, 0.3])),
-    ("gap-zero-with-overlap", lambda: InitialState(velocity=0.1, overlap=(1e-7, 0.0))),
-    ("rtol-low-end", lambda: ReferenceOptions(rtol=1e-13)),
-    ("rtol-high-end", lambda: ReferenceOptions(rtol=1e-3)),
-    ("max-order-adams-12", lambda: ReferenceOptions(max_order=12)),
-    ("max-order-bdf-5", lambda: ReferenceOptions(method="BDF", max_order=5)),
-    ("newton-on-sksundae", lambda: ReferenceOptions(nonlinear_solver="newton", backend="sksundae")),
-    ("samples-2", lambda: OutputOptions(samples=2)),
-    ("times", lambda: OutputOptions(times=[0.0, 1e-6, 2e-6])),
-    ("gravity-with-end", lambda: case(gravity=9.81, end_time=1e-3)),
-    ("velocity-list-right-length", lambda: case(3, initial=InitialState(velocity=[0.1] * 3))),
+    ("steel", lambda: material(), lambda m: check_material(m, 7.9e3, 200e9, 0.28)),
+    (
+        "poisson-just-inside",
+        lambda: material(poisson_ratio=0.4999),
+        lambda m: check_material(m, 7.9e3, 200e9, 0.4999),
+    ),
+    (
+        "poisson-auxetic",
+        lambda: material(poisson_ratio=-0.9),
+        lambda m: check_material(m, 7.9e3, 200e9, -0.9),
+    ),
+    (
+        "grain",
+        lambda: grain(),
+        lambda g: (
+            has(g, mass=5e-4, radius=2.5e-3, youngs_modulus=200e9, poisson_ratio=0.28),
+            assert_approx(g.plane_modulus, plane(200e9, 0.28)),
+        ),
+    ),
+    (
+        "mono-1",
+        lambda: Chain.mono(1, D, STEEL),
+        lambda c: (check_masses(c, [1.0]), check_steel_grain(c.grains[0])),
+    ),
+    (
+        "impurity-first",
+        lambda: chain3().with_impurity(1, mass_ratio=0.5),
+        lambda c: check_masses(c, [0.5, 1.0, 1.0]),
+    ),
+    (
+        "impurity-last",
+        lambda: chain3().with_impurity(3, mass=1e-3),
+        lambda c: (
+            check_masses(Chain(c.grains[:2]), [1.0, 1.0]),
+            has(c.grains[2], mass=1e-3, radius=R_D, youngs_modulus=E_S, poisson_ratio=NU_S),
+        ),
+    ),
+    (
+        "wall-stiffness",
+        lambda: Wall(stiffness=7.2e9),
+        lambda w: (
+            has(w, stiffness=7.2e9, material=None, rigid=False),
+            check_wall(w, "stiffness", 7.2e9),
+        ),
+    ),
+    (
+        "wall-material",
+        lambda: Wall(material=STEEL),
+        lambda w: (
+            has(w, stiffness=None, material=STEEL, rigid=False),
+            check_wall(w, "material", hertz_flat_wall(plane(E_S, NU_S), plane(E_S, NU_S), R_D)),
+        ),
+    ),
+    (
+        "wall-rigid",
+        lambda: Wall(rigid=True),
+        lambda w: (
+            has(w, stiffness=None, material=None, rigid=True),
+            # the limit Y_wall -> infinity of the flat wall: (4/3) Y_1 sqrt(R_1)
+            check_wall(w, "rigid", (4.0 / 3.0) * plane(E_S, NU_S) * math.sqrt(R_D)),
+        ),
+    ),
+    (
+        "speed-per-grain",
+        lambda: InitialState(velocity=[0.1, 0.2, 0.3]),
+        lambda i: (
+            has(i, velocity=(0.1, 0.2, 0.3), gap=0.0, wall_gap=0.0, overlap=None),
+            check_system(case(3, initial=i), speed=(0.1, 0.2, 0.3)),
+        ),
+    ),
+    (
+        "gap-zero-with-overlap",
+        lambda: InitialState(velocity=0.1, overlap=(1e-7, 0.0)),
+        lambda i: (
+            has(i, velocity=0.1, gap=0.0, overlap=(1e-7, 0.0), wall_overlap=0.0),
+            check_system(case(3, initial=i), overlaps=(0.0, 1e-7, 0.0)),
+        ),
+    ),
+    (
+        "rtol-low-end",
+        lambda: ReferenceOptions(rtol=1e-13),
+        lambda r: has(r, rtol=1e-13, atol_overlap=None, atol_velocity=None, method="Adams"),
+    ),
+    ("rtol-high-end", lambda: ReferenceOptions(rtol=1e-3), lambda r: has(r, rtol=1e-3)),
+    (
+        "max-order-adams-12",
+        lambda: ReferenceOptions(max_order=12),
+        lambda r: (has(r, max_order=12, method="Adams"), assert_equal(r.order, 12)),
+    ),
+    (
+        "max-order-bdf-5",
+        lambda: ReferenceOptions(method="BDF", max_order=5),
+        lambda r: (has(r, max_order=5, method="BDF"), assert_equal(r.order, 5)),
+    ),
+    (
+        "newton-on-sksundae",
+        lambda: ReferenceOptions(nonlinear_solver="newton", backend="sksundae"),
+        lambda r: (
+            has(r, nonlinear_solver="newton", backend="sksundae", rtol=1e-12, method="Adams"),
+            assert_equal(r.order, 8),  # Adams' default
+        ),
+    ),
+    (
+        "samples-2",
+        lambda: OutputOptions(samples=2),
+        lambda o: has(o, samples=2, interval=None, times=None, event_states=False),
+    ),
+    (
+        "times",
+        lambda: OutputOptions(times=[0.0, 1e-6, 2e-6]),
+        lambda o: has(o, samples=None, interval=None, times=(0.0, 1e-6, 2e-6)),
+    ),
+    (
+        "gravity-with-end",
+        lambda: case(gravity=9.81, end_time=1e-3),
+        lambda c: (
+            has(c, gravity=9.81, end_time=1e-3),
+            check_system(c),
+        ),
+    ),
+    (
+        "velocity-list-right-length",
+        lambda: case(3, initial=InitialState(velocity=[0.1] * 3)),
+        lambda c: (has(c.initial, velocity=(0.1,) * 3), check_system(c)),
+    ),
 ]
 
 
-@pytest.mark.parametrize("make", [g[1] for g in GOOD], ids=[g[0] for g in GOOD])
-def test_valid_configurations_build(make):
-    make()
+def assert_equal(got, want) -> None:
+    assert got == want, f"got {got!r}, want {want!r}"
+
+
+def assert_approx(got: float, want: float) -> None:
+    assert got == pytest.approx(want, rel=REL)
+
+
+@pytest.mark.parametrize(("make", "check"), [g[1:] for g in GOOD], ids=[g[0] for g in GOOD])
+def test_valid_configurations_build(make, check):
+    """Each valid configuration builds and holds what it was given; derived values
+    (plane modulus, masses, stiffnesses) equal their closed forms to rel 1e-14."""
+    check(make())
 
 
 @pytest.mark.parametrize(
@@ -732,43 +931,87 @@ def test_overlaps_beyond_a_tenth_of_the_radius_warn(make, message):
     assert all("Hertz theory assumes overlaps of a small fraction of the radii" in t for t in texts)
 
 
-@pytest.mark.parametrize(
-    "make",
-    [
-        lambda: case(3, initial=InitialState(velocity=1e-6)),
-        lambda: case(3, initial=InitialState(velocity=30.0)),
-        lambda: case(3, initial=InitialState(velocity=0.1, overlap=2e-4, wall_overlap=2e-4)),
-        lambda: wall_stiffness_case(1e3 * KG_STEEL),
-        lambda: wall_stiffness_case(1e-3 * KG_STEEL),
-        lambda: case(3, gravity=9.81, end_time=10.0),
-        lambda: case(3, end_time=1e6),
-        lambda: case(3, output=OutputOptions(interval=1e-10)),
-        lambda: case(3, end_time=1e-3, output=OutputOptions(interval=1e-3)),
-        lambda: case(3, initial=InitialState(velocity=0.1, wall_gap=1.0)),
-        lambda: case(3, reference=ReferenceOptions(atol_overlap=1e-18, atol_velocity=1e-13)),
-        lambda: case(5, output=OutputOptions(samples=2 * 10**8)),
-    ],
-    ids=[
+# (id, case at an edge of what is accepted, check of what it holds)
+SOUND = [
+    (
         "slow",
+        lambda: case(3, initial=InitialState(velocity=1e-6)),
+        lambda c: (has(c.initial, velocity=1e-6), check_system(c, speed=1e-6)),
+    ),
+    (
         "fast",
+        lambda: case(3, initial=InitialState(velocity=30.0)),
+        lambda c: (has(c.initial, velocity=30.0), check_system(c, speed=30.0)),
+    ),
+    (
         "precompressed",
+        lambda: case(3, initial=InitialState(velocity=0.1, overlap=2e-4, wall_overlap=2e-4)),
+        lambda c: (
+            has(c.initial, overlap=2e-4, wall_overlap=2e-4, wall_gap=0.0),
+            check_system(c, overlaps=(2e-4, 2e-4, 2e-4)),
+        ),
+    ),
+    (
         "stiff-wall",
+        lambda: wall_stiffness_case(1e3 * KG_STEEL),
+        lambda c: (has(c.wall, stiffness=1e3 * KG_STEEL), check_system(c, k0=1e3 * KG_STEEL)),
+    ),
+    (
         "soft-wall",
+        lambda: wall_stiffness_case(1e-3 * KG_STEEL),
+        lambda c: (has(c.wall, stiffness=1e-3 * KG_STEEL), check_system(c, k0=1e-3 * KG_STEEL)),
+    ),
+    (
         "gravity",
+        lambda: case(3, gravity=9.81, end_time=10.0),
+        lambda c: (has(c, gravity=9.81, end_time=10.0), check_system(c)),
+    ),
+    (
         "long-end",
+        lambda: case(3, end_time=1e6),
+        lambda c: (has(c, end_time=1e6, gravity=0.0), check_system(c)),
+    ),
+    (
         "fine-interval",
+        lambda: case(3, output=OutputOptions(interval=1e-10)),
+        lambda c: (has(c.output, interval=1e-10, samples=None, times=None), check_system(c)),
+    ),
+    (
         "interval-equals-end",
+        lambda: case(3, end_time=1e-3, output=OutputOptions(interval=1e-3)),
+        lambda c: (has(c, end_time=1e-3), has(c.output, interval=1e-3), check_system(c)),
+    ),
+    (
         "wall-gap",
+        lambda: case(3, initial=InitialState(velocity=0.1, wall_gap=1.0)),
+        lambda c: (has(c.initial, wall_gap=1.0), check_system(c, overlaps=(-1.0, 0.0, 0.0))),
+    ),
+    (
         "tolerances",
+        lambda: case(3, reference=ReferenceOptions(atol_overlap=1e-18, atol_velocity=1e-13)),
+        lambda c: (
+            has(c.reference, atol_overlap=1e-18, atol_velocity=1e-13, rtol=1e-12),
+            check_system(c),
+        ),
+    ),
+    (
         "many-samples",
-    ],
-)
-def test_case_accepts_sound_extremes(make):
+        lambda: case(5, output=OutputOptions(samples=2 * 10**8)),
+        lambda c: (has(c.output, samples=2 * 10**8, interval=None), check_system(c)),
+    ),
+]
+
+
+@pytest.mark.parametrize(("make", "check"), [e[1:] for e in SOUND], ids=[e[0] for e in SOUND])
+def test_case_accepts_sound_extremes(make, check):
+    """Accepted without a warning, holding the values given; masses and stiffnesses
+    from their closed forms (rel 1e-14)."""
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        make()
+        built = make()
+    check(built)
 
 
 def test_a_touching_column_under_gravity_is_not_taken_for_a_fall():
