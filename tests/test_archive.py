@@ -1,10 +1,12 @@
-"""Issue 4, reproducible netCDF archives: round trip, provenance, byte-identical rewrites,
+"""Reproducible netCDF archives: round trip, provenance, byte-identical rewrites,
 ``hertzode verify``, atomic writes and interruptions, overwrite rules, streaming."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
+import shutil
 import signal
 import stat
 import subprocess
@@ -20,24 +22,29 @@ import pytest
 import xarray as xr
 
 import hertzode
+import hertzode.integrate.cvode.direct as direct
+import hertzode.integrate.events as ev
 from cf_checks import float_attributes_without_units
 from hertzode.api import run_to_archive, solve_reference, solve_verlet
 from hertzode.cli import main
 from hertzode.integrate.reference import tolerances
 from hertzode.integrate.run import RunInterrupted, SampleStream
+from hertzode.io import archive as archive_module
 from hertzode.io.archive import (
     CHECKSUM_ATTR,
     ArchiveError,
     ArchiveWriter,
     open_archive,
+    read_checksums,
     to_archive_dataset,
     write_archive,
+    write_netcdf,
 )
 from hertzode.io.cases import case_to_json, load_case
 from hertzode.io.dataset import SAMPLE_DIMS
 from hertzode.model import build_system
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
-from hertzode.studies.audit import audit_archive
+from hertzode.studies.audit import audit_archive, case_from_archive, pin_solver
 
 ROOT = Path(__file__).resolve().parents[1]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
@@ -314,6 +321,7 @@ def test_verify_no_rerun_checks_checksums_only(copy_of_archive, monkeypatch, cap
 
     monkeypatch.setattr("hertzode.api.solve", no_solve)
     monkeypatch.setattr("hertzode.api.solve_reference", no_solve)
+    monkeypatch.setattr("hertzode.studies.audit.solve", no_solve)
     assert main(["verify", "--no-rerun", str(copy_of_archive)]) == 0
     out = capsys.readouterr().out
     assert "checksums of all" in out and "verification passed" in out
@@ -397,9 +405,6 @@ def test_verify_refuses_a_file_that_is_not_a_result(ref, tmp_path, capsys):
 
 def test_git_commit_is_unknown_outside_hertzodes_own_repository(tmp_path, monkeypatch):
     """A copy of the package inside another repository must not record that one's HEAD."""
-    import shutil
-
-    from hertzode.io import archive as archive_module
 
     repo = tmp_path / "other"
     pkg = repo / "site" / "hertzode_copy"
@@ -628,7 +633,6 @@ def many(case):
     """The mono case sampled every 0.1 us: 4600 samples, nine chunks of the stream.
 
     Newton, so that both backends take the very same steps as ``many_full``."""
-    import dataclasses
 
     return case.replace(
         output=OutputOptions(interval=1e-7),
@@ -646,10 +650,6 @@ def test_interrupt_between_steps_keeps_the_file_consistent(backend, many, many_f
     """A KeyboardInterrupt where the driver regains control between steps: the Python
     event scan (scikit-sundae backend) or the return from the compiled step loop
     (direct backend)."""
-    import dataclasses
-
-    import hertzode.integrate.cvode.direct as direct
-    import hertzode.integrate.events as ev
 
     calls = {"n": 0}
     target, name = (ev, "scan_step") if backend == "sksundae" else (direct.DirectCVODE, "advance")
@@ -801,6 +801,27 @@ def test_run_from_archive_repeats_bit_for_bit(archive, ref, tmp_path, capsys):
 
 
 # ------------------------------------------------------------------ plain readers
+def test_open_archive_opens_every_file_hertzode_writes(archive, tmp_path):
+    """The one reader: results (checked), other files (``result=False``), lazily
+    (``load=False``) and as stored (``raw=True``)."""
+    table = tmp_path / "table.nc"
+    write_netcdf(xr.Dataset({"F_A": ("n", [1.0, 2.0], {"units": "N"})}), table)
+    with pytest.raises(ArchiveError, match="is not a hertzode result"):
+        open_archive(table)
+    assert open_archive(table, result=False)["F_A"].values.tolist() == [1.0, 2.0]
+    with open_archive(archive, load=False) as lazy:
+        xr.testing.assert_identical(lazy.load(), open_archive(archive))
+    with open_archive(archive, result=False, raw=True, load=False) as raw:
+        stored = {name: var.attrs.get(CHECKSUM_ATTR) for name, var in raw.variables.items()}
+    assert stored == {name: pair[0] for name, pair in read_checksums(archive).items()}
+    with pytest.raises(ArchiveError, match="no such archive"):
+        open_archive(tmp_path / "missing.nc")
+    junk = tmp_path / "junk.nc"
+    junk.write_bytes(b"not netCDF")
+    with pytest.raises(ArchiveError, match="is not a readable netCDF file"):
+        open_archive(junk, result=False)
+
+
 def test_plain_netcdf4_reads_it(archive):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -829,8 +850,6 @@ def test_verify_pins_the_solver_the_run_used(tmp_path):
     """A case left at nonlinear_solver = "auto" re-runs with the solver and order its
     file records (so verification takes the same steps wherever it runs); a file that
     predates those attributes was made with Newton and order 12, and is re-run so."""
-    from hertzode.studies.audit import case_from_archive, pin_solver
-
     case = Case(
         chain=Chain.mono(3, 5e-3, STEEL),
         wall=Wall(material=STEEL),

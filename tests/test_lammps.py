@@ -26,15 +26,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import hertzode.io.lammps as lammps
 from event_checks import assert_same_events
 from hertzode.api import solve_reference, solve_verlet
 from hertzode.cli import main
 from hertzode.integrate.events import FORCE_MAXIMUM
+from hertzode.io.archive import open_archive, write_archive
 from hertzode.io.cases import load_case
 from hertzode.io.lammps import (
     DECK_FILES,
     LammpsError,
     LammpsExportError,
+    detect_lammps,
     parse_version,
     read_dump,
     read_run,
@@ -93,8 +96,6 @@ def five(tmp_path_factory):
 # ------------------------------------------------------------------ round trips
 @needs_lmp
 def test_round_trip_5_grains_cli(five, tmp_path, capsys):
-    from hertzode.io.archive import open_archive
-
     case, folder, out = five
     ds = open_archive(out)
     assert ds.attrs["method"] == "lammps"
@@ -116,7 +117,6 @@ def test_round_trip_5_grains_cli(five, tmp_path, capsys):
     # and the CLI comparison reports LAMMPS's error
     capsys.readouterr()
     ref_file = tmp_path / "ref.nc"
-    from hertzode.io.archive import write_archive
 
     write_archive(ref, ref_file)
     code = main(["compare", str(folder.parent / "five.toml"), "--against", str(out),
@@ -433,10 +433,35 @@ def test_wall_formula_by_version():
 
 @needs_lmp
 def test_installed_version_is_detected(tmp_path):
-    from hertzode.io.lammps import detect_lammps
-
     version, packages = detect_lammps()
     assert "GRANULAR" in packages
     deck = write_deck(mono(2, end_time=1e-6), tmp_path / "d")
     assert deck.version == version.label
     assert math.isfinite(version.date.toordinal())
+
+
+def test_the_package_keeps_the_public_names_one_module_a_job():
+    public = {
+        "DECK_FILES": "deck",
+        "DEFAULT_DUMP_ROWS": "deck",
+        "Deck": "deck",
+        "LammpsExportError": "deck",
+        "write_deck": "deck",
+        "Dump": "dump",
+        "read_dump": "dump",
+        "FORCE_CHECK_TOLERANCE": "run",
+        "read_run": "run",
+        "run_lammps": "run",
+        "MIN_VERSION": "version",
+        "NEW_WALL_FORMULA": "version",
+        "LammpsError": "version",
+        "LammpsVersion": "version",
+        "detect_lammps": "version",
+        "parse_version": "version",
+    }
+    assert set(public) <= set(lammps.__all__)
+    for name, module in public.items():
+        sub = getattr(lammps, module)
+        assert getattr(lammps, name) is getattr(sub, name), name
+        if callable(getattr(lammps, name)) and hasattr(getattr(lammps, name), "__module__"):
+            assert getattr(lammps, name).__module__ == f"hertzode.io.lammps.{module}", name

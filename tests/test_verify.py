@@ -14,6 +14,7 @@ from cf_checks import float_attributes_without_units
 from hertzode.api import solve_reference, solve_verlet
 from hertzode.cli import main
 from hertzode.integrate.events import FORCE_MAXIMUM, OPEN
+from hertzode.io.archive import write_archive
 from hertzode.io.cases import load_case
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.studies.verify import (
@@ -283,9 +284,6 @@ def test_check_reference_refuses_verlet_and_partial_runs(ref, case):
 
 
 def test_cli_compare_refuses_mismatched_files(ref, case, tmp_path, capsys):
-    from hertzode.cli import main
-    from hertzode.io.archive import write_archive
-
     root = Path(__file__).resolve().parents[1] / "cases" / "paper"
     mono = tmp_path / "mono.nc"
     write_archive(solve_reference(load_case(root / "mono-steel.toml")), mono)

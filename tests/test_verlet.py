@@ -17,9 +17,17 @@ import pytest
 
 from hertzode.api import solve_reference, solve_verlet
 from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
+from hertzode.integrate.step_events import (
+    ULP_FACTOR,
+    contact_thresholds,
+    event_threshold,
+    sampled_events,
+)
+from hertzode.integrate.verlet import EVENT_THRESHOLD, check_dt, integrate_verlet
 from hertzode.io.cases import load_case
 from hertzode.model import TAU0_CONSTANT, build_system
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
+from hertzode.model.system import contact_forces, initial_closed
 from hertzode.studies.verify import convergence
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,7 +83,7 @@ def test_observed_order_is_two(which):
         for dt in DTS
     ]
     order = slope(DTS, errs)
-    # 0.1: the order of a second-order scheme in its asymptotic range, as the issue asks
+    # 0.1: the order of a second-order scheme in its asymptotic range
     assert abs(order - 2.0) < 0.1
     assert float(report["observed_order_final_velocity"]) == pytest.approx(order, abs=1e-9)
     np.testing.assert_allclose(report["largest_final_velocity_error"].values, errs, rtol=1e-9)
@@ -212,10 +220,86 @@ def test_dt_too_large_for_the_chain_is_refused_before_any_step(dt):
 
 
 def test_dt_limit_follows_the_lightest_contact():
-    from hertzode.integrate.verlet import check_dt
-
     light = mono(5).replace(chain=Chain.mono(5, D, STEEL).with_impurity(3, mass_ratio=0.01))
     system = build_system(light)
     assert check_dt(1e-8, system) == 1e-8
     with pytest.raises(ValueError, match=r"here of the contact of grains 2 and 3.*got 5e-07"):
         check_dt(5e-7, system)  # below T/10 of the steel contacts, not of the light grain's
+
+
+# ------------------------------------------------------------------ the shared detector
+def parabola(t0: float, h: float, count: int, closed: int, peak: float = 1.0):
+    """One contact (the wall's) whose overlap is peak - t^2, sampled every h from t0:
+    a cubic Hermite reproduces it exactly, so every event time is known in closed form
+    (close at -sqrt(peak), force maximum at 0, open at +sqrt(peak))."""
+    t = t0 + h * np.arange(count)
+    z = (peak - t**2)[:, None]
+    s = (-2.0 * t)[:, None]
+    a = np.full_like(z, 2.0)  # the wall contact's closing rate is -a_1 = ds/dt = -2
+    return t, z, s, a, np.array([closed], dtype=np.int8)
+
+
+def test_detector_on_a_sampled_parabola():
+    """Close, force maximum and open where the closed form puts them, to round-off."""
+    t, z, s, a, closed = parabola(-2.0, 0.13, 32, closed=0)
+    et, ec, ek, ef = sampled_events(t, z, s, a, np.array([3.0]), np.array([1e-9]), closed, False)
+    assert ek.tolist() == [CLOSE, FORCE_MAXIMUM, OPEN] and ec.tolist() == [0, 0, 0]
+    np.testing.assert_allclose(et, [-1.0, 0.0, 1.0], rtol=0, atol=1e-14)
+    assert ef[1] == pytest.approx(3.0, rel=1e-14) and ef[0] == ef[2] == 0.0
+
+
+def test_detector_hysteresis_and_the_end_of_a_collision():
+    """Overlaps within the threshold give no event; an opening that crossed zero but not
+    yet -e is reported only when the collision is over."""
+    eps, k = np.array([1e-3]), np.array([1.0])
+    t, z, s, a, closed = parabola(-2.0, 0.13, 32, closed=0, peak=1e-4)  # peak 1e-4 < eps
+    assert sampled_events(t, z, s, a, k, eps, closed, False)[0].size == 0
+    # closed at t0 and last sampled just past the opening (z = 1 - 1.0003^2 > -eps)
+    t, z, s, a, closed = parabola(-0.6997, 0.0017, 1001, closed=1)
+    assert t[-1] > 1.0 and -eps[0] < z[-1, 0] < 0.0
+    running = sampled_events(t, z, s, a, k, eps, closed, False)
+    ended = sampled_events(t, z, s, a, k, eps, closed, True)
+    assert running[2].tolist() == [FORCE_MAXIMUM]
+    assert ended[2].tolist() == [FORCE_MAXIMUM, OPEN]
+    assert ended[0][1] == pytest.approx(1.0, abs=1e-14)
+
+
+def test_event_threshold_is_the_floor_or_ulps_of_the_positions():
+    d = np.array([[1e-3, -2e-3, 5e-4]])
+    assert event_threshold(1e-30, d, 0, 0) == ULP_FACTOR * 1e-3
+    assert event_threshold(1e-30, d, 0, 1) == ULP_FACTOR * 2e-3
+    assert event_threshold(1.0, d, 0, 2) == 1.0
+    np.testing.assert_array_equal(
+        contact_thresholds(1e-30, d, 0), ULP_FACTOR * np.array([1e-3, 2e-3, 2e-3])
+    )
+
+
+def test_verlet_events_are_the_detectors_on_its_own_step_ends():
+    """The detector the LAMMPS import runs between samples, run on Verlet's step ends
+    (sampled every step), finds Verlet's events: one detector for both."""
+    dt = 1e-8
+    system = build_system(mono(5))
+    raw = integrate_verlet(system, dt, end_time=None, sample_interval=dt)
+    keep = raw.t <= raw.t_end
+    t, y = raw.t[keep], raw.y[keep]
+    z = np.ascontiguousarray(y[:, 1::2])
+    v = y[:, 2::2] + (system.velocity0[None, :] - system.gravity * t[:, None])
+    s = np.empty_like(v)
+    s[:, 0] = -v[:, 0]
+    s[:, 1:] = v[:, :-1] - v[:, 1:]
+    f = np.concatenate((contact_forces(system.stiffness, z), np.zeros((t.size, 1))), axis=1)
+    a = (f[:, :-1] - f[:, 1:]) / system.mass[None, :] - system.gravity
+    # the threshold's floor: ulps of the displacements stay below it in so short a run
+    eps = np.full(system.n, EVENT_THRESHOLD * system.length_scale)
+    assert ULP_FACTOR * np.abs(v).max() * raw.t_end < eps[0]
+    et, ec, ek, ef = sampled_events(
+        t, z, s, a, system.stiffness, eps, initial_closed(system), raw.collision_ended
+    )
+    order = np.lexsort((ec, et))
+    assert raw.collision_ended and raw.event_time.size > 10
+    np.testing.assert_array_equal(ek[order], raw.event_kind)
+    np.testing.assert_array_equal(ec[order], raw.event_contact)
+    # velocities come back from the samples to a few ulps: times agree to about an ulp
+    # (1.4e-20 s measured), forces to 2e-16 relative
+    np.testing.assert_allclose(et[order], raw.event_time, rtol=0, atol=1e-18)
+    np.testing.assert_allclose(ef[order], raw.event_force, rtol=1e-14, atol=0)

@@ -34,7 +34,8 @@ overlaps from (z, dz/dt) and velocities from (v, dv/dt = a), the wall impulse fr
 so the sample times never change what is measured.
 
 Contact events are located on the same interpolants, as roots of a cubic (Illinois
-iteration to a few ulps in time):
+iteration to a few ulps in time), by the detector of :mod:`hertzode.integrate.step_events`
+(which the LAMMPS import runs between dumped samples):
 
 * *close*: an overlap crosses 0 upward; *open*: it crosses 0 downward;
 * *force maximum*: the closing speed of a closed contact goes from > 0 to <= 0
@@ -87,8 +88,15 @@ from ..model.system import (
     initial_closed,
     time_cap,
 )
-from .events import CLOSE, FORCE_MAXIMUM, OPEN
 from .run import RawRun, run_with_samples
+from .step_events import (
+    confirm_events,
+    confirm_opening,
+    event_arrays,
+    event_threshold,
+    hermite,
+    track_contact,
+)
 
 __all__ = [
     "DEFAULT_DT",
@@ -105,9 +113,6 @@ DEFAULT_DT = 1.0e-8
 
 #: Event threshold relative to the overlap scale L (module docstring).
 EVENT_THRESHOLD = 1e-12
-
-#: ``eps`` is at least this many ulps of the displacement (64 * 2**-52).
-_ULP_FACTOR = 64.0 * 2.220446049250313e-16
 
 # kernel return codes
 _STEPS_DONE = 0
@@ -162,79 +167,17 @@ def check_dt(dt: float, system: System) -> float:
     return v
 
 
-@numba.njit(cache=True, inline="always")
-def _hermite(y0, m0, y1, m1, h, th):
-    """Cubic Hermite value at ``th`` in [0, 1]; slopes ``m`` per unit time, step ``h``."""
-    th2 = th * th
-    th3 = th2 * th
-    return (
-        (2.0 * th3 - 3.0 * th2 + 1.0) * y0
-        + (th3 - 2.0 * th2 + th) * h * m0
-        + (3.0 * th2 - 2.0 * th3) * y1
-        + (th3 - th2) * h * m1
-    )
-
-
-@numba.njit(cache=True)
-def _hermite_root(y0, m0, y1, m1, h):
-    """A root in [0, 1] of the cubic Hermite; ``y0`` and ``y1`` of opposite signs or 0.
-
-    Illinois iteration; returns the first ``th`` past the crossing (within ~1e-15).
-    """
-    if y0 == 0.0:
-        return 0.0
-    if y1 == 0.0:
-        return 1.0
-    a, fa, b, fb = 0.0, y0, 1.0, y1
-    side = 0
-    for _ in range(100):
-        if b - a <= 1e-15:
-            break
-        t = (a * fb - b * fa) / (fb - fa)
-        if not (a < t < b):
-            t = 0.5 * (a + b)
-        ft = _hermite(y0, m0, y1, m1, h, t)
-        if ft == 0.0:
-            return t
-        if (ft > 0.0) == (fb > 0.0):
-            b, fb = t, ft
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        else:
-            a, fa = t, ft
-            if side == -1:
-                fb *= 0.5
-            side = -1
-    return b
-
-
-@numba.njit(cache=True)
-def _eps_of(eps, d, j):
-    """Event threshold of contact ``j`` (module docstring), m."""
-    dm = abs(d[0]) if j == 0 else max(abs(d[j - 1]), abs(d[j]))
-    return max(eps, _ULP_FACTOR * dm)
-
-
 @numba.njit(cache=True)
 def _fill_sample(ts, t0, h, p, q, D, V, A, Z, S, W, J, velocity0, gravity, out):
     """State vector (model layout) at ``ts`` in the step [t0, t0 + h] into ``out``."""
     n = velocity0.size
     th = (ts - t0) / h
     th = min(max(th, 0.0), 1.0)
-    out[0] = _hermite(J[p], W[p], J[q], W[q], h, th)
+    out[0] = hermite(J[p], W[p], J[q], W[q], h, th)
     for j in range(n):
-        out[1 + 2 * j] = _hermite(Z[p, j], S[p, j], Z[q, j], S[q, j], h, th)
-        v = _hermite(V[p, j], A[p, j], V[q, j], A[q, j], h, th)
+        out[1 + 2 * j] = hermite(Z[p, j], S[p, j], Z[q, j], S[q, j], h, th)
+        v = hermite(V[p, j], A[p, j], V[q, j], A[q, j], h, th)
         out[2 + 2 * j] = v - (velocity0[j] - gravity * ts)
-
-
-@numba.njit(cache=True)
-def _closing_accel(A, r, j):
-    """d/dt of contact j's closing speed at buffer ``r``, m/s^2."""
-    if j == 0:
-        return -A[r, 0]
-    return A[r, j - 1] - A[r, j]
 
 
 @numba.njit(cache=True)
@@ -316,49 +259,14 @@ def _kernel(
             V[q, j] = vj
             S[q, j] = v_prev - vj
             v_prev = vj
-            z0 = Z[p, j]
-            z1 = Z[q, j]
-            if state[j] == 1:
-                if z1 > zpeak[j]:
-                    zpeak[j] = z1
-                if z0 >= 0.0 and z1 < 0.0:
-                    pending[j] = t0 + dt * _hermite_root(z0, S[p, j], z1, S[q, j], dt)
-                elif z1 >= 0.0:
-                    pending[j] = np.nan
-                s0 = S[p, j]
-                s1 = S[q, j]
-                if s0 > 0.0 and s1 <= 0.0 and max(z0, z1) > _eps_of(eps, D[q], j):
-                    c0 = _closing_accel(A, p, j)
-                    c1 = _closing_accel(A, q, j)
-                    th = _hermite_root(s0, c0, s1, c1, dt)
-                    zm = _hermite(z0, s0, z1, s1, dt, th)
-                    ev_t[n_ev] = t0 + dt * th
-                    ev_c[n_ev] = j
-                    ev_k[n_ev] = FORCE_MAXIMUM
-                    ev_f[n_ev] = hertz_force(stiffness[j], zm)
-                    n_ev += 1
-                if z1 < 0.0 and pending[j] == pending[j] and z1 <= -_eps_of(eps, D[q], j):
-                    ev_t[n_ev] = pending[j]
-                    ev_c[n_ev] = j
-                    ev_k[n_ev] = OPEN
-                    ev_f[n_ev] = 0.0
-                    n_ev += 1
-                    state[j] = 0
-                    pending[j] = np.nan
-            else:
-                if z0 < 0.0 and z1 >= 0.0:
-                    pending[j] = t0 + dt * _hermite_root(z0, S[p, j], z1, S[q, j], dt)
-                elif z1 < 0.0:
-                    pending[j] = np.nan
-                if z1 > 0.0 and pending[j] == pending[j] and z1 >= _eps_of(eps, D[q], j):
-                    ev_t[n_ev] = pending[j]
-                    ev_c[n_ev] = j
-                    ev_k[n_ev] = CLOSE
-                    ev_f[n_ev] = 0.0
-                    n_ev += 1
-                    state[j] = 1
-                    zpeak[j] = z1
-                    pending[j] = np.nan
+            pending[j], zpeak[j], flags = track_contact(
+                state[j] == 1, pending[j], zpeak[j], t0, dt, Z[p, j], Z[q, j], S[p, j], S[q, j]
+            )
+            if flags:
+                n_ev = confirm_events(
+                    flags, j, event_threshold(eps, D, q, j), t0, dt, Z, S, A, p, q, stiffness,
+                    state, pending, zpeak, ev_t, ev_c, ev_k, ev_f, n_ev,
+                )  # fmt: skip
         # samples in (t0, t1]
         while i_s < n_samp and sample_t[i_s] <= t1:
             _fill_sample(
@@ -381,14 +289,9 @@ def _kernel(
                         break
             if over:
                 for j in range(n):
-                    if state[j] == 1 and pending[j] == pending[j] and zpeak[j] > eps:
-                        ev_t[n_ev] = pending[j]
-                        ev_c[n_ev] = j
-                        ev_k[n_ev] = OPEN
-                        ev_f[n_ev] = 0.0
-                        n_ev += 1
-                        state[j] = 0
-                        pending[j] = np.nan
+                    n_ev = confirm_opening(
+                        j, eps, state, pending, zpeak, ev_t, ev_c, ev_k, ev_f, n_ev
+                    )
                 status = _ENDED
                 break
         if stop_when_sampled and i_s >= n_samp:
@@ -506,11 +409,7 @@ def integrate_verlet(
     t_list: list[np.ndarray] = []
     y_list: list[np.ndarray] = []
     ev_parts: list[tuple[np.ndarray, ...]] = []
-    cap = 4096 + 4 * n
-    ev_t = np.empty(cap)
-    ev_c = np.empty(cap, dtype=np.int64)
-    ev_k = np.empty(cap, dtype=np.int64)
-    ev_f = np.empty(cap)
+    ev_t, ev_c, ev_k, ev_f = event_arrays(4096 + 4 * n)
     n_events = 0
 
     # sample blocks

@@ -58,7 +58,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
-from .dataset import check_layout
+from .dataset import check_layout, variable_attrs
 
 __all__ = [
     "ArchiveError",
@@ -273,13 +273,7 @@ def check_output(
                 )
         if not overwrite:
             raise ArchiveError(f"{what} exists; pass --overwrite to replace it")
-    folder = path.parent
-    if not folder.exists():
-        raise ArchiveError(f"cannot write {what}: folder {folder} does not exist")
-    if not folder.is_dir():
-        raise ArchiveError(f"cannot write {what}: {folder} is not a folder")
-    if probe:
-        _probe(path, f"cannot write {what}")
+    _check_folder(path.parent, f"cannot write {what}", path if probe else None)
     return path
 
 
@@ -314,13 +308,19 @@ def check_output_folder(path: str | Path, *, option: str = "") -> Path:
         return path
     if path.is_symlink():
         raise ArchiveError(f"{what} is a broken symbolic link (to {os.readlink(path)})")
-    parent = path.parent
-    if not parent.exists():
-        raise ArchiveError(f"cannot create {what}: folder {parent} does not exist")
-    if not parent.is_dir():
-        raise ArchiveError(f"cannot create {what}: {parent} is not a folder")
-    _probe(parent / ".hertzode-probe", f"cannot create {what}")
+    _check_folder(path.parent, f"cannot create {what}", path.parent / ".hertzode-probe")
     return path
+
+
+def _check_folder(folder: Path, doing: str, probe: Path | None) -> None:
+    """Raise ArchiveError (``doing: ...``) unless ``folder`` is an existing folder where
+    ``probe`` (if given) can be created."""
+    if not folder.exists():
+        raise ArchiveError(f"{doing}: folder {folder} does not exist")
+    if not folder.is_dir():
+        raise ArchiveError(f"{doing}: {folder} is not a folder")
+    if probe is not None:
+        _probe(probe, doing)
 
 
 def _remove_stale_parts(path: Path) -> None:
@@ -514,6 +514,8 @@ def _versions() -> dict[str, str]:
             out[dist] = version(dist)
         except PackageNotFoundError:  # pragma: no cover
             out[dist] = "not installed"
+    # heavy (it loads SUNDIALS, seconds on a busy machine) and needed only here, for the
+    # provenance of a file being written: importing the module must not pay for it
     import sksundae
 
     out["sundials"] = str(getattr(sksundae, "SUNDIALS_VERSION", "unknown"))
@@ -632,27 +634,24 @@ def checksum(values: np.ndarray) -> str:
 
 
 def read_checksums(path: str | Path) -> dict[str, tuple[str, str]]:
-    """Stored and recomputed checksums of every variable of a file.
+    """Stored and recomputed checksums of every variable of a file, from its values as
+    stored (no CF decoding).
 
     Returns
     -------
     dict
         ``name -> (stored, recomputed)``; stored is "" if the variable has none.
+
+    Raises
+    ------
+    ArchiveError
+        If the file is missing or not readable netCDF.
     """
-    out = {}
-    path = Path(path)
-    if not path.is_file():
-        raise ArchiveError(f"no such archive: {path}")
-    try:
-        nc = netCDF4.Dataset(path, "r")
-    except OSError as err:
-        raise ArchiveError(f"{path} is not a readable netCDF file: {err}") from err
-    with nc:
-        nc.set_auto_maskandscale(False)
-        for name, var in nc.variables.items():
-            stored = var.getncattr(CHECKSUM_ATTR) if CHECKSUM_ATTR in var.ncattrs() else ""
-            out[name] = (stored, checksum(var[...]))
-    return out
+    with open_archive(path, result=False, raw=True, load=False) as ds:
+        return {
+            str(name): (str(var.attrs.get(CHECKSUM_ATTR, "")), checksum(var.values))
+            for name, var in ds.variables.items()
+        }
 
 
 # ------------------------------------------------------------------ writing
@@ -752,8 +751,6 @@ class ArchiveWriter:
         self._dim("time", None)
         for d, s in sizes.items():
             self._dim(d, int(s))
-        from .dataset import variable_attrs
-
         self._create(
             "time", ("time",), np.float64, {**variable_attrs("time"), "axis": "T"}, (_TIME_CHUNK,)
         )
@@ -904,23 +901,47 @@ def to_archive_dataset(ds: xr.Dataset) -> xr.Dataset:
 
 
 # ------------------------------------------------------------------ reading
-def open_archive(path: str | Path) -> xr.Dataset:
-    """Open a hertzode archive, loaded into memory, with float64 times.
+def open_archive(
+    path: str | Path, *, result: bool = True, raw: bool = False, load: bool = True
+) -> xr.Dataset:
+    """Open a netCDF file hertzode wrote, ``time`` as float64 seconds.
 
-    No datetime or timedelta decoding is applied: ``time`` stays float64 seconds.
+    The one reader of hertzode's files: results, and with ``result=False`` comparison
+    reports, the paper's tables and sweep summaries.  No datetime or timedelta decoding
+    is applied.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    result : bool
+        Require the layout of a result (:func:`hertzode.io.dataset.check_layout`).
+    raw : bool
+        No CF decoding at all: the values as stored (what the checksums are of).
+    load : bool
+        Read the whole file into memory and close it.  False: values are read when used,
+        and the caller closes the Dataset (``with open_archive(p, load=False) as ds``).
+
+    Raises
+    ------
+    ArchiveError
+        If the file is missing, not readable netCDF, or (``result``) not a result.
     """
     path = Path(path)
     if not path.is_file():
         raise ArchiveError(f"no such archive: {path}")
+    decoding = {"decode_cf": False} if raw else {"decode_times": False, "decode_timedelta": False}
     try:
-        with xr.open_dataset(
-            path, engine="netcdf4", decode_times=False, decode_timedelta=False
-        ) as ds:
-            ds = ds.load()
-    except (OSError, ValueError) as err:
+        ds = xr.open_dataset(path, engine="netcdf4", **decoding)
+        if load:
+            with ds:
+                ds = ds.load()
+    except (OSError, ValueError, RuntimeError) as err:
         raise ArchiveError(f"{path} is not a readable netCDF file: {err}") from err
-    try:
-        check_layout(ds, what=str(path))
-    except ValueError as err:
-        raise ArchiveError(str(err)) from None
+    if result:
+        try:
+            check_layout(ds, what=str(path))
+        except ValueError as err:
+            ds.close()
+            raise ArchiveError(str(err)) from None
     return ds

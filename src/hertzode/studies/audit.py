@@ -5,12 +5,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from ..api import solve
 from ..io.archive import input_hash, open_archive, read_checksums
 from ..io.cases import case_from_json
 from ..io.dataset import variable_attrs
@@ -35,8 +37,8 @@ DERIVED_ATTRS = (
     "cvode_nonlinear_solver",
 )
 # (CVODE's own tolerances, cvode_rtol and cvode_atol_*, are hertzode's rule applied to
-# rtol: a later version may change the rule, as session 5 did below the default rtol,
-# without the archive being wrong; the re-run's bound uses the case's rtol anyway)
+# rtol: another version may apply another rule without the archive being wrong; the
+# re-run's bound uses the case's rtol anyway)
 
 __all__ = ["AuditReport", "audit_archive", "case_from_archive"]
 
@@ -55,6 +57,11 @@ class AuditReport:
 
     def add(self, ok: bool, text: str) -> None:
         self.lines.append((bool(ok), text))
+
+    def add_problems(self, problems: list[str], ok_text: str, failed: str, sep: str) -> None:
+        """One check: passed (``ok_text``) if there are no ``problems``, else failed with
+        ``failed`` and the problems joined by ``sep``."""
+        self.add(not problems, ok_text if not problems else failed + sep.join(problems))
 
     def __str__(self) -> str:
         body = "\n".join(f"{'ok  ' if ok else 'FAIL'}  {text}" for ok, text in self.lines)
@@ -77,8 +84,6 @@ def pin_solver(case, ds: xr.Dataset):
     takes the same steps wherever it runs; files that predate these attributes were made
     with Newton and the largest order.
     """
-    import dataclasses
-
     if ds.attrs.get("method", "reference") != "reference":
         return case
     ref = case.reference
@@ -142,11 +147,8 @@ def _check_metadata(report: AuditReport, ds: xr.Dataset) -> None:
         got = ds[name].attrs.get("units")
         if got != expected:
             wrong.append(f"`{name}` in {got!r} (hertzode writes {expected!r})")
-    report.add(
-        not wrong,
-        "units of the standard variables are hertzode's"
-        if not wrong
-        else "units changed: " + ", ".join(wrong),
+    report.add_problems(
+        wrong, "units of the standard variables are hertzode's", "units changed: ", ", "
     )
 
 
@@ -164,11 +166,11 @@ def _check_derived(report: AuditReport, ds: xr.Dataset, new: xr.Dataset) -> None
             same = str(a) == str(b)
         if not same:
             wrong.append(f"{key} = {a!r} stored, {b!r} from the case")
-    report.add(
-        not wrong,
-        "attributes derived from the case agree"
-        if not wrong
-        else "attributes disagree with the case: " + "; ".join(wrong),
+    report.add_problems(
+        wrong,
+        "attributes derived from the case agree",
+        "attributes disagree with the case: ",
+        "; ",
     )
 
 
@@ -244,8 +246,6 @@ def audit_archive(path: str | Path, *, rerun: bool = True) -> AuditReport:
         else case.output,
         end_time=case.end_time if complete else float(ds.attrs["end_time"]),
     )
-    from ..api import solve
-
     new = solve(case, method=method, dt=ds.attrs.get("dt"))
     _check_derived(report, ds, new)
     # the tolerance the case asked for, not the stored attribute (which could be edited)

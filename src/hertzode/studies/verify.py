@@ -18,11 +18,14 @@ from dataclasses import replace
 
 import numpy as np
 import xarray as xr
+from scipy.interpolate import CubicHermiteSpline
 
+from ..api import solve_reference, solve_verlet
 from ..integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
 from ..io.cases import case_to_json
 from ..io.dataset import check_layout
 from ..model.params import Case, OutputOptions
+from ..model.system import build_system, contact_forces
 
 __all__ = [
     "ERROR_METRICS",
@@ -71,8 +74,6 @@ def _system_arrays(ds: xr.Dataset) -> dict[str, np.ndarray]:
 
 
 def _system_arrays_of_case(case: Case) -> dict[str, np.ndarray]:
-    from ..model.system import build_system
-
     s = build_system(case)
     return {
         "mass": s.mass,
@@ -233,10 +234,6 @@ def wall_force_at(ds: xr.Dataset, t: np.ndarray) -> np.ndarray:
         If ``ds`` lacks a variable, has fewer than two sample times or decreasing ones,
         or a time of ``t`` lies outside its samples.
     """
-    from scipy.interpolate import CubicHermiteSpline
-
-    from ..model.system import contact_forces
-
     for name in ("overlap", "velocity", "stiffness"):
         if name not in ds.variables:
             raise ValueError(f"`{name}` is needed to interpolate the wall force; the run has none")
@@ -384,59 +381,51 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
             rows_tr.append(a[i])
             rows_dt.append(b[i] - a[i])
 
+    def var(dim: str, values, units: str, long_name: str = "", **attrs) -> xr.Variable:
+        named = {"long_name": long_name} if long_name else {}
+        return xr.Variable((dim,), values, {"units": units, **named, **attrs})
+
     def scalar(value: float, units: str, long_name: str) -> xr.Variable:
         return xr.Variable((), float(value), {"units": units, "long_name": long_name})
 
     report = xr.Dataset(
         {
-            "final_velocity_error": xr.Variable(
-                ("grain",),
-                dv,
-                {"units": "m s-1", "long_name": "final velocity, other - reference"},
+            "final_velocity_error": var("grain", dv, "m s-1", "final velocity, other - reference"),
+            "wall_force_error": var("time", df, "N", "wall force, other - reference"),
+            "wall_maximum_reference_time": var(
+                "wall_maximum", tr[:m], "s", "reference maximum time"
             ),
-            "wall_force_error": xr.Variable(
-                ("time",), df, {"units": "N", "long_name": "wall force, other - reference"}
+            "wall_maximum_reference_force": var(
+                "wall_maximum", fr[:m], "N", "reference maximum force"
             ),
-            "wall_maximum_reference_time": xr.Variable(
-                ("wall_maximum",), tr[:m], {"units": "s", "long_name": "reference maximum time"}
+            "wall_maximum_time_error": var(
+                "wall_maximum", dtm, "s", "time of wall-force maximum, other - reference"
             ),
-            "wall_maximum_reference_force": xr.Variable(
-                ("wall_maximum",), fr[:m], {"units": "N", "long_name": "reference maximum force"}
+            "wall_maximum_force_error": var(
+                "wall_maximum", dfm, "N", "size of wall-force maximum, other - reference"
             ),
-            "wall_maximum_time_error": xr.Variable(
-                ("wall_maximum",),
-                dtm,
-                {"units": "s", "long_name": "time of wall-force maximum, other - reference"},
-            ),
-            "wall_maximum_force_error": xr.Variable(
-                ("wall_maximum",),
-                dfm,
-                {"units": "N", "long_name": "size of wall-force maximum, other - reference"},
-            ),
-            "contact_event_contact": xr.Variable(
-                ("contact_event",), np.array(rows_c, dtype=np.int32), {"units": "1"}
-            ),
-            "contact_event_kind": xr.Variable(
-                ("contact_event",),
+            "contact_event_contact": var("contact_event", np.array(rows_c, dtype=np.int32), "1"),
+            "contact_event_kind": var(
+                "contact_event",
                 np.array(rows_k, dtype=np.int8),
-                {
-                    "units": "1",
-                    "flag_values": np.array([CLOSE, OPEN], dtype=np.int8),
-                    "flag_meanings": "close open",
-                },
+                "1",
+                flag_values=np.array([CLOSE, OPEN], dtype=np.int8),
+                flag_meanings="close open",
             ),
-            "contact_event_order": xr.Variable(
-                ("contact_event",),
+            "contact_event_order": var(
+                "contact_event",
                 np.array(rows_o, dtype=np.int32),
-                {"units": "1", "long_name": "0 = that contact's first event of that kind"},
+                "1",
+                "0 = that contact's first event of that kind",
             ),
-            "contact_event_reference_time": xr.Variable(
-                ("contact_event",), np.array(rows_tr, dtype=np.float64), {"units": "s"}
+            "contact_event_reference_time": var(
+                "contact_event", np.array(rows_tr, dtype=np.float64), "s"
             ),
-            "contact_event_time_error": xr.Variable(
-                ("contact_event",),
+            "contact_event_time_error": var(
+                "contact_event",
                 np.array(rows_dt, dtype=np.float64),
-                {"units": "s", "long_name": "event time, other - reference"},
+                "s",
+                "event time, other - reference",
             ),
             "largest_final_velocity_error": scalar(
                 _max_or_nan(dv) / v0, "1", "largest |final velocity error| / v0"
@@ -549,8 +538,6 @@ def convergence(
     Verlet samples at the reference's sample times, so the wall force is compared
     without interpolation.
     """
-    from ..api import solve_reference, solve_verlet
-
     steps = _check_dts(dts)
     if reference is None:
         reference = solve_reference(case)
@@ -635,8 +622,6 @@ def error_estimate(case: Case, factors: Sequence[float] = (10.0,)) -> xr.Dataset
         ``observed_tolerance_order`` (slope of the final-velocity difference against
         the tolerance).
     """
-    from ..api import solve_reference
-
     fs = []
     for f in factors:
         v = float(f)
