@@ -52,7 +52,9 @@ def test_results_match_the_stored_ones(name):
         names=("today", "stored"),
     )
     v0 = system.v_ref
-    np.testing.assert_allclose(now["final_velocity"], before["final_velocity"], rtol=0, atol=1e-9 * v0)
+    np.testing.assert_allclose(
+        now["final_velocity"], before["final_velocity"], rtol=0, atol=1e-9 * v0
+    )
 
 
 class _Table(dict):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -153,6 +154,10 @@ def _parse_rows(rows: list[str]) -> np.ndarray | None:
     """Rows of 4 numbers as an array (pandas' C parser, round-trip exact), or None."""
     if not rows:
         return np.empty((0, 4))
+    # pandas before 3.1 rounds in its default float parser (up to ~1e-12 relative);
+    # 3.1 parses round-trip exact by default and deprecates asking for it
+    major_minor = tuple(int(re.match(r"\d+", part)[0]) for part in pd.__version__.split(".")[:2])
+    exact = {} if major_minor >= (3, 1) else {"float_precision": "round_trip"}
     try:
         frame = pd.read_csv(
             io.StringIO("\n".join(rows)),
@@ -161,6 +166,7 @@ def _parse_rows(rows: list[str]) -> np.ndarray | None:
             dtype=np.float64,
             engine="c",
             skipinitialspace=True,
+            **exact,
         )
     except (ValueError, pd.errors.ParserError):
         return None
