@@ -59,6 +59,8 @@ initial speed.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -413,9 +415,6 @@ def case_to_json(case: Case) -> str:
     file alone.  ``source_text`` (the TOML as written) is left out: archives keep it
     separately.
     """
-    import dataclasses
-    import json
-
     data = dataclasses.asdict(case)
     data.pop("source_text", None)
     return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
@@ -423,8 +422,6 @@ def case_to_json(case: Case) -> str:
 
 def case_from_json(text: str, source_text: str = "") -> Case:
     """Rebuild a :class:`Case` from :func:`case_to_json` output."""
-    import json
-
     try:
         d = json.loads(text)
         wall = d["wall"]
