@@ -58,7 +58,7 @@ def time_tolerance(ds, system, accuracy: float) -> np.ndarray:
     closing speed s, so it moves by ``accuracy v0 t / |s|``; a force maximum is where a
     closing speed crosses 0 at closing acceleration a, so it moves by
     ``accuracy v0 (t / T) / |a|``.  Measured on the 100-grain chain of
-    ``tests/test_oracle.py`` (hertzode against the oracle, whose final velocities are
+    ``tests/integrate/test_oracle.py`` (hertzode against the oracle, whose final velocities are
     7.3e-12 v0 apart): every difference is at most 0.13 of this with ``accuracy`` set to
     that 7.3e-12, for both kinds.  An event where s or a vanishes (a grazing contact) is
     ill-conditioned and gets a large tolerance, as it should.  Floor: 16 ulps of t.

@@ -46,7 +46,7 @@ from hertzode.model import build_system
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.studies.audit import audit_archive, case_from_archive, pin_solver
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 EPOCH = "1700000000"
 EPOCH_ISO = "2023-11-14T22:13:20Z"

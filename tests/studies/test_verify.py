@@ -284,7 +284,7 @@ def test_check_reference_refuses_verlet_and_partial_runs(ref, case):
 
 
 def test_cli_compare_refuses_mismatched_files(ref, case, tmp_path, capsys):
-    root = Path(__file__).resolve().parents[1] / "cases" / "paper"
+    root = Path(__file__).resolve().parents[2] / "cases" / "paper"
     mono = tmp_path / "mono.nc"
     write_archive(solve_reference(load_case(root / "mono-steel.toml")), mono)
     light = tmp_path / "light.nc"

@@ -34,7 +34,7 @@ from hertzode.studies.sweep import (
 
 pytest.importorskip("distributed")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 
 # Each point below takes a few hundredths of a second.

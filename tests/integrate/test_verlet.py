@@ -30,7 +30,7 @@ from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOption
 from hertzode.model.system import contact_forces, initial_closed
 from hertzode.studies.verify import convergence
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 V0 = 0.1
 D = 5e-3
 DTS = (4e-8, 2e-8, 1e-8)

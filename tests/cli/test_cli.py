@@ -16,7 +16,7 @@ import hertzode
 from hertzode.cli import main
 from hertzode.cli.parser import build_parser
 
-MONO = Path(__file__).resolve().parents[1] / "cases" / "paper" / "mono-steel.toml"
+MONO = Path(__file__).resolve().parents[2] / "cases" / "paper" / "mono-steel.toml"
 
 VARIABLES = {
     "position",
@@ -464,7 +464,7 @@ def test_hertz_validity_warning_is_one_line_on_stderr(tmp_path, capsys):
 
 
 def test_sweep_output_that_is_a_file_names_the_option(tmp_path, capsys):
-    sweep_file = Path(__file__).resolve().parents[1] / "cases" / "sweeps" / "first-maximum.toml"
+    sweep_file = Path(__file__).resolve().parents[2] / "cases" / "sweeps" / "first-maximum.toml"
     out = tmp_path / "file"
     out.write_bytes(b"x")
     assert main(["sweep", str(sweep_file), "-o", str(out), "-q"]) == 2
@@ -499,7 +499,7 @@ def test_subprocess_hostile_input_exits_2_without_traceback(tmp_path, old, new, 
 @pytest.mark.parametrize("flag", [["--rtol", "1e-10"], ["--backend", "sksundae"]])
 def test_reference_options_are_refused_with_verlet(tmp_path, capsys, flag):
     """Refused, not ignored: a user asking for rtol 1e-10 must not get plain Verlet."""
-    case = Path(__file__).resolve().parents[1] / "cases" / "paper" / "mono-steel.toml"
+    case = Path(__file__).resolve().parents[2] / "cases" / "paper" / "mono-steel.toml"
     out = tmp_path / "v.nc"
     assert main(["run", str(case), "-o", str(out), "--method", "verlet", "-q", *flag]) == 2
     assert f"{flag[0]} applies to --method reference only" in capsys.readouterr().err

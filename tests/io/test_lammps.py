@@ -48,7 +48,7 @@ from hertzode.model import build_system
 from hertzode.model.params import STEEL, Case, Chain, InitialState, Material, OutputOptions, Wall
 from hertzode.studies.verify import compare
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 DT = 1e-8
 V0 = 0.1

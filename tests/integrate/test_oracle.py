@@ -2,7 +2,7 @@
 
 The oracle shares nothing with hertzode but the chain's parameters (masses, radii,
 stiffnesses, initial state from :func:`hertzode.model.build_system`, whose formulas
-``tests/test_validation.py`` checks): another state, another method (explicit DOP853),
+``tests/model/test_validation.py`` checks): another state, another method (explicit DOP853),
 its own event location and precursor handling.  Its own error, measured by changing its
 rtol and atol and by running Radau instead, is quoted with each test; every bound below
 is the sum of both errors with a margin of about 1.5 to 3, and each was chosen so that

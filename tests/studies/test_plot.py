@@ -22,7 +22,7 @@ from hertzode.studies import plot
 from hertzode.studies.paper import StudyGrid, first_maximum_study, paper_case
 from hertzode.studies.verify import ERROR_METRICS, compare, convergence
 
-LIGHT = Path(__file__).resolve().parents[1] / "cases" / "paper" / "light-impurity.toml"
+LIGHT = Path(__file__).resolve().parents[2] / "cases" / "paper" / "light-impurity.toml"
 
 TINY_GRID = StudyGrid(
     stiffness_ratios=(0.1, 1.0),

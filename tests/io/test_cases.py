@@ -12,8 +12,8 @@ import pytest
 from hertzode.io.cases import CaseError, case_from_text, load_case
 from hertzode.model import build_system
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
-# sweep files (cases/sweeps) describe many cases and are tested in test_sweep.py
+CASES = Path(__file__).resolve().parents[2] / "cases"
+# sweep files (cases/sweeps) describe many cases and are tested in tests/studies/test_sweep.py
 CASE_FILES = sorted(p for p in CASES.rglob("*.toml") if "sweeps" not in p.parts)
 
 D = 5.0e-3

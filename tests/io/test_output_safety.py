@@ -29,7 +29,7 @@ from hertzode.io.archive import (
     write_netcdf,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 
 
