@@ -13,6 +13,7 @@ import pytest
 import xarray as xr
 
 import hertzode
+from case_factory import steel_chain_toml
 from hertzode.cli import main
 from hertzode.cli.parser import build_parser
 
@@ -287,18 +288,7 @@ def test_subprocess_exit_codes(small_case, tmp_path):
 # Hostile and impossible case files: exit 2 before any solve, the message on stderr
 # naming the field, the value written and the rule.
 
-BASE = """title = "t"
-[grains]
-count = 5
-diameter = 5.0e-3
-material = "steel"
-[wall]
-material = "steel"
-[initial]
-velocity = 0.1
-[output]
-samples = 50
-"""
+BASE = steel_chain_toml(5, "samples = 50")
 
 # (id, old text, new text, what stderr must contain)
 HOSTILE = [

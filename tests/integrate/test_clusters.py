@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from case_factory import D
+from case_factory import steel_chain as mono
 from event_checks import assert_alternates, assert_same_events, time_differences
 from hertzode.api import solve_reference
 from hertzode.integrate.reference import ReferenceSolverError
@@ -31,14 +33,6 @@ from hertzode.model.params import (
     ReferenceOptions,
     Wall,
 )
-
-D = 5e-3
-
-
-def mono(n, **kw):
-    return Case(chain=Chain.mono(n, D, STEEL), wall=Wall(material=STEEL),
-                initial=InitialState(velocity=0.1), **kw)  # fmt: skip
-
 
 CHAINS = {
     "mono-20": mono(20),

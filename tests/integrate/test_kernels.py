@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import hertzode.integrate.cvode.direct as direct
+from case_factory import steel_chain
 from hertzode.integrate.cvode.nordsieck import Q_FUSED, predict
 
 pytestmark = pytest.mark.skipif(not direct.available(), reason="the direct backend needs SUNDIALS")
@@ -354,23 +355,11 @@ def test_results_record_the_fast_paths_taken():
     replaced under fixed point, so that Newton stays bit-identical to scikit-sundae),
     none through scikit-sundae."""
     from hertzode.api import solve_reference
-    from hertzode.model.params import (
-        STEEL,
-        Case,
-        Chain,
-        InitialState,
-        OutputOptions,
-        ReferenceOptions,
-        Wall,
-    )
+    from hertzode.model.params import OutputOptions, ReferenceOptions
 
     def paths(**options):
-        case = Case(
-            chain=Chain.mono(3, 5e-3, STEEL),
-            wall=Wall(material=STEEL),
-            initial=InitialState(velocity=0.1),
-            reference=ReferenceOptions(**options),
-            output=OutputOptions(times=(0.0,)),
+        case = steel_chain(
+            3, reference=ReferenceOptions(**options), output=OutputOptions(times=(0.0,))
         )
         return solve_reference(case).attrs["cvode_fast_paths"]
 
@@ -391,12 +380,8 @@ def test_results_record_the_fast_paths_taken():
 
 def _three_grains():
     from hertzode.model import build_system
-    from hertzode.model.params import STEEL, Case, Chain, InitialState, Wall
 
-    case = Case(
-        chain=Chain.mono(3, 5e-3, STEEL), wall=Wall(material=STEEL), initial=InitialState(0.1)
-    )
-    return build_system(case)
+    return build_system(steel_chain(3))
 
 
 def test_sundials_errors_are_recorded_not_printed(capfd):

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from case_factory import steel_chain
 from event_checks import (
     CLOSE,
     FORCE_MAXIMUM,
@@ -70,12 +71,7 @@ def test_paper_chain_default_tolerance():
     """20 barely touching grains, steel wall, the default rtol 1e-12: measured 1.1e-12
     v0 from the oracle (whose own error is 1.6e-13).  With CVODE's old factor and
     floor (1e-3, 1e-15) it was 3.5e-12; README, "Accuracy"."""
-    case = Case(
-        chain=Chain.mono(20, 5e-3, STEEL),
-        wall=Wall(material=STEEL),
-        initial=InitialState(velocity=0.1),
-        output=OutputOptions(times=(0.0,)),
-    )
+    case = steel_chain(20, output=OutputOptions(times=(0.0,)))
     ds = solve_reference(case)
     err, got = final_error(case, ds, rtol=3e-14, atol_fac=1e-5)
     assert err < 3e-12
@@ -88,20 +84,18 @@ def test_paper_chain_default_tolerance():
         (
             # measured 7.5e-13 (the oracle's own: 2.4e-13)
             "impurity-light",
-            Case(
-                chain=Chain.mono(10, 5e-3, STEEL).with_impurity(4, mass_ratio=0.3),
-                wall=Wall(stiffness=2e9),
-                initial=InitialState(velocity=0.1),
-                output=OutputOptions(times=(0.0,)),
+            steel_chain(
+                10, wall=Wall(stiffness=2e9), impurity=(4, 0.3), output=OutputOptions(times=(0.0,))
             ),
             3e-12,
         ),
         (
             # gaps and per-grain speeds: measured 4.8e-13 (the oracle's own: 6.9e-13)
             "gapped-speeds",
-            Case(
-                chain=Chain.mono(6, 5e-3, STEEL).with_impurity(2, mass_ratio=3.0),
+            steel_chain(
+                6,
                 wall=Wall(rigid=True),
+                impurity=(2, 3.0),
                 initial=InitialState(velocity=(0.1, 0.12, 0.1, 0.05, 0.3, 0.1), gap=1e-7),
                 output=OutputOptions(times=(0.0,)),
             ),
@@ -205,13 +199,11 @@ def test_rtol_below_the_default_tightens_the_absolute_tolerances():
     1e-12 v0 change of one initial speed to 4.4e-9 v0)."""
     from hertzode.integrate.reference import CVODE_RTOL_FLOOR, tolerances
 
-    kg = build_system(
-        Case(chain=Chain.mono(2, 5e-3, STEEL), wall=Wall(rigid=True), initial=InitialState(0.1))
-    ).k_grain
-    case = Case(
-        chain=Chain.mono(30, 5e-3, STEEL).with_impurity(30, mass_ratio=1e-3),
+    kg = build_system(steel_chain(2, wall=Wall(rigid=True))).k_grain
+    case = steel_chain(
+        30,
         wall=Wall(stiffness=1e-3 * kg),
-        initial=InitialState(velocity=0.1),
+        impurity=(30, 1e-3),
         output=OutputOptions(times=(0.0,)),
     )
     s = build_system(case)
@@ -230,8 +222,8 @@ def test_rtol_below_the_default_tightens_the_absolute_tolerances():
 def bouncing(end_time: float, output: OutputOptions) -> Case:
     """Three grains on a soft wall under strong gravity (g = 1e3 m/s^2), slightly
     precompressed, arriving at 0.01 m/s: many bounces."""
-    return Case(
-        chain=Chain.mono(3, 5e-3, STEEL),
+    return steel_chain(
+        3,
         wall=Wall(stiffness=1e9),
         initial=InitialState(velocity=0.01, overlap=1e-8),
         gravity=1e3,
@@ -265,9 +257,8 @@ def test_grains_at_rest_and_moving_away():
     """Per-grain speeds of 0 (at rest) and < 0 (moving away from the wall), touching
     and gapped: measured 9.9e-13 v0 from the oracle.  The touching pair whose grains
     move apart starts open, so no opening is logged at t ~ 0 (it was, at 2.9e-20 s)."""
-    case = Case(
-        chain=Chain.mono(5, 5e-3, STEEL),
-        wall=Wall(material=STEEL),
+    case = steel_chain(
+        5,
         initial=InitialState(velocity=(0.1, 0.1, -0.05, 0.0, 0.1), gap=(0.0, 0.0, 2e-7, 0.0)),
         output=OutputOptions(times=(0.0,)),
     )

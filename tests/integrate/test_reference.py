@@ -15,6 +15,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import hyp2f1
 
+from case_factory import V0, D
+from case_factory import steel_chain as mono
 from event_checks import assert_alternates, assert_same_events, time_tolerance
 from hertzode.api import solve_reference
 from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
@@ -28,18 +30,6 @@ from hertzode.model.params import (
     ReferenceOptions,
     Wall,
 )
-
-V0 = 0.1
-D = 5e-3
-
-
-def mono(n, wall=None, v0=V0, **kw):
-    return Case(
-        chain=Chain.mono(n, D, STEEL),
-        wall=wall or Wall(material=STEEL),
-        initial=InitialState(velocity=v0),
-        **kw,
-    )
 
 
 def one_pass(case, times=(0.0,), **out):

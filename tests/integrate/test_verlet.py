@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from case_factory import V0, D
+from case_factory import steel_chain as mono
 from hertzode.api import solve_reference, solve_verlet
 from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
 from hertzode.integrate.step_events import (
@@ -26,20 +28,12 @@ from hertzode.integrate.step_events import (
 from hertzode.integrate.verlet import EVENT_THRESHOLD, check_dt, integrate_verlet
 from hertzode.io.cases import load_case
 from hertzode.model import TAU0_CONSTANT, build_system
-from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
+from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions
 from hertzode.model.system import contact_forces, initial_closed
 from hertzode.studies.verify import convergence
 
 ROOT = Path(__file__).resolve().parents[2]
-V0 = 0.1
-D = 5e-3
 DTS = (4e-8, 2e-8, 1e-8)
-
-
-def mono(n: int, **kw) -> Case:
-    return Case(
-        chain=Chain.mono(n, D, STEEL), wall=Wall(material=STEEL), initial=InitialState(V0), **kw
-    )
 
 
 def column(n: int = 5, g: float = 9.81, speed: float = 1e-4, end: float = 5e-4, **out) -> Case:

@@ -24,6 +24,7 @@ import xarray as xr
 import hertzode
 import hertzode.integrate.cvode.direct as direct
 import hertzode.integrate.events as ev
+from case_factory import steel_chain_toml
 from cf_checks import float_attributes_without_units
 from hertzode.api import run_to_archive, solve_reference, solve_verlet
 from hertzode.cli import main
@@ -54,23 +55,9 @@ SAMPLES = ("time", *SAMPLE_DIMS)
 
 #: 200 grains sampled every 0.1 us: about 16 s of integration, so a subprocess can be
 #: signalled while it is integrating and writing samples.
-LONG_TOML = """\
-title = "200-grain steel chain, long run (signal tests)"
-
-[grains]
-count = 200
-diameter = 5.0e-3
-material = "steel"
-
-[wall]
-material = "steel"
-
-[initial]
-velocity = 0.1
-
-[output]
-interval = 1e-7
-"""
+LONG_TOML = steel_chain_toml(
+    200, "interval = 1e-7", title="200-grain steel chain, long run (signal tests)"
+)
 
 
 @pytest.fixture(autouse=True)

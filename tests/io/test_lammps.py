@@ -21,12 +21,14 @@ from __future__ import annotations
 import math
 import re
 import shutil
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import hertzode.io.lammps as lammps
+from case_factory import V0, D, steel_chain
 from event_checks import assert_same_events
 from hertzode.api import solve_reference, solve_verlet
 from hertzode.cli import main
@@ -51,7 +53,6 @@ from hertzode.studies.verify import compare
 ROOT = Path(__file__).resolve().parents[2]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 DT = 1e-8
-V0 = 0.1
 
 #: |t_LAMMPS - t_Verlet| of one event, s: 2e-4 of a step at dt = 1e-8 s, 10x the
 #: largest difference measured (2.1e-13 s, 20 grains)
@@ -62,14 +63,8 @@ needs_lmp = pytest.mark.skipif(
 )
 
 
-def mono(n: int, **kw) -> Case:
-    return Case(
-        chain=Chain.mono(n, 5e-3, STEEL),
-        wall=Wall(material=STEEL),
-        initial=InitialState(V0),
-        output=OutputOptions(samples=500),
-        **kw,
-    )
+#: The steel chains compared with LAMMPS: 500 samples.
+mono = partial(steel_chain, output=OutputOptions(samples=500))
 
 
 def run_case(case: Case, folder: Path, **kw):
@@ -146,7 +141,7 @@ def test_round_trip_20_grains(tmp_path):
 @needs_lmp
 def test_impurity_gaps_velocities_direct_wall_gravity(tmp_path):
     """Two atom types, gaps, per-grain speeds, k0 given directly, gravity, a fixed end."""
-    chain = Chain.mono(6, 5e-3, STEEL).with_impurity(
+    chain = Chain.mono(6, D, STEEL).with_impurity(
         3, mass_ratio=0.4, radius=2e-3, youngs_modulus=70e9, poisson_ratio=0.33
     )
     case = Case(
@@ -181,16 +176,11 @@ def _probe_force(case: Case, folder: Path) -> tuple[np.ndarray, np.ndarray]:
 @pytest.mark.parametrize("second", ["steel", "other"])
 def test_pair_stiffness_probe(tmp_path, second):
     """Two grains pushed together, far from the wall: F = k_g z^(3/2) on grain 2."""
-    chain = Chain.mono(2, 5e-3, STEEL)
+    case = steel_chain(2, initial=InitialState(V0, overlap=1e-6, wall_gap=1e-3), end_time=DT)
     if second == "other":
-        chain = chain.with_impurity(2, mass=1e-4, radius=1.5e-3, youngs_modulus=70e9,
-                                    poisson_ratio=0.33)  # fmt: skip
-    case = Case(
-        chain=chain,
-        wall=Wall(material=STEEL),
-        initial=InitialState(V0, overlap=1e-6, wall_gap=1e-3),
-        end_time=DT,
-    )
+        chain = case.chain.with_impurity(2, mass=1e-4, radius=1.5e-3, youngs_modulus=70e9,
+                                         poisson_ratio=0.33)  # fmt: skip
+        case = case.replace(chain=chain)
     x, fx = _probe_force(case, tmp_path / "deck")
     r = build_system(case).radius
     z = r[0] + r[1] - (x[1] - x[0])
@@ -214,12 +204,7 @@ def test_pair_stiffness_probe(tmp_path, second):
 )
 def test_wall_stiffness_probe(tmp_path, wall):
     """One grain pressed into the wall: F = k0 z^(3/2)."""
-    case = Case(
-        chain=Chain.mono(1, 5e-3, STEEL),
-        wall=wall,
-        initial=InitialState(V0, wall_overlap=2e-6),
-        end_time=DT,
-    )
+    case = steel_chain(1, wall=wall, initial=InitialState(V0, wall_overlap=2e-6), end_time=DT)
     x, fx = _probe_force(case, tmp_path / "deck")
     z = build_system(case).radius[0] - x[0]
     k_lammps = fx[0] / z**1.5

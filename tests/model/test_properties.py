@@ -22,12 +22,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from case_factory import D, steel_chain
 from hertzode.api import solve_reference
 from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
 from hertzode.model import build_system, initial_closed
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 
-D = 5.0e-3
 Y_STEEL = STEEL.youngs_modulus / (1.0 - STEEL.poisson_ratio**2)
 KG_STEEL = (4.0 / 3.0) * (Y_STEEL / 2.0) * math.sqrt(D / 4.0)
 MAX_EXAMPLES = int(os.environ.get("HERTZODE_HYPOTHESIS_EXAMPLES", "25"))
@@ -83,14 +83,7 @@ def elastic_energy(stiffness: np.ndarray, overlap: np.ndarray) -> np.ndarray:
 def _compile_once():
     # numba kernels compile (or load from cache) on first use: keep that out of the
     # first example's timing.
-    solve_reference(
-        Case(
-            chain=Chain.mono(2, D, STEEL),
-            wall=Wall(rigid=True),
-            initial=InitialState(velocity=0.1),
-            output=OutputOptions(samples=2),
-        )
-    )
+    solve_reference(steel_chain(2, wall=Wall(rigid=True), output=OutputOptions(samples=2)))
 
 
 @settings(max_examples=MAX_EXAMPLES, deadline=None)

@@ -12,6 +12,8 @@ import re
 import numpy as np
 import pytest
 
+from case_factory import D
+from case_factory import steel_chain as case
 from hertzode.model import build_system
 from hertzode.model.params import (
     STEEL,
@@ -25,7 +27,6 @@ from hertzode.model.params import (
     Wall,
 )
 
-D = 5.0e-3  # the paper's grain diameter, m
 NAN, INF = math.nan, math.inf
 
 
@@ -52,13 +53,6 @@ def material(**changes) -> Material:
     kw = {"density": 7.9e3, "youngs_modulus": 200e9, "poisson_ratio": 0.28}
     kw.update(changes)
     return Material(**kw)
-
-
-def case(n: int = 3, **changes) -> Case:
-    kw = {"chain": Chain.mono(n, D, STEEL), "wall": Wall(material=STEEL)}
-    kw["initial"] = InitialState(velocity=0.1)
-    kw.update(changes)
-    return Case(**kw)
 
 
 def chain3() -> Chain:
@@ -637,7 +631,7 @@ def test_steel_grain_mass():
 
 
 def test_impurity_changes_only_its_grain():
-    s = build_system(case(20, chain=Chain.mono(20, D, STEEL).with_impurity(5, mass_ratio=0.5)))
+    s = build_system(case(20, impurity=(5, 0.5)))
     m = 7.9e3 * math.pi * D**3 / 6.0
     expected = np.full(20, m)
     expected[4] = 0.5 * m
@@ -870,12 +864,7 @@ PHYSICS = [
     ),
     (
         "times-too-many",
-        lambda: Case(
-            chain=Chain.mono(10**5, D, STEEL),
-            wall=Wall(material=STEEL),
-            initial=InitialState(velocity=0.1),
-            output=OutputOptions(times=tuple(1e-6 * i for i in range(10001))),
-        ),
+        lambda: case(10**5, output=OutputOptions(times=tuple(1e-6 * i for i in range(10001)))),
         "`times` must hold at most 10000 times for 100000 grains",
     ),
     (

@@ -9,29 +9,19 @@ good to ~1e-11 relative; 1e-10 leaves a margin of ten.  Statements about physics
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 import pytest
 
+from case_factory import V0, D, steel_chain
 from hertzode.api import solve_reference
 from hertzode.model import TAU0_CONSTANT, build_system
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.studies import analysis as an
 
-D = 5e-3
-V0 = 0.1
-
-
-def case(n, *, v0=V0, impurity=None, wall=None, output=None):
-    chain = Chain.mono(n, D, STEEL)
-    if impurity is not None:
-        chain = chain.with_impurity(impurity[0], mass_ratio=impurity[1])
-    return Case(
-        chain=chain,
-        wall=wall if wall is not None else Wall(material=STEEL),
-        initial=InitialState(velocity=v0),
-        output=output if output is not None else OutputOptions(times=(0.0,)),
-    )
+#: A sample at t = 0 only: the analysis reads the event table and the final state.
+case = partial(steel_chain, output=OutputOptions(times=(0.0,)))
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from case_factory import V0, steel_chain
 from cf_checks import float_attributes_without_units
 from hertzode.api import solve_reference, solve_verlet
 from hertzode.cli import main
@@ -26,17 +27,10 @@ from hertzode.studies.verify import (
     wall_force_at,
 )
 
-V0 = 0.1
-
 
 @pytest.fixture(scope="module")
 def case() -> Case:
-    return Case(
-        chain=Chain.mono(5, 5e-3, STEEL),
-        wall=Wall(material=STEEL),
-        initial=InitialState(V0),
-        output=OutputOptions(samples=401),
-    )
+    return steel_chain(5, output=OutputOptions(samples=401))
 
 
 @pytest.fixture(scope="module")
