@@ -6,7 +6,16 @@ the steel wall, all arriving at :data:`V0`; each test states only what it change
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from hertzode.model.params import STEEL, Case, Chain, InitialState, Wall
+
+#: The repository's root folder.
+ROOT = Path(__file__).resolve().parents[1]
+#: The shipped case files.
+CASES = ROOT / "cases"
+#: The paper's chain: 20 steel grains on a steel wall at 0.1 m/s (2000 samples).
+MONO = CASES / "paper" / "mono-steel.toml"
 
 #: The paper's grain diameter, m.
 D = 5e-3

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-MONO = Path(__file__).resolve().parents[1] / "cases" / "paper" / "mono-steel.toml"
+from case_factory import MONO
 
 
 @pytest.fixture

@@ -13,11 +13,9 @@ import pytest
 import xarray as xr
 
 import hertzode
-from case_factory import steel_chain_toml
+from case_factory import MONO, steel_chain_toml
 from hertzode.cli import main
 from hertzode.cli.parser import build_parser
-
-MONO = Path(__file__).resolve().parents[2] / "cases" / "paper" / "mono-steel.toml"
 
 VARIABLES = {
     "position",

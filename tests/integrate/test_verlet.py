@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import math
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from case_factory import V0, D
+from case_factory import ROOT, V0, D
 from case_factory import steel_chain as mono
 from hertzode.api import solve_reference, solve_verlet
 from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
@@ -32,7 +31,6 @@ from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOption
 from hertzode.model.system import contact_forces, initial_closed
 from hertzode.studies.verify import convergence
 
-ROOT = Path(__file__).resolve().parents[2]
 DTS = (4e-8, 2e-8, 1e-8)
 
 

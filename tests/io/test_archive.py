@@ -24,7 +24,7 @@ import xarray as xr
 import hertzode
 import hertzode.integrate.cvode.direct as direct
 import hertzode.integrate.events as ev
-from case_factory import steel_chain_toml
+from case_factory import MONO, steel_chain_toml
 from cf_checks import float_attributes_without_units
 from hertzode.api import run_to_archive, solve_reference, solve_verlet
 from hertzode.cli import main
@@ -47,8 +47,6 @@ from hertzode.model import build_system
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.studies.audit import audit_archive, case_from_archive, pin_solver
 
-ROOT = Path(__file__).resolve().parents[2]
-MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 EPOCH = "1700000000"
 EPOCH_ISO = "2023-11-14T22:13:20Z"
 SAMPLES = ("time", *SAMPLE_DIMS)

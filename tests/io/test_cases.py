@@ -4,19 +4,17 @@ from __future__ import annotations
 
 import math
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from case_factory import CASES, D
 from hertzode.io.cases import CaseError, case_from_text, load_case
 from hertzode.model import build_system
 
-CASES = Path(__file__).resolve().parents[2] / "cases"
 # sweep files (cases/sweeps) describe many cases and are tested in tests/studies/test_sweep.py
 CASE_FILES = sorted(p for p in CASES.rglob("*.toml") if "sweeps" not in p.parts)
 
-D = 5.0e-3
 M_STEEL = 7.9e3 * math.pi * D**3 / 6.0
 Y_STEEL = 200e9 / (1.0 - 0.28**2)
 KG_STEEL = (4.0 / 3.0) * (Y_STEEL / 2.0) * math.sqrt(D / 4.0)

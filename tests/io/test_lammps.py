@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 import hertzode.io.lammps as lammps
-from case_factory import V0, D, steel_chain
+from case_factory import MONO, ROOT, V0, D, steel_chain
 from event_checks import assert_same_events
 from hertzode.api import solve_reference, solve_verlet
 from hertzode.cli import main
@@ -50,8 +50,6 @@ from hertzode.model import build_system
 from hertzode.model.params import STEEL, Case, Chain, InitialState, Material, OutputOptions, Wall
 from hertzode.studies.verify import compare
 
-ROOT = Path(__file__).resolve().parents[2]
-MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 DT = 1e-8
 
 #: |t_LAMMPS - t_Verlet| of one event, s: 2e-4 of a step at dt = 1e-8 s, 10x the

@@ -20,6 +20,7 @@ import pytest
 import xarray as xr
 
 import hertzode.io.archive as archive
+from case_factory import MONO
 from hertzode.cli import main
 from hertzode.io.archive import (
     ArchiveError,
@@ -28,9 +29,6 @@ from hertzode.io.archive import (
     write_atomic,
     write_netcdf,
 )
-
-ROOT = Path(__file__).resolve().parents[2]
-MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 
 
 @pytest.fixture(autouse=True)

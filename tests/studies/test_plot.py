@@ -12,6 +12,7 @@ import xarray as xr
 
 pytest.importorskip("matplotlib")
 
+from case_factory import CASES
 from hertzode.api import solve_reference, solve_verlet
 from hertzode.cli import main
 from hertzode.io.archive import write_archive
@@ -22,7 +23,7 @@ from hertzode.studies import plot
 from hertzode.studies.paper import StudyGrid, first_maximum_study, paper_case
 from hertzode.studies.verify import ERROR_METRICS, compare, convergence
 
-LIGHT = Path(__file__).resolve().parents[2] / "cases" / "paper" / "light-impurity.toml"
+LIGHT = CASES / "paper" / "light-impurity.toml"
 
 TINY_GRID = StudyGrid(
     stiffness_ratios=(0.1, 1.0),

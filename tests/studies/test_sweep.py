@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from case_factory import MONO, ROOT
 from cf_checks import float_attributes_without_units
 from hertzode.api import solve_reference
 from hertzode.cli import main
@@ -34,8 +35,6 @@ from hertzode.studies.sweep import (
 
 pytest.importorskip("distributed")
 
-ROOT = Path(__file__).resolve().parents[2]
-MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
 
 # Each point below takes a few hundredths of a second.
 BASE = {
