@@ -13,10 +13,9 @@ import pytest
 import xarray as xr
 
 import hertzode
+from case_factory import MONO, steel_chain_toml
 from hertzode.cli import main
 from hertzode.cli.parser import build_parser
-
-MONO = Path(__file__).resolve().parents[1] / "cases" / "paper" / "mono-steel.toml"
 
 VARIABLES = {
     "position",
@@ -287,18 +286,7 @@ def test_subprocess_exit_codes(small_case, tmp_path):
 # Hostile and impossible case files: exit 2 before any solve, the message on stderr
 # naming the field, the value written and the rule.
 
-BASE = """title = "t"
-[grains]
-count = 5
-diameter = 5.0e-3
-material = "steel"
-[wall]
-material = "steel"
-[initial]
-velocity = 0.1
-[output]
-samples = 50
-"""
+BASE = steel_chain_toml(5, "samples = 50")
 
 # (id, old text, new text, what stderr must contain)
 HOSTILE = [
@@ -464,7 +452,7 @@ def test_hertz_validity_warning_is_one_line_on_stderr(tmp_path, capsys):
 
 
 def test_sweep_output_that_is_a_file_names_the_option(tmp_path, capsys):
-    sweep_file = Path(__file__).resolve().parents[1] / "cases" / "sweeps" / "first-maximum.toml"
+    sweep_file = Path(__file__).resolve().parents[2] / "cases" / "sweeps" / "first-maximum.toml"
     out = tmp_path / "file"
     out.write_bytes(b"x")
     assert main(["sweep", str(sweep_file), "-o", str(out), "-q"]) == 2
@@ -499,7 +487,7 @@ def test_subprocess_hostile_input_exits_2_without_traceback(tmp_path, old, new, 
 @pytest.mark.parametrize("flag", [["--rtol", "1e-10"], ["--backend", "sksundae"]])
 def test_reference_options_are_refused_with_verlet(tmp_path, capsys, flag):
     """Refused, not ignored: a user asking for rtol 1e-10 must not get plain Verlet."""
-    case = Path(__file__).resolve().parents[1] / "cases" / "paper" / "mono-steel.toml"
+    case = Path(__file__).resolve().parents[2] / "cases" / "paper" / "mono-steel.toml"
     out = tmp_path / "v.nc"
     assert main(["run", str(case), "-o", str(out), "--method", "verlet", "-q", *flag]) == 2
     assert f"{flag[0]} applies to --method reference only" in capsys.readouterr().err
