@@ -497,10 +497,10 @@ def test_cli_outputs_follow_the_umask(small_case, tmp_path, umask_027, capsys):
 def test_sweep_summary_follows_the_umask(tmp_path, umask_027):
     """The writer of summary.nc (its points are run archives, tested above); run
     without a Dask cluster, whose scheduler wants port 8787 that other work may hold."""
-    from hertzode.studies.sweep import _write_atomic
+    from hertzode.studies.sweep import write_summary
 
     path = tmp_path / "summary.nc"
-    _write_atomic(xr.Dataset({"F_A": ("point", [1.0, 2.0])}), path)
+    write_summary(xr.Dataset({"F_A": ("point", [1.0, 2.0])}), path)
     assert mode(path) == umask_027
     assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.nc"]
 

@@ -17,8 +17,9 @@ import pytest
 import xarray as xr
 
 from cf_checks import float_attributes_without_units
-from hertzode.api import solve_reference
+from hertzode.api import run_to_archive, solve_reference
 from hertzode.cli import main
+from hertzode.io.archive import open_archive
 from hertzode.io.cases import case_from_dict, case_from_text, case_to_json
 from hertzode.studies import analysis
 from hertzode.studies.sweep import (
@@ -31,6 +32,7 @@ from hertzode.studies.sweep import (
     sweep,
     sweep_from_dict,
 )
+from hertzode.studies.sweep.run import outcome
 
 pytest.importorskip("distributed")
 
@@ -47,8 +49,10 @@ BASE = {
 }
 
 
-# Points whose worker the test hook kills (see test_killed_worker_is_retried_or_recorded).
+# Points whose worker the test hook kills (see test_killed_worker_is_retried_or_recorded),
+# and one whose worker it kills after the point's archive is written, every time
 KILL_ALWAYS, KILL_ONCE = "initial.velocity=0.103", "initial.velocity=0.104"
+KILL_WRITTEN = "initial.velocity=0.106"
 HOOK: dict[str, Path] = {}
 
 
@@ -60,7 +64,7 @@ def scheduler(tmp_path_factory):
 
     marker = tmp_path_factory.mktemp("hook") / "killed-once"
     old = os.environ.get(TEST_KILL_ENV)
-    os.environ[TEST_KILL_ENV] = f"{KILL_ALWAYS},{KILL_ONCE}@{marker}"
+    os.environ[TEST_KILL_ENV] = f"{KILL_ALWAYS},{KILL_ONCE}@{marker},written:{KILL_WRITTEN}"
     try:
         with (
             dask.config.set(
@@ -307,6 +311,55 @@ def test_killed_worker_is_retried_or_recorded(tmp_path, scheduler):
     msg = str(ds.sel({"initial.velocity": 0.103})["message"].values)
     assert "KilledWorker" in msg and "worker" in msg
     assert len(list((tmp_path / "out" / "points").glob("*.nc"))) == 3
+
+
+@pytest.mark.slow
+def test_point_written_before_its_worker_died_is_done(tmp_path, scheduler):
+    # the hook kills the worker of KILL_WRITTEN after the point's archive is written, on
+    # every attempt: Dask gives up (KilledWorker), and the archive is the point's result
+    ds = sweep(spec(initial__velocity=[0.102, 0.106]), tmp_path / "out", scheduler=scheduler)
+    assert ds["status"].values.tolist() == [OK, OK], ds["message"].values
+    assert ds["message"].values.tolist() == ["", ""]
+    point = sweep_from_dict(spec(initial__velocity=[0.106])).points()[0]
+    assert str(ds["file"].values[1]) == f"points/{point.filename}"
+    with open_archive(tmp_path / "out" / "points" / point.filename) as written:
+        assert written.attrs["case_json"] == point.case_json
+    direct = solve_reference(point.case)
+    assert float(ds["F_A"].values[1]) == analysis.F_A(direct)
+    assert ds["final_velocity"].values[1].tolist() == direct["final_velocity"].values.tolist()
+
+
+class KilledWorker(Exception):
+    """Stands for distributed's exception of a task whose worker died every time."""
+
+
+class Task:
+    """A completed Dask future as :func:`outcome` sees it."""
+
+    def __init__(self, status: str, error: Exception | None = None):
+        self.status, self.error = status, error
+
+    def result(self):
+        if self.error is None:
+            raise AssertionError("the result of a lost task was awaited")
+        raise self.error
+
+
+def test_a_task_lost_after_its_point_was_written_is_read_from_the_archive(tmp_path):
+    (point,) = sweep_from_dict(spec(initial__velocity=[0.1])).points()
+    ds = run_to_archive(point.case, tmp_path / point.filename)
+    # lost: its worker died while holding the finished result; Dask recomputes it
+    r = outcome(Task("lost"), point, tmp_path)
+    assert r["status"] == OK and r["message"] == ""
+    assert (
+        r["F_A"] == analysis.F_A(ds) and r["final_velocity"] == ds["final_velocity"].values.tolist()
+    )
+    r = outcome(Task("error", KilledWorker("gone")), point, tmp_path)
+    assert r["status"] == OK and r["F_A"] == analysis.F_A(ds)
+    # no archive: the exception raised by the task is the point's failure
+    r = outcome(Task("error", KilledWorker("gone")), point, tmp_path / "elsewhere")
+    assert r["status"] == FAILED
+    assert r["message"].startswith("KilledWorker: gone") and "worker process died" in r["message"]
 
 
 # ------------------------------------------------------------------ bad axes
