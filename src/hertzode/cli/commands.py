@@ -17,29 +17,31 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
-from ..api import run_to_archive, solve_reference
+from ..api import run_to_archive
 from ..integrate.run import RunInterrupted
-from ..integrate.verlet import DEFAULT_DT, check_dt
+from ..integrate.verlet import DEFAULT_DT
 from ..io.archive import (
     check_output,
     check_output_folder,
-    global_attributes,
     open_archive,
     partial_path,
     write_archive,
-    write_netcdf,
 )
 from ..io.cases import load_case
 from ..io.lammps import DECK_FILES, LammpsError, LammpsExportError, read_run, write_deck
 from ..io.progress import Progress
-from ..model.system import build_system
 from ..studies import plot
 from ..studies.audit import audit_archive, case_from_archive
 from ..studies.paper import run_paper
 from ..studies.sweep import FAILED, sweep
-from ..studies.verify import check_reference, compare, convergence, error_estimate
+from ..studies.verify import (
+    VerletStepError,
+    check_verlet_steps,
+    compare_case,
+    error_estimate_to_archive,
+    write_report,
+)
 from .summaries import report_table, result_summary
 
 
@@ -76,10 +78,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     for flag, value in (("--rtol", args.rtol), ("--backend", args.backend)):
         if value is not None and method != "reference":
             raise BadInput(f"{flag} applies to --method reference only (Verlet has a fixed step)")
-    if dt is not None and not (np.isfinite(dt) and dt > 0):
-        raise BadInput(f"`dt` must be finite and > 0, got {dt!r}")
     if method == "verlet":
-        _check_verlet_steps(case, [dt], given=dt is not None)
+        _check_verlet_steps(case, [dt])
     if estimate and method != "reference":
         raise BadInput("--error-estimate applies to --method reference only")
     if out.exists() and method == "reference" and not estimate:
@@ -156,15 +156,15 @@ def _load(args: argparse.Namespace):
     return case, derived
 
 
-def _check_verlet_steps(case, dts, *, given: bool = True) -> None:
-    """Every Verlet step against the case's collision time scale, before any solve."""
-    system = build_system(case)
-    for dt in dts:
-        try:
-            check_dt(DEFAULT_DT if dt is None else dt, system)
-        except ValueError as err:
-            where = f"--dt {dt!r}" if given else f"the default --dt ({DEFAULT_DT!r} s)"
-            raise BadInput(f"{where}: {err}") from err
+def _check_verlet_steps(case, dts) -> None:
+    """Every Verlet step (None: the default) against the case, before any solve; a
+    refusal names the option."""
+    try:
+        check_verlet_steps(case, dts)
+    except VerletStepError as err:
+        given = err.dt is not None
+        where = f"--dt {err.dt!r}" if given else f"the default --dt ({DEFAULT_DT!r} s)"
+        raise BadInput(f"{where}: {err.reason}") from err
 
 
 def _identity(path: Path) -> tuple | None:
@@ -192,12 +192,9 @@ def _run_error_estimate(case, out, overwrite: bool, attrs: dict[str, str]):
     """The reference at rtol, rtol*10, rtol*100 with error estimates, written to ``out``
     with the extra global attributes ``attrs`` (a re-run's provenance)."""
     try:
-        ds = error_estimate(case, (10.0, 100.0))
+        return error_estimate_to_archive(case, out, (10.0, 100.0), overwrite=overwrite, attrs=attrs)
     except ValueError as err:
         raise BadInput(str(err)) from err
-    ds.attrs.update(attrs)
-    write_archive(ds, out, overwrite=overwrite)
-    return ds
 
 
 # ------------------------------------------------------------------ compare
@@ -223,33 +220,19 @@ def cmd_compare(args: argparse.Namespace) -> int:
     case = load_case(args.case)
     if args.dt is not None:
         _check_verlet_steps(case, args.dt)
+    ref = open_archive(args.reference) if args.reference else None
+    other = open_archive(args.against) if args.against is not None else None
     try:
-        ref = open_archive(args.reference) if args.reference else None
-        if args.against is not None:
-            other = open_archive(args.against)
-            if ref is None:
-                ref = solve_reference(case)
-            else:
-                check_reference(ref, case)  # (convergence checks its own)
-            report = compare(ref, other)
-        else:
-            report = convergence(case, args.dt, reference=ref)
+        report = compare_case(case, dts=args.dt, against=other, reference=ref)
     except ValueError as err:
         raise BadInput(str(err)) from err
     if args.output:
-        _write_report(report, args.output, args.overwrite)
+        write_report(report, args.output, overwrite=args.overwrite)
     if not args.quiet:
         print(report_table(report))
         if args.output:
             print(f"written {args.output}")
     return 0
-
-
-def _write_report(report, path, overwrite: bool) -> None:
-    """Write a comparison report as netCDF, atomically (temporary file, then rename)."""
-    out = report.copy()
-    out.attrs = global_attributes({**report.attrs, "method": "compare"})
-    write_netcdf(out, path, overwrite=overwrite)
 
 
 # ------------------------------------------------------------------ verify, paper, plot
@@ -286,13 +269,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
             raise BadInput(
                 f"--grains must be grain numbers like 1,2,5, got {args.grains!r}"
             ) from None
-    try:
-        with xr.open_dataset(
-            path, engine="netcdf4", decode_times=False, decode_timedelta=False
-        ) as ds:
-            ds = ds.load()
-    except (OSError, ValueError) as err:
-        raise BadInput(f"{path} is not a readable netCDF file: {err}") from err
+    ds = open_archive(path, result=False)
     try:
         figures = plot.figures_for(ds, grains=grains)
         paths = plot.save_figures(

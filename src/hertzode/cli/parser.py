@@ -65,6 +65,16 @@ def output_options(
     return parent
 
 
+def _command(
+    sub, name: str, *, writes: argparse.ArgumentParser | None = None, **kwargs
+) -> argparse.ArgumentParser:
+    """Subcommand ``name`` of the subparsers ``sub``, its help laid out as written
+    (examples keep their lines); ``writes``: its :func:`output_options`, if it writes.
+    ``kwargs`` go to ``add_parser`` (``help``, ``description``, ``epilog``)."""
+    parents = [writes] if writes is not None else []
+    return sub.add_parser(name, formatter_class=_RAW, parents=parents, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``hertzode`` parser; the subcommand's name is in ``command``."""
     p = argparse.ArgumentParser(
@@ -89,21 +99,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_run(sub) -> None:
-    run = sub.add_parser(
+    run = _command(
+        sub,
         "run",
         help="integrate a case file and write the result as netCDF",
         description="Integrate a case with the CVODE reference integrator.",
         epilog=EXAMPLES,
-        formatter_class=_RAW,
-        parents=[
-            output_options(
-                "netCDF file to write",
-                overwrite="replace an existing output (if interrupted, the old file is kept "
-                "and the run so far goes to NAME.partial.EXT, or NAME.partial-2.EXT ... if "
-                "that is taken)",
-                quiet="no progress, no summary",
-            )
-        ],
+        writes=output_options(
+            "netCDF file to write",
+            overwrite="replace an existing output (if interrupted, the old file is kept "
+            "and the run so far goes to NAME.partial.EXT, or NAME.partial-2.EXT ... if "
+            "that is taken)",
+            quiet="no progress, no summary",
+        ),
     )
     run.add_argument("case", nargs="?", help="case file (TOML), e.g. cases/paper/mono-steel.toml")
     run.add_argument(
@@ -139,7 +147,8 @@ def _add_run(sub) -> None:
 
 
 def _add_compare(sub) -> None:
-    cmp_ = sub.add_parser(
+    cmp_ = _command(
+        sub,
         "compare",
         help="measure Verlet (or any result) against the reference",
         description=(
@@ -148,8 +157,7 @@ def _add_compare(sub) -> None:
             "file given with --against."
         ),
         epilog=EXAMPLES,
-        formatter_class=_RAW,
-        parents=[output_options("netCDF file for the report", required=False, quiet="no table")],
+        writes=output_options("netCDF file for the report", required=False, quiet="no table"),
     )
     cmp_.add_argument("case", help="case file (TOML)")
     cmp_.add_argument(
@@ -160,7 +168,8 @@ def _add_compare(sub) -> None:
 
 
 def _add_verify(sub) -> None:
-    ver = sub.add_parser(
+    ver = _command(
+        sub,
         "verify",
         help="check an archive's checksums and re-run its case",
         description=(
@@ -169,14 +178,14 @@ def _add_verify(sub) -> None:
             "everything agrees, 1 if not, 2 if the file cannot be read."
         ),
         epilog="examples:\n  hertzode verify mono.nc\n  hertzode verify --no-rerun mono.nc\n",
-        formatter_class=_RAW,
     )
     ver.add_argument("file", help="a netCDF file written by hertzode")
     ver.add_argument("--no-rerun", action="store_true", help="check the checksums only")
 
 
 def _add_paper(sub) -> None:
-    pap = sub.add_parser(
+    pap = _command(
+        sub,
         "paper",
         help="regenerate the study of Ma et al. (2017): netCDF tables and markdown",
         description=(
@@ -184,20 +193,18 @@ def _add_paper(sub) -> None:
             "n_max simulated and from Eq. (7), light and heavy impurities, tau_0."
         ),
         epilog="examples:\n  hertzode paper --output paper-out\n  hertzode paper -o ci --quick\n",
-        formatter_class=_RAW,
-        parents=[
-            output_options(
-                "folder to write (created)",
-                overwrite="replace existing files",
-                quiet="no progress, no tables",
-            )
-        ],
+        writes=output_options(
+            "folder to write (created)",
+            overwrite="replace existing files",
+            quiet="no progress, no tables",
+        ),
     )
     pap.add_argument("--quick", action="store_true", help="reduced grid (CI, a few seconds)")
 
 
 def _add_plot(sub) -> None:
-    plo = sub.add_parser(
+    plo = _command(
+        sub,
         "plot",
         help="draw the figures of a result, a comparison report or a paper table",
         description=(
@@ -211,14 +218,11 @@ def _add_plot(sub) -> None:
             "  hertzode plot conv.nc -o figures --format svg\n"
             "  hertzode plot light.nc -o figures --grains 1,5,20\n"
         ),
-        formatter_class=_RAW,
-        parents=[
-            output_options(
-                "folder for the figures (created)",
-                overwrite="replace existing figures",
-                quiet="do not list the files",
-            )
-        ],
+        writes=output_options(
+            "folder for the figures (created)",
+            overwrite="replace existing figures",
+            quiet="do not list the files",
+        ),
     )
     plo.add_argument("file", help="a netCDF file written by hertzode (run, compare, paper)")
     plo.add_argument("--format", choices=("png", "svg"), default="png", help="default png")
@@ -226,7 +230,8 @@ def _add_plot(sub) -> None:
 
 
 def _add_sweep(sub) -> None:
-    swp = sub.add_parser(
+    swp = _command(
+        sub,
         "sweep",
         help="run a parameter sweep of a case on Dask (local cores or a cluster)",
         description=(
@@ -244,14 +249,11 @@ def _add_sweep(sub) -> None:
             "  hertzode sweep cases/sweeps/first-maximum.toml -o fm --workers 4\n"
             "  hertzode sweep cases/sweeps/first-maximum.toml -o fm --scheduler tcp://host:8786\n"
         ),
-        formatter_class=_RAW,
-        parents=[
-            output_options(
-                "folder to write (created)",
-                overwrite="replace the summary of another sweep in the output folder",
-                quiet="no progress, no summary",
-            )
-        ],
+        writes=output_options(
+            "folder to write (created)",
+            overwrite="replace the summary of another sweep in the output folder",
+            quiet="no progress, no summary",
+        ),
     )
     swp.add_argument("sweep", help="sweep file (TOML), e.g. cases/sweeps/first-maximum.toml")
     where = swp.add_mutually_exclusive_group()
@@ -262,7 +264,8 @@ def _add_sweep(sub) -> None:
 def _add_lammps(sub) -> None:
     """The ``lammps`` command group: ``export`` a deck, ``import`` LAMMPS's output; the
     group's subcommand is in ``lammps_command``."""
-    lam = sub.add_parser(
+    lam = _command(
+        sub,
         "lammps",
         help="check LAMMPS against the reference: export an input deck, import its output",
         description=(
@@ -271,10 +274,10 @@ def _add_lammps(sub) -> None:
             "or read what LAMMPS wrote into a result file for `hertzode compare --against`."
         ),
         epilog=LAMMPS_EXAMPLES,
-        formatter_class=_RAW,
     )
     lsub = lam.add_subparsers(dest="lammps_command", metavar="COMMAND")
-    exp = lsub.add_parser(
+    exp = _command(
+        lsub,
         "export",
         help="write a LAMMPS input deck for a case",
         description=(
@@ -284,10 +287,9 @@ def _add_lammps(sub) -> None:
             "hertzode's Verlet at the same dt)."
         ),
         epilog=LAMMPS_EXAMPLES,
-        formatter_class=_RAW,
-        parents=[
-            output_options("folder to write", metavar="DIR", overwrite="replace an existing deck")
-        ],
+        writes=output_options(
+            "folder to write", metavar="DIR", overwrite="replace an existing deck"
+        ),
     )
     exp.add_argument("case", help="case file (TOML), e.g. cases/paper/mono-steel.toml")
     exp.add_argument("--dt", type=float, default=1e-8, help="step in s (default 1e-8)")
@@ -297,7 +299,8 @@ def _add_lammps(sub) -> None:
         help="LAMMPS to target, e.g. '29 Sep 2021' (default: that of lmp on PATH)",
     )
     exp.add_argument("--every", type=int, help="dump every N steps (default 1, more for long runs)")
-    imp = lsub.add_parser(
+    imp = _command(
+        lsub,
         "import",
         help="read a LAMMPS run of an exported deck into a result file",
         description=(
@@ -306,8 +309,7 @@ def _add_lammps(sub) -> None:
             "events located between the dumped samples."
         ),
         epilog=LAMMPS_EXAMPLES,
-        formatter_class=_RAW,
-        parents=[output_options("netCDF file to write")],
+        writes=output_options("netCDF file to write"),
     )
     imp.add_argument("directory", metavar="DIR", help="the deck's folder, after LAMMPS ran")
     imp.add_argument("--case", help="the case file (default: the case recorded in the deck)")
