@@ -442,7 +442,7 @@ def test_impurity_axes_and_example_file():
 
 
 def test_sweep_summary_figure(tmp_path, scheduler):
-    """The issue-8 figure of a sweep summary: F_A against N per wall stiffness, n_max marked."""
+    """The figure of a sweep summary: F_A against N per wall stiffness, n_max marked."""
     pytest.importorskip("matplotlib")
     from hertzode.studies import analysis, plot
 

@@ -240,6 +240,9 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
     def scalar(value: float, units: str, long_name: str) -> xr.Variable:
         return xr.Variable((), float(value), {"units": units, "long_name": long_name})
 
+    ev = "contact_event"
+    order = np.array(rows_o, dtype=np.int32)
+    event_dt = np.array(rows_dt, dtype=np.float64)
     report = xr.Dataset(
         {
             "final_velocity_error": var("grain", dv, "m s-1", "final velocity, other - reference"),
@@ -265,20 +268,10 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
                 flag_meanings="close open",
             ),
             "contact_event_order": var(
-                "contact_event",
-                np.array(rows_o, dtype=np.int32),
-                "1",
-                "0 = that contact's first event of that kind",
+                ev, order, "1", "0 = that contact's first event of that kind"
             ),
-            "contact_event_reference_time": var(
-                "contact_event", np.array(rows_tr, dtype=np.float64), "s"
-            ),
-            "contact_event_time_error": var(
-                "contact_event",
-                np.array(rows_dt, dtype=np.float64),
-                "s",
-                "event time, other - reference",
-            ),
+            "contact_event_reference_time": var(ev, np.array(rows_tr, dtype=np.float64), "s"),
+            "contact_event_time_error": var(ev, event_dt, "s", "event time, other - reference"),
             "largest_final_velocity_error": scalar(
                 max_or_nan(dv) / v0, "1", "largest |final velocity error| / v0"
             ),
