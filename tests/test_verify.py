@@ -18,12 +18,17 @@ from hertzode.io.archive import write_archive
 from hertzode.io.cases import load_case
 from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
 from hertzode.studies.verify import (
+    VerletStepError,
     check_reference,
     check_same_system,
+    check_verlet_steps,
     compare,
+    compare_case,
     convergence,
     error_estimate,
+    error_estimate_to_archive,
     wall_force_at,
+    write_report,
 )
 
 V0 = 0.1
@@ -329,3 +334,38 @@ def test_cli_compare_refuses_mismatched_files(ref, case, tmp_path, capsys):
         assert "case_json" in a
         assert float_attributes_without_units(a) == []
         assert a["v0_units"] == "m s-1" and a["peak_wall_force_units"] == "N"
+
+
+def test_verlet_steps_are_checked_against_the_case_before_any_solve(case):
+    check_verlet_steps(case, [1e-8, None])  # None: the default step
+    with pytest.raises(VerletStepError) as info:
+        check_verlet_steps(case, [1e-8, 1e-5, 1.0])
+    assert info.value.dt == 1e-5
+    assert info.value.reason.startswith("`dt` must be < T/10")
+    assert str(info.value).startswith("`dt` = 1e-05: `dt` must be < T/10")
+
+
+def test_compare_case_measures_a_result_or_verlet(case, ref):
+    r = compare_case(case, against=ref, reference=ref)
+    assert float(r["largest_final_velocity_error"]) == 0.0
+    with pytest.raises(ValueError, match="one of two"):
+        compare_case(case, reference=ref)
+    with pytest.raises(ValueError, match="one of two"):
+        compare_case(case, dts=[2e-8, 1e-8], against=ref, reference=ref)
+    other = case.replace(initial=InitialState(2 * V0))
+    with pytest.raises(ValueError, match="another system"):
+        compare_case(other, against=ref, reference=ref)
+
+
+def test_report_and_error_estimate_files(case, ref, tmp_path):
+    report = compare_case(case, against=ref, reference=ref)
+    path = write_report(report, tmp_path / "report.nc")
+    with xr.open_dataset(path) as ds:
+        assert ds.attrs["method"] == "compare" and "input_sha256" in ds.attrs
+        assert float(ds["largest_final_velocity_error"]) == 0.0
+    est = error_estimate_to_archive(
+        case, tmp_path / "est.nc", (10.0,), attrs={"derived_from": "x.nc"}
+    )
+    with xr.open_dataset(tmp_path / "est.nc") as ds:
+        assert ds.attrs["derived_from"] == "x.nc"
+        np.testing.assert_array_equal(ds["event_time_error"].values, est["event_time_error"].values)
