@@ -8,8 +8,8 @@ Build it from the repository root (``pip install -e ".[docs]"`` first)::
 from __future__ import annotations
 
 import os
-import warnings
 import sys
+import warnings
 from pathlib import Path
 
 import hertzode
@@ -20,7 +20,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 project = "hertzode"
 author = "hertzode developers"
-copyright = "hertzode developers"  # noqa: A001
+copyright = "hertzode developers"
 release = hertzode.__version__
 version = release.split("+")[0]
 
@@ -38,6 +38,8 @@ exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "_ext"]
 templates_path: list[str] = []
 nitpicky = False
 default_role = "literal"
+# quotes in rules and examples are TOML's: keep them straight
+smartquotes = False
 
 # API reference: one page per public module, written by hertzode_docs from each module's
 # __all__, then one page per name by autosummary

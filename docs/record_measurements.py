@@ -25,7 +25,11 @@ DATA = ROOT / "docs" / "data"
 
 #: docs table -> (benchmark JSON, the command that writes it, its kind in hertzode_docs)
 TABLES = {
-    "work_precision": ("work_precision.json", "python benchmarks/run_all.py --big", "work_precision"),
+    "work_precision": (
+        "work_precision.json",
+        "python benchmarks/run_all.py --big",
+        "work_precision",
+    ),
     "clusters": (
         "clusters.json",
         "python benchmarks/clusters.py --n 20 200 400 1000 2000",

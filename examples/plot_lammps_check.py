@@ -36,8 +36,10 @@ else:
     print("lmp not found: reading the recorded LAMMPS output")
 
 run = lammps.read_run(folder, case)
-print(f"{run.attrs['lammps_version']}: {run.sizes['time']} samples, "
-      f"force check {run.attrs['lammps_force_check']:.1e} of the peak force")
+print(
+    f"{run.attrs['lammps_version']}: {run.sizes['time']} samples, "
+    f"force check {run.attrs['lammps_force_check']:.1e} of the peak force"
+)
 
 # %%
 # The errors of LAMMPS's velocity Verlet against the reference.

@@ -23,7 +23,7 @@ print(f"F_A = {analysis.F_A(ds):.6f} N; {ds.sizes['event']} events")
 # %%
 # The event table: time, contact (0 = the wall), kind and force of every event.
 events = ds[["event_time", "event_contact", "event_kind", "event_force"]].to_dataframe()
-kinds = dict(zip(ds.event_kind.flag_values, ds.event_kind.flag_meanings.split()))
+kinds = dict(zip(ds.event_kind.flag_values, ds.event_kind.flag_meanings.split(), strict=True))
 events["event_kind"] = events["event_kind"].map(kinds)
 print(events.head(8))
 

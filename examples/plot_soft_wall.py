@@ -19,8 +19,11 @@ wall = hz.Wall(stiffness=0.1 * k_g)
 lengths = np.arange(1, 16)
 runs = {
     n: hz.solve_reference(
-        hz.Case(chain=hz.Chain.mono(int(n), d, hz.STEEL), wall=wall,
-                initial=hz.InitialState(velocity=v0))
+        hz.Case(
+            chain=hz.Chain.mono(int(n), d, hz.STEEL),
+            wall=wall,
+            initial=hz.InitialState(velocity=v0),
+        )
     )
     for n in lengths
 }

@@ -33,8 +33,12 @@ if __name__ == "__main__":
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
     for k0 in summary["wall.stiffness"].values:
-        ax.plot(summary["grains.count"], summary.F_A.sel({"wall.stiffness": k0}), "o-",
-                label=f"k0/kg = {k0 / k_g:g}")
+        ax.plot(
+            summary["grains.count"],
+            summary.F_A.sel({"wall.stiffness": k0}),
+            "o-",
+            label=f"k0/kg = {k0 / k_g:g}",
+        )
     ax.set(xlabel="chain length N", ylabel="F_A (N)")
     ax.legend()
     fig.tight_layout()

@@ -90,7 +90,11 @@ def case_file_entries(doc: str) -> dict[str, dict]:
             last = None
             continue
         if m := entry.match(line):
-            last = {"example": m.group(3), "comment": m.group(4) or "", "optional": bool(m.group(1))}
+            last = {
+                "example": m.group(3),
+                "comment": m.group(4) or "",
+                "optional": bool(m.group(1)),
+            }
             sections[current]["keys"][m.group(2)] = last
             continue
         raise ExtensionError(f"hertzode.io.cases docstring: cannot read the line {line!r}")
@@ -123,7 +127,9 @@ def case_key_rows(schema: dict, doc: str) -> dict[str, list[tuple[str, str, str,
             if not host:
                 problems.append(f"`{key}` in [{section}] of SCHEMA is not documented")
                 continue
-            rows.append((key, _type_words(types), "", f"see ``{host[0]}``: " + entries[host[0]]["comment"]))
+            rows.append(
+                (key, _type_words(types), "", f"see ``{host[0]}``: " + entries[host[0]]["comment"])
+            )
         table[section] = rows
     if problems:
         raise ExtensionError("case-file keys: " + "; ".join(problems))
@@ -136,8 +142,8 @@ def _literal(text: str) -> str:
 
 def _rule(text: str) -> str:
     # the docstring's comments are plain text: keep * and ` literal
-    return text.replace("\\", "\\\\").replace("*", "\\*").replace("`", "\\`").replace(
-        "\\`\\`", "``"
+    return (
+        text.replace("\\", "\\\\").replace("*", "\\*").replace("`", "\\`").replace("\\`\\`", "``")
     )
 
 
@@ -152,13 +158,16 @@ class CaseFileKeys(Directive):
         documented = case_file_entries(cases.__doc__)
         out: list[str] = []
         for section, section_rows in rows.items():
-            name = "top level" if section == "" else (
-                "[[impurity]]" if section == "impurity" else f"[{section}]"
+            name = (
+                "top level"
+                if section == ""
+                else ("[[impurity]]" if section == "impurity" else f"[{section}]")
             )
             out += [name, "~" * len(name), ""]
             note = documented.get(section, {}).get("comment", "")
             if note:
-                out += [_rule(note[0].upper() + note[1:]) + ".", ""]
+                note = note[0].upper() + note[1:]
+                out += [_rule(note if note[-1] in ".:" else note + "."), ""]
             out += [".. list-table::", "   :header-rows: 1", "   :widths: 18 18 20 44", ""]
             out += ["   * - key", "     - type", "     - example", "     - unit and rule"]
             for key, types, example, rule in section_rows:
@@ -232,7 +241,12 @@ FORMATS = {
     ),
     "scaling": (
         ["N", "seconds", "steps", "us per step"],
-        lambda r: [str(r["N"]), _seconds(r["seconds"]), _num(r["steps"]), f"{r['us_per_step']:.1f}"],
+        lambda r: [
+            str(r["N"]),
+            _seconds(r["seconds"]),
+            _num(r["steps"]),
+            f"{r['us_per_step']:.1f}",
+        ],
     ),
 }
 
@@ -270,7 +284,9 @@ class MeasuredTable(Directive):
         )
         node = nodes.section()
         node.document = self.state.document
-        nested_parse_with_titles(self.state, StringList(out, source=f"data/{self.arguments[0]}"), node)
+        nested_parse_with_titles(
+            self.state, StringList(out, source=f"data/{self.arguments[0]}"), node
+        )
         return node.children
 
 
