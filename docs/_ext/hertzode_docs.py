@@ -200,7 +200,7 @@ def _seconds(x) -> str:
         return ""
     if x == float("inf"):
         return "over the limit"
-    return f"{x:.3g}" if x >= 1 else f"{x:.2g}" if x < 0.1 else f"{x:.3f}"
+    return f"{x:.3g}" if x >= 1 else f"{x:#.2g}" if x < 0.1 else f"{x:.3f}"
 
 
 #: how the raw rows of each benchmark become a table: kind -> (header, row -> cells)
