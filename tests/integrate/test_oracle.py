@@ -69,8 +69,7 @@ def same_events(case: Case, ds, accuracy: float, got: dict) -> None:
 
 def test_paper_chain_default_tolerance():
     """20 barely touching grains, steel wall, the default rtol 1e-12: measured 1.1e-12
-    v0 from the oracle (whose own error is 1.6e-13).  With CVODE's old factor and
-    floor (1e-3, 1e-15) it was 3.5e-12; README, "Accuracy"."""
+    v0 from the oracle (whose own error is 1.6e-13; docs, "Accuracy")."""
     case = steel_chain(20, output=OutputOptions(times=(0.0,)))
     ds = solve_reference(case)
     err, got = final_error(case, ds, rtol=3e-14, atol_fac=1e-5)

@@ -1,8 +1,8 @@
 """The CVODE reference against closed forms, conservation laws and an independent integrator.
 
 Tolerances: hertzode's default rtol is 1e-12, a target for the global error; measured
-errors of the final velocities are ~2e-11 v0 for 20 grains (README, "Accuracy").  The
-issue asks for 1e-10 on every check below, which leaves a factor of about 5.
+errors of the final velocities are ~2e-11 v0 for 20 grains (docs, "Accuracy").  Every
+check below asks for 1e-10, which leaves a factor of about 5.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def test_single_grain_maximum_contact_time_and_rebound(single):
     kind = ds.event_kind.values
     assert list(kind) == [FORCE_MAXIMUM, OPEN]
     t_max, t_open = ds.event_time.values
-    # closed form (physics.md): tau_0 = 1.4716... delta/v0, contact time 2 tau_0
+    # closed form (docs, "Theory"): tau_0 = 1.4716... delta/v0, contact time 2 tau_0
     assert t_max == pytest.approx(tau0, rel=1e-10)
     assert t_open == pytest.approx(2 * tau0, rel=1e-10)
     assert ds.event_force.values[0] == pytest.approx(f0, rel=1e-10)
@@ -434,7 +434,7 @@ def test_fixed_point_and_newton_agree(case):
     (scikit-sundae's only choice) must give the same physics within the tolerance.
 
     Both runs are at rtol 1e-12, whose measured global errors are 2e-11 to 1.5e-10 v0
-    on such chains (README, "Accuracy"); 5e-10 v0 is the bound on their difference,
+    on such chains (docs, "Accuracy"); 5e-10 v0 is the bound on their difference,
     and the events must agree contact by contact within the time tolerance of that
     bound (``tests/event_checks.py``).
     """

@@ -607,8 +607,8 @@ def test_case_record_missing_key_is_named():
 
 
 def test_module_docstring_lists_every_key():
-    # The reviewer found wall_overlap, atol_overlap, atol_velocity, method, max_events,
-    # backend, nonlinear_solver and max_order missing from it.
+    # wall_overlap, atol_overlap, atol_velocity, method, max_events, backend,
+    # nonlinear_solver and max_order are the keys most easily left out.
     import hertzode.io.cases as cases
 
     for section, keys in cases.SCHEMA.items():

@@ -151,7 +151,7 @@ def test_wave_speed_scales_as_force_to_one_sixth():
     """V ~ F^(1/6) across v0 = 0.01, 0.1, 1 m/s.
 
     In units of (L, T, F*) the motion depends on v0 not at all (the scaling of
-    physics.md), so V ~ L/T ~ v0^(1/5) and F ~ F* ~ v0^(6/5) exactly; the default
+    the docs' "Theory"), so V ~ L/T ~ v0^(1/5) and F ~ F* ~ v0^(6/5) exactly; the default
     tolerances scale with L and v0 too.  The fitted exponent therefore equals 1/6 up to
     the integration error (~1e-10); 1e-6 is a wide margin.  60 grains keep it fast.
     """

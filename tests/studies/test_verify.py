@@ -176,7 +176,7 @@ def test_error_estimate_links_ancillary_variables(case):
     ):
         assert ds[var].attrs["ancillary_variables"] == anc
         assert ds[anc].dims == ds[var].dims
-    # rtol = 1e-12: the reference's final velocities are within ~2e-11 v0 (README), so the
+    # rtol = 1e-12: the reference's final velocities are within ~2e-11 v0 (docs, "Accuracy"), so the
     # difference from the rtol = 1e-11 run is below 1e-9 v0 and positive
     est = ds["final_velocity_error"].values / V0
     assert 0 < est.max() < 1e-9

@@ -33,7 +33,7 @@ class ReferenceOptions:
         error of the velocities in units of the largest initial speed: CVODE is given
         ``rtol * 3e-4`` (:data:`hertzode.integrate.reference.CVODE_SAFETY`; less on chains longer
         than 20 grains), never below 2.5e-16, so that tightening below about 1e-12
-        gains little (README, "Tolerances").
+        gains little (docs, "Tolerances").
     atol_overlap : float, optional
         Absolute tolerance of the overlaps, m.  Default ``rtol * L`` with
         L = (5 m v0^2 / (4 k_g))^(2/5) the chain's overlap scale.
@@ -52,7 +52,7 @@ class ReferenceOptions:
         ``"clusters"``: the direct backend's CVODE, one per cluster of grains in
         contact, free grains in closed form (:mod:`hertzode.integrate.cvode.clusters`); the same
         events and numbers within the tolerance, faster on long chains that break up
-        (2.5x on 2000 grains, README); Adams with fixed-point iteration, no gravity,
+        (2.5x on 2000 grains, docs, "Performance"); Adams with fixed-point iteration, no gravity,
         no event states.  With
         ``nonlinear_solver = "auto"`` the two backends differ in their solver (fixed
         point against Newton), so their numbers agree within the tolerance, not bit for
