@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 import hertzode.integrate.cvode.direct as direct
+from hertzode.integrate.cvode import callbacks, sundials
+from hertzode.integrate.cvode.clusters.layout import PM_ZN
+from hertzode.integrate.cvode.internals import fixed_point, layout
+from hertzode.integrate.cvode.interpolant import interp_rows
 from hertzode.integrate.cvode.nordsieck import Q_FUSED, predict
+from hertzode.integrate.cvode.solver import probe_cvode, probe_steps
 
 pytestmark = pytest.mark.skipif(not direct.available(), reason="the direct backend needs SUNDIALS")
 
@@ -47,14 +52,14 @@ def test_fast_norm_agrees_with_sundials_to_round_off():
     """The weighted RMS norm in eight partial sums is another summation order: it may
     differ from SUNDIALS' one running sum by the round-off of a sum of n positive terms,
     at most about n u = 4.4e-13 relative for n = 4001; typically far less."""
-    lib = direct._lib()
+    lib = sundials.lib()
     ctx = ctypes.c_void_p()
     assert lib["SUNContext_Create"](0, ctypes.byref(ctx)) == 0
-    serial = lib["_libs"]["nvecserial"]
+    serial = lib["libs"]["nvecserial"]
     serial.N_VWrmsNorm_Serial.restype = ctypes.c_double
     serial.N_VWrmsNorm_Serial.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     mine = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p)(
-        direct._wrms_norm_c.address
+        callbacks.wrms_norm_c.address
     )
     rng = np.random.default_rng(1)
     try:
@@ -75,7 +80,7 @@ def test_fast_norm_agrees_with_sundials_to_round_off():
 
 def _serial_vectors(ctx, n, count):
     """``count`` new serial N_Vectors of length n and numpy views of their data."""
-    lib = direct._lib()
+    lib = sundials.lib()
     vecs = [lib["N_VNew_Serial"](n, ctx) for _ in range(count)]
     views = [np.ctypeslib.as_array(lib["N_VGetArrayPointer_Serial"](v), shape=(n,)) for v in vecs]
     return vecs, views
@@ -98,12 +103,12 @@ def test_error_weights_are_cvodes_bit_for_bit(n):
     weights bit for bit and the same flag, for states with zeros, signed zeros,
     infinities, NaN and subnormals, with every atol > 0 (no test, as cvEwtSetSV) and
     with an atol = 0 (cvEwtSetSV's N_VMin test: -1 when a weight cannot be formed)."""
-    lib = direct._lib()
+    lib = sundials.lib()
     m = 2 * n + 1
-    cvode = lib["_libs"]["cvode"]
+    cvode = lib["libs"]["cvode"]
     cvode.cvEwtSet.restype = ctypes.c_int
     cvode.cvEwtSet.argtypes = [ctypes.c_void_p] * 3
-    mine = ctypes.CFUNCTYPE(ctypes.c_int, *[ctypes.c_void_p] * 3)(direct._ewt_c.address)
+    mine = ctypes.CFUNCTYPE(ctypes.c_int, *[ctypes.c_void_p] * 3)(callbacks.ewt_c.address)
     rng = np.random.default_rng(n)
     ones = np.ones(n)
     flags = set()
@@ -174,8 +179,8 @@ def _scale_add_multi(ctx, fused, a, x, ys, in_place):
     """N_VScaleAddMulti(len(a), a, x, Y, Z) of SUNDIALS' core on new serial vectors
     holding ``x`` and ``ys``, x's slot NULL (SUNDIALS' fallback) or
     :func:`_scale_add_multi_c` (``fused``); Z is Y or new vectors of NaN.  The Z."""
-    lib = direct._lib()
-    core = lib["_libs"]["core"]
+    lib = sundials.lib()
+    core = lib["libs"]["core"]
     core.N_VScaleAddMulti.restype = ctypes.c_int
     core.N_VScaleAddMulti.argtypes = [ctypes.c_int, ctypes.c_void_p] + [ctypes.c_void_p] * 3
     nvec, n = len(a), len(x)
@@ -185,8 +190,8 @@ def _scale_add_multi(ctx, fused, a, x, ys, in_place):
             view[:] = value
         if fused:
             assert lib["N_VEnableScaleAddMulti_Serial"](vecs[0], 1) == 0
-            address = direct._scale_add_multi_c.address
-            assert direct._override_op(vecs[0], "N_VScaleAddMulti_Serial", address)
+            address = callbacks.scale_add_multi_c.address
+            assert layout.override_op(vecs[0], "N_VScaleAddMulti_Serial", address)
         Y = (ctypes.c_void_p * nvec)(*vecs[1 : 1 + nvec])
         Z = Y if in_place else (ctypes.c_void_p * nvec)(*vecs[1 + nvec :])
         flag = core.N_VScaleAddMulti(nvec, np.ascontiguousarray(a).ctypes.data, vecs[0], Y, Z)
@@ -204,7 +209,7 @@ def test_scale_add_multi_is_sundials_bit_for_bit(n):
     (the slot NULL: N_VLinearSum vector by vector, Vaxpy with its a = 1 and a = -1
     cases): 1 to 13 vectors, coefficients 1, -1, 0 and others, awkward values, in
     place (Z = Y, as CVODE calls it) and into other vectors."""
-    lib = direct._lib()
+    lib = sundials.lib()
     ctx = ctypes.c_void_p()
     assert lib["SUNContext_Create"](0, ctypes.byref(ctx)) == 0
     rng = np.random.default_rng(n)
@@ -225,12 +230,12 @@ def test_scale_add_multi_is_sundials_bit_for_bit(n):
 def test_scale_is_sundials_bit_for_bit(n):
     """N_VScale compiled here (:func:`_scale_c`) against N_VScale_Serial: in place and
     into another vector, c = 1 (a copy), -1, 0 and others, awkward values."""
-    lib = direct._lib()
-    serial = lib["_libs"]["nvecserial"]
+    lib = sundials.lib()
+    serial = lib["libs"]["nvecserial"]
     serial.N_VScale_Serial.restype = None
     serial.N_VScale_Serial.argtypes = [ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
     mine = ctypes.CFUNCTYPE(None, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p)(
-        direct._scale_c.address
+        callbacks.scale_c.address
     )
     ctx = ctypes.c_void_p()
     assert lib["SUNContext_Create"](0, ctypes.byref(ctx)) == 0
@@ -266,6 +271,38 @@ def test_the_checks_behind_the_fast_paths_pass_here():
     assert direct.fused_fixed_point_ok()
 
 
+def test_the_interpolant_on_a_few_rows_is_cvodegetdky_bit_for_bit():
+    """The one Nordsieck kernel both backends interpolate with, on rows lo..hi-1 (the
+    five a force maximum reads, one an opening reads, all of them), reading the
+    vectors' data through the solver's table and through a row of a clusters-style pool
+    table (``pm[m, PM_ZN:]``): CVodeGetDky's numbers bit for bit at five times inside
+    each of 300 steps (orders 1 to 12), and the other rows of ``out`` untouched."""
+    cv = probe_cvode()
+    try:
+        pool = np.zeros((3, PM_ZN + 13), dtype=np.uint64)
+        pool[1, PM_ZN : PM_ZN + cv.zn_data.size] = cv.zn_data
+        n = cv.n_state
+        t_prev = 0.0
+        orders = set()
+        for tn in probe_steps(cv):
+            q = sundials.last_step(np.uint64(cv.mem.value), cv.hq)
+            orders.add(q)
+            for frac in (0.0, 0.1, 0.5, 0.93, 1.0):
+                t = t_prev + frac * (tn - t_prev)
+                assert cv.lib["CVodeGetDky"](cv.mem, t, 0, cv.dky) == 0
+                want = cv.dky_view.view(np.uint64)
+                for lo, hi in ((0, n), (1, 6), (3, 4), (n - 3, n)):
+                    for table in (cv.zn_data, pool[1, PM_ZN:]):
+                        out = np.full(n, np.nan)
+                        interp_rows(table, t, tn, cv.hq[0], q, lo, hi, out)
+                        np.testing.assert_array_equal(out[lo:hi].view(np.uint64), want[lo:hi])
+                        assert np.isnan(out[:lo]).all() and np.isnan(out[hi:]).all()
+            t_prev = tn
+        assert orders >= set(range(1, 13))
+    finally:
+        cv.close()
+
+
 @pytest.mark.parametrize(
     "check",
     ["fast_error_weights_ok", "fused_scale_add_ok", "fast_scale_ok", "fused_fixed_point_ok"],
@@ -285,13 +322,13 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
             n = int(numba.carray(user, 1, dtype=np.float64)[0])
             m, at = 2 * n + 1, 2 + 4 * n
             p = numba.carray(user, at + 2 + m, dtype=np.float64)
-            y = numba.carray(direct._nvector_data(y_nv), m, dtype=np.float64)
-            w = numba.carray(direct._nvector_data(w_nv), m, dtype=np.float64)
+            y = numba.carray(sundials.nvector_data(y_nv), m, dtype=np.float64)
+            w = numba.carray(sundials.nvector_data(w_nv), m, dtype=np.float64)
             for i in range(m):
                 w[i] = (1.0 / (p[at] * abs(y[i]) + p[at + 2 + i])) * (1.0 + 2.0**-52)
             return 0
 
-        monkeypatch.setattr(direct, "_ewt_c", bad)
+        monkeypatch.setattr(callbacks, "ewt_c", bad)
     elif check == "fast_scale_ok":
 
         @numba.cfunc(types.void(types.double, types.voidptr, types.voidptr))
@@ -299,32 +336,32 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
             n = numba.carray(
                 direct.as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32
             )[0]
-            x = numba.carray(direct._nvector_data(x_nv), n, dtype=np.float64)
-            z = numba.carray(direct._nvector_data(z_nv), n, dtype=np.float64)
+            x = numba.carray(sundials.nvector_data(x_nv), n, dtype=np.float64)
+            z = numba.carray(sundials.nvector_data(z_nv), n, dtype=np.float64)
             for i in range(n):
                 z[i] = (c * x[i]) * (1.0 + 2.0**-52)
 
-        monkeypatch.setattr(direct, "_scale_c", bad)
+        monkeypatch.setattr(callbacks, "scale_c", bad)
     elif check == "fused_fixed_point_ok":
         # the fused iteration, then its correction times (1 + 2^-52)
         def off_by_one_bit(good):
-            @numba.cfunc(direct._FP_SOLVE_SIG)
+            @numba.cfunc(fixed_point.FP_SOLVE_SIG)
             def bad(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
-                flag = direct._call_solve(good, nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
+                flag = fixed_point.call_solve(good, nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
                 n = numba.carray(
                     direct.as_voidptr(numba.carray(ycor_nv, 1, dtype=np.uint64)[0]),
                     1,
                     dtype=np.int32,
                 )[0]
-                ycor = numba.carray(direct._nvector_data(ycor_nv), n, dtype=np.float64)
+                ycor = numba.carray(sundials.nvector_data(ycor_nv), n, dtype=np.float64)
                 for i in range(n):
                     ycor[i] *= 1.0 + 2.0**-52
                 return flag
 
             return bad
 
-        bad = {k: off_by_one_bit(np.uint64(f.address)) for k, f in direct._FP_SOLVE_C.items()}
-        monkeypatch.setattr(direct, "_FP_SOLVE_C", bad)
+        bad = {k: off_by_one_bit(np.uint64(f.address)) for k, f in fixed_point.FP_SOLVE_C.items()}
+        monkeypatch.setattr(fixed_point, "FP_SOLVE_C", bad)
     else:
 
         @numba.cfunc(
@@ -336,15 +373,15 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
             n = numba.carray(
                 direct.as_voidptr(numba.carray(x_nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32
             )[0]
-            x = numba.carray(direct._nvector_data(x_nv), n, dtype=np.float64)
+            x = numba.carray(sundials.nvector_data(x_nv), n, dtype=np.float64)
             for i in range(nvec):
                 y_nv = direct.as_voidptr(ys[i])
-                y = numba.carray(direct._nvector_data(y_nv), n, dtype=np.float64)
+                y = numba.carray(sundials.nvector_data(y_nv), n, dtype=np.float64)
                 for j in range(n):
                     y[j] += (a[i] * x[j]) * (1.0 + 2.0**-52)
             return 0
 
-        monkeypatch.setattr(direct, "_scale_add_multi_c", bad)
+        monkeypatch.setattr(callbacks, "scale_add_multi_c", bad)
     assert not getattr(direct, check).__wrapped__()
 
 

@@ -629,6 +629,7 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     CVODE's own passes): a run must be bit for bit the run without it, and every
     prediction must have gone through the interception."""
     import hertzode.integrate.cvode.direct as direct
+    from hertzode.integrate.cvode.internals import prediction
 
     assert direct.fused_prediction_ok()
     solvers = _record_solvers(monkeypatch)
@@ -636,7 +637,7 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     fast = solve_reference(case)
     assert solvers and all(cv.zn_state is not None for cv in solvers)
     for cv in solvers:
-        seen, fused = int(cv.zn_state[direct._ZN_COUNT]), int(cv.zn_state[direct._ZN_FUSED])
+        seen, fused = int(cv.zn_state[prediction.ZN_COUNT]), int(cv.zn_state[prediction.ZN_FUSED])
         assert seen >= fast.attrs["count_steps"] // len(solvers) and fused > 0
         if order <= 8:
             assert fused == seen
@@ -657,6 +658,8 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
     a run must be bit for bit the run without them, and every solver of the run must
     have taken them."""
     import hertzode.integrate.cvode.direct as direct
+    from hertzode.integrate.cvode import callbacks
+    from hertzode.integrate.cvode.internals.layout import op_slot
 
     assert direct.fast_error_weights_ok() and direct.fused_scale_add_ok()
     assert direct.fast_scale_ok()
@@ -664,8 +667,8 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
     case = _fast_path_case(nonlinear_solver=solver)
     fast = solve_reference(case)
     assert solvers and all(cv.fast_ewt and cv.fused_scale_add and cv.fast_scale for cv in solvers)
-    zn0 = solvers[-1]._nordsieck_heads()[0]  # CVODE's vectors inherited the operation
-    assert direct._op_slot(zn0, direct._scale_add_multi_c.address) is not None
+    zn0 = solvers[-1].nordsieck_heads()[0]  # CVODE's vectors inherited the operation
+    assert op_slot(zn0, callbacks.scale_add_multi_c.address) is not None
     runs = len(solvers)
     monkeypatch.setattr(direct, "fast_error_weights_ok", lambda: False)
     monkeypatch.setattr(direct, "fused_scale_add_ok", lambda: False)
@@ -685,6 +688,7 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     counters too), every solve of every solver must have run in the fused iteration;
     with two iterations allowed, through convergence failures."""
     import hertzode.integrate.cvode.direct as direct
+    from hertzode.integrate.cvode.internals import fixed_point
 
     assert direct.fused_fixed_point_ok()
 
@@ -696,8 +700,10 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     case = _fast_path_case(nonlinear_solver="fixedpoint")
     fast = solve_reference(case)
     assert solvers and all(cv.fused_fp for cv in solvers)
-    assert all(cv.fp_state[direct._FP_FALLBACK] == 0 for cv in solvers)
-    assert sum(int(cv.fp_state[direct._FP_FUSED]) for cv in solvers) >= fast.attrs["count_steps"]
+    assert all(cv.fp_state[fixed_point.FP_FALLBACK] == 0 for cv in solvers)
+    assert (
+        sum(int(cv.fp_state[fixed_point.FP_FUSED]) for cv in solvers) >= fast.attrs["count_steps"]
+    )
     counts = [cv.counters() for cv in solvers]
     runs = len(solvers)
     monkeypatch.setattr(direct, "fused_fixed_point_ok", lambda: False)

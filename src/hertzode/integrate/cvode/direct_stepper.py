@@ -56,6 +56,7 @@ class DirectStepper:
             fused_scale_add=direct.fused_scale_add_ok(),
             fast_scale=direct.fast_scale_ok(),
             fused_fixed_point=solver == "fixedpoint" and direct.fused_fixed_point_ok(),
+            local_interp=direct.local_interp_ok(),
         )
 
     def init(self, t: float, y: np.ndarray) -> None:

@@ -1,0 +1,229 @@
+"""The checks of the direct backend's fast paths against SUNDIALS itself.
+
+Each runs once per process on the probe (:func:`~hertzode.integrate.cvode.solver.probe_cvode`:
+three grains, 300 steps, orders 1 to 12) with the fast path and without, in each of
+:data:`PROBE_SETTINGS`, and says True only if the steps are the same bit for bit and the
+fast path was really taken; otherwise CVODE runs as it ships (the numbers are the same;
+only slower).  The steppers ask these before they switch a fast path on.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+
+import numpy as np
+
+from . import callbacks
+from .internals import fixed_point
+from .internals.fixed_point import FP_FALLBACK, FP_FUSED
+from .internals.layout import op_slot, serial_op, words_at
+from .internals.prediction import ZN_FUSED, ZN_SLOTS
+from .solver import probe_cvode, probe_steps
+from .sundials import CV_ONE_STEP, available
+
+__all__ = [
+    "PROBE_SETTINGS",
+    "fast_error_weights_ok",
+    "fast_scale_ok",
+    "fused_fixed_point_ok",
+    "fused_prediction_ok",
+    "fused_scale_add_ok",
+]
+
+#: the probe settings of the checks against SUNDIALS: fixed point (orders 1 to 12, with
+#: error-test failures and order changes), fixed point limited to one iteration
+#: (convergence failures: CVODE's restore, rescale and predict-again path), Newton
+PROBE_SETTINGS = (
+    {"nonlinear_solver": "fixedpoint"},
+    {"nonlinear_solver": "fixedpoint", "max_iterations": 1},
+    {"nonlinear_solver": "newton"},
+)
+#: what a failed check may raise (a probe step failing, a library without a function)
+_PROBE_ERRORS = (RuntimeError, OSError, AttributeError, ValueError)
+
+
+def _probe_run(fused: bool, *, nonlinear_solver: str, max_iterations: int | None = None):
+    """300 steps of the probe: (states with times, fused predictions, convergence
+    failures, whether a clone of zn[3] has SUNDIALS' linear sum)."""
+    cv = probe_cvode(fused_prediction=fused, nonlinear_solver=nonlinear_solver)
+    try:
+        lib = cv.lib
+        if max_iterations is not None:
+            lib["CVodeSetMaxNonlinIters"](cv.mem, max_iterations)
+        states = [np.concatenate([[tn], cv.y_view]) for tn in probe_steps(cv)]
+        failures = ctypes.c_long()
+        lib["CVodeGetNumNonlinSolvConvFails"](cv.mem, ctypes.byref(failures))
+        clone_ok, fused_count = True, 0
+        if fused:
+            fused_count = int(cv.zn_state[ZN_FUSED])
+            zn3 = words_at(cv.mem.value + cv.zn_offset)[3]
+            clone = lib["N_VClone"](zn3)
+            try:
+                clone_ok = op_slot(clone, serial_op("N_VLinearSum_Serial")) == int(
+                    cv.zn_state[ZN_SLOTS]
+                )
+            finally:
+                lib["N_VDestroy"](clone)
+        return np.array(states), fused_count, failures.value, clone_ok
+    finally:
+        cv.close()
+
+
+@functools.cache
+def fused_prediction_ok() -> bool:
+    """True if CVODE with the fused prediction takes bit for bit the steps it takes
+    without it, here.
+
+    Checked once per process on a three-grain collision, 300 steps in each of
+    :data:`PROBE_SETTINGS`: fixed point (orders 1 to 12, so CVODE's own passes above
+    :data:`~hertzode.integrate.cvode.nordsieck.Q_FUSED` too, with error-test failures and
+    order changes), fixed point limited to one iteration (convergence failures: CVODE's
+    restore, rescale and predict-again path) and Newton.  Every state is compared, the
+    fusion must have run, the convergence failures must have happened, and a clone of a
+    Nordsieck vector must get SUNDIALS' own operations back.  Otherwise CVODE predicts
+    as it always does (the numbers are the same; only slower).
+    """
+    if not available():
+        return False
+    try:
+        for setting in PROBE_SETTINGS:
+            runs = [_probe_run(fused, **setting) for fused in (False, True)]
+            if not np.array_equal(runs[0][0].view(np.uint64), runs[1][0].view(np.uint64)):
+                return False
+            fused_count, failures, clone_ok = runs[1][1:]
+            if fused_count == 0 or not clone_ok:
+                return False
+            if setting.get("max_iterations") == 1 and failures == 0:
+                return False
+    except _PROBE_ERRORS:
+        return False
+    return True
+
+
+def _probe_same_steps(option: str, taken, counters: bool = False) -> bool:
+    """True if the probe (300 steps) with ``option=True`` takes bit for bit the steps
+    (times and states) it takes with ``option=False``, in each of
+    :data:`PROBE_SETTINGS`, and ``taken(cv)`` holds for the solver with it; with
+    ``counters``, CVODE's counts of steps, right-hand sides, nonlinear iterations and
+    convergence failures must be the same too.  False if a probe raises."""
+    try:
+        for setting in PROBE_SETTINGS:
+            runs = []
+            for on in (False, True):
+                cv = probe_cvode(nonlinear_solver=setting["nonlinear_solver"], **{option: on})
+                try:
+                    if "max_iterations" in setting:
+                        cv.lib["CVodeSetMaxNonlinIters"](cv.mem, setting["max_iterations"])
+                    run = [np.concatenate([[t], cv.y_view]) for t in probe_steps(cv)]
+                    if counters:
+                        counts = np.array(cv.counters(), dtype=np.float64)
+                        run.append(np.resize(counts, len(run[0])))
+                    runs.append(np.array(run))
+                    if on and not taken(cv):
+                        return False
+                finally:
+                    cv.close()
+            if not np.array_equal(runs[0].view(np.uint64), runs[1].view(np.uint64)):
+                return False
+    except _PROBE_ERRORS:
+        return False
+    return True
+
+
+@functools.cache
+def fast_error_weights_ok() -> bool:
+    """True if CVODE with its error weights from
+    :func:`~hertzode.integrate.cvode.callbacks.ewt_c` takes bit for bit the steps it
+    takes with cvEwtSetSV's, here.
+
+    Checked once per process on the probe of :func:`fused_prediction_ok` (three
+    grains, 300 steps with fixed point, fixed point limited to one iteration, and
+    Newton), every state compared; and with an absolute tolerance of 0 on a component
+    that starts at 0 both must refuse the first step with the same flag (cvEwtSetSV's
+    test of a weight that cannot be inverted).  Otherwise CVODE computes its weights
+    as it ships (the numbers are the same; only slower).
+    """
+    if not available() or not _probe_same_steps("fast_error_weights", lambda cv: cv.fast_ewt):
+        return False
+    try:
+        flags = []
+        for on in (False, True):
+            atol = np.full(7, 1e-16)
+            atol[1] = 0.0
+            cv = probe_cvode(fast_error_weights=on, atol=atol)
+            try:
+                tret = ctypes.c_double()
+                flags.append(cv.lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP))
+                if on and not cv.fast_ewt:
+                    return False
+            finally:
+                cv.close()
+        return flags[0] == flags[1] < 0
+    except _PROBE_ERRORS:
+        return False
+
+
+def _inherited_op_ok(option: str, address: int) -> bool:
+    """:func:`_probe_same_steps` for a vector operation that ``option`` points at
+    ``address``: the solver must have taken it and CVODE's Nordsieck vectors, clones of
+    its template, inherited it."""
+
+    def inherited(cv):
+        return getattr(cv, option) and op_slot(cv.nordsieck_heads()[0], address) is not None
+
+    return available() and _probe_same_steps(option, inherited)
+
+
+@functools.cache
+def fast_scale_ok() -> bool:
+    """True if CVODE with :func:`~hertzode.integrate.cvode.callbacks.scale_c` as N_VScale
+    takes bit for bit the steps it takes with N_VScale_Serial, here.
+
+    Checked once per process on the probe of :func:`fused_prediction_ok` (fixed point,
+    fixed point limited to one iteration, Newton), every state compared; CVODE's
+    Nordsieck vectors must have inherited the operation.  Otherwise CVODE scales with
+    SUNDIALS' own (the numbers are the same; only slower).
+    """
+    return _inherited_op_ok("fast_scale", callbacks.scale_c.address)
+
+
+@functools.cache
+def fused_scale_add_ok() -> bool:
+    """True if CVODE with :func:`~hertzode.integrate.cvode.callbacks.scale_add_multi` as
+    N_VScaleAddMulti takes bit for bit the steps it takes with SUNDIALS' fallback (q + 1
+    N_VLinearSum), here.
+
+    Checked once per process on the probe of :func:`fused_prediction_ok` (orders 1 to
+    12; fixed point, fixed point limited to one iteration, Newton), every state
+    compared; CVODE's Nordsieck vectors must have inherited the operation.  Otherwise
+    CVODE corrects as it ships (the numbers are the same; only slower).
+    """
+    if callbacks.scale_add_multi_c is None:  # pragma: no cover
+        return False
+    return _inherited_op_ok("fused_scale_add", callbacks.scale_add_multi_c.address)
+
+
+@functools.cache
+def fused_fixed_point_ok() -> bool:
+    """True if CVODE with
+    :func:`~hertzode.integrate.cvode.internals.fixed_point.fp_solve` as its fixed-point
+    solve takes bit for bit the steps it takes with SUNNonlinSolSolve_FixedPoint, here.
+
+    Checked once per process on the probe of :func:`fused_prediction_ok` (fixed point,
+    fixed point limited to one iteration: convergence failures; Newton, where there is
+    nothing to replace), every state compared and CVODE's counters of steps,
+    right-hand sides, nonlinear iterations and convergence failures too; every solve
+    must have run here (none handed back to SUNDIALS by a guard).  Otherwise CVODE
+    iterates as it ships (the numbers are the same; only slower).
+    """
+    if not available() or not fixed_point.FP_SOLVE_C:
+        return False
+
+    def taken(cv):
+        if cv.NLS is None:
+            return not cv.fused_fp
+        st = cv.fp_state
+        return cv.fused_fp and st[FP_FUSED] > 0 and st[FP_FALLBACK] == 0
+
+    return _probe_same_steps("fused_fixed_point", taken, counters=True)

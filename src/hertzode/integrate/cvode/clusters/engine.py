@@ -1,0 +1,286 @@
+"""The clusters engine's Python side: :class:`ClusterEngine` keeps the arrays the
+compiled scheduler works on, makes the pool's CVODE memories, and hands samples, events
+and counters to the driver."""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from ....model.system import initial_closed
+from .. import direct
+from .boundaries import check_boundary, set_key
+from .layout import (
+    CI_A,
+    CI_ALIVE,
+    CI_B,
+    F_ATOL_J,
+    F_EPS_OPEN,
+    F_EPS_SPEED,
+    F_EPS_TRACK,
+    F_EWT_PARAMS,
+    F_RTOL,
+    F_T_END,
+    F_T_NOW,
+    F_T_OUT,
+    F_T_SAMPLE,
+    FLUSH_EVENTS,
+    I_FAILED_SLOT,
+    I_FLAG,
+    I_FREE_SLOT,
+    I_INTERP,
+    I_LAST_STATUS,
+    I_NEED,
+    I_NEV,
+    I_REINITS,
+    I_RHS,
+    I_STEPS,
+    I_WALL_CLOSED,
+    INF,
+    NCF,
+    NCI,
+    NEED_MEMORY,
+    NF,
+    NI,
+    NPM,
+    PAD,
+    PAUSE,
+    PM_ZN,
+    SAMPLE,
+    TENT_LIST,
+)
+from .lifecycle import commit_all, make, pool_short, rhs_evals_alive
+from .scheduler import run
+from .state import assemble
+
+
+class ClusterEngine:
+    """The ``"clusters"`` backend's state and its Python side (module docstring).
+
+    Parameters
+    ----------
+    system : System
+        The resolved chain (no gravity).
+    rtol : float
+        CVODE's relative tolerance.
+    atol_j, atol_z, atol_v : float
+        CVODE's absolute tolerances of the wall impulse (N s), overlaps (m) and
+        velocities (m/s); ``atol_z`` is also the opening threshold.
+    max_order : int
+        Largest Adams order.
+    t_end : float
+        Where the run stops, s.
+    t_out : float
+        The far target handed to every CVODE step (it sets the first step after each
+        restart, as in the direct backend).
+    max_events : int
+        :meth:`advance` returns (PAUSE) once more events than this are logged.
+    """
+
+    def __init__(
+        self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out, max_events
+    ):
+        self.system = system
+        n = self.n = system.n
+        self.rtol, self.atol_j, self.atol_z, self.atol_v = rtol, atol_j, atol_z, atol_v
+        self.max_order = max_order
+        self.max_events = max_events
+        self._fast = {
+            "fused_prediction": direct.fused_prediction_ok(),
+            "fast_error_weights": direct.fast_error_weights_ok(),
+            "fused_scale_add": direct.fused_scale_add_ok(),
+            "fast_scale": direct.fast_scale_ok(),
+            "fused_fixed_point": direct.fused_fixed_point_ok(),
+        }
+        self.solvers = []  # every DirectCVODE of the pool, kept alive here
+        slots = n + 8
+        self.pm = np.zeros((16, NPM), dtype=np.uint64)
+        self.pool_head = np.full(n + PAD + 2, -1, dtype=np.int64)
+        self.pool_next = np.full(16, -1, dtype=np.int64)
+        self.ci = np.zeros((slots, NCI), dtype=np.int64)
+        self.cf = np.full((slots, NCF), INF)
+        self.key = np.full(slots, INF)
+        self.heap = np.zeros(slots, dtype=np.int64)
+        self.pos = np.full(slots, -1, dtype=np.int64)
+        self.hn = np.zeros(1, dtype=np.int64)
+        self.free_slots = np.arange(slots, dtype=np.int64)[::-1].copy()
+        self.owner = np.zeros(n, dtype=np.int64)
+        self.checked = np.zeros(n + 1)
+        self.armed_max = np.zeros(n, dtype=np.int8)
+        self.zprev = np.zeros((2, n))
+        self.sprev = np.zeros((2, n))
+        self.hitf = np.zeros(n, dtype=np.int8)
+        self.tent_t = np.full(n, INF)
+        self.tent_f = np.zeros(n)
+        self.tent_n = np.zeros((slots, 1 + TENT_LIST), dtype=np.int64)
+        self.M = np.ascontiguousarray(system.mass, dtype=np.float64)
+        self.K = np.ascontiguousarray(system.stiffness, dtype=np.float64)
+        self.Z0 = np.ascontiguousarray(system.overlap0, dtype=np.float64)
+        self.V0 = np.ascontiguousarray(system.velocity0, dtype=np.float64)
+        self.scratch = np.zeros(2 * n + 1)
+        self.scratch2 = np.zeros(2 * n + 1)
+        self.vbuf = np.zeros(n)
+        self.zbuf = np.zeros(n)
+        self.tbuf = np.zeros(1)
+        self.hq = np.zeros(2)
+        self.ints = np.zeros(NI, dtype=np.int64)
+        self.ints[I_FREE_SLOT] = slots
+        self.fl = np.zeros(NF)
+        self.fl[F_T_END] = t_end
+        self.fl[F_T_OUT] = t_out
+        self.fl[F_EPS_OPEN] = atol_z
+        self.fl[F_EPS_TRACK] = 100.0 * atol_z
+        self.fl[F_EPS_SPEED] = atol_v
+        self.fl[F_RTOL] = rtol
+        self.fl[F_ATOL_J] = atol_j
+        self.fl[F_T_SAMPLE] = INF
+        cap = max(1 << 16, 8 * n)
+        self.ev = [np.zeros(cap), np.zeros(cap, dtype=np.int64), np.zeros(cap, dtype=np.int64),
+                   np.zeros(cap)]  # fmt: skip
+        self.events: list[tuple[np.ndarray, ...]] = []
+        # the clusters at t = 0: runs of grains joined by closed contacts
+        closed = initial_closed(system)
+        self.ints[I_WALL_CLOSED] = int(closed[0])
+        self.armed_max[:] = 0
+        firsts = [0] + [i for i in range(1, n) if not closed[i]]
+        for k, a in enumerate(firsts):
+            b = (firsts[k + 1] - 1) if k + 1 < len(firsts) else n - 1
+            if b > a or a == 0:
+                while pool_short(self.pm, self.pool_head, self.pool_next, b - a + 1, 1, -1,
+                                  self.ints):  # fmt: skip
+                    self.add_memory(int(self.ints[I_NEED]))
+            # (displacements are measured from t = 0)
+            make(self.pm, self.ci, self.cf, a, b, 0.0, 0.0, 0.0, self.Z0[a + 1 : b + 1].copy(),
+                  self.V0[a : b + 1].copy(), self.Z0[0], 0.0, self.owner, self.zprev, self.sprev,
+                  self.M, self.K, self.pool_head, self.pool_next, self.free_slots, self.ints,
+                  self.fl)  # fmt: skip
+        for s in np.nonzero(self.ci[:, CI_ALIVE])[0]:
+            set_key(self.cf, self.ci, self.key, self.heap, self.pos, self.hn, int(s), t_end)
+        for c in range(1, n):
+            if not closed[c]:
+                check_boundary(self.pm, self.ci, self.cf, self.key, self.heap, self.pos,
+                                self.hn, c, self.owner, self.checked, self.Z0, self.scratch,
+                                self.fl, self.ints)  # fmt: skip
+        self.ints[I_REINITS] = 0
+
+    def add_memory(self, nc: int) -> None:
+        """Add a CVODE memory of ``nc`` grains to the pool."""
+        n_state = 2 * nc + 1
+        atol = np.empty(n_state)
+        atol[0] = self.atol_j
+        atol[1::2] = self.atol_z
+        atol[2::2] = self.atol_v
+        params = direct.pack_params(np.ones(nc), np.zeros(nc), np.ones(nc), np.zeros(nc), 0.0)
+        cv = direct.DirectCVODE(
+            params, n_state, method="Adams", rtol=self.rtol, atol=atol, t0=0.0,
+            y0=np.zeros(n_state), nonlinear_solver="fixedpoint", max_order=self.max_order,
+            fast_norm=True, **self._fast,
+        )  # fmt: skip
+        cv.lib["CVodeSetMaxNumSteps"](cv.mem, 100_000_000)
+        self.fl[F_EWT_PARAMS] = float(cv.fast_ewt)
+        self.solvers.append(cv)
+        m = len(self.solvers) - 1
+        if m >= self.pm.shape[0]:
+            self.pm = np.concatenate([self.pm, np.zeros_like(self.pm)])
+            self.pool_next = np.concatenate([self.pool_next, np.full(self.pool_next.size, -1)])
+        atol_data = ctypes.cast(cv.lib["N_VGetArrayPointer_Serial"](cv.atol), ctypes.c_void_p).value
+        self.pm[m, :PM_ZN] = (cv.mem.value, cv.y, cv.y_view.ctypes.data, params.ctypes.data,
+                              cv.atol, atol_data, nc)  # fmt: skip
+        self.pm[m, PM_ZN : PM_ZN + cv.zn_data.size] = cv.zn_data
+        self.pool_next[m] = self.pool_head[nc]
+        self.pool_head[nc] = m
+
+    def fast_paths(self) -> str:
+        """The direct backend's fast paths of the pool's solvers, and this backend's own."""
+        return f"{self.solvers[0].fast_paths()}; one CVODE per cluster of grains in contact"
+
+    def advance(self, t_sample: float) -> tuple[int, float]:
+        """Run the scheduler with the next sample at ``t_sample``; (status, time).
+
+        Memories the pool lacks are made here; every other status goes to the caller.
+        """
+        self.fl[F_T_SAMPLE] = t_sample
+        while True:
+            status = run(
+                self.pm, self.pool_head, self.pool_next, self.ci, self.cf, self.key, self.heap,
+                self.pos, self.hn, self.free_slots, self.owner, self.checked, self.armed_max,
+                self.zprev, self.sprev, self.hitf, self.tent_t, self.tent_f, self.tent_n,
+                self.M, self.K, self.Z0, self.scratch, self.scratch2, self.vbuf, self.zbuf,
+                self.tbuf, self.hq, self.ints, self.fl, *self.ev,
+            )  # fmt: skip
+            if status == NEED_MEMORY:
+                self.add_memory(int(self.ints[I_NEED]))
+                continue
+            if status == FLUSH_EVENTS:
+                self.flush_events()
+                if self.event_count() > self.max_events:
+                    return PAUSE, float(self.fl[F_T_NOW])  # the caller stops the run
+                continue
+            return status, float(self.fl[F_T_NOW])
+
+    def flush_events(self) -> None:
+        k = int(self.ints[I_NEV])
+        self.events.append(tuple(a[:k].copy() for a in self.ev))
+        self.ints[I_NEV] = 0
+
+    def state(self, t: float) -> np.ndarray:
+        """The whole chain's state at ``t``, shape (2 N + 1,), hertzode's layout; ``t``
+        must be a time every cluster has reached (a sample time, an event, the end)."""
+        y = np.empty(2 * self.n + 1)
+        assemble(self.pm, self.ci, self.cf, self.owner, t, self.V0, self.Z0, self.scratch,
+                  self.vbuf, self.zbuf, self.ints, y)  # fmt: skip
+        return y
+
+    def pending_sample(self, next_time: float) -> float | None:
+        """The sample time the scheduler last stopped for, if the sample at ``next_time``
+        (the caller's next) is that one and not yet taken; else None."""
+        if int(self.ints[I_LAST_STATUS]) == SAMPLE and self.fl[F_T_SAMPLE] == next_time:
+            return float(next_time)
+        return None
+
+    def frontier(self) -> float:
+        """The time every cluster has reached (the scheduler's lowest key, at most the end
+        time): the state there can be assembled (:meth:`state`)."""
+        t_end = float(self.fl[F_T_END])
+        return min(float(self.key[self.heap[0]]), t_end) if self.hn[0] > 0 else t_end
+
+    def event_count(self) -> int:
+        """Events logged so far (force maxima held by clusters not counted)."""
+        return sum(int(e[0].size) for e in self.events) + int(self.ints[I_NEV])
+
+    def wall_closed(self) -> bool:
+        return bool(self.ints[I_WALL_CLOSED])
+
+    def failure_text(self) -> str:
+        s = int(self.ints[I_FAILED_SLOT])
+        a, b = int(self.ci[s, CI_A]), int(self.ci[s, CI_B])
+        cv_errors = [e for cv in self.solvers for e in cv.errors[-1:]]
+        detail = f" ({cv_errors[-1]})" if cv_errors else ""
+        return f"CVode returned flag {int(self.ints[I_FLAG])} for grains {a + 1}-{b + 1}{detail}"
+
+    def event_table(self, t_limit: float) -> tuple[np.ndarray, ...]:
+        """Every event up to ``t_limit`` (maxima held by clusters included), time-sorted:
+        (times, contacts, kinds, forces)."""
+        commit_all(self.ci, t_limit, self.tent_t, self.tent_f, self.tent_n, self.armed_max,
+                    *self.ev, self.ints)  # fmt: skip
+        self.flush_events()
+        t, c, k, f = (np.concatenate(x) for x in zip(*self.events, strict=True))
+        keep = t <= t_limit
+        t, c, k, f = t[keep], c[keep], k[keep], f[keep]
+        order = np.lexsort((c, t))  # by time, then contact (the direct backend's ties)
+        return t[order], c[order], k[order], f[order]
+
+    def counters(self) -> dict:
+        return {
+            "steps": int(self.ints[I_STEPS]),
+            "rhs_calls": int(self.ints[I_RHS]) + int(rhs_evals_alive(self.pm, self.ci)),
+            "restarts": int(self.ints[I_REINITS]),
+            "interpolations": int(self.ints[I_INTERP]),
+            "cvode_memories": len(self.solvers),
+        }
+
+    def close(self) -> None:
+        for cv in self.solvers:
+            cv.close()
+        self.solvers.clear()

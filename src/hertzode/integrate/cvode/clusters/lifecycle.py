@@ -1,0 +1,258 @@
+"""Clusters made and retired: the event log, the force maxima a cluster holds until its
+next step or restart, the pool of CVODE memories, and a new cluster's memory set up
+(parameters, tolerances, state, CVodeReInit)."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ...events import FORCE_MAXIMUM
+from ..sundials import (
+    CVodeGetNumRhsEvals,
+    CVodeReInit,
+    CVodeSVtolerances,
+    as_voidptr,
+)
+from .heap import heap_set
+from .layout import (
+    CF_CLOSE_L,
+    CF_CLOSE_R,
+    CF_D0,
+    CF_J0,
+    CF_OPEN_T,
+    CF_T,
+    CF_TP,
+    CF_U,
+    CF_UP,
+    CF_VEL,
+    CF_Y10,
+    CI_A,
+    CI_ALIVE,
+    CI_B,
+    CI_GEN,
+    CI_MEM,
+    CI_OPEN_J,
+    CI_PAR,
+    CI_STEPS,
+    F_ATOL_J,
+    F_EPS_OPEN,
+    F_EPS_SPEED,
+    F_EWT_PARAMS,
+    F_RTOL,
+    I_FLAG,
+    I_FREE_SLOT,
+    I_NEED,
+    I_NEV,
+    I_REINITS,
+    I_RHS,
+    I_SOLVERS,
+    I_WALL_CLOSED,
+    INF,
+    PAD,
+    PM_ATOL,
+    PM_ATOLDATA,
+    PM_CAP,
+    PM_MEM,
+    PM_PAR,
+    PM_Y,
+    PM_YDATA,
+    TENT_LIST,
+    capacity,
+)
+
+
+@numba.njit(cache=True)
+def log_event(ev_t, ev_c, ev_k, ev_f, ints, t, c, kind, f):
+    k = ints[I_NEV]
+    ev_t[k], ev_c[k], ev_k[k], ev_f[k] = t, c, kind, f
+    ints[I_NEV] = k + 1
+
+
+@numba.njit(cache=True)
+def commit_maxima(ci, s, t_limit, tent_t, tent_f, tent_n, armed_max, ev_t, ev_c, ev_k, ev_f,
+                   ints):  # fmt: skip
+    """Log slot s's force maxima of its last step up to t_limit; drop (and re-arm) the
+    rest: a restart at t_limit finds them again.  ``tent_n[s]``: their number, then the
+    contacts of the first TENT_LIST of them (with more, the slot's contacts are scanned)."""
+    k = tent_n[s, 0]
+    if k == 0:
+        return
+    if k <= TENT_LIST:
+        for r in range(k):
+            _commit_one(tent_n[s, 1 + r], t_limit, tent_t, tent_f, armed_max, ev_t, ev_c, ev_k,
+                        ev_f, ints)  # fmt: skip
+    else:
+        for c in range(ci[s, CI_A], ci[s, CI_B] + 1):
+            if tent_t[c] < INF:
+                _commit_one(c, t_limit, tent_t, tent_f, armed_max, ev_t, ev_c, ev_k, ev_f, ints)
+    tent_n[s, 0] = 0
+
+
+@numba.njit(cache=True, inline="always")
+def _commit_one(c, t_limit, tent_t, tent_f, armed_max, ev_t, ev_c, ev_k, ev_f, ints):
+    if tent_t[c] <= t_limit:
+        log_event(ev_t, ev_c, ev_k, ev_f, ints, tent_t[c], c, FORCE_MAXIMUM, tent_f[c])
+    else:
+        armed_max[c] = 1
+    tent_t[c] = INF
+
+
+@numba.njit(cache=True)
+def commit_all(ci, t_limit, tent_t, tent_f, tent_n, armed_max, ev_t, ev_c, ev_k, ev_f, ints):
+    for s in range(ci.shape[0]):
+        if ci[s, CI_ALIVE] != 0:
+            commit_maxima(ci, s, t_limit, tent_t, tent_f, tent_n, armed_max, ev_t, ev_c, ev_k,
+                           ev_f, ints)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def retire(pm, ci, cf, key, heap, pos, hn, s, pool_head, pool_next, free_slots, ints):
+    """Free slot s (and give its memory back to the pool)."""
+    m = ci[s, CI_MEM]
+    if m >= 0:
+        nev = np.zeros(1, dtype=np.int64)
+        CVodeGetNumRhsEvals(as_voidptr(pm[m, PM_MEM]), as_voidptr(np.uint64(nev.ctypes.data)))
+        ints[I_RHS] += nev[0]
+        nc = int(pm[m, PM_CAP])
+        pool_next[m] = pool_head[nc]
+        pool_head[nc] = m
+    if ci[s, CI_B] > ci[s, CI_A]:
+        ints[I_SOLVERS] -= 1
+    heap_set(key, heap, pos, hn, s, INF)
+    ci[s, CI_ALIVE] = 0
+    ci[s, CI_GEN] += 1
+    free_slots[ints[I_FREE_SLOT]] = s
+    ints[I_FREE_SLOT] += 1
+
+
+@numba.njit(cache=True)
+def pool_short(pm, pool_head, pool_next, n, want, freed, ints):
+    """True (the capacity asked for in ints) if fewer than ``want`` memories for n grains
+    are free, memory ``freed`` (-1: none) counted as free."""
+    nc = capacity(n)
+    have = 1 if freed >= 0 and int(pm[freed, PM_CAP]) == nc else 0
+    h = pool_head[nc]
+    while h >= 0 and have < want:
+        have += 1
+        h = pool_next[h]
+    if have < want:
+        ints[I_NEED] = nc
+        return True
+    return False
+
+
+@numba.njit(cache=True)
+def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev, sprev, M, K,
+          pool_head, pool_next, free_slots, ints, fl):  # fmt: skip
+    """A new cluster of grains a..b at t; returns its slot.
+
+    ``zint`` (n - 1,): overlaps of the contacts inside, m; ``v`` (n,): velocities, m/s
+    (the new anchor of the velocity state); ``d_first``, ``d_last``: displacements of the
+    end grains, m; ``wall_z``, ``j0``: wall overlap and wall impulse (a = 0 only).
+    """
+    ints[I_FREE_SLOT] -= 1
+    s = free_slots[ints[I_FREE_SLOT]]
+    n = b - a + 1
+    ci[s, CI_A], ci[s, CI_B] = a, b
+    ci[s, CI_STEPS] = 0
+    ci[s, CI_ALIVE] = 1
+    ci[s, CI_PAR] = 0
+    cf[s, CF_T] = cf[s, CF_TP] = t
+    cf[s, CF_OPEN_T] = cf[s, CF_CLOSE_L] = cf[s, CF_CLOSE_R] = INF
+    cf[s, CF_D0] = d_first
+    cf[s, CF_U] = cf[s, CF_UP] = d_last
+    cf[s, CF_J0] = j0
+    for i in range(a, b + 1):
+        owner[i] = s
+    if n == 1 and a > 0:
+        ci[s, CI_MEM] = -1
+        cf[s, CF_VEL] = v[0]
+        return s
+    if n > 1:
+        ints[I_SOLVERS] += 1
+    nc = capacity(n)
+    m = pool_head[nc]
+    pool_head[nc] = pool_next[m]
+    ci[s, CI_MEM] = m
+    p = numba.carray(as_voidptr(pm[m, PM_PAR]), 2 + 4 * nc, dtype=np.float64)
+    y = numba.carray(as_voidptr(pm[m, PM_YDATA]), 2 * nc + 1, dtype=np.float64)
+    p[0] = nc
+    for i in range(nc):
+        real = i < n
+        p[1 + i] = M[a + i] if real else 1.0
+        p[1 + nc + i] = K[a + i] if real else 0.0
+        p[1 + 2 * nc + i] = 1.0 if real else 0.0
+        p[1 + 3 * nc + i] = v[i] if real else 0.0
+    if a > 0:
+        p[1 + 2 * nc] = 0.0  # the first contact is the boundary: only its "overlap" moves
+    p[1 + 4 * nc] = 0.0
+    y[:] = 0.0
+    y[1] = wall_z if a == 0 else 0.0
+    for i in range(1, n):
+        y[1 + 2 * i] = zint[i - 1]
+    cf[s, CF_Y10] = y[1]
+    if nc > PAD:
+        # grains n..nc-1 out of the norm, the others' tolerances scaled (module docstring)
+        scale = math.sqrt((2 * n + 1) / (2 * nc + 1))
+        if fl[F_EWT_PARAMS] != 0.0:
+            full = numba.carray(as_voidptr(pm[m, PM_PAR]), 4 + 4 * nc + 2 * nc + 1,
+                                dtype=np.float64)  # fmt: skip
+            full[2 + 4 * nc] = fl[F_RTOL] * scale
+            full[3 + 4 * nc] = 0.0  # no atol is 0
+            atol = full[4 + 4 * nc :]
+        else:
+            atol = numba.carray(as_voidptr(pm[m, PM_ATOLDATA]), 2 * nc + 1, dtype=np.float64)
+        for r in range(2 * nc + 1):
+            if r > 2 * n:
+                atol[r] = 1e300
+            elif r == 0:
+                atol[r] = fl[F_ATOL_J] * scale
+            elif r % 2 == 1:
+                atol[r] = fl[F_EPS_OPEN] * scale
+            else:
+                atol[r] = fl[F_EPS_SPEED] * scale
+        if fl[F_EWT_PARAMS] == 0.0:
+            flag = CVodeSVtolerances(
+                as_voidptr(pm[m, PM_MEM]), fl[F_RTOL] * scale, as_voidptr(pm[m, PM_ATOL])
+            )
+            if flag < 0:
+                ints[I_FLAG] = flag
+    flag = CVodeReInit(as_voidptr(pm[m, PM_MEM]), t, as_voidptr(pm[m, PM_Y]))
+    if flag < 0:
+        ints[I_FLAG] = flag
+    ints[I_REINITS] += 1
+    eps_open = fl[F_EPS_OPEN]
+    for i in range(n):
+        if i == 0 and a > 0:
+            continue
+        z = y[1 + 2 * i]
+        zprev[0, a + i] = z
+        sprev[0, a + i] = -v[0] if i == 0 else v[i - 1] - v[i]
+        # a contact that has opened by t (another event of the same step came first):
+        # open it now, at t
+        if cf[s, CF_OPEN_T] == INF:
+            if i == 0:
+                wall_closed = ints[I_WALL_CLOSED] != 0
+                if (wall_closed and z <= -eps_open) or (not wall_closed and z > 0.0):
+                    cf[s, CF_OPEN_T] = t
+                    ci[s, CI_OPEN_J] = 0
+            elif z <= -eps_open:
+                cf[s, CF_OPEN_T] = t
+                ci[s, CI_OPEN_J] = a + i
+    return s
+
+
+@numba.njit(cache=True)
+def rhs_evals_alive(pm, ci):
+    total = 0
+    nev = np.zeros(1, dtype=np.int64)
+    for s in range(ci.shape[0]):
+        m = ci[s, CI_MEM]
+        if ci[s, CI_ALIVE] != 0 and m >= 0:
+            address = as_voidptr(np.uint64(nev.ctypes.data))
+            CVodeGetNumRhsEvals(as_voidptr(pm[m, PM_MEM]), address)
+            total += nev[0]
+    return total

@@ -1,0 +1,198 @@
+"""One CVODE step of a cluster, then its openings (the earliest becomes pending) and its
+force maxima, located on the cluster's interpolant as the direct backend locates them."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ....model.system import contact_rates
+from ...events import MAX_NEWTON_ITERATIONS, hermite_root, newton_update
+from ..interpolant import interp_rows
+from ..sundials import (
+    CV_ONE_STEP,
+    CVode,
+    as_voidptr,
+    last_step,
+)
+from .layout import (
+    CF_H,
+    CF_OPEN_T,
+    CF_T,
+    CF_TP,
+    CF_U,
+    CF_UP,
+    CI_A,
+    CI_B,
+    CI_MEM,
+    CI_OPEN_J,
+    CI_PAR,
+    CI_Q,
+    CI_STEPS,
+    F_EPS_OPEN,
+    F_EPS_SPEED,
+    F_EPS_TRACK,
+    F_T_OUT,
+    I_FAILED_SLOT,
+    I_FLAG,
+    I_INTERP,
+    I_STEPS,
+    I_WALL_CLOSED,
+    INF,
+    PM_MEM,
+    PM_Y,
+    PM_YDATA,
+    PM_ZN,
+    TENT_LIST,
+)
+from .state import last_disp, slot_params
+
+
+@numba.njit(cache=True)
+def _step_ends(y, v0, zq, sq, n):
+    """Overlaps and closing speeds of a cluster's contacts 1..n-1 at the end of a step."""
+    for i in range(1, n):
+        zq[i] = y[1 + 2 * i]
+        sq[i] = (v0[i - 1] - v0[i]) + (y[2 * i] - y[2 + 2 * i])
+
+
+@numba.njit(cache=True)
+def _scan_hits(zp, sp, zq, sq, armed, hitf, eps_open, eps_track, eps_speed):
+    """Branch-free (vectorised) candidate flags of one step's inner contacts, and their
+    arming (as :func:`hertzode.integrate.events.scan_step`, every contact closed); their number."""
+    hits = 0
+    for j in range(zq.size):
+        a, b, c0, c1 = zp[j], zq[j], sp[j], sq[j]
+        peak = (armed[j] != 0) & (c0 > 0.0) & (c1 <= 0.0) & (max(a, b) > eps_track)
+        opening = (b <= -eps_open) & (a > -eps_open)
+        h = peak | opening
+        hitf[j] = h
+        hits += h
+        armed[j] = (armed[j] != 0) | (c1 > eps_speed)  # (changes no candidate: c1 <= 0 there)
+    return hits
+
+
+@numba.njit(cache=True)
+def _locate_overlap(pm, m, t0, t1, h, q, row, shift, sign, scratch):
+    """Where row ``row`` + shift crosses zero in the step (t0, t1], bisection: downward
+    for ``sign`` = 1 (an opening), upward for -1 (the wall closing)."""
+    a, b = t0, t1
+    for _ in range(200):
+        mid = 0.5 * (a + b)
+        if mid <= a or mid >= b:
+            break
+        interp_rows(pm[m, PM_ZN:], mid, t1, h, q, row, row + 1, scratch)
+        if sign * (scratch[row] + shift) > 0.0:
+            a = mid
+        else:
+            b = mid
+    return b
+
+
+@numba.njit(cache=True)
+def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, Z0, scratch,
+          tbuf, hq, ints, fl):  # fmt: skip
+    """One CVODE step of slot s, then its openings (the earliest becomes pending) and its
+    force maxima (held until the slot's next step or restart: see commit_maxima)."""
+    m = ci[s, CI_MEM]
+    mem = pm[m, PM_MEM]
+    a, b = ci[s, CI_A], ci[s, CI_B]
+    n = b - a + 1
+    t_old = cf[s, CF_T]
+    u_old = cf[s, CF_U]
+    flag = CVode(
+        as_voidptr(mem), fl[F_T_OUT], as_voidptr(pm[m, PM_Y]),
+        as_voidptr(np.uint64(tbuf.ctypes.data)), CV_ONE_STEP,
+    )  # fmt: skip
+    if flag < 0:
+        ints[I_FLAG] = flag
+        ints[I_FAILED_SLOT] = s
+        return
+    t = tbuf[0]
+    q = last_step(mem, hq)
+    h = hq[0]
+    cf[s, CF_TP], cf[s, CF_T], cf[s, CF_H] = t_old, t, h
+    ci[s, CI_Q] = q
+    ci[s, CI_STEPS] += 1
+    ints[I_STEPS] += 1
+    cf[s, CF_UP] = u_old
+    cf[s, CF_U] = last_disp(pm, ci, cf, s, t, Z0, scratch, ints)
+    y = numba.carray(as_voidptr(pm[m, PM_YDATA]), 2 * n + 1, dtype=np.float64)
+    p, nc = slot_params(pm, ci, s)
+    mass = p[1 : 1 + n]
+    stiff = p[1 + nc : 1 + nc + n]
+    closed = p[1 + 2 * nc : 1 + 2 * nc + n]
+    v0 = p[1 + 3 * nc : 1 + 3 * nc + n]
+    eps_open, eps_track, eps_speed = fl[F_EPS_OPEN], fl[F_EPS_TRACK], fl[F_EPS_SPEED]
+    par = ci[s, CI_PAR]
+    zp, sp = zprev[par], sprev[par]  # the end of the previous step
+    zq, sq = zprev[1 - par], sprev[1 - par]  # this step's end
+    ci[s, CI_PAR] = 1 - par
+    _step_ends(y, v0, zq[a : a + n], sq[a : a + n], n)
+    hits = _scan_hits(
+        zp[a + 1 : a + n], sp[a + 1 : a + n], zq[a + 1 : a + n], sq[a + 1 : a + n],
+        armed_max[a + 1 : a + n], hitf[a + 1 : a + n], eps_open, eps_track, eps_speed,
+    )  # fmt: skip
+    wall_closed = ints[I_WALL_CLOSED] != 0
+    if a == 0:  # the wall contact, checked in every step
+        zq[0] = y[1]
+        sq[0] = -(v0[0] + y[2])
+    elif hits == 0:
+        return
+    top = n if hits > 0 else 1  # (only the wall contact: a == 0)
+    # openings first: maxima after the earliest are found again after its restart
+    first_open = INF
+    open_j = -1
+    for i in range(0 if a == 0 else 1, top):
+        c = a + i
+        if i > 0 and hitf[c] == 0:
+            continue
+        za, zb = zp[c], zq[c]
+        if i == 0 and not wall_closed:
+            if za < 0.0 and zb >= 0.0:  # the wall closes: z crosses zero upward
+                tr = _locate_overlap(pm, m, t_old, t, h, q, 1, 0.0, -1.0, scratch)
+                if tr < first_open:
+                    first_open, open_j = tr, c
+            continue
+        if zb <= -eps_open and za > -eps_open:
+            tr = _locate_overlap(pm, m, t_old, t, h, q, 1 + 2 * i,
+                                 0.0 if za > 0.0 else eps_open, 1.0, scratch)  # fmt: skip
+            if tr < first_open:
+                first_open, open_j = tr, c
+    if open_j >= 0:
+        cf[s, CF_OPEN_T] = first_open
+        ci[s, CI_OPEN_J] = open_j
+    for i in range(0 if a == 0 else 1, top):
+        c = a + i
+        if i > 0 and hitf[c] == 0:
+            continue
+        if i == 0 and not wall_closed:
+            continue
+        if armed_max[c] != 0 and sp[c] > 0.0 and sq[c] <= 0.0 and max(zp[c], zq[c]) > eps_track:
+            # hermite start, then Newton with bisection, as the direct backend
+            lo, hi = max(0, 2 * i - 1), min(2 * n + 1, 2 * i + 4)
+            interp_rows(pm[m, PM_ZN:], t_old, t, h, q, lo, hi, scratch)
+            _, fa, da = contact_rates(t_old, scratch, i, mass, stiff, closed, v0, 0.0)
+            _, fb, db = contact_rates(t, y, i, mass, stiff, closed, v0, 0.0)
+            ta, tb = t_old, t
+            tr = hermite_root(ta, fa, da, tb, fb, db)
+            for _ in range(MAX_NEWTON_ITERATIONS):
+                ints[I_INTERP] += 1
+                interp_rows(pm[m, PM_ZN:], tr, t, h, q, lo, hi, scratch)
+                _, ft, dt = contact_rates(tr, scratch, i, mass, stiff, closed, v0, 0.0)
+                tr, ta, fa, tb, fb, done = newton_update(tr, ft, dt, ta, fa, tb, fb)
+                if done:
+                    break
+            if tr <= first_open:
+                zr = scratch[1 + 2 * i]
+                tent_t[c] = tr
+                tent_f[c] = stiff[i] * zr * math.sqrt(zr) if zr > 0.0 else 0.0
+                k = tent_n[s, 0]
+                if k < TENT_LIST:
+                    tent_n[s, 1 + k] = c
+                tent_n[s, 0] = k + 1
+                armed_max[c] = 0
+    if a == 0 and sq[0] > eps_speed:
+        armed_max[0] = 1  # (changes no candidate of this step: a maximum needs sq <= 0)

@@ -1,0 +1,517 @@
+"""One CVODE memory with the compiled right-hand side: :class:`DirectCVODE`, the solver
+of the direct backend and of each cluster of the clusters backend; with the probe it is
+checked on (:func:`probe_cvode`) and the check of its interpolation on a few rows
+(:func:`local_interp_ok`).  The fast paths are switched on by its arguments; whether
+each is safe here is for :mod:`hertzode.integrate.cvode.checks` to say.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+
+import numpy as np
+
+from . import callbacks
+from .internals import fixed_point, prediction
+from .internals.layout import enable_scale_add, find_zn_offset, override_op, words_at
+from .interpolant import interp_rows
+from .nordsieck import Q_FUSED
+from .stepping import advance
+from .sundials import CV_ADAMS, CV_BDF, CV_ONE_STEP, available, error_recorder, last_step, lib
+
+__all__ = ["DirectCVODE", "cvode_fp_offsets", "local_interp_ok", "probe_cvode", "probe_steps"]
+
+
+class DirectCVODE:
+    """CVODE (Adams or BDF; fixed-point iteration, or Newton with a banded
+    difference-quotient Jacobian).
+
+    Parameters
+    ----------
+    params : ndarray
+        Packed parameters (:func:`~hertzode.integrate.cvode.callbacks.pack_params`);
+        kept by reference, so writing ``closed`` into it switches modes.
+    n_state : int
+        2 N + 1.
+    method : {"Adams", "BDF"}
+    rtol : float
+    atol : ndarray, shape (n_state,)
+    nonlinear_solver : {"newton", "fixedpoint"}
+        Newton with the tridiagonal band solver, or functional iteration (SUNDIALS'
+        ``SUNNonlinSol_FixedPoint`` without acceleration).
+    max_order : int
+        Largest order of the method.
+    fused_prediction : bool
+        Predict in one pass (Adams only; see
+        :func:`~hertzode.integrate.cvode.checks.fused_prediction_ok`).
+    fast_norm : bool
+        Sum the weighted RMS norm in eight partial sums
+        (:func:`~hertzode.integrate.cvode.callbacks.wrms_norm_c`).
+    fast_error_weights : bool
+        Compute the error weights in one pass
+        (:func:`~hertzode.integrate.cvode.callbacks.ewt_c`, see
+        :func:`~hertzode.integrate.cvode.checks.fast_error_weights_ok`); needs the
+        tolerance words of ``callbacks.pack_params``, which this solver then claims (another
+        solver with other tolerances cannot share ``params``: it falls back on SUNDIALS'
+        weights).
+    fused_scale_add : bool
+        Apply each step's correction to the Nordsieck array in one pass
+        (:func:`~hertzode.integrate.cvode.callbacks.scale_add_multi`, see
+        :func:`~hertzode.integrate.cvode.checks.fused_scale_add_ok`).
+    fast_scale : bool
+        N_VScale compiled here (:func:`~hertzode.integrate.cvode.callbacks.scale_c`, see
+        :func:`~hertzode.integrate.cvode.checks.fast_scale_ok`).
+    fused_fixed_point : bool
+        The fixed-point iteration in two passes over the state per iteration
+        (:func:`~hertzode.integrate.cvode.internals.fixed_point.fp_solve`, see
+        :func:`~hertzode.integrate.cvode.checks.fused_fixed_point_ok`); fixed point only.
+    local_interp : bool, optional
+        Locate force maxima on the five rows of the interpolant they read
+        (:func:`~hertzode.integrate.cvode.interpolant.interp_rows`); by default if
+        :func:`local_interp_ok`.  Taken only where the Nordsieck array is found.
+    """
+
+    #: Smallest capacity of the buffers of force maxima located in compiled code.
+    MAXIMA_BUFFER = 4096
+
+    def __init__(
+        self,
+        params,
+        n_state,
+        *,
+        method,
+        rtol,
+        atol,
+        t0,
+        y0,
+        nonlinear_solver="newton",
+        max_order=12,
+        fused_prediction=False,
+        fast_norm=False,
+        fast_error_weights=False,
+        fused_scale_add=False,
+        fast_scale=False,
+        fused_fixed_point=False,
+        local_interp=None,
+    ) -> None:
+        sun = self.lib = lib()
+        self.params = params
+        self.n_state = n_state
+        self.mem = None
+        #: the fixed-point solve is the fused one (see :meth:`_fuse_fixed_point`)
+        self.fused_fp = False
+        #: its state (:data:`~hertzode.integrate.cvode.internals.fixed_point.FP_WORDS`),
+        #: or None
+        self.fp_state = None
+        self._fp_vectors: list[int] = []  # its f and delta
+        self.A = self.LS = self.NLS = self.y = self.dky = self.atol = None
+        self.ctx = ctypes.c_void_p()
+        if sun["SUNContext_Create"](0, ctypes.byref(self.ctx)) != 0:
+            raise RuntimeError("SUNContext_Create failed")
+        #: SUNDIALS' error messages, most recent last
+        #: (:func:`~hertzode.integrate.cvode.sundials.error_recorder`)
+        self.errors: list[str] = []
+        self._error_handler = error_recorder(self.errors)  # kept alive with the context
+        sun["SUNContext_ClearErrHandlers"](self.ctx)
+        sun["SUNContext_PushErrHandler"](self.ctx, self._error_handler, None)
+        self.y = sun["N_VNew_Serial"](n_state, self.ctx)
+        #: the weighted RMS norm in eight partial sums is in use
+        self.fast_norm = bool(
+            fast_norm and override_op(self.y, "N_VWrmsNorm_Serial", callbacks.wrms_norm_c.address)
+        )
+        #: N_VScaleAddMulti is the one-pass correction (set before CVodeInit, so that
+        #: CVODE's vectors, clones of y, inherit it)
+        self.fused_scale_add = bool(
+            fused_scale_add
+            and callbacks.scale_add_multi_c is not None
+            and enable_scale_add(self.y, callbacks.scale_add_multi_c.address)
+        )
+        #: N_VScale is compiled here (inherited by clones, as above)
+        self.fast_scale = bool(
+            fast_scale and override_op(self.y, "N_VScale_Serial", callbacks.scale_c.address)
+        )
+        self.dky = sun["N_VNew_Serial"](n_state, self.ctx)
+        self.atol = sun["N_VNew_Serial"](n_state, self.ctx)
+        self.y_view = self._view(self.y)
+        self.dky_view = self._view(self.dky)
+        self._view(self.atol)[:] = atol
+        self.y_view[:] = y0
+        self.mem = ctypes.c_void_p(
+            sun["CVodeCreate"](CV_ADAMS if method == "Adams" else CV_BDF, self.ctx)
+        )
+        self._check(sun["CVodeInit"](self.mem, callbacks.rhs_c.address, t0, self.y), "CVodeInit")
+        self._check(sun["CVodeSVtolerances"](self.mem, rtol, self.atol), "CVodeSVtolerances")
+        #: the error weights are computed in one pass (CVodeWFtolerances)
+        self.fast_ewt = bool(fast_error_weights and self._fast_error_weights(rtol, atol))
+        self._check(
+            sun["CVodeSetUserData"](self.mem, params.ctypes.data_as(ctypes.c_void_p)),
+            "CVodeSetUserData",
+        )
+        if nonlinear_solver == "fixedpoint":
+            self.NLS = sun["SUNNonlinSol_FixedPoint"](self.y, 0, self.ctx)
+            if not self.NLS:
+                raise RuntimeError("SUNNonlinSol_FixedPoint failed")
+            self._check(
+                sun["CVodeSetNonlinearSolver"](self.mem, self.NLS), "CVodeSetNonlinearSolver"
+            )
+            self.fused_fp = bool(fused_fixed_point and self._fuse_fixed_point())
+        else:
+            self.A = sun["SUNBandMatrix"](n_state, 1, 1, self.ctx)
+            self.LS = sun["SUNLinSol_Band"](self.y, self.A, self.ctx) if self.A else None
+            if not self.A or not self.LS:
+                raise RuntimeError("SUNBandMatrix or SUNLinSol_Band failed")
+            self._check(
+                sun["CVodeSetLinearSolver"](self.mem, self.LS, self.A), "CVodeSetLinearSolver"
+            )
+        self._check(sun["CVodeSetMaxNumSteps"](self.mem, 100_000), "CVodeSetMaxNumSteps")
+        self._check(sun["CVodeSetMaxOrd"](self.mem, int(max_order)), "CVodeSetMaxOrd")
+        self._tret = ctypes.c_double()
+        self.failed_in = "CVode"  #: the SUNDIALS call behind a negative flag of advance()
+        self._calls_before = 0
+        self._tbuf = np.zeros(2)
+        self._out = np.zeros(4, dtype=np.int64)
+        self._y_start = np.empty(n_state)
+        n = (n_state - 1) // 2
+        cap = max(self.MAXIMA_BUFFER, 4 * n)
+        self._m_t = np.empty(cap)
+        self._m_j = np.empty(cap, dtype=np.int64)
+        self._m_f = np.empty(cap)
+        self._m_n = np.zeros(3, dtype=np.int64)
+        self._mass = np.ascontiguousarray(params[1 : 1 + n])
+        self._stiffness = np.ascontiguousarray(params[1 + n : 1 + 2 * n])
+        self.t_limit = np.inf
+        #: byte offset of CVODE's Nordsieck array in its memory block, or -1: force
+        #: maxima are then located on CVodeGetDky of the whole state
+        self.zn_offset = find_zn_offset(self.mem.value, *self.nordsieck_heads())
+        #: the data addresses of the Nordsieck vectors zn[0..max_order] (empty if the
+        #: array is not found)
+        self.zn_data = self._nordsieck_data(int(max_order) + 1)
+        if local_interp is None:
+            local_interp = local_interp_ok()
+        #: force maxima are located on five rows of the interpolant
+        self.local_interp = bool(local_interp and self.zn_data.size > 0)
+        self.hq = np.zeros(2)  #: scratch of :func:`~hertzode.integrate.cvode.sundials.last_step`
+        #: the state of the fused prediction (see :meth:`_fuse_prediction`), or None
+        self.zn_state = None
+        if fused_prediction:
+            if method != "Adams" or not self._fuse_prediction():
+                raise RuntimeError("the fused prediction needs Adams and the Nordsieck array")
+
+    def fast_paths(self) -> str:
+        """Which fast paths this solver takes (a result's ``cvode_fast_paths``)."""
+        paths = []
+        if self.zn_state is not None:
+            paths.append(f"fused Nordsieck prediction up to order {Q_FUSED}")
+        if self.local_interp:
+            paths.append("force maxima on five rows of the interpolant")
+        if self.fast_norm:
+            paths.append("weighted RMS norm in eight partial sums")
+        if self.fast_ewt:
+            paths.append("error weights in one pass")
+        if self.fused_scale_add:
+            paths.append("Nordsieck correction in one pass")
+        if self.fast_scale:
+            paths.append("N_VScale compiled here")
+        if self.fused_fp:
+            paths.append("fixed-point iteration in two passes")
+        return "; ".join(paths) or "none"
+
+    def counters(self) -> tuple[int, int, int, int]:
+        """CVODE's counts since the last (re)initialization: steps, right-hand sides,
+        nonlinear iterations, nonlinear convergence failures."""
+        names = (
+            "CVodeGetNumSteps",
+            "CVodeGetNumRhsEvals",
+            "CVodeGetNumNonlinSolvIters",
+            "CVodeGetNumNonlinSolvConvFails",
+        )
+        out = []
+        for name in names:
+            v = ctypes.c_long()
+            self._check(self.lib[name](self.mem, ctypes.byref(v)), name)
+            out.append(v.value)
+        return tuple(out)
+
+    def _fuse_fixed_point(self) -> bool:
+        """Let the fixed-point solver's solve operation be the fused one
+        (:func:`hertzode.integrate.cvode.internals.fixed_point.install`, on the places
+        of ``fp_layout`` and :func:`cvode_fp_offsets`); False if it is not taken."""
+        got = fixed_point.install(
+            self.mem, self.NLS, self.y, self.n_state, callbacks.rhs_c.address,
+            fixed_point.fp_layout(), cvode_fp_offsets(),
+        )  # fmt: skip
+        if got is None:
+            return False
+        self.fp_state, self._fp_vectors = got
+        return True
+
+    def _fast_error_weights(self, rtol, atol) -> bool:
+        """Let CVODE take its error weights from the one-pass ``callbacks.ewt_c``
+        (CVodeWFtolerances), after writing ``rtol``, ``atol0`` and ``atol`` into the
+        tolerance words of ``params``.
+
+        CVodeSVtolerances has run before (it checks the tolerances, and CVODE reads its
+        ``reltol`` and ``Vabstol`` only in cvEwtSetSV); CVodeWFtolerances then replaces
+        cvEwtSetSV, which CVODE calls at its setup, in cvHin and before every step.
+        False (SUNDIALS' weights kept) if ``params`` has no tolerance words, another
+        solver's tolerances are in them, or an ``atol`` is not finite.
+        """
+        p = self.params
+        n = (self.n_state - 1) // 2
+        at = callbacks.rhs_words(n)
+        atol = np.broadcast_to(np.asarray(atol, dtype=np.float64), (self.n_state,))
+        if not (
+            isinstance(p, np.ndarray)
+            and p.dtype == np.float64
+            and p.ndim == 1
+            and p.flags.c_contiguous
+            and p.size == at + 2 + self.n_state
+            and p[0] == n
+            and np.isfinite(atol).all()
+        ):
+            return False
+        words = np.concatenate([[float(rtol), float(atol.min() == 0.0)], atol])
+        mine = p[at:]
+        if not np.isnan(mine).all() and not np.array_equal(mine, words):
+            return False  # claimed by another solver
+        mine[:] = words
+        return self.lib["CVodeWFtolerances"](self.mem, callbacks.ewt_c.address) == 0
+
+    def locate_maxima_here(self, enabled: bool, t_limit: float = np.inf) -> None:
+        """Locate force maxima inside the compiled loop (no state is kept for them)
+        and drop those after ``t_limit``; :meth:`take_maxima` hands them over."""
+        self._m_n[2] = int(enabled)
+        self.t_limit = float(t_limit)
+
+    def take_maxima(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """The buffered maxima (times, contacts, forces; copies) and the number of
+        interpolations made for them; empties the buffers."""
+        k = int(self._m_n[0])
+        out = (self._m_t[:k].copy(), self._m_j[:k].copy(), self._m_f[:k].copy(), int(self._m_n[1]))
+        self._m_n[0] = self._m_n[1] = 0
+        return out
+
+    def nordsieck_heads(self) -> tuple[int, int]:
+        """Addresses of the N_Vectors zn[0] and zn[1] (CVodeGetNonlinearSystemData)."""
+        tcur, gamma, rl1 = ctypes.c_double(), ctypes.c_double(), ctypes.c_double()
+        zn0, yn, fn, zn1, ud = (ctypes.c_void_p() for _ in range(5))
+        self._check(
+            self.lib["CVodeGetNonlinearSystemData"](
+                self.mem, ctypes.byref(tcur), ctypes.byref(zn0), ctypes.byref(yn),
+                ctypes.byref(fn), ctypes.byref(gamma), ctypes.byref(rl1), ctypes.byref(zn1),
+                ctypes.byref(ud),
+            ),
+            "CVodeGetNonlinearSystemData",
+        )  # fmt: skip
+        return zn0.value, zn1.value
+
+    def _nordsieck_data(self, count: int) -> np.ndarray:
+        """The data addresses of the first ``count`` Nordsieck vectors (uint64; none
+        without :attr:`zn_offset`)."""
+        if self.zn_offset < 0:
+            return np.zeros(0, dtype=np.uint64)
+        heads = words_at(self.mem.value + self.zn_offset)
+        get_data = self.lib["N_VGetArrayPointer_Serial"]
+        return np.array(
+            [ctypes.cast(get_data(heads[j]), ctypes.c_void_p).value for j in range(count)],
+            dtype=np.uint64,
+        )
+
+    def _fuse_prediction(self) -> bool:
+        """Let CVODE's prediction run as one pass
+        (:func:`hertzode.integrate.cvode.internals.prediction.install`); False (and
+        nothing changed) if the 13 vectors of Adams are not all there."""
+        got = prediction.install(self.mem.value, self.zn_offset, self.n_state)
+        if got is None:
+            return False
+        self.zn_state, self._zn_pad = got
+        return True
+
+    def _view(self, nv) -> np.ndarray:
+        p = self.lib["N_VGetArrayPointer_Serial"](nv)
+        return np.ctypeslib.as_array(p, shape=(self.n_state,))
+
+    def _check(self, flag: int, what: str) -> None:
+        if flag < 0:
+            raise RuntimeError(f"{what} failed with flag {flag}{self.last_error_text()}")
+
+    def last_error_text(self) -> str:
+        """``" (function: SUNDIALS' message)"`` of the last error, or ``""``."""
+        return f" ({self.errors[-1]})" if self.errors else ""
+
+    def reinit(self, t0: float, y0: np.ndarray) -> None:
+        """Restart from (t0, y0): order 1, a new first step."""
+        self._calls_before += self._calls_now()
+        self.y_view[:] = y0
+        self._check(self.lib["CVodeReInit"](self.mem, t0, self.y), "CVodeReInit")
+
+    def shift_state(self, delta: np.ndarray) -> None:
+        """Subtract ``delta`` (shape (n_state,)) from the solution without a restart.
+
+        CVODE's history is a Nordsieck array: zn[0] is y(tn), zn[j] are scaled
+        derivatives.  Changing variables by a constant (y -> y - delta, with the
+        right-hand side unchanged as a function of the new variables) moves zn[0] only;
+        the step size, order and history stay valid.  zn[0] is the ``ypred`` vector of
+        CVodeGetNonlinearSystemData between steps.
+        """
+        self._view(self.nordsieck_heads()[0])[:] -= delta
+        self.y_view[:] -= delta
+
+    def advance(self, t_start, t_out, t_stop, max_steps, drift_limit, scan):
+        """Steps in compiled code (see :func:`hertzode.integrate.cvode.stepping.advance`)
+        with the scan buffers ``scan`` (:class:`hertzode.integrate.events.Scan`).
+
+        Returns (steps, candidates, flag, t_start_of_last_step, t_new, y_start copy, y copy).
+        """
+        self._tbuf[1] = t_start
+        advance(
+            np.uint64(self.mem.value), np.uint64(self.y), self._tbuf, self.y_view,
+            self._y_start, t_out, t_stop, max_steps, drift_limit, *scan, self._out,
+            np.uint64(self.dky), self.dky_view, self._mass, self._stiffness, self.t_limit,
+            self._m_t, self._m_j, self._m_f, self._m_n,
+            self.zn_data if self.local_interp else self.zn_data[:0], self.hq,
+        )  # fmt: skip
+        steps, nc, flag, in_dky = (int(v) for v in self._out)
+        self.failed_in = "CVodeGetDky" if in_dky else "CVode"
+        return (
+            steps,
+            nc,
+            flag,
+            float(self._tbuf[0]),
+            float(self._tbuf[1]),
+            self._y_start.copy(),
+            self.y_view.copy(),
+        )
+
+    def interp(self, t: float) -> np.ndarray:
+        """The state at ``t`` inside the last step (CVODE's interpolant), a copy."""
+        flag = self.lib["CVodeGetDky"](self.mem, t, 0, self.dky)
+        if flag < 0:
+            raise RuntimeError(
+                f"CVodeGetDky failed with flag {flag} at t = {t!r}{self.last_error_text()}"
+            )
+        return self.dky_view.copy()
+
+    def rhs_calls(self) -> int:
+        """Right-hand-side calls since creation, those of the DQ Jacobian included.
+
+        CVODE's counters restart at every CVodeReInit, so they are summed here.
+        """
+        return self._calls_before + self._calls_now()
+
+    def _calls_now(self) -> int:
+        a, b = ctypes.c_long(), ctypes.c_long()
+        self.lib["CVodeGetNumRhsEvals"](self.mem, ctypes.byref(a))
+        if self.LS is not None:
+            self.lib["CVodeGetNumLinRhsEvals"](self.mem, ctypes.byref(b))
+        return a.value + b.value
+
+    def close(self) -> None:
+        """Free CVODE and every SUNDIALS object made here (also after a failed
+        ``__init__``); idempotent."""
+        sun = self.lib
+        mem = getattr(self, "mem", None)
+        if mem is not None and mem.value:
+            sun["CVodeFree"](ctypes.byref(mem))
+        self.mem = None
+        for name, free in (
+            ("NLS", "SUNNonlinSolFree"),
+            ("LS", "SUNLinSolFree_Band"),
+            ("A", "SUNMatDestroy_Band"),
+            ("y", "N_VDestroy_Serial"),
+            ("dky", "N_VDestroy_Serial"),
+            ("atol", "N_VDestroy_Serial"),
+        ):
+            obj = getattr(self, name, None)
+            if obj:
+                sun[free](obj)
+            setattr(self, name, None)
+        for v in getattr(self, "_fp_vectors", ()):
+            sun["N_VDestroy"](v)
+        self._fp_vectors = []
+        ctx = getattr(self, "ctx", None)
+        if ctx is not None and ctx.value:
+            sun["SUNContext_Free"](ctypes.byref(ctx))
+        self.ctx = None
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # pragma: no cover - interpreter shutdown
+            pass
+
+
+def probe_cvode(nonlinear_solver: str = "fixedpoint", atol=1e-16, **options) -> DirectCVODE:
+    """CVODE (Adams, order up to 12) on three grains hitting a wall: the probe the fast
+    paths are checked on (none taken unless ``options`` ask for it)."""
+    n = 3
+    params = callbacks.pack_params(
+        np.full(n, 4.1e-3), np.full(n, 8.0e9), np.ones(n), np.full(n, -0.1), 0.0
+    )
+    options.setdefault("local_interp", False)
+    return DirectCVODE(
+        params, 2 * n + 1, method="Adams", rtol=1e-12, atol=np.broadcast_to(atol, 2 * n + 1),
+        t0=0.0, y0=np.zeros(2 * n + 1), nonlinear_solver=nonlinear_solver, max_order=12,
+        **options,
+    )  # fmt: skip
+
+
+def probe_steps(cv: DirectCVODE, count: int = 300):
+    """Take ``count`` one-step CVode calls on a probe solver, yielding each new time."""
+    tret = ctypes.c_double()
+    for _ in range(count):
+        if cv.lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP) < 0:
+            raise RuntimeError("the probe failed")
+        yield tret.value
+
+
+@functools.cache
+def cvode_fp_offsets() -> tuple[int, int] | None:
+    """Byte offsets of ``cv_h`` and ``cv_nfe`` in CVODE's memory block, found on the
+    probe (:func:`hertzode.integrate.cvode.internals.fixed_point.find_cvode_offsets`,
+    60 steps), or None."""
+    cv = probe_cvode()
+    try:
+        return fixed_point.find_cvode_offsets(cv.mem, cv.dky, cv.dky_view, probe_steps(cv, 60))
+    finally:
+        cv.close()
+
+
+@functools.cache
+def local_interp_ok() -> bool:
+    """True if :func:`~hertzode.integrate.cvode.interpolant.interp_rows` on the Nordsieck
+    array reproduces CVodeGetDky bit for bit here.
+
+    Checked once per process on a three-grain collision: 300 steps of CVODE (orders 1
+    to 12), every component at five times inside each step.  If the Nordsieck array is
+    not where it is expected, or the sums differ in a single bit, force maxima are
+    located on CVodeGetDky instead (the numbers are the same; only slower), and the
+    clusters backend is not offered.
+    """
+    if not available():
+        return False
+    try:
+        cv = probe_cvode()
+    except (RuntimeError, OSError, AttributeError, ValueError):
+        return False
+    try:
+        if cv.zn_data.size == 0:
+            return False
+        mine = np.zeros(cv.n_state)
+        t_prev = 0.0
+        for tn in probe_steps(cv):
+            q = last_step(np.uint64(cv.mem.value), cv.hq)
+            for frac in (0.0, 0.1, 0.5, 0.93, 1.0):
+                t = t_prev + frac * (tn - t_prev)
+                if cv.lib["CVodeGetDky"](cv.mem, t, 0, cv.dky) < 0:
+                    return False
+                interp_rows(cv.zn_data, t, tn, cv.hq[0], q, 0, cv.n_state, mine)
+                if not np.array_equal(mine.view(np.uint64), cv.dky_view.view(np.uint64)):
+                    return False
+            t_prev = tn
+        return True
+    except RuntimeError:  # a probe step failed
+        return False
+    finally:
+        cv.close()

@@ -1,0 +1,212 @@
+"""The direct backend's step loop in compiled code: one-step CVode calls, the scan for
+contact candidates after each, and the location of force maxima on CVODE's interpolant,
+until something needs Python (:func:`advance`)."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ...model.contact import hertz_force
+from ...model.system import contact_rates, overlaps_and_speeds
+from ..events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
+from .interpolant import interp_rows
+from .sundials import CV_ONE_STEP, CVode, CVodeGetDky, as_voidptr, last_step
+
+__all__ = ["advance", "locate_maxima"]
+
+
+@numba.njit(cache=True)
+def locate_maxima(
+    mem, zn, hq, dky_p, dky, t0, y0, t1, y1, nc, cand_contact, mass, stiffness, closed,
+    armed, v0, g, t_limit, m_t, m_j, m_f, m_n,
+):  # fmt: skip
+    """Locate the force maxima of one step on CVODE's interpolant, in time order.
+
+    The same iteration as the Python driver (:func:`hertzode.integrate.events.hermite_root`,
+    then :func:`hertzode.integrate.events.newton_update` on ``CVodeGetDky``), so the times
+    and forces are bit-identical to the scikit-sundae backend's.  Appends the maxima at or
+    before ``t_limit`` to the buffers ``m_t`` (s), ``m_j`` (contact) and ``m_f`` (N),
+    counted in ``m_n[0]`` (``m_n[1]`` counts the interpolations); returns the CVodeGetDky
+    flag (< 0 on failure).  A maximum logged disarms its contact (``armed``).
+
+    With ``zn`` (the data addresses of the Nordsieck vectors) not empty, only the five
+    state components that contact j's rates read are interpolated
+    (:func:`~hertzode.integrate.cvode.interpolant.interp_rows`, bit-identical to
+    CVodeGetDky): the cost of a maximum no longer grows with N.
+    """
+    mem_p = as_voidptr(np.uint64(mem))
+    first = m_n[0]
+    n_state = dky.size
+    local = zn.size > 0
+    q = last_step(mem, hq) if local else 0
+    for c in range(nc):
+        j = cand_contact[c]
+        lo, hi = max(0, 2 * j - 1), min(n_state, 2 * j + 4)
+        _, fa, da = contact_rates(t0, y0, j, mass, stiffness, closed, v0, g)
+        _, fb, db = contact_rates(t1, y1, j, mass, stiffness, closed, v0, g)
+        a, b = t0, t1
+        t = hermite_root(a, fa, da, b, fb, db)
+        for _ in range(MAX_NEWTON_ITERATIONS):
+            m_n[1] += 1
+            if local:
+                interp_rows(zn, t, t1, hq[0], q, lo, hi, dky)
+            else:
+                flag = CVodeGetDky(mem_p, t, 0, dky_p)
+                if flag < 0:
+                    return flag
+            _, ft, dt = contact_rates(t, dky, j, mass, stiffness, closed, v0, g)
+            t, a, fa, b, fb, done = newton_update(t, ft, dt, a, fa, b, fb)
+            if done:
+                break
+        if t > t_limit:
+            continue
+        # insert in time order (stable: equal times keep the candidates' order)
+        k = m_n[0]
+        while k > first and m_t[k - 1] > t:
+            m_t[k], m_j[k], m_f[k] = m_t[k - 1], m_j[k - 1], m_f[k - 1]
+            k -= 1
+        m_t[k], m_j[k], m_f[k] = t, j, hertz_force(stiffness[j], dky[1 + 2 * j])
+        m_n[0] += 1
+        armed[j] = 0  # logged: the next maximum needs the speed to rise again
+    return 0
+
+
+@numba.njit(cache=True)
+def _swap_rows(a):
+    """Exchange the two rows of a (2, N) array in place."""
+    for j in range(a.shape[1]):
+        a[0, j], a[1, j] = a[1, j], a[0, j]
+
+
+@numba.njit(cache=True)
+def advance(
+    mem,
+    y_nv,
+    tbuf,
+    y,
+    y_start,
+    t_out,
+    t_stop,
+    max_steps,
+    drift_limit,
+    zbuf,
+    sbuf,
+    closed,
+    armed,
+    velocity0,
+    gravity,
+    eps_open,
+    eps_track,
+    eps_speed,
+    cand_contact,
+    cand_kind,
+    cand_root,
+    out,
+    dky_nv,
+    dky,
+    mass,
+    stiffness,
+    t_limit,
+    m_t,
+    m_j,
+    m_f,
+    m_n,
+    zn,
+    hq,
+):
+    """CVODE steps without leaving compiled code, until something needs Python.
+
+    Takes one-step CVode calls until a contact candidate appears in a step
+    (:func:`hertzode.integrate.events.scan_step`), the step ends at or past ``t_stop``, a
+    velocity component of the state exceeds ``drift_limit`` in size (m/s; ``inf``
+    turns the test off), or ``max_steps`` were taken.  With ``m_n[2] = 1``, steps
+    whose only candidates are force maxima do not return: the maxima are located here
+    (:func:`locate_maxima`, those after ``t_limit`` dropped) into the buffers ``m_t``,
+    ``m_j``, ``m_f`` (count ``m_n[0]``), and the loop returns when another step could
+    overflow them.
+
+    On return ``y`` (CVODE's own vector) is the state at ``tbuf[1]``, ``y_start``
+    the state at ``tbuf[0]`` (the start of the last step), and ``zbuf``/``sbuf`` hold
+    the overlaps and closing speeds at both ends, as the Python driver keeps them.
+    ``out`` = (steps taken, candidates, flag, 1 if the flag is CVodeGetDky's else 0).
+    """
+    mem_p = as_voidptr(mem)
+    y_p = as_voidptr(y_nv)
+    dky_p = as_voidptr(dky_nv)
+    t_p = as_voidptr(np.uint64(tbuf.ctypes.data) + np.uint64(8))
+    n = velocity0.size
+    compiled_maxima = m_n[2] > 0
+    room = m_t.size - n
+    steps = 0
+    out[1] = 0
+    out[2] = 0
+    out[3] = 0
+    # the rows of zbuf/sbuf take turns holding the start and the end of a step (no
+    # copy per step); on return row 0 is the start and row 1 the end, as before
+    end = 1
+    moved_on = False
+    while steps < max_steps:
+        moved_on = False
+        y_start[:] = y
+        tbuf[0] = tbuf[1]
+        flag = CVode(mem_p, t_out, y_p, t_p, CV_ONE_STEP)
+        if flag < 0:
+            out[2] = flag
+            moved_on = True  # no step: both rows hold the last end
+            break
+        steps += 1
+        t = tbuf[1]
+        start = 1 - end
+        overlaps_and_speeds(t, y, velocity0, gravity, zbuf[end], sbuf[end])
+        nc = scan_step(
+            zbuf[start],
+            sbuf[start],
+            zbuf[end],
+            sbuf[end],
+            closed,
+            armed,
+            eps_open,
+            eps_track,
+            eps_speed,
+            cand_contact,
+            cand_kind,
+            cand_root,
+        )
+        if nc > 0:
+            only_maxima = compiled_maxima
+            for c in range(nc):
+                if cand_kind[c] != FORCE_MAXIMUM:
+                    only_maxima = False
+            if not only_maxima:
+                out[1] = nc
+                break
+            flag = locate_maxima(
+                mem, zn, hq, dky_p, dky, tbuf[0], y_start, t, y, nc, cand_contact,
+                mass, stiffness, closed, armed, velocity0, gravity, t_limit, m_t, m_j, m_f, m_n,
+            )  # fmt: skip
+            if flag < 0:
+                out[2] = flag
+                out[3] = 1  # the failure was CVodeGetDky's
+                break
+            if m_n[0] > room:
+                break  # the driver empties the buffers (and moves the step on)
+        if t >= t_stop:
+            break
+        if drift_limit < np.inf:
+            drift = 0.0
+            for j in range(n):
+                drift = max(drift, abs(y[2 + 2 * j]))
+            if drift > drift_limit:
+                break
+        end = start  # this step's end is the next one's start
+        moved_on = True
+    if moved_on:
+        # the last step ran through (max_steps taken) or CVode failed: both rows hold
+        # the last end, as the driver expects of a step moved on
+        zbuf[end, :] = zbuf[1 - end]
+        sbuf[end, :] = sbuf[1 - end]
+    elif end == 0:
+        _swap_rows(zbuf)
+        _swap_rows(sbuf)
+    out[0] = steps

@@ -1,0 +1,279 @@
+"""SUNDIALS as scikit-sundae ships it, through its public API: the libraries loaded with
+ctypes, the C functions' signatures, an error handler that records instead of printing,
+and what numba code needs to call CVODE (its symbols resolved for LLVM, pointer
+intrinsics, the serial vector's data pointer).
+
+Everything here uses functions SUNDIALS exports; the one layout read directly, that of a
+serial N_Vector's content (:func:`nvector_data`), is checked against
+``N_VGetArrayPointer_Serial`` by :func:`available` before any of this is used.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import glob
+import os
+
+import llvmlite.binding as llvm
+import numba
+import numpy as np
+import sksundae
+from numba import types
+from numba.extending import intrinsic
+
+__all__ = [
+    "CV_ADAMS",
+    "CV_BDF",
+    "CV_NORMAL",
+    "CV_ONE_STEP",
+    "HAVE_SYMBOLS",
+    "address",
+    "as_voidptr",
+    "available",
+    "error_recorder",
+    "last_step",
+    "lib",
+    "libc",
+    "nvector_data",
+    "nvector_length",
+]
+
+CV_ADAMS, CV_BDF = 1, 2
+CV_NORMAL, CV_ONE_STEP = 1, 2
+
+_real = ctypes.c_double
+_index = ctypes.c_int  # scikit-sundae's SUNDIALS is built with 32-bit sunindextype ("int")
+_ptr = ctypes.c_void_p
+_realp = ctypes.POINTER(_real)
+_ptrp = ctypes.POINTER(_ptr)
+_longp = ctypes.POINTER(ctypes.c_long)
+
+
+#: SUNErrHandlerFn (SUNDIALS 7): (line, func, file, msg, err_code, user_data, sunctx)
+_ERR_HANDLER = ctypes.CFUNCTYPE(
+    None,
+    ctypes.c_int,
+    ctypes.c_char_p,
+    ctypes.c_char_p,
+    ctypes.c_char_p,
+    ctypes.c_int,
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+)
+
+
+def error_recorder(errors: list[str]):
+    """A SUNDIALS error handler that appends ``"function: message"`` to ``errors``
+    (the last ten kept) instead of printing ``[ERROR][rank 0][file:line]...`` on stderr:
+    the caller names the message in the exception it raises."""
+
+    def record(line, func, file, msg, code, data, ctx):
+        name = (func or b"?").decode("utf-8", "replace")
+        text = (msg or b"").decode("utf-8", "replace").strip()
+        errors.append(f"{name}: {text}")
+        del errors[:-10]
+
+    return _ERR_HANDLER(record)
+
+
+def _library_path(stem: str) -> str:
+    """The path of ``libsundials_<stem>`` in scikit-sundae's wheel."""
+    folder = os.path.join(os.path.dirname(os.path.dirname(sksundae.__file__)), "scikit_sundae.libs")
+    found = sorted(glob.glob(os.path.join(folder, f"libsundials_{stem}-*.so*")))
+    if not found:
+        raise OSError(f"libsundials_{stem} not found in {folder}")
+    return found[0]
+
+
+#: (library, function): (result type, argument types)
+_SIGNATURES = {
+    ("core", "SUNContext_Create"): (ctypes.c_int, [ctypes.c_int, ctypes.POINTER(_ptr)]),
+    ("core", "SUNContext_Free"): (ctypes.c_int, [ctypes.POINTER(_ptr)]),
+    ("core", "SUNContext_ClearErrHandlers"): (ctypes.c_int, [_ptr]),
+    ("core", "SUNContext_PushErrHandler"): (ctypes.c_int, [_ptr, _ERR_HANDLER, _ptr]),
+    ("nvecserial", "N_VNew_Serial"): (_ptr, [_index, _ptr]),
+    ("nvecserial", "N_VDestroy_Serial"): (None, [_ptr]),
+    ("nvecserial", "N_VGetArrayPointer_Serial"): (ctypes.POINTER(_real), [_ptr]),
+    ("sunmatrixband", "SUNBandMatrix"): (_ptr, [_index, _index, _index, _ptr]),
+    ("sunmatrixband", "SUNMatDestroy_Band"): (None, [_ptr]),
+    ("sunlinsolband", "SUNLinSol_Band"): (_ptr, [_ptr, _ptr, _ptr]),
+    ("sunlinsolband", "SUNLinSolFree_Band"): (ctypes.c_int, [_ptr]),
+    ("cvode", "CVodeCreate"): (_ptr, [ctypes.c_int, _ptr]),
+    ("cvode", "CVodeInit"): (ctypes.c_int, [_ptr, _ptr, _real, _ptr]),
+    ("cvode", "CVodeReInit"): (ctypes.c_int, [_ptr, _real, _ptr]),
+    ("cvode", "CVodeSVtolerances"): (ctypes.c_int, [_ptr, _real, _ptr]),
+    ("cvode", "CVodeWFtolerances"): (ctypes.c_int, [_ptr, _ptr]),
+    ("nvecserial", "N_VEnableScaleAddMulti_Serial"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+    ("cvode", "CVodeSetUserData"): (ctypes.c_int, [_ptr, _ptr]),
+    ("cvode", "CVodeSetLinearSolver"): (ctypes.c_int, [_ptr, _ptr, _ptr]),
+    ("cvode", "CVodeSetMaxNumSteps"): (ctypes.c_int, [_ptr, ctypes.c_long]),
+    ("cvode", "CVodeSetMaxOrd"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+    ("cvode", "CVodeSetMaxNonlinIters"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+    ("cvode", "CVodeGetNumNonlinSolvConvFails"): (ctypes.c_int, [_ptr, _longp]),
+    ("core", "N_VClone"): (_ptr, [_ptr]),
+    ("core", "N_VDestroy"): (None, [_ptr]),
+    ("cvode", "SUNNonlinSol_FixedPoint"): (_ptr, [_ptr, ctypes.c_int, _ptr]),
+    ("cvode", "SUNNonlinSolFree"): (ctypes.c_int, [_ptr]),
+    ("cvode", "CVodeSetNonlinearSolver"): (ctypes.c_int, [_ptr, _ptr]),
+    ("cvode", "CVode"): (ctypes.c_int, [_ptr, _real, _ptr, _realp, ctypes.c_int]),
+    ("cvode", "CVodeGetDky"): (ctypes.c_int, [_ptr, _real, ctypes.c_int, _ptr]),
+    # (mem, tcur, ypred = zn[0], yn, fn, gamma, rl1, zn1, user_data)
+    ("cvode", "CVodeGetNonlinearSystemData"): (
+        ctypes.c_int,
+        [_ptr, _realp, _ptrp, _ptrp, _ptrp, _realp, _realp, _ptrp, _ptrp],
+    ),
+    ("cvode", "CVodeGetNumSteps"): (ctypes.c_int, [_ptr, _longp]),
+    ("cvode", "CVodeGetNumNonlinSolvIters"): (ctypes.c_int, [_ptr, _longp]),
+    ("cvode", "CVodeGetLastStep"): (ctypes.c_int, [_ptr, _realp]),
+    ("cvode", "CVodeGetLastOrder"): (ctypes.c_int, [_ptr, ctypes.POINTER(ctypes.c_int)]),
+    ("cvode", "CVodeGetNumRhsEvals"): (ctypes.c_int, [_ptr, _longp]),
+    ("cvode", "CVodeGetNumLinRhsEvals"): (ctypes.c_int, [_ptr, _longp]),
+    ("cvode", "CVodeFree"): (None, [ctypes.POINTER(_ptr)]),
+}
+
+
+@functools.cache
+def lib() -> dict:
+    """The SUNDIALS functions used here by name, with their signatures set, and the
+    libraries themselves under ``"libs"`` (by stem: core, nvecserial, ..., cvode)."""
+    stems = ("core", "nvecserial", "sunmatrixband", "sunlinsolband", "cvode")
+    libs = {k: ctypes.CDLL(_library_path(k), mode=ctypes.RTLD_GLOBAL) for k in stems}
+    funcs = {}
+    for (stem, name), (res, args) in _SIGNATURES.items():
+        fn = getattr(libs[stem], name)
+        fn.restype = res
+        fn.argtypes = args
+        funcs[name] = fn
+    funcs["libs"] = libs
+    return funcs
+
+
+@functools.cache
+def libc() -> ctypes.CDLL:
+    """The C library, with malloc, free and malloc_usable_size typed."""
+    c = ctypes.CDLL(None)
+    c.malloc.restype, c.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+    c.free.restype, c.free.argtypes = None, [ctypes.c_void_p]
+    c.malloc_usable_size.restype = ctypes.c_size_t
+    c.malloc_usable_size.argtypes = [ctypes.c_void_p]
+    return c
+
+
+def _load_symbols() -> None:
+    lib()  # dependencies first, RTLD_GLOBAL
+    llvm.load_library_permanently(_library_path("nvecserial"))
+    llvm.load_library_permanently(_library_path("cvode"))
+
+
+try:
+    _load_symbols()
+    #: SUNDIALS' symbols resolve for compiled code (else compiling a call to one would
+    #: abort the process: the cfuncs that call SUNDIALS are compiled only if this holds)
+    HAVE_SYMBOLS = True
+except (OSError, IndexError, RuntimeError):  # pragma: no cover - the backend is optional
+    HAVE_SYMBOLS = False
+
+
+@intrinsic
+def as_voidptr(typingctx, addr):
+    """Reinterpret an integer address as a void pointer (inside numba code)."""
+    sig = types.voidptr(types.uint64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.voidptr))
+
+    return sig, codegen
+
+
+@intrinsic
+def address(typingctx, ptr):
+    """The integer address of a void pointer (inside numba code)."""
+    sig = types.uint64(types.voidptr)
+
+    def codegen(context, builder, signature, args):
+        return builder.ptrtoint(args[0], context.get_value_type(types.uint64))
+
+    return sig, codegen
+
+
+@numba.njit(cache=True, inline="always")
+def nvector_data(nv):
+    """Data pointer of a serial N_Vector: nv->content->data (SUNDIALS 7 layout).
+
+    ``struct _generic_N_Vector {void *content; ...}`` and
+    ``struct _N_VectorContent_Serial {sunindextype length; sunbooleantype own_data;
+    sunrealtype *data;}`` with 32-bit ``sunindextype`` and ``int`` booleans: ``data`` is
+    at byte offset 8.  :func:`available` checks this layout against
+    ``N_VGetArrayPointer_Serial`` before the backend is used.
+    """
+    content = numba.carray(nv, 1, dtype=np.uint64)[0]
+    data = numba.carray(as_voidptr(content), 2, dtype=np.uint64)[1]
+    return as_voidptr(data)
+
+
+@numba.njit(cache=True, inline="always")
+def nvector_length(nv):
+    """Length of a serial N_Vector: nv->content->length (the layout of :func:`nvector_data`)."""
+    return numba.carray(as_voidptr(numba.carray(nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
+
+
+_vp = types.voidptr
+#: SUNDIALS functions called from compiled code
+CVode = types.ExternalFunction("CVode", types.intc(_vp, types.double, _vp, _vp, types.intc))
+CVodeReInit = types.ExternalFunction("CVodeReInit", types.intc(_vp, types.double, _vp))
+CVodeSVtolerances = types.ExternalFunction("CVodeSVtolerances", types.intc(_vp, types.double, _vp))
+CVodeGetDky = types.ExternalFunction("CVodeGetDky", types.intc(_vp, types.double, types.intc, _vp))
+CVodeGetLastStep = types.ExternalFunction("CVodeGetLastStep", types.intc(_vp, _vp))
+CVodeGetLastOrder = types.ExternalFunction("CVodeGetLastOrder", types.intc(_vp, _vp))
+CVodeGetNumRhsEvals = types.ExternalFunction("CVodeGetNumRhsEvals", types.intc(_vp, _vp))
+CVodeGetNonlinearSystemData = types.ExternalFunction(
+    "CVodeGetNonlinearSystemData", types.intc(_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp)
+)
+N_VLinearSum_Serial = types.ExternalFunction(
+    "N_VLinearSum_Serial", types.void(types.double, _vp, types.double, _vp, _vp)
+)
+N_VClone_Serial = types.ExternalFunction("N_VClone_Serial", types.voidptr(_vp))
+N_VCloneEmpty_Serial = types.ExternalFunction("N_VCloneEmpty_Serial", types.voidptr(_vp))
+
+
+@numba.njit(cache=True)
+def last_step(mem, hq):
+    """Step size h (into ``hq[0]``) and order q (returned) of CVODE's last step; between
+    steps these are the h and q that CVodeGetDky interpolates with.  ``mem`` is the
+    address of CVODE's memory block."""
+    mem_p = as_voidptr(np.uint64(mem))
+    CVodeGetLastStep(mem_p, as_voidptr(np.uint64(hq.ctypes.data)))
+    CVodeGetLastOrder(mem_p, as_voidptr(np.uint64(hq.ctypes.data) + np.uint64(8)))
+    return int(hq[1:].view(np.int32)[0])
+
+
+def _layout_ok() -> bool:
+    """True if :func:`nvector_data` and :func:`nvector_length` read what SUNDIALS' own
+    functions return, on a vector of length 7."""
+    funcs = lib()
+    ctx = _ptr()
+    if funcs["SUNContext_Create"](0, ctypes.byref(ctx)) != 0:
+        return False
+    try:
+        nv = funcs["N_VNew_Serial"](7, ctx)
+        try:
+            want = ctypes.cast(funcs["N_VGetArrayPointer_Serial"](nv), ctypes.c_void_p).value
+            content = ctypes.cast(nv, ctypes.POINTER(ctypes.c_uint64))[0]
+            got = ctypes.cast(content, ctypes.POINTER(ctypes.c_uint64))[1]
+            length = ctypes.cast(content, ctypes.POINTER(ctypes.c_int))[0]
+            return want == got and length == 7
+        finally:
+            funcs["N_VDestroy_Serial"](nv)
+    finally:
+        funcs["SUNContext_Free"](ctypes.byref(ctx))
+
+
+@functools.cache
+def available() -> bool:
+    """True if scikit-sundae's SUNDIALS libraries load, with the expected vector layout,
+    and CVode resolves for compiled code."""
+    try:
+        return HAVE_SYMBOLS and _layout_ok()
+    except (OSError, AttributeError):
+        return False
