@@ -98,11 +98,12 @@ def _awkward(rng, n):
 
 @pytest.mark.parametrize("n", [1, 3, 200, 2000])
 def test_error_weights_are_cvodes_bit_for_bit(n):
-    """The one-pass error weights (:func:`_ewt_c`, a ``CVEwtFn`` on the parameter
-    block) against SUNDIALS' own cvEwtSet of a solver with CVodeSVtolerances: the same
-    weights bit for bit and the same flag, for states with zeros, signed zeros,
-    infinities, NaN and subnormals, with every atol > 0 (no test, as cvEwtSetSV) and
-    with an atol = 0 (cvEwtSetSV's N_VMin test: -1 when a weight cannot be formed)."""
+    """The one-pass error weights (:func:`~hertzode.integrate.cvode.callbacks.ewt_c`, a
+    ``CVEwtFn`` on the parameter block) against SUNDIALS' own cvEwtSet of a solver with
+    CVodeSVtolerances: the same weights bit for bit and the same flag, for states with
+    zeros, signed zeros, infinities, NaN and subnormals, with every atol > 0 (no test, as
+    cvEwtSetSV) and with an atol = 0 (cvEwtSetSV's N_VMin test: -1 when a weight cannot be
+    formed)."""
     lib = sundials.lib()
     m = 2 * n + 1
     cvode = lib["libs"]["cvode"]
@@ -178,7 +179,8 @@ def test_error_weights_need_their_own_tolerance_words():
 def _scale_add_multi(ctx, fused, a, x, ys, in_place):
     """N_VScaleAddMulti(len(a), a, x, Y, Z) of SUNDIALS' core on new serial vectors
     holding ``x`` and ``ys``, x's slot NULL (SUNDIALS' fallback) or
-    :func:`_scale_add_multi_c` (``fused``); Z is Y or new vectors of NaN.  The Z."""
+    :func:`~hertzode.integrate.cvode.callbacks.scale_add_multi_c` (``fused``); Z is Y or
+    new vectors of NaN.  The Z."""
     lib = sundials.lib()
     core = lib["libs"]["core"]
     core.N_VScaleAddMulti.restype = ctypes.c_int
@@ -205,7 +207,8 @@ def _scale_add_multi(ctx, fused, a, x, ys, in_place):
 
 @pytest.mark.parametrize("n", [1, 7, 257, 401, 4001])
 def test_scale_add_multi_is_sundials_bit_for_bit(n):
-    """The one-pass N_VScaleAddMulti (:func:`_scale_add_multi`) against SUNDIALS'
+    """The one-pass N_VScaleAddMulti
+    (:func:`~hertzode.integrate.cvode.callbacks.scale_add_multi`) against SUNDIALS'
     (the slot NULL: N_VLinearSum vector by vector, Vaxpy with its a = 1 and a = -1
     cases): 1 to 13 vectors, coefficients 1, -1, 0 and others, awkward values, in
     place (Z = Y, as CVODE calls it) and into other vectors."""
@@ -228,8 +231,9 @@ def test_scale_add_multi_is_sundials_bit_for_bit(n):
 
 @pytest.mark.parametrize("n", [1, 7, 401, 4001])
 def test_scale_is_sundials_bit_for_bit(n):
-    """N_VScale compiled here (:func:`_scale_c`) against N_VScale_Serial: in place and
-    into another vector, c = 1 (a copy), -1, 0 and others, awkward values."""
+    """N_VScale compiled here (:func:`~hertzode.integrate.cvode.callbacks.scale_c`) against
+    N_VScale_Serial: in place and into another vector, c = 1 (a copy), -1, 0 and others,
+    awkward values."""
     lib = sundials.lib()
     serial = lib["libs"]["nvecserial"]
     serial.N_VScale_Serial.restype = None

@@ -128,7 +128,7 @@ class Scan(NamedTuple):
     """Buffers and settings of the per-step contact scan (:func:`scan_step`).
 
     The fields are in the argument order of the compiled step loop
-    (:func:`hertzode.integrate.cvode.direct._advance`), which takes them unpacked.
+    (:func:`hertzode.integrate.cvode.stepping.advance`), which takes them unpacked.
     """
 
     z: np.ndarray  #: (2, N) overlaps at the start and end of the step, m

@@ -81,40 +81,10 @@ def _swap_rows(a):
 
 @numba.njit(cache=True)
 def advance(
-    mem,
-    y_nv,
-    tbuf,
-    y,
-    y_start,
-    t_out,
-    t_stop,
-    max_steps,
-    drift_limit,
-    zbuf,
-    sbuf,
-    closed,
-    armed,
-    velocity0,
-    gravity,
-    eps_open,
-    eps_track,
-    eps_speed,
-    cand_contact,
-    cand_kind,
-    cand_root,
-    out,
-    dky_nv,
-    dky,
-    mass,
-    stiffness,
-    t_limit,
-    m_t,
-    m_j,
-    m_f,
-    m_n,
-    zn,
-    hq,
-):
+    mem, y_nv, tbuf, y, y_start, t_out, t_stop, max_steps, drift_limit, zbuf, sbuf, closed,
+    armed, velocity0, gravity, eps_open, eps_track, eps_speed, cand_contact, cand_kind,
+    cand_root, out, dky_nv, dky, mass, stiffness, t_limit, m_t, m_j, m_f, m_n, zn, hq
+):  # fmt: skip
     """CVODE steps without leaving compiled code, until something needs Python.
 
     Takes one-step CVode calls until a contact candidate appears in a step

@@ -175,26 +175,26 @@ except (OSError, IndexError, RuntimeError):  # pragma: no cover - the backend is
     HAVE_SYMBOLS = False
 
 
+def _cast(method: str, to):
+    """Code converting an intrinsic's one argument to numba type ``to`` with the LLVM IR
+    builder's ``method`` (``inttoptr``, ``ptrtoint``)."""
+
+    def codegen(context, builder, signature, args):
+        return getattr(builder, method)(args[0], context.get_value_type(to))
+
+    return codegen
+
+
 @intrinsic
 def as_voidptr(typingctx, addr):
     """Reinterpret an integer address as a void pointer (inside numba code)."""
-    sig = types.voidptr(types.uint64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.voidptr))
-
-    return sig, codegen
+    return types.voidptr(types.uint64), _cast("inttoptr", types.voidptr)
 
 
 @intrinsic
 def address(typingctx, ptr):
     """The integer address of a void pointer (inside numba code)."""
-    sig = types.uint64(types.voidptr)
-
-    def codegen(context, builder, signature, args):
-        return builder.ptrtoint(args[0], context.get_value_type(types.uint64))
-
-    return sig, codegen
+    return types.uint64(types.voidptr), _cast("ptrtoint", types.uint64)
 
 
 @numba.njit(cache=True, inline="always")
