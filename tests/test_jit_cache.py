@@ -86,3 +86,18 @@ def test_importing_hertzode_stamps_its_sources():
     stamp = pkg / "__pycache__" / STAMP_NAME
     if os.access(pkg / "__pycache__", os.W_OK):
         assert stamp.read_text() == sources_stamp(pkg)
+
+
+def test_the_cvode_subpackages_are_in_the_stamp():
+    """The CVODE backends' modules two packages down (cvode/internals, cvode/clusters),
+    whose kernels compile those of cvode/ and model/ into themselves, are stamped like
+    every other source file."""
+    stamp = sources_stamp(Path(hertzode.__file__).parent)
+    for path in (
+        "integrate/cvode/internals/fixed_point.py",
+        "integrate/cvode/internals/prediction.py",
+        "integrate/cvode/clusters/scheduler.py",
+        "integrate/cvode/interpolant.py",
+        "integrate/cvode/stepping.py",
+    ):
+        assert f"\n{path} " in "\n" + stamp, path
