@@ -32,10 +32,10 @@ start times and pending events), so every cluster's last step covers the time ev
 other has reached: no closing between two is found after one of them has moved beyond
 it, and events are taken in time order.  Samples are assembled when every cluster has
 reached the sample time.  The whole loop runs in compiled code
-(:func:`hertzode.integrate.cvode.clusters.scheduler.run`) over a
-pool of CVODE memories; it returns to Python for a memory of a size the pool lacks
-(created once, then reused through ``CVodeReInit``), for each sample, about every
-quarter second (progress, Ctrl-C), and when the collision may be over.
+(:func:`hertzode.integrate.cvode.clusters.scheduler.run`) over a pool of CVODE memories;
+it returns to Python for a memory of a size the pool lacks (created once, then reused
+through ``CVodeReInit``), for each sample, about every quarter second (progress,
+Ctrl-C), and when the collision may be over.
 
 Memories above :data:`PAD` grains hold a multiple of it: the grains beyond the
 cluster's own carry no force and do not move, with a tolerance so large that their
@@ -44,6 +44,7 @@ weight in CVODE's norm is about 1e-300, and the others' tolerances are scaled by
 memory's length) is the norm of the cluster's own components.
 
 Not offered here (the caller refuses them): gravity, states at events, BDF, Newton.
+
 The modules, from the bottom up: :mod:`~.layout` (constants, the columns of the
 engine's arrays), :mod:`~.heap` (the scheduler's queue), :mod:`~.state` (a cluster's
 state inside its last step), :mod:`~.boundaries` (closings between clusters),
