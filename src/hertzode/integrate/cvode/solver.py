@@ -200,22 +200,16 @@ class DirectCVODE:
 
     def fast_paths(self) -> str:
         """Which fast paths this solver takes (a result's ``cvode_fast_paths``)."""
-        paths = []
-        if self.zn_state is not None:
-            paths.append(f"fused Nordsieck prediction up to order {Q_FUSED}")
-        if self.local_interp:
-            paths.append("force maxima on five rows of the interpolant")
-        if self.fast_norm:
-            paths.append("weighted RMS norm in eight partial sums")
-        if self.fast_ewt:
-            paths.append("error weights in one pass")
-        if self.fused_scale_add:
-            paths.append("Nordsieck correction in one pass")
-        if self.fast_scale:
-            paths.append("N_VScale compiled here")
-        if self.fused_fp:
-            paths.append("fixed-point iteration in two passes")
-        return "; ".join(paths) or "none"
+        paths = (
+            (self.zn_state is not None, f"fused Nordsieck prediction up to order {Q_FUSED}"),
+            (self.local_interp, "force maxima on five rows of the interpolant"),
+            (self.fast_norm, "weighted RMS norm in eight partial sums"),
+            (self.fast_ewt, "error weights in one pass"),
+            (self.fused_scale_add, "Nordsieck correction in one pass"),
+            (self.fast_scale, "N_VScale compiled here"),
+            (self.fused_fp, "fixed-point iteration in two passes"),
+        )
+        return "; ".join(text for taken, text in paths if taken) or "none"
 
     def counters(self) -> tuple[int, int, int, int]:
         """CVODE's counts since the last (re)initialization: steps, right-hand sides,
