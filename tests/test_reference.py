@@ -15,10 +15,14 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import hyp2f1
 
+import hertzode.integrate.cvode.direct as direct
+import hertzode.integrate.driver as driver
 from event_checks import assert_alternates, assert_same_events, time_tolerance
 from hertzode.api import solve_reference
 from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
-from hertzode.model import TAU0_CONSTANT, build_system
+from hertzode.integrate.records import EventLog
+from hertzode.integrate.run import RunInterrupted
+from hertzode.model import TAU0_CONSTANT, build_system, closing_speeds
 from hertzode.model.params import (
     STEEL,
     Case,
@@ -28,6 +32,7 @@ from hertzode.model.params import (
     ReferenceOptions,
     Wall,
 )
+from oracle import Oracle
 
 V0 = 0.1
 D = 5e-3
@@ -164,7 +169,6 @@ def test_rtol_is_the_global_error(n):
     8.3e-13 at 100) must lie within 3 x rtol v0 plus the oracle's error, and must
     shrink as rtol does.  Measured: 0.07 to 1.1 x rtol (20 grains), 0.16 to 2.5 x
     (100).  With CVODE's old floor (1e-15) the default was 3.5 x and 8.2 x rtol."""
-    from oracle import Oracle
 
     case = mono(n)
     s = build_system(case)
@@ -477,8 +481,6 @@ def test_maxima_located_in_compiled_code_match_the_python_driver(monkeypatch):
     states are kept (then the Python driver does, on the same interpolant).  Both run
     the same iteration, so the event logs must be equal bit for bit, also when the
     maxima buffer fills up and is emptied many times (capacity forced down to 4 N = 48)."""
-    import hertzode.integrate.cvode.direct as direct
-    import hertzode.integrate.reference as reference
 
     case = mono(12).replace(reference=ReferenceOptions(backend="direct"))
     plain = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
@@ -486,7 +488,7 @@ def test_maxima_located_in_compiled_code_match_the_python_driver(monkeypatch):
         case.replace(output=OutputOptions(times=(0.0,), event_states=True))
     )
     monkeypatch.setattr(direct.DirectCVODE, "MAXIMA_BUFFER", 20)
-    monkeypatch.setattr(reference._EventLog, "CAPACITY", 1)  # and the event log grows often
+    monkeypatch.setattr(EventLog, "CAPACITY", 1)  # and the event log grows often
     small = solve_reference(case.replace(output=OutputOptions(times=(0.0,))))
     n_max = int((plain["event_kind"].values == FORCE_MAXIMUM).sum())
     assert n_max > 50  # many more maxima than the forced buffer holds
@@ -502,7 +504,6 @@ def test_results_do_not_depend_on_how_often_python_looks_in(monkeypatch, backend
     rows take turns holding a step's start and end in the compiled loop.  Stopping it
     after 1, 2 or 3 steps (either row last, the loop run out or broken off) must give
     the very same run, event for event and bit for bit, as stopping it rarely."""
-    import hertzode.integrate.reference as reference
 
     case = Case(
         chain=Chain.mono(12, D, STEEL).with_impurity(4, mass_ratio=0.3),
@@ -514,9 +515,6 @@ def test_results_do_not_depend_on_how_often_python_looks_in(monkeypatch, backend
     rare = solve_reference(case)
     assert rare.attrs["count_steps"] > 1000
     if backend == "direct":
-        import hertzode.integrate.cvode.direct as direct
-        from hertzode.model import closing_speeds
-
         plain_advance, calls = direct.DirectCVODE.advance, []
 
         def advance(self, t_start, t_out, t_stop, max_steps, drift_limit, scan):
@@ -538,7 +536,7 @@ def test_results_do_not_depend_on_how_often_python_looks_in(monkeypatch, backend
 
         monkeypatch.setattr(direct.DirectCVODE, "advance", advance)
     for every in (1, 2, 3):
-        monkeypatch.setattr(reference, "STEPS_PER_CALL", every)
+        monkeypatch.setattr(driver, "STEPS_PER_CALL", every)
         often = solve_reference(case)
         for name in ("event_time", "event_kind", "event_force", "final_velocity", "velocity"):
             np.testing.assert_array_equal(
@@ -560,7 +558,6 @@ def test_maxima_on_a_few_rows_of_the_interpolant_are_bit_identical(monkeypatch):
     own operations in its order.  The check that this matches CVodeGetDky must pass here
     (else the fast path is silently off), and a run on it must give the very same event
     log, interpolation count and steps as a run on CVodeGetDky of the whole state."""
-    import hertzode.integrate.cvode.direct as direct
 
     assert direct.local_interp_ok()
     case = Case(
@@ -584,7 +581,6 @@ def test_maxima_on_a_few_rows_of_the_interpolant_are_bit_identical(monkeypatch):
 def _record_solvers(monkeypatch, after_init=None) -> list:
     """Every DirectCVODE made from now on, kept alive (so its counters can be read);
     every fast path's check runs first, so that its probe solvers are not counted."""
-    import hertzode.integrate.cvode.direct as direct
 
     for check in (direct.fused_prediction_ok, direct.local_interp_ok,
                   direct.fast_error_weights_ok, direct.fused_scale_add_ok,
@@ -628,7 +624,6 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     direct backend up to order 8, with the same additions in the same order (above it,
     CVODE's own passes): a run must be bit for bit the run without it, and every
     prediction must have gone through the interception."""
-    import hertzode.integrate.cvode.direct as direct
 
     assert direct.fused_prediction_ok()
     solvers = _record_solvers(monkeypatch)
@@ -656,7 +651,6 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
     N_VScale compiled here, with the same operations per component in the same order:
     a run must be bit for bit the run without them, and every solver of the run must
     have taken them."""
-    import hertzode.integrate.cvode.direct as direct
 
     assert direct.fast_error_weights_ok() and direct.fused_scale_add_ok()
     assert direct.fast_scale_ok()
@@ -684,7 +678,6 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     and CVODE's own convergence test: a run must be bit for bit the run without it (its
     counters too), every solve of every solver must have run in the fused iteration;
     with two iterations allowed, through convergence failures."""
-    import hertzode.integrate.cvode.direct as direct
 
     assert direct.fused_fixed_point_ok()
 
@@ -715,14 +708,12 @@ def test_interrupt_after_maxima_are_logged_keeps_events_within_the_run(monkeypat
     """A KeyboardInterrupt just after the compiled loop's maxima entered the event log
     (before the driver moved its last good time on): the partial run must hold exactly
     the full run's events up to its own end time, none beyond."""
-    import hertzode.integrate.reference as reference
-    from hertzode.integrate.run import RunInterrupted
 
     case = mono(12).replace(
         reference=ReferenceOptions(backend="direct"), output=OutputOptions(times=(0.0,))
     )
     full = solve_reference(case)
-    original = reference._EventLog.extend_maxima
+    original = EventLog.extend_maxima
     calls = {"n": 0}
 
     def interrupting(self, t, contact, force):
@@ -732,7 +723,7 @@ def test_interrupt_after_maxima_are_logged_keeps_events_within_the_run(monkeypat
             if calls["n"] == 5:
                 raise KeyboardInterrupt
 
-    monkeypatch.setattr(reference._EventLog, "extend_maxima", interrupting)
+    monkeypatch.setattr(EventLog, "extend_maxima", interrupting)
     with pytest.raises(RunInterrupted) as info:
         solve_reference(case)
     cut = info.value.result

@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from ..model.params import Case
-from ..model.system import System, energy, from_state, initial_state, momentum
+from ..model.system import System, closing_speeds, energy, from_state, initial_state, momentum
 
 __all__ = [
+    "FreeFlight",
     "RawRun",
     "ReferenceSolverError",
     "RunInterrupted",
@@ -157,6 +158,38 @@ class SampleStream:
         )
         self.count += len(t)
         self.write(v)
+
+
+class FreeFlight:
+    """The states after a collision that is over at ``t_end`` in state ``y_end``: every
+    grain keeps its velocity, so the overlaps change at the closing speeds there (exact).
+
+    Parameters
+    ----------
+    system : System
+    t_end : float
+        The end of the collision, s.
+    y_end : ndarray, shape (2 N + 1,)
+        The state there.
+    """
+
+    def __init__(self, system: System, t_end: float, y_end: np.ndarray) -> None:
+        self.t_end = t_end
+        self.y_end = np.array(y_end, dtype=np.float64)
+        self.speeds = np.empty(system.n)
+        closing_speeds(t_end, self.y_end, system.velocity0, system.gravity, self.speeds)
+
+    def __call__(self, t: float) -> np.ndarray:
+        """The state at ``t`` >= ``t_end``, shape (2 N + 1,)."""
+        y = self.y_end.copy()
+        y[1::2] += self.speeds * (t - self.t_end)
+        return y
+
+    def states(self, t: np.ndarray) -> np.ndarray:
+        """The states at the times ``t`` (n,), shape (n, 2 N + 1)."""
+        y = np.repeat(self.y_end[None, :], t.size, axis=0)
+        y[:, 1::2] += self.speeds[None, :] * (t - self.t_end)[:, None]
+        return y
 
 
 def run_with_samples(case: Case, integrate: Callable[..., RawRun]) -> RawRun:

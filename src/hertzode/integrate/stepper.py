@@ -1,12 +1,15 @@
 """The contract between the reference driver and a CVODE backend.
 
-:func:`hertzode.integrate.reference.integrate_reference` is one driver for every
-backend: it scans steps for events, locates them, restarts, samples and decides the end.
-What it needs of a backend is a :class:`Stepper`, made by the backend's registry entry
-(:data:`hertzode.integrate.backends.STEPPERS`), which :mod:`hertzode.model.backends`
-describes for users (what each can integrate).  The "clusters" backend is not a stepper:
-it runs many CVODE memories under its own compiled scheduler
-(:mod:`hertzode.integrate.cvode.clusters`) with the same event definitions.
+:class:`hertzode.integrate.driver.SteppedRun` (run by
+:func:`hertzode.integrate.reference.integrate_reference`) is one driver for every
+stepping backend: it scans steps for events, locates them, restarts, samples and decides
+the end.  What it needs of a backend is a :class:`Stepper`, made by the backend's
+registry entry (:data:`hertzode.integrate.backends.STEPPERS`), which
+:mod:`hertzode.model.backends` describes for users (what each can integrate).  The
+"clusters" backend is not a stepper: it runs many CVODE memories under its own compiled
+scheduler (:mod:`hertzode.integrate.cvode.clusters`) with the same event definitions,
+driven by :class:`hertzode.integrate.clusters_run.ClusterRun`, which samples, ends and
+reports with the same :mod:`hertzode.integrate.records`.
 """
 
 from __future__ import annotations
@@ -74,8 +77,13 @@ class Stepper(Protocol):
 
     def locate_maxima_here(self, enabled: bool, t_limit: float = ...) -> bool:
         """Whether the stepper locates force maxima itself before ``t_limit`` (then
-        the driver takes them with ``take_maxima()``); False leaves them to the
+        the driver takes them with :meth:`take_maxima`); False leaves them to the
         driver."""
+
+    def take_maxima(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """The force maxima located since the last call (only where
+        :meth:`locate_maxima_here` said True): times (s), contacts, forces (N), each of
+        shape (n,), and the interpolations their location took."""
 
     def last_error_text(self) -> str:
         """SUNDIALS' last error message, or ``""``."""

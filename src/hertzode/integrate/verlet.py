@@ -76,27 +76,19 @@ import math
 import time as _time
 from collections.abc import Callable
 
-import numba
 import numpy as np
 
-from ..model.contact import hertz_force
 from ..model.params import Case
 from ..model.system import (
     System,
-    closing_speeds,
     contact_scales,
-    initial_closed,
     time_cap,
 )
-from .run import RawRun, run_with_samples
+from .run import FreeFlight, RawRun, run_with_samples
 from .step_events import (
-    confirm_events,
-    confirm_opening,
     event_arrays,
-    event_threshold,
-    hermite,
-    track_contact,
 )
+from .verlet_kernel import ENDED, EVENTS_FULL, SAMPLES_DONE, KernelState, advance_steps
 
 __all__ = [
     "DEFAULT_DT",
@@ -113,12 +105,6 @@ DEFAULT_DT = 1.0e-8
 
 #: Event threshold relative to the overlap scale L (module docstring).
 EVENT_THRESHOLD = 1e-12
-
-# kernel return codes
-_STEPS_DONE = 0
-_SAMPLES_DONE = 1
-_EVENTS_FULL = 2
-_ENDED = 3
 
 
 #: Verlet's step must stay below this fraction of the shortest contact time scale T
@@ -165,180 +151,6 @@ def check_dt(dt: float, system: System) -> float:
             f"miss it (at dt = T grains pass through each other), got {float(dt)!r}"
         )
     return v
-
-
-@numba.njit(cache=True)
-def _fill_sample(ts, t0, h, p, q, D, V, A, Z, S, W, J, velocity0, gravity, out):
-    """State vector (model layout) at ``ts`` in the step [t0, t0 + h] into ``out``."""
-    n = velocity0.size
-    th = (ts - t0) / h
-    th = min(max(th, 0.0), 1.0)
-    out[0] = hermite(J[p], W[p], J[q], W[q], h, th)
-    for j in range(n):
-        out[1 + 2 * j] = hermite(Z[p, j], S[p, j], Z[q, j], S[q, j], h, th)
-        v = hermite(V[p, j], A[p, j], V[q, j], A[q, j], h, th)
-        out[2 + 2 * j] = v - (velocity0[j] - gravity * ts)
-
-
-@numba.njit(cache=True)
-def _kernel(
-    t_start,
-    dt,
-    n_steps,
-    mass,
-    stiffness,
-    overlap0,
-    velocity0,
-    gravity,
-    check_end,
-    eps,
-    D,
-    V,
-    A,
-    Z,
-    S,
-    W,
-    J,
-    force,
-    state,
-    pending,
-    zpeak,
-    sample_t,
-    sample_y,
-    stop_when_sampled,
-    ev_t,
-    ev_c,
-    ev_k,
-    ev_f,
-    ints,
-):
-    """Advance up to ``n_steps`` Verlet steps from ``t_start``; see :func:`integrate_verlet`.
-
-    Buffers ``D, V, A, Z, S`` (2, N) and ``W, J`` (2,) hold displacements, velocities,
-    accelerations, overlaps, closing speeds, wall force and impulse at the last two step
-    ends; ``ints = [current buffer, events written, samples written, steps taken]``.
-    Returns a status code (``_STEPS_DONE`` ...).
-    """
-    n = mass.size
-    cur = ints[0]
-    n_ev = ints[1]
-    i_s = ints[2]
-    n_samp = sample_t.size
-    cap = ev_t.size
-    h = 0.5 * dt
-    status = _STEPS_DONE
-    steps = 0
-    while steps < n_steps:
-        if n_ev + 2 * n + 1 > cap:
-            status = _EVENTS_FULL
-            break
-        p = cur
-        q = 1 - cur
-        t0 = t_start + steps * dt
-        t1 = t_start + (steps + 1) * dt
-        # kick, drift, and the forces at the new positions
-        d_prev = 0.0
-        for j in range(n):
-            vh = V[p, j] + h * A[p, j]
-            V[q, j] = vh
-            dj = D[p, j] + dt * vh
-            D[q, j] = dj
-            z = overlap0[j] - (dj - d_prev)
-            Z[q, j] = z
-            force[j] = hertz_force(stiffness[j], z)
-            d_prev = dj
-        force[n] = 0.0
-        W[q] = force[0]
-        J[q] = J[p] + h * (W[p] + W[q])
-        # kick, closing speeds, and the contact events
-        v_prev = 0.0
-        for j in range(n):
-            aj = (force[j] - force[j + 1]) / mass[j] - gravity
-            A[q, j] = aj
-            vj = V[q, j] + h * aj
-            V[q, j] = vj
-            S[q, j] = v_prev - vj
-            v_prev = vj
-            pending[j], zpeak[j], flags = track_contact(
-                state[j] == 1, pending[j], zpeak[j], t0, dt, Z[p, j], Z[q, j], S[p, j], S[q, j]
-            )
-            if flags:
-                n_ev = confirm_events(
-                    flags, j, event_threshold(eps, D, q, j), t0, dt, Z, S, A, p, q, stiffness,
-                    state, pending, zpeak, ev_t, ev_c, ev_k, ev_f, n_ev,
-                )  # fmt: skip
-        # samples in (t0, t1]
-        while i_s < n_samp and sample_t[i_s] <= t1:
-            _fill_sample(
-                sample_t[i_s], t0, dt, p, q, D, V, A, Z, S, W, J, velocity0, gravity, sample_y[i_s]
-            )
-            i_s += 1
-        cur = q
-        steps += 1
-        # the end of the collision
-        if check_end and V[q, 0] >= 0.0:
-            over = True
-            for j in range(n):
-                if Z[q, j] > 0.0:
-                    over = False
-                    break
-            if over:
-                for j in range(n - 1):
-                    if V[q, j + 1] < V[q, j]:
-                        over = False
-                        break
-            if over:
-                for j in range(n):
-                    n_ev = confirm_opening(
-                        j, eps, state, pending, zpeak, ev_t, ev_c, ev_k, ev_f, n_ev
-                    )
-                status = _ENDED
-                break
-        if stop_when_sampled and i_s >= n_samp:
-            status = _SAMPLES_DONE
-            break
-    ints[0] = cur
-    ints[1] = n_ev
-    ints[2] = i_s
-    ints[3] = steps
-    return status
-
-
-class _Buffers:
-    """Kernel state: the last two step ends, contact modes and event bookkeeping."""
-
-    def __init__(self, system: System) -> None:
-        n = system.n
-        self.D = np.zeros((2, n))
-        self.V = np.zeros((2, n))
-        self.A = np.zeros((2, n))
-        self.Z = np.zeros((2, n))
-        self.S = np.zeros((2, n))
-        self.W = np.zeros(2)
-        self.J = np.zeros(2)
-        self.force = np.zeros(n + 1)
-        z = system.overlap0.copy()
-        f = np.array([hertz_force(k, zz) for k, zz in zip(system.stiffness, z, strict=True)])
-        f = np.append(f, 0.0)
-        self.V[0] = system.velocity0
-        self.A[0] = (f[:-1] - f[1:]) / system.mass - system.gravity
-        self.Z[0] = z
-        self.S[0, 0] = -system.velocity0[0]
-        self.S[0, 1:] = system.velocity0[:-1] - system.velocity0[1:]
-        self.W[0] = f[0]
-        # contact modes as the reference's
-        self.state = initial_closed(system)
-        self.pending = np.full(n, np.nan)
-        self.zpeak = np.maximum(z, 0.0)
-        self.ints = np.zeros(4, dtype=np.int64)
-
-    def state_vector(self, system: System, t: float) -> np.ndarray:
-        c = int(self.ints[0])
-        y = np.empty(system.n_state)
-        y[0] = self.J[c]
-        y[1::2] = self.Z[c]
-        y[2::2] = self.V[c] - (system.velocity0 - system.gravity * t)
-        return y
 
 
 def integrate_verlet(
@@ -388,7 +200,7 @@ def integrate_verlet(
     if system.gravity > 0 and end_time is None:
         raise ValueError("a run under gravity needs an end time")
     n = system.n
-    b = _Buffers(system)
+    b = KernelState(system)
     eps = EVENT_THRESHOLD * system.length_scale
     check_end = system.gravity == 0.0
     if chunk_steps is None:
@@ -459,9 +271,9 @@ def integrate_verlet(
             n_events += m
         b.ints[1] = 0
 
-    def run_kernel(t0: float, step: float, nsteps: int, more_samples: bool) -> int:
+    def runadvance_steps(t0: float, step: float, nsteps: int, more_samples: bool) -> int:
         b.ints[3] = 0
-        return _kernel(
+        return advance_steps(
             t0,
             step,
             nsteps,
@@ -502,18 +314,18 @@ def integrate_verlet(
         todo = min(chunk_steps, k_total_cap - k_done)
         if todo <= 0:
             break
-        status = run_kernel(k_done * dt, dt, todo, more)
+        status = runadvance_steps(k_done * dt, dt, todo, more)
         calls += 1
         k_done += int(b.ints[3])
         t_now = k_done * dt
-        if status == _EVENTS_FULL:
+        if status == EVENTS_FULL:
             flush_events()
-        if status == _SAMPLES_DONE:
+        if status == SAMPLES_DONE:
             flush_samples()
             ts_block, more = next_block()
             ys_block = np.empty((ts_block.size, system.n_state))
             b.ints[2] = 0
-        if status == _ENDED:
+        if status == ENDED:
             ended = True
             break
         if progress is not None:
@@ -525,7 +337,7 @@ def integrate_verlet(
             "passed through each other"
         )
     if not ended and last_dt > 0.0:
-        run_kernel(k_done * dt, last_dt, 1, False)
+        runadvance_steps(k_done * dt, last_dt, 1, False)
         calls += 1
         k_done += 1
     t_end = end_time if (end_time is not None and not ended) else t_now
@@ -539,8 +351,7 @@ def integrate_verlet(
     if ended and t_after is None and all_times is not None and all_times.size:
         t_after = float(all_times[-1])
     if ended:
-        s_end = np.empty(n)
-        closing_speeds(t_end, y_end, system.velocity0, system.gravity, s_end)
+        flight = FreeFlight(system, t_end, y_end)
         taken_t = np.concatenate(t_list) if t_list else np.empty(0)
         last_taken = taken_t[-1] if taken_t.size else -np.inf
         rest: list[float] = []
@@ -553,13 +364,10 @@ def integrate_verlet(
                 k += 1
         if rest:
             tr = np.array(rest)
-            yr = np.repeat(y_end[None, :], tr.size, axis=0)
-            yr[:, 1::2] += s_end[None, :] * (tr - t_end)[:, None]
             t_list.append(tr)
-            y_list.append(yr)
+            y_list.append(flight.states(tr))
         if end_time is not None and end_time > t_end:
-            y_end = y_end.copy()
-            y_end[1::2] += s_end * (end_time - t_end)
+            y_end = flight(end_time)
             t_end = end_time
     if progress is not None:
         progress(t_end, n_events, end_time)
