@@ -29,7 +29,7 @@ from hertzode.api import run_to_archive, solve_reference, solve_verlet
 from hertzode.cli import main
 from hertzode.integrate.reference import tolerances
 from hertzode.integrate.run import RunInterrupted, SampleStream
-from hertzode.io import archive as archive_module
+from hertzode.io import provenance
 from hertzode.io.archive import (
     CHECKSUM_ATTR,
     ArchiveError,
@@ -411,7 +411,7 @@ def test_git_commit_is_unknown_outside_hertzodes_own_repository(tmp_path, monkey
     repo = tmp_path / "other"
     pkg = repo / "site" / "hertzode_copy"
     shutil.copytree(
-        Path(archive_module.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__")
+        Path(provenance.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__")
     )
     env = {
         "GIT_AUTHOR_NAME": "t",
@@ -425,26 +425,26 @@ def test_git_commit_is_unknown_outside_hertzodes_own_repository(tmp_path, monkey
     (repo / "README").write_text("x", encoding="utf-8")
     subprocess.run(["git", "-C", str(repo), "add", "README"], check=True)
     subprocess.run(["git", "-C", str(repo), "commit", "-q", "-m", "x"], check=True)
-    monkeypatch.setattr(archive_module, "__file__", str(pkg / "archive.py"))
-    archive_module._git_commit.cache_clear()
+    monkeypatch.setattr(provenance, "__file__", str(pkg / "provenance.py"))
+    provenance.git_commit.cache_clear()
     try:
-        assert archive_module._git_commit() == "unknown"
+        assert provenance.git_commit() == "unknown"
         # tracked and then changed: HEAD with -dirty
         subprocess.run(["git", "-C", str(repo), "add", "site"], check=True)
         subprocess.run(["git", "-C", str(repo), "commit", "-q", "-m", "pkg"], check=True)
-        archive_module._git_commit.cache_clear()
+        provenance.git_commit.cache_clear()
         head = subprocess.run(
             ["git", "-C", str(repo), "rev-parse", "HEAD"],
             capture_output=True,
             text=True,
             check=True,
         ).stdout.strip()
-        assert archive_module._git_commit() == head
-        (pkg / "archive.py").write_text("# changed\n", encoding="utf-8")
-        archive_module._git_commit.cache_clear()
-        assert archive_module._git_commit() == head + "-dirty"
+        assert provenance.git_commit() == head
+        (pkg / "provenance.py").write_text("# changed\n", encoding="utf-8")
+        provenance.git_commit.cache_clear()
+        assert provenance.git_commit() == head + "-dirty"
     finally:
-        archive_module._git_commit.cache_clear()
+        provenance.git_commit.cache_clear()
 
 
 def test_verify_a_missing_file_exits_2(tmp_path, capsys):

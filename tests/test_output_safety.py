@@ -19,7 +19,17 @@ from pathlib import Path
 import pytest
 import xarray as xr
 
-import hertzode.io.archive as archive
+import hertzode.api
+import hertzode.integrate.cvode.direct as direct
+import hertzode.integrate.reference
+import hertzode.integrate.verlet
+import hertzode.io.lammps
+import hertzode.io.outputs as outputs
+import hertzode.studies.paper
+import hertzode.studies.plot
+import hertzode.studies.sweep
+import hertzode.studies.verify
+from hertzode.api import solve_reference
 from hertzode.cli import main
 from hertzode.io.archive import (
     ArchiveError,
@@ -28,6 +38,7 @@ from hertzode.io.archive import (
     write_atomic,
     write_netcdf,
 )
+from hertzode.io.cases import load_case
 
 ROOT = Path(__file__).resolve().parents[1]
 MONO = ROOT / "cases" / "paper" / "mono-steel.toml"
@@ -59,13 +70,6 @@ def mode(path: Path) -> int:
 @pytest.fixture
 def no_computing(monkeypatch):
     """Make every command's computation fail loudly: checks must come before it."""
-    import hertzode.api
-    import hertzode.integrate.reference
-    import hertzode.io.lammps
-    import hertzode.studies.paper
-    import hertzode.studies.plot
-    import hertzode.studies.sweep
-    import hertzode.studies.verify
 
     def computed(*args, **kwargs):
         raise AssertionError("the computation started before the output was checked")
@@ -402,8 +406,6 @@ def test_report_write_failure_is_reported(small_case, tmp_path, monkeypatch, cap
 def test_interrupted_verlet_says_nothing_was_written(
     existing, small_case, tmp_path, monkeypatch, capsys
 ):
-    import hertzode.integrate.verlet
-
     out = tmp_path / "v.nc"
     if existing:
         out.write_bytes(b"the previous result")
@@ -431,9 +433,6 @@ def test_interrupted_verlet_says_nothing_was_written(
 def test_interrupted_error_estimate_claims_no_file(which, small_case, tmp_path, capsys):
     """A KeyboardInterrupt inside CVODE's step loop (direct backend), where a SIGINT
     lands: during the run at rtol, or during the first looser run."""
-    import hertzode.integrate.cvode.direct as direct
-    from hertzode.api import solve_reference
-    from hertzode.io.cases import load_case
 
     case = load_case(small_case)
     case = case.replace(reference=dataclasses.replace(case.reference, backend="direct"))
@@ -514,7 +513,7 @@ def _dead_pid() -> int:
 
 def test_temporary_files_of_killed_processes_are_removed(tmp_path):
     out = tmp_path / "out.nc"
-    host = archive._HOST
+    host = outputs.HOST
     # alive until this test ends (it waits for its stdin to close)
     wait = [sys.executable, "-c", "import sys; sys.stdin.read()"]
     sleeper = subprocess.Popen(wait, stdin=subprocess.PIPE)
