@@ -42,9 +42,12 @@ scalars only and is compiled into the caller's loop (``inline="always"``).  An a
 handed to an inlined function is a new reference, counted up and down (atomically) each
 time: with the buffers passed per contact and step, the Verlet loop ran ten times slower.
 :func:`confirm_events` runs only where ``flags`` is set (a crossing or a turning speed,
-a few times per contact and collision); it is compiled into the caller as a function of
+a few steps per contact and collision); it is compiled into the caller as a function of
 its own (``register_jitable``): inlined, it took registers from the whole loop, which
-then ran 8 % more instructions per contact and step, and about 10 % slower.
+then ran 8 % more instructions per contact and step, and about 10 % slower.  Verlet
+calls it after its loop over the contacts, for the contacts flagged in it (in contact
+order, with the same data: the events are the same), which keeps one more value of the
+loop in a register.
 """
 
 from __future__ import annotations
