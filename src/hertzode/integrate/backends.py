@@ -14,7 +14,6 @@ from ..model.system import System
 from .cvode import direct
 from .cvode.direct_stepper import DirectStepper
 from .cvode.sundae import SundaeStepper
-from .run import ReferenceSolverError
 from .stepper import Stepper
 
 __all__ = ["STEPPERS", "make_stepper", "resolve_backend", "resolve_nonlinear_solver"]
@@ -43,18 +42,8 @@ def resolve_nonlinear_solver(options: ReferenceOptions) -> str:
 def make_stepper(
     system: System, options: ReferenceOptions, rtol: float, atol: np.ndarray
 ) -> Stepper:
-    """The stepper of ``options.backend`` ("auto" resolved) for ``system``.
-
-    Raises
-    ------
-    ReferenceSolverError
-        If fixed-point iteration is asked for where only scikit-sundae is available.
-    """
+    """The stepper of ``options.backend`` ("auto" resolved) for ``system``, for options
+    the driver has checked (:func:`hertzode.integrate.reference.integrate_reference`
+    refuses what a backend cannot do)."""
     backend = resolve_backend(options.backend)
-    solver = resolve_nonlinear_solver(options)
-    if backend == "sksundae" and solver == "fixedpoint":
-        raise ReferenceSolverError(
-            "`nonlinear_solver` 'fixedpoint' needs the direct backend, which is not "
-            "available here; use nonlinear_solver = 'newton'"
-        )
-    return STEPPERS[backend](system, options, rtol, atol, solver)
+    return STEPPERS[backend](system, options, rtol, atol, resolve_nonlinear_solver(options))

@@ -143,7 +143,8 @@ def integrate_reference(
 
 def _refuse_unsupported(system: System, options: ReferenceOptions, event_states: bool) -> None:
     """What the chosen backend does not do (:func:`hertzode.model.backends.unsupported`),
-    and a "clusters" backend this machine cannot run."""
+    a "clusters" backend this machine cannot run, and fixed-point iteration where "auto"
+    stands for scikit-sundae: every refusal of the driver, before any work."""
     problems = unsupported(
         options.backend, gravity=system.gravity, event_states=event_states,
         method=options.method, nonlinear_solver=options.nonlinear_solver,
@@ -153,6 +154,15 @@ def _refuse_unsupported(system: System, options: ReferenceOptions, event_states:
             "backend 'clusters' needs the direct backend's SUNDIALS libraries and CVODE's "
             "Nordsieck array where hertzode expects it, which this machine does not have; "
             "use backend = 'direct' or 'sksundae'"
+        )
+    if (
+        options.backend == "auto"
+        and resolve_backend("auto") == "sksundae"
+        and options.nonlinear_solver == "fixedpoint"
+    ):
+        problems.append(
+            "`nonlinear_solver` 'fixedpoint' needs the direct backend, which is not "
+            "available here; use nonlinear_solver = 'newton'"
         )
     if problems:
         raise ReferenceSolverError("; ".join(problems))
