@@ -477,7 +477,7 @@ def compile_time() -> float:
     code = (
         "import time; t=time.perf_counter();"
         "from hertzode.model.params import *;"
-        "from hertzode.integrate.reference import solve_reference;"
+        "from hertzode.api import solve_reference;"
         "solve_reference(Case(chain=Chain.mono(1,5e-3,STEEL), wall=Wall(material=STEEL),"
         "initial=InitialState(0.1), output=OutputOptions(times=(0.0,))));"
         "print(time.perf_counter()-t)"
