@@ -43,6 +43,7 @@ SKIPPED = {
     Path("tests/test_wording.py"),  # its own patterns
 }
 
+
 def scanned_files() -> list[Path]:
     files = []
     for name in SCANNED:

@@ -66,6 +66,28 @@ def solve_reference(
     time the end of the collision is not known in advance, so the run is made twice
     (:func:`hertzode.integrate.run.run_with_samples`); ``interval`` or ``times`` need
     one pass.
+
+    Examples
+    --------
+    The paper's chain: 20 steel grains of 5 mm at 0.1 m/s on a steel wall.
+
+    >>> import hertzode as hz
+    >>> from hertzode.studies import analysis
+    >>> case = hz.Case(
+    ...     chain=hz.Chain.mono(20, 5e-3, hz.STEEL),
+    ...     wall=hz.Wall(material=hz.STEEL),
+    ...     initial=hz.InitialState(velocity=0.1),
+    ... )
+    >>> ds = hz.solve_reference(case)
+    >>> print(f"F_A = {analysis.F_A(ds):.4f} N, end at {ds.attrs['end_time']:.4e} s")
+    F_A = 6.9233 N, end at 4.6271e-04 s
+    >>> print(ds.event_kind.attrs["flag_meanings"])
+    close open force_maximum
+    >>> print({int(k): int((ds.event_kind == k).sum()) for k in (1, 2, 3)})
+    {1: 0, 2: 20, 3: 184}
+
+    Every contact of this barely touching chain is closed at t = 0 and opens once; the
+    184 other events are force maxima.
     """
     system = build_system(case)
     complete = True
@@ -114,6 +136,14 @@ def solve_verlet(
         ``event_states``.
     VerletError
         If the collision does not end by the time cap.
+
+    Examples
+    --------
+    >>> import hertzode as hz
+    >>> case = hz.load_case("cases/paper/mono-steel.toml")
+    >>> ds = hz.solve_verlet(case, dt=1e-8)
+    >>> print(ds.attrs["method"], ds.attrs["dt"])
+    verlet 1e-08
     """
     system = build_system(case)
     raw = run_verlet(case, system, dt, progress=progress)

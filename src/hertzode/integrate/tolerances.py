@@ -31,7 +31,7 @@ __all__ = [
 #: factor.  Measured against an independent integrator (DOP853 with its own events,
 #: ``tests/oracle.py``) on the paper's chain, the final-velocity errors are then 0.07 to
 #: 1.1 x rtol at 20 grains and 0.16 to 2.5 x rtol at 100, for rtol 1e-6 to 1e-12
-#: (README, "Tolerances").  With 1e-3 they were 0.2 to 3.5 x and 0.5 to 4.3 x.
+#: (docs, "Tolerances").
 CVODE_SAFETY = 3e-4
 #: The RMS norm averages over all 2 N + 1 state components while only the few contacts
 #: carrying a wave have errors: the error allowed to those grows as sqrt(2 N + 1).

@@ -393,6 +393,13 @@ def load_case(path: str | Path) -> Case:
     ------
     CaseError
         If the file cannot be read or does not validate; the message names the file.
+
+    Examples
+    --------
+    >>> from hertzode import load_case
+    >>> case = load_case("cases/paper/mono-steel.toml")
+    >>> len(case.chain.grains), case.initial.velocity
+    (20, 0.1)
     """
     path = Path(path)
     try:

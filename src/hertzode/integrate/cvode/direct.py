@@ -50,7 +50,7 @@ the test suite.  A result records which were taken (``cvode_fast_paths``):
   :func:`fused_fixed_point_ok`): bit-identical.
 
 On 200 grains these took a run from 0.53 s to 0.40 s; on 2000 the first 5 ms of the
-collision from 3.6 s to 2.0 s (README, "Performance").
+collision from 3.6 s to 2.0 s (docs, "Performance").
 
 The state layout, contact law and modes are those of :mod:`hertzode.model`; the
 parameters (masses, stiffnesses, modes, initial velocities, gravity) live in one float64

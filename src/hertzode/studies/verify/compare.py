@@ -179,6 +179,17 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
     ValueError
         If a dataset lacks the hertzode layout or the two results are not of the same
         system (:func:`check_same_system`).
+
+    Examples
+    --------
+    Velocity Verlet at the paper's step against the reference, on the paper's chain:
+
+    >>> import hertzode as hz
+    >>> from hertzode.studies.verify import compare
+    >>> case = hz.load_case("cases/paper/mono-steel.toml")
+    >>> report = compare(hz.solve_reference(case), hz.solve_verlet(case, dt=1e-8))
+    >>> print(f"{report.largest_final_velocity_error.item():.1e}")
+    9.5e-07
     """
     check_layout(reference_ds, "reference_ds")
     check_layout(other_ds, "other_ds")
