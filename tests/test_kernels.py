@@ -273,6 +273,7 @@ def test_the_checks_behind_the_fast_paths_pass_here():
     assert direct.fused_scale_add_ok()
     assert direct.fast_scale_ok()
     assert direct.fused_fixed_point_ok()
+    assert direct.fast_norm_ok()
 
 
 def test_the_interpolant_on_a_few_rows_is_cvodegetdky_bit_for_bit():
@@ -309,7 +310,13 @@ def test_the_interpolant_on_a_few_rows_is_cvodegetdky_bit_for_bit():
 
 @pytest.mark.parametrize(
     "check",
-    ["fast_error_weights_ok", "fused_scale_add_ok", "fast_scale_ok", "fused_fixed_point_ok"],
+    [
+        "fast_error_weights_ok",
+        "fused_scale_add_ok",
+        "fast_scale_ok",
+        "fused_fixed_point_ok",
+        "fast_norm_ok",
+    ],
 )
 def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
     """The probe comparison would notice a kernel that is off in the last bit: with
@@ -346,6 +353,14 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
                 z[i] = (c * x[i]) * (1.0 + 2.0**-52)
 
         monkeypatch.setattr(callbacks, "scale_c", bad)
+    elif check == "fast_norm_ok":
+        good = callbacks.wrms_norm_c.ctypes
+
+        @numba.cfunc(types.double(types.voidptr, types.voidptr))
+        def bad(x_nv, w_nv):
+            return good(x_nv, w_nv) * (1.0 + 2.0**-52)
+
+        monkeypatch.setattr(callbacks, "wrms_norm_c", bad)
     elif check == "fused_fixed_point_ok":
         # the fused iteration, then its correction times (1 + 2^-52)
         def off_by_one_bit(good):

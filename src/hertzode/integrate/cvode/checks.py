@@ -4,7 +4,9 @@ Each runs once per process on the probe (:func:`~hertzode.integrate.cvode.solver
 three grains, 300 steps, orders 1 to 12) with the fast path and without, in each of
 :data:`PROBE_SETTINGS`, and says True only if the steps are the same bit for bit and the
 fast path was really taken; otherwise CVODE runs as it ships (the numbers are the same;
-only slower).  The steppers ask these before they switch a fast path on.
+only slower).  The steppers ask these before they switch a fast path on.  The checks of
+the fast paths that rely on more than SUNDIALS publishes say False without a probe on a
+SUNDIALS they were not tested on (:func:`~hertzode.integrate.cvode.sundials.tested_build`).
 """
 
 from __future__ import annotations
@@ -20,11 +22,13 @@ from .internals.fixed_point import FP_FALLBACK, FP_FUSED
 from .internals.layout import op_slot, serial_op, words_at
 from .internals.prediction import ZN_FUSED, ZN_SLOTS
 from .solver import probe_cvode, probe_steps
-from .sundials import CV_ONE_STEP, available
+from .sundials import CV_ONE_STEP, available, lib, tested_build
 
 __all__ = [
     "PROBE_SETTINGS",
+    "eight_sum_norm",
     "fast_error_weights_ok",
+    "fast_norm_ok",
     "fast_scale_ok",
     "fused_fixed_point_ok",
     "fused_prediction_ok",
@@ -84,7 +88,7 @@ def fused_prediction_ok() -> bool:
     Nordsieck vector must get SUNDIALS' own operations back.  Otherwise CVODE predicts
     as it always does (the numbers are the same; only slower).
     """
-    if not available():
+    if not tested_build():
         return False
     try:
         for setting in PROBE_SETTINGS:
@@ -172,7 +176,7 @@ def _inherited_op_ok(option: str, address: int) -> bool:
     def inherited(cv):
         return getattr(cv, option) and op_slot(cv.nordsieck_heads()[0], address) is not None
 
-    return available() and _probe_same_steps(option, inherited)
+    return tested_build() and _probe_same_steps(option, inherited)
 
 
 @functools.cache
@@ -217,7 +221,7 @@ def fused_fixed_point_ok() -> bool:
     must have run here (none handed back to SUNDIALS by a guard).  Otherwise CVODE
     iterates as it ships (the numbers are the same; only slower).
     """
-    if not available() or not fixed_point.FP_SOLVE_C:
+    if not tested_build() or not fixed_point.FP_SOLVE_C:
         return False
 
     def taken(cv):
@@ -227,3 +231,80 @@ def fused_fixed_point_ok() -> bool:
         return cv.fused_fp and st[FP_FUSED] > 0 and st[FP_FALLBACK] == 0
 
     return _probe_same_steps("fused_fixed_point", taken, counters=True)
+
+
+def eight_sum_norm(x: np.ndarray, w: np.ndarray) -> float:
+    """The weighted RMS norm ``sqrt(sum((x w)^2) / n)`` in the eight interleaved partial
+    sums of :func:`~hertzode.integrate.cvode.callbacks.wrms_norm_c`, in numpy: the same
+    operations in the same order (the model its compiled code is checked against)."""
+    n = x.size
+    m = n - n % 8
+    p = x[:m] * w[:m]
+    acc = np.zeros(8)
+    for i in range(0, m, 8):
+        acc += p[i : i + 8] * p[i : i + 8]
+    for i in range(m, n):
+        q = x[i] * w[i]
+        acc[0] += q * q
+    total = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    return float(np.sqrt(total / n))
+
+
+#: the lengths the norm is checked on: below, at and above a block of eight, and long
+_NORM_LENGTHS = (1, 5, 8, 13, 401, 4001)
+
+
+@functools.cache
+def fast_norm_ok() -> bool:
+    """True if :func:`~hertzode.integrate.cvode.callbacks.wrms_norm_c` is, bit for bit,
+    the eight-sum norm of :func:`eight_sum_norm`, and within the round-off of a sum of n
+    positive terms (n u, u = 2^-53, plus one u) of SUNDIALS' N_VWrmsNorm_Serial, here.
+
+    Checked once per process on vectors of the lengths of :data:`_NORM_LENGTHS`, values
+    of widely different sizes; then a probe solver must take it.  The norm is another
+    summation order than SUNDIALS', so its results are not SUNDIALS' bit for bit: what
+    is checked is that the compiled code sums as documented.  Otherwise CVODE takes
+    SUNDIALS' norm (the numbers are SUNDIALS' own; only slower).
+    """
+    if not tested_build():
+        return False
+    sun = lib()
+    serial = sun["libs"]["nvecserial"]
+    theirs = serial.N_VWrmsNorm_Serial
+    theirs.restype, theirs.argtypes = ctypes.c_double, [ctypes.c_void_p, ctypes.c_void_p]
+    mine = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p)(
+        callbacks.wrms_norm_c.address
+    )
+    ctx = ctypes.c_void_p()
+    if sun["SUNContext_Create"](0, ctypes.byref(ctx)) != 0:
+        return False
+    rng = np.random.default_rng(8)
+    try:
+        for n in _NORM_LENGTHS:
+            vecs = [sun["N_VNew_Serial"](n, ctx) for _ in range(2)]
+            try:
+                views = [
+                    np.ctypeslib.as_array(sun["N_VGetArrayPointer_Serial"](v), shape=(n,))
+                    for v in vecs
+                ]
+                for a in views:
+                    a[:] = rng.standard_normal(n) * 10.0 ** rng.integers(-8, 8, n)
+                got, want = mine(*vecs), theirs(*vecs)
+                model = eight_sum_norm(*views)
+                if np.float64(got).view(np.uint64) != np.float64(model).view(np.uint64):
+                    return False
+                if abs(got - want) > (n + 1) * 2.0**-53 * want:
+                    return False
+            finally:
+                for v in vecs:
+                    sun["N_VDestroy_Serial"](v)
+    finally:
+        sun["SUNContext_Free"](ctypes.byref(ctx))
+    try:
+        cv = probe_cvode(fast_norm=True)
+    except _PROBE_ERRORS:
+        return False
+    try:
+        return cv.fast_norm
+    finally:
+        cv.close()

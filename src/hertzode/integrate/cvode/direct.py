@@ -16,8 +16,12 @@ CVODE's fixed-point nonlinear solver (the default here, see
 
 Seven more things make a step cheaper here.  All but the third are checked against
 SUNDIALS itself once per process and used only if the check passes (else CVODE runs as
-it ships); the third is used if its slot is found, and tested against SUNDIALS' norm in
-the test suite.  A result records which were taken (``cvode_fast_paths``):
+it ships); the third is checked against a numpy model of its summation order bit for
+bit and against SUNDIALS' norm to round-off (:func:`fast_norm_ok`).  All but the fourth
+rely on more than SUNDIALS publishes, so they are tried only on the SUNDIALS builds they
+were tested on (:data:`~hertzode.integrate.cvode.library.TESTED_BUILDS`; on another a
+:class:`SundialsVersionWarning` says they are off).  A result records which were taken
+(``cvode_fast_paths``), and :func:`build_attributes` which SUNDIALS ran them:
 
 * CVODE's prediction, 36 passes over the state at order 8, runs as one pass with the same
   additions in the same order, up to order 8 (:mod:`hertzode.integrate.cvode.nordsieck`,
@@ -27,8 +31,9 @@ the test suite.  A result records which were taken (``cvode_fast_paths``):
   (:func:`hertzode.integrate.cvode.interpolant.interp_rows`, :func:`local_interp_ok`):
   bit-identical;
 * with fixed-point iteration, the weighted RMS norm is summed in eight partial sums
-  (:func:`~hertzode.integrate.cvode.callbacks.wrms_norm_c`): another summation order, so
-  not bit-identical (round-off of a norm that steers the step size);
+  (:func:`~hertzode.integrate.cvode.callbacks.wrms_norm_c`, :func:`fast_norm_ok`):
+  another summation order, so not bit-identical (round-off of a norm that steers the
+  step size);
 * the error weights ``1 / (rtol |y| + atol)``, three passes of cvEwtSetSV before every
   step, are one (:func:`~hertzode.integrate.cvode.callbacks.ewt_c`, a ``CVEwtFn`` given
   to CVodeWFtolerances; rtol and atol sit at the end of the parameter block,
@@ -58,7 +63,8 @@ array that CVODE hands to the right-hand side as ``user_data``, so a mode switch
 write into that array.
 
 The code lives in the modules beside this one, from the bottom up:
-:mod:`~hertzode.integrate.cvode.sundials` (the libraries, their functions, pointer
+:mod:`~hertzode.integrate.cvode.library` (where the libraries are, which SUNDIALS they
+are), :mod:`~hertzode.integrate.cvode.sundials` (the libraries, their functions, pointer
 intrinsics), :mod:`~hertzode.integrate.cvode.callbacks` (the compiled C functions CVODE
 calls), :mod:`~hertzode.integrate.cvode.interpolant` and
 :mod:`~hertzode.integrate.cvode.nordsieck` (the Nordsieck kernels),
@@ -76,23 +82,43 @@ from __future__ import annotations
 from .callbacks import pack_params
 from .checks import (
     fast_error_weights_ok,
+    fast_norm_ok,
     fast_scale_ok,
     fused_fixed_point_ok,
     fused_prediction_ok,
     fused_scale_add_ok,
 )
+from .library import SundialsVersionError, SundialsVersionWarning
 from .solver import DirectCVODE, local_interp_ok
-from .sundials import CV_ADAMS, CV_BDF, CV_NORMAL, CV_ONE_STEP, as_voidptr, available, last_step
+from .sundials import (
+    CV_ADAMS,
+    CV_BDF,
+    CV_NORMAL,
+    CV_ONE_STEP,
+    DirectBackendWarning,
+    as_voidptr,
+    available,
+    build,
+    build_attributes,
+    last_step,
+    unavailable_reason,
+)
 
 __all__ = [
     "CV_ADAMS",
     "CV_BDF",
     "CV_NORMAL",
     "CV_ONE_STEP",
+    "DirectBackendWarning",
     "DirectCVODE",
+    "SundialsVersionError",
+    "SundialsVersionWarning",
     "as_voidptr",
     "available",
+    "build",
+    "build_attributes",
     "fast_error_weights_ok",
+    "fast_norm_ok",
     "fast_scale_ok",
     "fused_fixed_point_ok",
     "fused_prediction_ok",
@@ -100,4 +126,5 @@ __all__ = [
     "last_step",
     "local_interp_ok",
     "pack_params",
+    "unavailable_reason",
 ]

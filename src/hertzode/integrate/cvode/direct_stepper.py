@@ -26,9 +26,10 @@ class DirectStepper:
         self, system: System, options: ReferenceOptions, rtol, atol, nonlinear_solver: str
     ) -> None:
         if not direct.available():
+            direct.build()  # raises SundialsVersionError for a SUNDIALS it cannot drive
             raise ReferenceSolverError(
-                "backend 'direct' is not available: scikit-sundae's SUNDIALS libraries "
-                "could not be loaded or have an unexpected layout; use backend = 'sksundae'"
+                f"backend 'direct' is not available: {direct.unavailable_reason()}; "
+                "use backend = 'sksundae'"
             )
         n = system.n
         self.params = direct.pack_params(
@@ -51,7 +52,7 @@ class DirectStepper:
             nonlinear_solver=solver,
             max_order=options.order,
             fused_prediction=options.method == "Adams" and direct.fused_prediction_ok(),
-            fast_norm=solver == "fixedpoint",
+            fast_norm=solver == "fixedpoint" and direct.fast_norm_ok(),
             fast_error_weights=direct.fast_error_weights_ok(),
             fused_scale_add=direct.fused_scale_add_ok(),
             fast_scale=direct.fast_scale_ok(),

@@ -18,7 +18,15 @@ from .internals.layout import enable_scale_add, find_zn_offset, override_op, wor
 from .interpolant import interp_rows
 from .nordsieck import Q_FUSED
 from .stepping import advance
-from .sundials import CV_ADAMS, CV_BDF, CV_ONE_STEP, available, error_recorder, last_step, lib
+from .sundials import (
+    CV_ADAMS,
+    CV_BDF,
+    CV_ONE_STEP,
+    error_recorder,
+    last_step,
+    lib,
+    tested_build,
+)
 
 __all__ = ["DirectCVODE", "cvode_fp_offsets", "local_interp_ok", "probe_cvode", "probe_steps"]
 
@@ -183,7 +191,9 @@ class DirectCVODE:
         self.t_limit = np.inf
         #: byte offset of CVODE's Nordsieck array in its memory block, or -1: force
         #: maxima are then located on CVodeGetDky of the whole state
-        self.zn_offset = find_zn_offset(self.mem.value, *self.nordsieck_heads())
+        self.zn_offset = (
+            find_zn_offset(self.mem.value, *self.nordsieck_heads()) if tested_build() else -1
+        )
         #: the data addresses of the Nordsieck vectors zn[0..max_order] (empty if the
         #: array is not found)
         self.zn_data = self._nordsieck_data(int(max_order) + 1)
@@ -489,7 +499,7 @@ def local_interp_ok() -> bool:
     located on CVodeGetDky instead (the numbers are the same; only slower), and the
     clusters backend is not offered.
     """
-    if not available():
+    if not tested_build():
         return False
     try:
         cv = probe_cvode()

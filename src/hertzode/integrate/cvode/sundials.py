@@ -12,15 +12,26 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import glob
-import os
+import warnings
 
 import llvmlite.binding as llvm
 import numba
 import numpy as np
 import sksundae
+import sksundae._cy_common as sksundae_common
 from numba import types
 from numba.extending import intrinsic
+
+from .library import (
+    INDEX_CTYPES,
+    SundialsBuild,
+    SundialsVersionError,
+    find_library,
+    index_type_name,
+    precision_name,
+    read_version,
+    search_roots,
+)
 
 __all__ = [
     "CV_ADAMS",
@@ -28,22 +39,27 @@ __all__ = [
     "CV_NORMAL",
     "CV_ONE_STEP",
     "HAVE_SYMBOLS",
+    "DirectBackendWarning",
     "address",
     "as_voidptr",
     "available",
+    "build",
+    "build_attributes",
     "error_recorder",
     "last_step",
     "lib",
     "libc",
     "nvector_data",
     "nvector_length",
+    "tested_build",
+    "unavailable_reason",
+    "usable_size",
 ]
 
 CV_ADAMS, CV_BDF = 1, 2
 CV_NORMAL, CV_ONE_STEP = 1, 2
 
 _real = ctypes.c_double
-_index = ctypes.c_int  # scikit-sundae's SUNDIALS is built with 32-bit sunindextype ("int")
 _ptr = ctypes.c_void_p
 _realp = ctypes.POINTER(_real)
 _ptrp = ctypes.POINTER(_ptr)
@@ -78,69 +94,132 @@ def error_recorder(errors: list[str]):
 
 
 def _library_path(stem: str) -> str:
-    """The path of ``libsundials_<stem>`` in scikit-sundae's wheel."""
-    folder = os.path.join(os.path.dirname(os.path.dirname(sksundae.__file__)), "scikit_sundae.libs")
-    found = sorted(glob.glob(os.path.join(folder, f"libsundials_{stem}-*.so*")))
-    if not found:
-        raise OSError(f"libsundials_{stem} not found in {folder}")
-    return found[0]
+    """The path of ``libsundials_<stem>`` beside scikit-sundae (its wheel's libraries) or
+    in a conda prefix (:func:`~hertzode.integrate.cvode.library.find_library`)."""
+    return find_library(stem, search_roots(sksundae.__file__))
 
 
-#: (library, function): (result type, argument types)
-_SIGNATURES = {
-    ("core", "SUNContext_Create"): (ctypes.c_int, [ctypes.c_int, ctypes.POINTER(_ptr)]),
-    ("core", "SUNContext_Free"): (ctypes.c_int, [ctypes.POINTER(_ptr)]),
-    ("core", "SUNContext_ClearErrHandlers"): (ctypes.c_int, [_ptr]),
-    ("core", "SUNContext_PushErrHandler"): (ctypes.c_int, [_ptr, _ERR_HANDLER, _ptr]),
-    ("nvecserial", "N_VNew_Serial"): (_ptr, [_index, _ptr]),
-    ("nvecserial", "N_VDestroy_Serial"): (None, [_ptr]),
-    ("nvecserial", "N_VGetArrayPointer_Serial"): (ctypes.POINTER(_real), [_ptr]),
-    ("sunmatrixband", "SUNBandMatrix"): (_ptr, [_index, _index, _index, _ptr]),
-    ("sunmatrixband", "SUNMatDestroy_Band"): (None, [_ptr]),
-    ("sunlinsolband", "SUNLinSol_Band"): (_ptr, [_ptr, _ptr, _ptr]),
-    ("sunlinsolband", "SUNLinSolFree_Band"): (ctypes.c_int, [_ptr]),
-    ("cvode", "CVodeCreate"): (_ptr, [ctypes.c_int, _ptr]),
-    ("cvode", "CVodeInit"): (ctypes.c_int, [_ptr, _ptr, _real, _ptr]),
-    ("cvode", "CVodeReInit"): (ctypes.c_int, [_ptr, _real, _ptr]),
-    ("cvode", "CVodeSVtolerances"): (ctypes.c_int, [_ptr, _real, _ptr]),
-    ("cvode", "CVodeWFtolerances"): (ctypes.c_int, [_ptr, _ptr]),
-    ("nvecserial", "N_VEnableScaleAddMulti_Serial"): (ctypes.c_int, [_ptr, ctypes.c_int]),
-    ("cvode", "CVodeSetUserData"): (ctypes.c_int, [_ptr, _ptr]),
-    ("cvode", "CVodeSetLinearSolver"): (ctypes.c_int, [_ptr, _ptr, _ptr]),
-    ("cvode", "CVodeSetMaxNumSteps"): (ctypes.c_int, [_ptr, ctypes.c_long]),
-    ("cvode", "CVodeSetMaxOrd"): (ctypes.c_int, [_ptr, ctypes.c_int]),
-    ("cvode", "CVodeSetMaxNonlinIters"): (ctypes.c_int, [_ptr, ctypes.c_int]),
-    ("cvode", "CVodeGetNumNonlinSolvConvFails"): (ctypes.c_int, [_ptr, _longp]),
-    ("core", "N_VClone"): (_ptr, [_ptr]),
-    ("core", "N_VDestroy"): (None, [_ptr]),
-    ("cvode", "SUNNonlinSol_FixedPoint"): (_ptr, [_ptr, ctypes.c_int, _ptr]),
-    ("cvode", "SUNNonlinSolFree"): (ctypes.c_int, [_ptr]),
-    ("cvode", "CVodeSetNonlinearSolver"): (ctypes.c_int, [_ptr, _ptr]),
-    ("cvode", "CVode"): (ctypes.c_int, [_ptr, _real, _ptr, _realp, ctypes.c_int]),
-    ("cvode", "CVodeGetDky"): (ctypes.c_int, [_ptr, _real, ctypes.c_int, _ptr]),
-    # (mem, tcur, ypred = zn[0], yn, fn, gamma, rl1, zn1, user_data)
-    ("cvode", "CVodeGetNonlinearSystemData"): (
-        ctypes.c_int,
-        [_ptr, _realp, _ptrp, _ptrp, _ptrp, _realp, _realp, _ptrp, _ptrp],
-    ),
-    ("cvode", "CVodeGetNumSteps"): (ctypes.c_int, [_ptr, _longp]),
-    ("cvode", "CVodeGetNumNonlinSolvIters"): (ctypes.c_int, [_ptr, _longp]),
-    ("cvode", "CVodeGetLastStep"): (ctypes.c_int, [_ptr, _realp]),
-    ("cvode", "CVodeGetLastOrder"): (ctypes.c_int, [_ptr, ctypes.POINTER(ctypes.c_int)]),
-    ("cvode", "CVodeGetNumRhsEvals"): (ctypes.c_int, [_ptr, _longp]),
-    ("cvode", "CVodeGetNumLinRhsEvals"): (ctypes.c_int, [_ptr, _longp]),
-    ("cvode", "CVodeFree"): (None, [ctypes.POINTER(_ptr)]),
-}
+@functools.cache
+def build() -> SundialsBuild:
+    """The SUNDIALS that scikit-sundae's libraries are: its version read from
+    libsundials_core (``SUNDIALSGetVersionNumber``), its index type and precision from
+    scikit-sundae (``SUNDIALS_INT_TYPE``, ``SUNDIALS_FLOAT_TYPE``), which must have been
+    built with that same version.
+
+    Raises
+    ------
+    SundialsVersionError
+        If this code cannot drive it (:meth:`SundialsBuild.check`); a SUNDIALS not in
+        :data:`~hertzode.integrate.cvode.library.TESTED_BUILDS` warns (once) instead.
+    OSError
+        If the library is not found or does not load.
+    """
+    core = ctypes.CDLL(_library_path("core"), mode=ctypes.RTLD_GLOBAL)
+    version, label = read_version(core)
+    found = SundialsBuild(
+        version,
+        label,
+        index_type_name(str(getattr(sksundae_common, "SUNDIALS_INT_TYPE", "unknown"))),
+        precision_name(str(getattr(sksundae_common, "SUNDIALS_FLOAT_TYPE", "unknown"))),
+    )
+    theirs = str(getattr(sksundae_common, "SUNDIALS_VERSION", found.version_text))
+    if theirs.split("-")[0] != ".".join(str(v) for v in version):
+        raise SundialsVersionError(
+            f"the SUNDIALS library found is {found.version_text}, scikit-sundae was built "
+            f"with SUNDIALS {theirs}: its index type and precision are not known"
+        )
+    found.check()
+    return found
+
+
+def tested_build() -> bool:
+    """True if the fast paths that rely on more than SUNDIALS publishes may be tried
+    here: the direct backend loads and its SUNDIALS is one they were tested on
+    (:attr:`SundialsBuild.tested`)."""
+    return available() and build().tested
+
+
+def build_attributes() -> dict:
+    """The SUNDIALS of the direct backend as attributes of a result
+    (``sundials_version``, ``sundials_index_type``, ``sundials_precision``), with
+    ``sundials_direct_unavailable`` (why it did not load) if it did not; what
+    scikit-sundae says of its SUNDIALS where the library cannot be read."""
+    try:
+        attrs = build().attributes()
+    except (OSError, SundialsVersionError, AttributeError):
+        attrs = {
+            "sundials_version": str(getattr(sksundae_common, "SUNDIALS_VERSION", "unknown")),
+            "sundials_index_type": index_type_name(
+                str(getattr(sksundae_common, "SUNDIALS_INT_TYPE", "unknown"))
+            ),
+            "sundials_precision": precision_name(
+                str(getattr(sksundae_common, "SUNDIALS_FLOAT_TYPE", "unknown"))
+            ),
+        }
+    reason = unavailable_reason()
+    if reason is not None:
+        attrs["sundials_direct_unavailable"] = reason
+    return attrs
+
+
+def _signatures(index) -> dict:
+    """(library, function): (result type, argument types), with ``index`` the ctypes type
+    of ``sunindextype``."""
+    return {
+        ("core", "SUNContext_Create"): (ctypes.c_int, [ctypes.c_int, ctypes.POINTER(_ptr)]),
+        ("core", "SUNContext_Free"): (ctypes.c_int, [ctypes.POINTER(_ptr)]),
+        ("core", "SUNContext_ClearErrHandlers"): (ctypes.c_int, [_ptr]),
+        ("core", "SUNContext_PushErrHandler"): (ctypes.c_int, [_ptr, _ERR_HANDLER, _ptr]),
+        ("nvecserial", "N_VNew_Serial"): (_ptr, [index, _ptr]),
+        ("nvecserial", "N_VDestroy_Serial"): (None, [_ptr]),
+        ("nvecserial", "N_VGetArrayPointer_Serial"): (ctypes.POINTER(_real), [_ptr]),
+        ("sunmatrixband", "SUNBandMatrix"): (_ptr, [index, index, index, _ptr]),
+        ("sunmatrixband", "SUNMatDestroy_Band"): (None, [_ptr]),
+        ("sunlinsolband", "SUNLinSol_Band"): (_ptr, [_ptr, _ptr, _ptr]),
+        ("sunlinsolband", "SUNLinSolFree_Band"): (ctypes.c_int, [_ptr]),
+        ("cvode", "CVodeCreate"): (_ptr, [ctypes.c_int, _ptr]),
+        ("cvode", "CVodeInit"): (ctypes.c_int, [_ptr, _ptr, _real, _ptr]),
+        ("cvode", "CVodeReInit"): (ctypes.c_int, [_ptr, _real, _ptr]),
+        ("cvode", "CVodeSVtolerances"): (ctypes.c_int, [_ptr, _real, _ptr]),
+        ("cvode", "CVodeWFtolerances"): (ctypes.c_int, [_ptr, _ptr]),
+        ("nvecserial", "N_VEnableScaleAddMulti_Serial"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+        ("cvode", "CVodeSetUserData"): (ctypes.c_int, [_ptr, _ptr]),
+        ("cvode", "CVodeSetLinearSolver"): (ctypes.c_int, [_ptr, _ptr, _ptr]),
+        ("cvode", "CVodeSetMaxNumSteps"): (ctypes.c_int, [_ptr, ctypes.c_long]),
+        ("cvode", "CVodeSetMaxOrd"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+        ("cvode", "CVodeSetMaxNonlinIters"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+        ("cvode", "CVodeGetNumNonlinSolvConvFails"): (ctypes.c_int, [_ptr, _longp]),
+        ("core", "N_VClone"): (_ptr, [_ptr]),
+        ("core", "N_VDestroy"): (None, [_ptr]),
+        ("cvode", "SUNNonlinSol_FixedPoint"): (_ptr, [_ptr, ctypes.c_int, _ptr]),
+        ("cvode", "SUNNonlinSolFree"): (ctypes.c_int, [_ptr]),
+        ("cvode", "CVodeSetNonlinearSolver"): (ctypes.c_int, [_ptr, _ptr]),
+        ("cvode", "CVode"): (ctypes.c_int, [_ptr, _real, _ptr, _realp, ctypes.c_int]),
+        ("cvode", "CVodeGetDky"): (ctypes.c_int, [_ptr, _real, ctypes.c_int, _ptr]),
+        # (mem, tcur, ypred = zn[0], yn, fn, gamma, rl1, zn1, user_data)
+        ("cvode", "CVodeGetNonlinearSystemData"): (
+            ctypes.c_int,
+            [_ptr, _realp, _ptrp, _ptrp, _ptrp, _realp, _realp, _ptrp, _ptrp],
+        ),
+        ("cvode", "CVodeGetNumSteps"): (ctypes.c_int, [_ptr, _longp]),
+        ("cvode", "CVodeGetNumNonlinSolvIters"): (ctypes.c_int, [_ptr, _longp]),
+        ("cvode", "CVodeGetLastStep"): (ctypes.c_int, [_ptr, _realp]),
+        ("cvode", "CVodeGetLastOrder"): (ctypes.c_int, [_ptr, ctypes.POINTER(ctypes.c_int)]),
+        ("cvode", "CVodeGetNumRhsEvals"): (ctypes.c_int, [_ptr, _longp]),
+        ("cvode", "CVodeGetNumLinRhsEvals"): (ctypes.c_int, [_ptr, _longp]),
+        ("cvode", "CVodeFree"): (None, [ctypes.POINTER(_ptr)]),
+    }
 
 
 @functools.cache
 def lib() -> dict:
     """The SUNDIALS functions used here by name, with their signatures set, and the
     libraries themselves under ``"libs"`` (by stem: core, nvecserial, ..., cvode)."""
+    index = INDEX_CTYPES[build().index_type]
     stems = ("core", "nvecserial", "sunmatrixband", "sunlinsolband", "cvode")
     libs = {k: ctypes.CDLL(_library_path(k), mode=ctypes.RTLD_GLOBAL) for k in stems}
     funcs = {}
-    for (stem, name), (res, args) in _SIGNATURES.items():
+    for (stem, name), (res, args) in _signatures(index).items():
         fn = getattr(libs[stem], name)
         fn.restype = res
         fn.argtypes = args
@@ -151,13 +230,21 @@ def lib() -> dict:
 
 @functools.cache
 def libc() -> ctypes.CDLL:
-    """The C library, with malloc, free and malloc_usable_size typed."""
+    """The C library, with malloc, free and (glibc only) malloc_usable_size typed."""
     c = ctypes.CDLL(None)
     c.malloc.restype, c.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
     c.free.restype, c.free.argtypes = None, [ctypes.c_void_p]
-    c.malloc_usable_size.restype = ctypes.c_size_t
-    c.malloc_usable_size.argtypes = [ctypes.c_void_p]
+    if hasattr(c, "malloc_usable_size"):
+        c.malloc_usable_size.restype = ctypes.c_size_t
+        c.malloc_usable_size.argtypes = [ctypes.c_void_p]
     return c
+
+
+def usable_size(block: int) -> int:
+    """The usable size of the malloc'd ``block``, bytes (glibc's malloc_usable_size); 0
+    where the C library has no such function (the searches bounded by it find nothing)."""
+    fn = getattr(libc(), "malloc_usable_size", None)
+    return int(fn(block)) if fn is not None else 0
 
 
 def _load_symbols() -> None:
@@ -166,12 +253,16 @@ def _load_symbols() -> None:
     llvm.load_library_permanently(_library_path("cvode"))
 
 
+#: the 8-byte word of a serial N_Vector's content holding its data pointer: 1 after a
+#: 32-bit ``sunindextype length`` and ``int own_data``, 2 after a 64-bit one (padded)
+_DATA_WORD = 1
 try:
     _load_symbols()
+    _DATA_WORD = 1 if build().index_type == "int32" else 2
     #: SUNDIALS' symbols resolve for compiled code (else compiling a call to one would
     #: abort the process: the cfuncs that call SUNDIALS are compiled only if this holds)
     HAVE_SYMBOLS = True
-except (OSError, IndexError, RuntimeError):  # pragma: no cover - the backend is optional
+except (OSError, IndexError, RuntimeError, AttributeError):  # pragma: no cover - optional
     HAVE_SYMBOLS = False
 
 
@@ -203,18 +294,20 @@ def nvector_data(nv):
 
     ``struct _generic_N_Vector {void *content; ...}`` and
     ``struct _N_VectorContent_Serial {sunindextype length; sunbooleantype own_data;
-    sunrealtype *data;}`` with 32-bit ``sunindextype`` and ``int`` booleans: ``data`` is
-    at byte offset 8.  :func:`available` checks this layout against
-    ``N_VGetArrayPointer_Serial`` before the backend is used.
+    sunrealtype *data;}`` (nvector_serial.h) with ``int`` booleans: ``data`` is at byte
+    offset 8 with a 32-bit ``sunindextype``, 16 with a 64-bit one (:data:`_DATA_WORD`).
+    :func:`available` checks this against ``N_VGetArrayPointer_Serial`` before the
+    backend is used.
     """
     content = numba.carray(nv, 1, dtype=np.uint64)[0]
-    data = numba.carray(as_voidptr(content), 2, dtype=np.uint64)[1]
+    data = numba.carray(as_voidptr(content), _DATA_WORD + 1, dtype=np.uint64)[_DATA_WORD]
     return as_voidptr(data)
 
 
 @numba.njit(cache=True, inline="always")
 def nvector_length(nv):
-    """Length of a serial N_Vector: nv->content->length (the layout of :func:`nvector_data`)."""
+    """Length of a serial N_Vector: nv->content->length (the layout of :func:`nvector_data`;
+    the low half of a 64-bit length: little-endian, and lengths below 2**31)."""
     return numba.carray(as_voidptr(numba.carray(nv, 1, dtype=np.uint64)[0]), 1, dtype=np.int32)[0]
 
 
@@ -248,9 +341,17 @@ def last_step(mem, hq):
     return int(hq[1:].view(np.int32)[0])
 
 
+@numba.njit(cache=True)
+def _compiled_layout(nv):
+    """(data address, length) of serial N_Vector ``nv`` (an address) as the compiled
+    :func:`nvector_data` and :func:`nvector_length` read them."""
+    p = as_voidptr(np.uint64(nv))
+    return address(nvector_data(p)), nvector_length(p)
+
+
 def _layout_ok() -> bool:
-    """True if :func:`nvector_data` and :func:`nvector_length` read what SUNDIALS' own
-    functions return, on a vector of length 7."""
+    """True if :func:`nvector_data` and :func:`nvector_length` (as compiled, the cache
+    included) read what SUNDIALS' own functions return, on a vector of length 7."""
     funcs = lib()
     ctx = _ptr()
     if funcs["SUNContext_Create"](0, ctypes.byref(ctx)) != 0:
@@ -259,9 +360,7 @@ def _layout_ok() -> bool:
         nv = funcs["N_VNew_Serial"](7, ctx)
         try:
             want = ctypes.cast(funcs["N_VGetArrayPointer_Serial"](nv), ctypes.c_void_p).value
-            content = ctypes.cast(nv, ctypes.POINTER(ctypes.c_uint64))[0]
-            got = ctypes.cast(content, ctypes.POINTER(ctypes.c_uint64))[1]
-            length = ctypes.cast(content, ctypes.POINTER(ctypes.c_int))[0]
+            got, length = _compiled_layout(nv)
             return want == got and length == 7
         finally:
             funcs["N_VDestroy_Serial"](nv)
@@ -269,11 +368,42 @@ def _layout_ok() -> bool:
         funcs["SUNContext_Free"](ctypes.byref(ctx))
 
 
+class DirectBackendWarning(UserWarning):
+    """The direct backend does not load here: ``"auto"`` stands for scikit-sundae."""
+
+
+@functools.cache
+def _status() -> str | None:
+    """Why the direct backend cannot run here, or None if it can."""
+    try:
+        build()
+    except (OSError, SundialsVersionError, AttributeError) as exc:
+        return f"{type(exc).__name__}: {exc}"
+    if not HAVE_SYMBOLS:
+        return "SUNDIALS' symbols do not resolve for compiled code"
+    try:
+        if not _layout_ok():
+            return "the serial N_Vector's content is not laid out as nvector_serial.h says"
+    except (OSError, AttributeError) as exc:
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
+def unavailable_reason() -> str | None:
+    """Why the direct backend cannot run here (the text of its warning), or None."""
+    return _status()
+
+
 @functools.cache
 def available() -> bool:
-    """True if scikit-sundae's SUNDIALS libraries load, with the expected vector layout,
-    and CVode resolves for compiled code."""
-    try:
-        return HAVE_SYMBOLS and _layout_ok()
-    except (OSError, AttributeError):
-        return False
+    """True if scikit-sundae's SUNDIALS libraries load, are a SUNDIALS this code drives
+    (:func:`build`), have the expected vector layout, and CVode resolves for compiled
+    code.  If not, a :class:`DirectBackendWarning` says why (once)."""
+    reason = _status()
+    if reason is not None:
+        warnings.warn(
+            f"the direct CVODE backend is not available ({reason}); 'auto' uses scikit-sundae",
+            DirectBackendWarning,
+            stacklevel=2,
+        )
+    return reason is None

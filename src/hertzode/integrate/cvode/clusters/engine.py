@@ -92,6 +92,7 @@ class ClusterEngine:
             "fused_scale_add": direct.fused_scale_add_ok(),
             "fast_scale": direct.fast_scale_ok(),
             "fused_fixed_point": direct.fused_fixed_point_ok(),
+            "fast_norm": direct.fast_norm_ok(),
         }
         self.solvers = []  # every DirectCVODE of the pool, kept alive here
         slots = n + 8
@@ -175,7 +176,7 @@ class ClusterEngine:
         cv = direct.DirectCVODE(
             params, n_state, method="Adams", rtol=self.rtol, atol=atol, t0=0.0,
             y0=np.zeros(n_state), nonlinear_solver="fixedpoint", max_order=self.max_order,
-            fast_norm=True, **self._fast,
+            **self._fast,
         )  # fmt: skip
         cv.lib["CVodeSetMaxNumSteps"](cv.mem, 100_000_000)
         self.fl[F_EWT_PARAMS] = float(cv.fast_ewt)
