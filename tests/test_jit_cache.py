@@ -95,7 +95,8 @@ def test_the_cvode_subpackages_are_in_the_stamp():
     stamp = sources_stamp(Path(hertzode.__file__).parent)
     for path in (
         "integrate/cvode/internals/fixed_point.py",
-        "integrate/cvode/internals/prediction.py",
+        "integrate/cvode/prediction.py",
+        "integrate/cvode/nvector.py",
         "integrate/cvode/clusters/scheduler.py",
         "integrate/cvode/interpolant.py",
         "integrate/cvode/stepping.py",

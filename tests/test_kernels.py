@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import hertzode.integrate.cvode.direct as direct
-from hertzode.integrate.cvode import callbacks, sundials
+from hertzode.integrate.cvode import callbacks, nvector, sundials
 from hertzode.integrate.cvode.clusters.layout import PM_ZN
-from hertzode.integrate.cvode.internals import fixed_point, layout
+from hertzode.integrate.cvode.internals import fixed_point
 from hertzode.integrate.cvode.interpolant import interp_rows
 from hertzode.integrate.cvode.nordsieck import Q_FUSED, predict
 from hertzode.integrate.cvode.solver import probe_cvode, probe_steps
@@ -178,8 +178,8 @@ def test_error_weights_need_their_own_tolerance_words():
 
 def _scale_add_multi(ctx, fused, a, x, ys, in_place):
     """N_VScaleAddMulti(len(a), a, x, Y, Z) of SUNDIALS' core on new serial vectors
-    holding ``x`` and ``ys``, x's slot NULL (SUNDIALS' fallback) or
-    :func:`~hertzode.integrate.cvode.callbacks.scale_add_multi_c` (``fused``); Z is Y or
+    holding ``x`` and ``ys``, x's slot NULL (SUNDIALS' fallback) or, x then a hertzode
+    N_Vector, :func:`~hertzode.integrate.cvode.callbacks.scale_add_multi_c` (``fused``); Z is Y or
     new vectors of NaN.  The Z."""
     lib = sundials.lib()
     core = lib["libs"]["core"]
@@ -190,17 +190,22 @@ def _scale_add_multi(ctx, fused, a, x, ys, in_place):
     try:
         for view, value in zip(views, [x, *ys, *[np.full(n, np.nan)] * nvec], strict=True):
             view[:] = value
+        x_nv = vecs[0]
         if fused:
-            assert lib["N_VEnableScaleAddMulti_Serial"](vecs[0], 1) == 0
-            address = callbacks.scale_add_multi_c.address
-            assert layout.override_op(vecs[0], "N_VScaleAddMulti_Serial", address)
+            registry = nvector.Registry(4)
+            x_nv = registry.new(ctx.value, n, vecs[0])
+            views[0] = np.ctypeslib.as_array(lib["N_VGetArrayPointer"](x_nv), shape=(n,))
+            views[0][:] = x
+            nvector.set_op(x_nv, "ScaleAddMulti", callbacks.scale_add_multi_c.address)
         Y = (ctypes.c_void_p * nvec)(*vecs[1 : 1 + nvec])
         Z = Y if in_place else (ctypes.c_void_p * nvec)(*vecs[1 + nvec :])
-        flag = core.N_VScaleAddMulti(nvec, np.ascontiguousarray(a).ctypes.data, vecs[0], Y, Z)
+        flag = core.N_VScaleAddMulti(nvec, np.ascontiguousarray(a).ctypes.data, x_nv, Y, Z)
         assert flag == 0
         assert np.array_equal(views[0].view(np.uint64), np.asarray(x).view(np.uint64))
         return np.array(views[1 : 1 + nvec] if in_place else views[1 + nvec :])
     finally:
+        if x_nv != vecs[0]:
+            lib["N_VDestroy"](x_nv)
         for v in vecs:
             lib["N_VDestroy_Serial"](v)
 

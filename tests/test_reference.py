@@ -629,7 +629,7 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     CVODE's own passes): a run must be bit for bit the run without it, and every
     prediction must have gone through the interception."""
     import hertzode.integrate.cvode.direct as direct
-    from hertzode.integrate.cvode.internals import prediction
+    from hertzode.integrate.cvode import prediction
 
     assert direct.fused_prediction_ok()
     solvers = _record_solvers(monkeypatch)
@@ -658,8 +658,7 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
     a run must be bit for bit the run without them, and every solver of the run must
     have taken them."""
     import hertzode.integrate.cvode.direct as direct
-    from hertzode.integrate.cvode import callbacks
-    from hertzode.integrate.cvode.internals.layout import op_slot
+    from hertzode.integrate.cvode import callbacks, nvector
 
     assert direct.fast_error_weights_ok() and direct.fused_scale_add_ok()
     assert direct.fast_scale_ok()
@@ -668,7 +667,7 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
     fast = solve_reference(case)
     assert solvers and all(cv.fast_ewt and cv.fused_scale_add and cv.fast_scale for cv in solvers)
     zn0 = solvers[-1].nordsieck_heads()[0]  # CVODE's vectors inherited the operation
-    assert op_slot(zn0, callbacks.scale_add_multi_c.address) is not None
+    assert nvector.op_address(zn0, "ScaleAddMulti") == callbacks.scale_add_multi_c.address
     runs = len(solvers)
     monkeypatch.setattr(direct, "fast_error_weights_ok", lambda: False)
     monkeypatch.setattr(direct, "fused_scale_add_ok", lambda: False)

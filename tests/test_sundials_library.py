@@ -149,26 +149,22 @@ def test_an_untested_sundials_warns_that_the_fast_paths_are_off():
 
 @pytest.mark.skipif(not direct.available(), reason="the direct backend needs SUNDIALS")
 def test_on_an_untested_sundials_only_public_fast_paths_are_taken(monkeypatch):
-    """With a build that was not tested, every check of a fast path that relies on more
-    than SUNDIALS publishes says False without probing, and a solver does not look for
-    the Nordsieck array; the one-pass error weights (CVodeWFtolerances) stay."""
+    """With a build that was not tested, the fused fixed-point iteration (which reads
+    the fixed-point solver's and CVODE's fields) says False without probing; the fast
+    paths through hertzode's N_Vector and CVodeWFtolerances are still checked and
+    taken."""
     untested = SundialsBuild((7, 3, 0), "", "int32", "double")
     monkeypatch.setattr(sundials, "build", lambda: untested)
+    assert not checks.fused_fixed_point_ok.__wrapped__()
     for check in (
         checks.fused_prediction_ok,
         checks.fused_scale_add_ok,
         checks.fast_scale_ok,
-        checks.fused_fixed_point_ok,
         checks.fast_norm_ok,
+        checks.fast_error_weights_ok,
         solver.local_interp_ok,
     ):
-        assert not check.__wrapped__(), check.__name__
-    assert checks.fast_error_weights_ok.__wrapped__()
-    cv = solver.probe_cvode()
-    try:
-        assert cv.zn_offset == -1 and cv.zn_data.size == 0
-    finally:
-        cv.close()
+        assert check.__wrapped__(), check.__name__
 
 
 def test_an_unavailable_backend_says_why_once(monkeypatch):

@@ -4,7 +4,7 @@ parameter block they read (:func:`pack_params`).
 
 Each is a numba ``cfunc`` whose address SUNDIALS is given: the right-hand side through
 CVodeInit, the error weights through CVodeWFtolerances; the vector operations replace
-entries of a vector's operations table (:mod:`hertzode.integrate.cvode.internals.layout`).
+operations of hertzode's N_Vector (:mod:`hertzode.integrate.cvode.nvector`).
 The state layout, contact law and modes are those of :mod:`hertzode.model`.
 """
 

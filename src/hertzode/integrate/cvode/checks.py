@@ -4,9 +4,10 @@ Each runs once per process on the probe (:func:`~hertzode.integrate.cvode.solver
 three grains, 300 steps, orders 1 to 12) with the fast path and without, in each of
 :data:`PROBE_SETTINGS`, and says True only if the steps are the same bit for bit and the
 fast path was really taken; otherwise CVODE runs as it ships (the numbers are the same;
-only slower).  The steppers ask these before they switch a fast path on.  The checks of
-the fast paths that rely on more than SUNDIALS publishes say False without a probe on a
-SUNDIALS they were not tested on (:func:`~hertzode.integrate.cvode.sundials.tested_build`).
+only slower).  The steppers ask these before they switch a fast path on.  The check of
+the one fast path that relies on more than SUNDIALS publishes (the fused fixed-point
+iteration) says False without a probe on a SUNDIALS it was not tested on
+(:func:`~hertzode.integrate.cvode.sundials.tested_build`).
 """
 
 from __future__ import annotations
@@ -16,11 +17,10 @@ import functools
 
 import numpy as np
 
-from . import callbacks
+from . import callbacks, nvector
 from .internals import fixed_point
 from .internals.fixed_point import FP_FALLBACK, FP_FUSED
-from .internals.layout import op_slot, serial_op, words_at
-from .internals.prediction import ZN_FUSED, ZN_SLOTS
+from .prediction import ZN_FUSED
 from .solver import probe_cvode, probe_steps
 from .sundials import CV_ONE_STEP, available, lib, tested_build
 
@@ -47,9 +47,15 @@ PROBE_SETTINGS = (
 _PROBE_ERRORS = (RuntimeError, OSError, AttributeError, ValueError)
 
 
+def _own_vector() -> bool:
+    """The direct backend loads and hertzode's N_Vector can be made here: the fast
+    paths through the vector's operations may be tried."""
+    return available() and nvector.layout_ok()
+
+
 def _probe_run(fused: bool, *, nonlinear_solver: str, max_iterations: int | None = None):
     """300 steps of the probe: (states with times, fused predictions, convergence
-    failures, whether a clone of zn[3] has SUNDIALS' linear sum)."""
+    failures, whether the 13 Nordsieck vectors were known)."""
     cv = probe_cvode(fused_prediction=fused, nonlinear_solver=nonlinear_solver)
     try:
         lib = cv.lib
@@ -58,18 +64,10 @@ def _probe_run(fused: bool, *, nonlinear_solver: str, max_iterations: int | None
         states = [np.concatenate([[tn], cv.y_view]) for tn in probe_steps(cv)]
         failures = ctypes.c_long()
         lib["CVodeGetNumNonlinSolvConvFails"](cv.mem, ctypes.byref(failures))
-        clone_ok, fused_count = True, 0
+        known, fused_count = len(cv.zn) == 13, 0
         if fused:
             fused_count = int(cv.zn_state[ZN_FUSED])
-            zn3 = words_at(cv.mem.value + cv.zn_offset)[3]
-            clone = lib["N_VClone"](zn3)
-            try:
-                clone_ok = op_slot(clone, serial_op("N_VLinearSum_Serial")) == int(
-                    cv.zn_state[ZN_SLOTS]
-                )
-            finally:
-                lib["N_VDestroy"](clone)
-        return np.array(states), fused_count, failures.value, clone_ok
+        return np.array(states), fused_count, failures.value, known
     finally:
         cv.close()
 
@@ -84,11 +82,11 @@ def fused_prediction_ok() -> bool:
     :data:`~hertzode.integrate.cvode.nordsieck.Q_FUSED` too, with error-test failures and
     order changes), fixed point limited to one iteration (convergence failures: CVODE's
     restore, rescale and predict-again path) and Newton.  Every state is compared, the
-    fusion must have run, the convergence failures must have happened, and a clone of a
-    Nordsieck vector must get SUNDIALS' own operations back.  Otherwise CVODE predicts
-    as it always does (the numbers are the same; only slower).
+    fusion must have run, the convergence failures must have happened, and the 13
+    Nordsieck vectors must have been known.  Otherwise CVODE predicts as it always does
+    (the numbers are the same; only slower).
     """
-    if not tested_build():
+    if not _own_vector():
         return False
     try:
         for setting in PROBE_SETTINGS:
@@ -168,15 +166,16 @@ def fast_error_weights_ok() -> bool:
         return False
 
 
-def _inherited_op_ok(option: str, address: int) -> bool:
-    """:func:`_probe_same_steps` for a vector operation that ``option`` points at
-    ``address``: the solver must have taken it and CVODE's Nordsieck vectors, clones of
-    its template, inherited it."""
+def _inherited_op_ok(option: str, name: str, address: int) -> bool:
+    """:func:`_probe_same_steps` for the vector operation ``name`` that ``option`` sets
+    to ``address``: the solver must have taken it and CVODE's Nordsieck vectors, clones
+    of its template, inherited it."""
 
     def inherited(cv):
-        return getattr(cv, option) and op_slot(cv.nordsieck_heads()[0], address) is not None
+        zn0 = cv.nordsieck_heads()[0]
+        return getattr(cv, option) and nvector.op_address(zn0, name) == address
 
-    return tested_build() and _probe_same_steps(option, inherited)
+    return _own_vector() and _probe_same_steps(option, inherited)
 
 
 @functools.cache
@@ -189,7 +188,7 @@ def fast_scale_ok() -> bool:
     Nordsieck vectors must have inherited the operation.  Otherwise CVODE scales with
     SUNDIALS' own (the numbers are the same; only slower).
     """
-    return _inherited_op_ok("fast_scale", callbacks.scale_c.address)
+    return _inherited_op_ok("fast_scale", "Scale", callbacks.scale_c.address)
 
 
 @functools.cache
@@ -205,7 +204,7 @@ def fused_scale_add_ok() -> bool:
     """
     if callbacks.scale_add_multi_c is None:  # pragma: no cover
         return False
-    return _inherited_op_ok("fused_scale_add", callbacks.scale_add_multi_c.address)
+    return _inherited_op_ok("fused_scale_add", "ScaleAddMulti", callbacks.scale_add_multi_c.address)
 
 
 @functools.cache
@@ -266,7 +265,7 @@ def fast_norm_ok() -> bool:
     is checked is that the compiled code sums as documented.  Otherwise CVODE takes
     SUNDIALS' norm (the numbers are SUNDIALS' own; only slower).
     """
-    if not tested_build():
+    if not _own_vector():
         return False
     sun = lib()
     serial = sun["libs"]["nvecserial"]
@@ -305,6 +304,7 @@ def fast_norm_ok() -> bool:
     except _PROBE_ERRORS:
         return False
     try:
-        return cv.fast_norm
+        zn0 = cv.nordsieck_heads()[0]
+        return cv.fast_norm and nvector.op_address(zn0, "WrmsNorm") == callbacks.wrms_norm_c.address
     finally:
         cv.close()

@@ -17,10 +17,15 @@ CVODE's fixed-point nonlinear solver (the default here, see
 Seven more things make a step cheaper here.  All but the third are checked against
 SUNDIALS itself once per process and used only if the check passes (else CVODE runs as
 it ships); the third is checked against a numpy model of its summation order bit for
-bit and against SUNDIALS' norm to round-off (:func:`fast_norm_ok`).  All but the fourth
-rely on more than SUNDIALS publishes, so they are tried only on the SUNDIALS builds they
-were tested on (:data:`~hertzode.integrate.cvode.library.TESTED_BUILDS`; on another a
-:class:`SundialsVersionWarning` says they are off).  A result records which were taken
+bit and against SUNDIALS' norm to round-off (:func:`fast_norm_ok`).  The vector
+operations among them (prediction, norm, correction, N_VScale) are operations of
+hertzode's own N_Vector (:mod:`~hertzode.integrate.cvode.nvector`, SUNDIALS' generic
+vector API), whose clones also say where CVODE's Nordsieck vectors are (for the second);
+the error weights go through CVodeWFtolerances.  Only the last relies on more than
+SUNDIALS publishes (the fixed-point solver's and CVODE's fields), so it is tried only on
+the SUNDIALS builds it was tested on
+(:data:`~hertzode.integrate.cvode.library.TESTED_BUILDS`; on another a
+:class:`SundialsVersionWarning` says it is off).  A result records which were taken
 (``cvode_fast_paths``), and :func:`build_attributes` which SUNDIALS ran them:
 
 * CVODE's prediction, 36 passes over the state at order 8, runs as one pass with the same
@@ -68,7 +73,9 @@ are), :mod:`~hertzode.integrate.cvode.sundials` (the libraries, their functions,
 intrinsics), :mod:`~hertzode.integrate.cvode.callbacks` (the compiled C functions CVODE
 calls), :mod:`~hertzode.integrate.cvode.interpolant` and
 :mod:`~hertzode.integrate.cvode.nordsieck` (the Nordsieck kernels),
-:mod:`~hertzode.integrate.cvode.internals` (every fast path that reads or writes
+:mod:`~hertzode.integrate.cvode.nvector` (hertzode's N_Vector) and
+:mod:`~hertzode.integrate.cvode.prediction` (its fused linear sum),
+:mod:`~hertzode.integrate.cvode.internals` (the one fast path that reads or writes
 SUNDIALS' private memory), :mod:`~hertzode.integrate.cvode.stepping` (the compiled step
 loop), :mod:`~hertzode.integrate.cvode.solver` (:class:`DirectCVODE`) and
 :mod:`~hertzode.integrate.cvode.checks` (the checks against SUNDIALS).  This module names

@@ -12,9 +12,8 @@ import functools
 
 import numpy as np
 
-from . import callbacks
-from .internals import fixed_point, prediction
-from .internals.layout import enable_scale_add, find_zn_offset, override_op, words_at
+from . import callbacks, nvector, prediction
+from .internals import fixed_point
 from .interpolant import interp_rows
 from .nordsieck import Q_FUSED
 from .stepping import advance
@@ -22,10 +21,10 @@ from .sundials import (
     CV_ADAMS,
     CV_BDF,
     CV_ONE_STEP,
+    available,
     error_recorder,
     last_step,
     lib,
-    tested_build,
 )
 
 __all__ = ["DirectCVODE", "cvode_fp_offsets", "local_interp_ok", "probe_cvode", "probe_steps"]
@@ -82,6 +81,9 @@ class DirectCVODE:
 
     #: Smallest capacity of the buffers of force maxima located in compiled code.
     MAXIMA_BUFFER = 4096
+    #: How many vectors made from the template are recorded (CVODE, its nonlinear and
+    #: linear solvers make about 30).
+    REGISTRY_CAPACITY = 128
 
     def __init__(
         self,
@@ -123,22 +125,28 @@ class DirectCVODE:
         self._error_handler = error_recorder(self.errors)  # kept alive with the context
         sun["SUNContext_ClearErrHandlers"](self.ctx)
         sun["SUNContext_PushErrHandler"](self.ctx, self._error_handler, None)
-        self.y = sun["N_VNew_Serial"](n_state, self.ctx)
+        #: the vectors made from the template ``y`` (CVODE's among them), in order
+        self.registry = nvector.Registry(self.REGISTRY_CAPACITY)
+        #: the template is a hertzode N_Vector (:mod:`~hertzode.integrate.cvode.nvector`):
+        #: its operations are set here before CVODE clones it
+        self.own_vector = nvector.layout_ok()
+        self.y = self._template(n_state)
+        own = self.own_vector
         #: the weighted RMS norm in eight partial sums is in use
-        self.fast_norm = bool(
-            fast_norm and override_op(self.y, "N_VWrmsNorm_Serial", callbacks.wrms_norm_c.address)
-        )
-        #: N_VScaleAddMulti is the one-pass correction (set before CVodeInit, so that
-        #: CVODE's vectors, clones of y, inherit it)
-        self.fused_scale_add = bool(
-            fused_scale_add
-            and callbacks.scale_add_multi_c is not None
-            and enable_scale_add(self.y, callbacks.scale_add_multi_c.address)
-        )
-        #: N_VScale is compiled here (inherited by clones, as above)
-        self.fast_scale = bool(
-            fast_scale and override_op(self.y, "N_VScale_Serial", callbacks.scale_c.address)
-        )
+        self.fast_norm = bool(fast_norm and own)
+        #: N_VScaleAddMulti is the one-pass correction
+        self.fused_scale_add = bool(fused_scale_add and own and callbacks.scale_add_multi_c)
+        #: N_VScale is compiled here
+        self.fast_scale = bool(fast_scale and own)
+        self._fused_sum = bool(fused_prediction and own and method == "Adams")
+        for on, name, fn in (
+            (self.fast_norm, "WrmsNorm", callbacks.wrms_norm_c),
+            (self.fused_scale_add, "ScaleAddMulti", callbacks.scale_add_multi_c),
+            (self.fast_scale, "Scale", callbacks.scale_c),
+            (self._fused_sum, "LinearSum", prediction.zn_linear_sum_c),
+        ):
+            if on:
+                nvector.set_op(self.y, name, fn.address)
         self.dky = sun["N_VNew_Serial"](n_state, self.ctx)
         self.atol = sun["N_VNew_Serial"](n_state, self.ctx)
         self.y_view = self._view(self.y)
@@ -189,14 +197,14 @@ class DirectCVODE:
         self._mass = np.ascontiguousarray(params[1 : 1 + n])
         self._stiffness = np.ascontiguousarray(params[1 + n : 1 + 2 * n])
         self.t_limit = np.inf
-        #: byte offset of CVODE's Nordsieck array in its memory block, or -1: force
-        #: maxima are then located on CVodeGetDky of the whole state
-        self.zn_offset = (
-            find_zn_offset(self.mem.value, *self.nordsieck_heads()) if tested_build() else -1
-        )
+        #: CVODE's Nordsieck vectors zn[0..12] (Adams) or zn[0..5] (BDF), addresses,
+        #: from the registry (:meth:`_nordsieck`); empty if they are not known
+        self.zn = self._nordsieck(13 if method == "Adams" else 6)
         #: the data addresses of the Nordsieck vectors zn[0..max_order] (empty if the
-        #: array is not found)
-        self.zn_data = self._nordsieck_data(int(max_order) + 1)
+        #: vectors are not known): force maxima are then located on CVodeGetDky
+        self.zn_data = np.array(
+            [self.registry.data_of(v) for v in self.zn[: int(max_order) + 1]], dtype=np.uint64
+        )
         if local_interp is None:
             local_interp = local_interp_ok()
         #: force maxima are located on five rows of the interpolant
@@ -316,30 +324,54 @@ class DirectCVODE:
         )  # fmt: skip
         return zn0.value, zn1.value
 
-    def _nordsieck_data(self, count: int) -> np.ndarray:
-        """The data addresses of the first ``count`` Nordsieck vectors (uint64; none
-        without :attr:`zn_offset`)."""
-        if self.zn_offset < 0:
-            return np.zeros(0, dtype=np.uint64)
-        heads = words_at(self.mem.value + self.zn_offset)
-        get_data = self.lib["N_VGetArrayPointer_Serial"]
-        return np.array(
-            [ctypes.cast(get_data(heads[j]), ctypes.c_void_p).value for j in range(count)],
-            dtype=np.uint64,
-        )
+    def _template(self, n_state: int) -> int:
+        """The template vector ``y``: a hertzode N_Vector with the serial vector's
+        operations (:attr:`own_vector`), else a serial vector."""
+        sun = self.lib
+        serial = sun["N_VNew_Serial"](n_state, self.ctx)
+        if not serial:
+            raise RuntimeError("N_VNew_Serial failed")
+        if not self.own_vector:
+            return serial
+        try:
+            return self.registry.new(self.ctx.value, n_state, serial)
+        finally:
+            sun["N_VDestroy_Serial"](serial)
+
+    def _nordsieck(self, count: int) -> list[int]:
+        """CVODE's Nordsieck vectors zn[0..count-1]: CVODE clones them from the template
+        one after the other (cvAllocVectors), so they are the ``count`` vectors of the
+        registry from zn[0] on (CVodeGetNonlinearSystemData), the next one zn[1]; empty
+        if that does not hold.  What is built on them is checked against CVodeGetDky
+        on a probe (:func:`local_interp_ok`, :mod:`~hertzode.integrate.cvode.checks`)."""
+        if not self.own_vector:
+            return []
+        made = self.registry.vectors()
+        zn0, zn1 = self.nordsieck_heads()
+        if zn0 not in made:
+            return []
+        at = made.index(zn0)
+        zn = made[at : at + count]
+        if len(zn) != count or zn[1] != zn1 or 0 in zn or len(set(zn)) != count:
+            return []
+        return zn
 
     def _fuse_prediction(self) -> bool:
         """Let CVODE's prediction run as one pass
-        (:func:`hertzode.integrate.cvode.internals.prediction.install`); False (and
-        nothing changed) if the 13 vectors of Adams are not all there."""
-        got = prediction.install(self.mem.value, self.zn_offset, self.n_state)
+        (:func:`hertzode.integrate.cvode.prediction.install`); False (and nothing
+        changed) if the 13 vectors of Adams are not all known or the template's linear
+        sum is not the fused one."""
+        if not self._fused_sum:
+            return False
+        data = [self.registry.data_of(v) for v in self.zn]
+        got = prediction.install(self.registry, self.zn, data, self.n_state)
         if got is None:
             return False
         self.zn_state, self._zn_pad = got
         return True
 
     def _view(self, nv) -> np.ndarray:
-        p = self.lib["N_VGetArrayPointer_Serial"](nv)
+        p = self.lib["N_VGetArrayPointer"](nv)
         return np.ctypeslib.as_array(p, shape=(self.n_state,))
 
     def _check(self, flag: int, what: str) -> None:
@@ -429,7 +461,7 @@ class DirectCVODE:
             ("NLS", "SUNNonlinSolFree"),
             ("LS", "SUNLinSolFree_Band"),
             ("A", "SUNMatDestroy_Band"),
-            ("y", "N_VDestroy_Serial"),
+            ("y", "N_VDestroy"),
             ("dky", "N_VDestroy_Serial"),
             ("atol", "N_VDestroy_Serial"),
         ):
@@ -440,6 +472,7 @@ class DirectCVODE:
         for v in getattr(self, "_fp_vectors", ()):
             sun["N_VDestroy"](v)
         self._fp_vectors = []
+        self.registry = None  # (after every vector recorded in it was destroyed)
         ctx = getattr(self, "ctx", None)
         if ctx is not None and ctx.value:
             sun["SUNContext_Free"](ctypes.byref(ctx))
@@ -499,7 +532,7 @@ def local_interp_ok() -> bool:
     located on CVodeGetDky instead (the numbers are the same; only slower), and the
     clusters backend is not offered.
     """
-    if not tested_build():
+    if not (available() and nvector.layout_ok()):
         return False
     try:
         cv = probe_cvode()

@@ -38,6 +38,7 @@ __all__ = [
     "CV_BDF",
     "CV_NORMAL",
     "CV_ONE_STEP",
+    "DATA_WORD",
     "HAVE_SYMBOLS",
     "DirectBackendWarning",
     "address",
@@ -190,6 +191,8 @@ def _signatures(index) -> dict:
         ("cvode", "CVodeSetMaxNonlinIters"): (ctypes.c_int, [_ptr, ctypes.c_int]),
         ("cvode", "CVodeGetNumNonlinSolvConvFails"): (ctypes.c_int, [_ptr, _longp]),
         ("core", "N_VClone"): (_ptr, [_ptr]),
+        ("core", "N_VGetArrayPointer"): (ctypes.POINTER(_real), [_ptr]),
+        ("core", "N_VGetLength"): (index, [_ptr]),
         ("core", "N_VDestroy"): (None, [_ptr]),
         ("cvode", "SUNNonlinSol_FixedPoint"): (_ptr, [_ptr, ctypes.c_int, _ptr]),
         ("cvode", "SUNNonlinSolFree"): (ctypes.c_int, [_ptr]),
@@ -249,16 +252,17 @@ def usable_size(block: int) -> int:
 
 def _load_symbols() -> None:
     lib()  # dependencies first, RTLD_GLOBAL
+    llvm.load_library_permanently(_library_path("core"))
     llvm.load_library_permanently(_library_path("nvecserial"))
     llvm.load_library_permanently(_library_path("cvode"))
 
 
 #: the 8-byte word of a serial N_Vector's content holding its data pointer: 1 after a
 #: 32-bit ``sunindextype length`` and ``int own_data``, 2 after a 64-bit one (padded)
-_DATA_WORD = 1
+DATA_WORD = 1
 try:
     _load_symbols()
-    _DATA_WORD = 1 if build().index_type == "int32" else 2
+    DATA_WORD = 1 if build().index_type == "int32" else 2
     #: SUNDIALS' symbols resolve for compiled code (else compiling a call to one would
     #: abort the process: the cfuncs that call SUNDIALS are compiled only if this holds)
     HAVE_SYMBOLS = True
@@ -295,12 +299,12 @@ def nvector_data(nv):
     ``struct _generic_N_Vector {void *content; ...}`` and
     ``struct _N_VectorContent_Serial {sunindextype length; sunbooleantype own_data;
     sunrealtype *data;}`` (nvector_serial.h) with ``int`` booleans: ``data`` is at byte
-    offset 8 with a 32-bit ``sunindextype``, 16 with a 64-bit one (:data:`_DATA_WORD`).
+    offset 8 with a 32-bit ``sunindextype``, 16 with a 64-bit one (:data:`DATA_WORD`).
     :func:`available` checks this against ``N_VGetArrayPointer_Serial`` before the
     backend is used.
     """
     content = numba.carray(nv, 1, dtype=np.uint64)[0]
-    data = numba.carray(as_voidptr(content), _DATA_WORD + 1, dtype=np.uint64)[_DATA_WORD]
+    data = numba.carray(as_voidptr(content), DATA_WORD + 1, dtype=np.uint64)[DATA_WORD]
     return as_voidptr(data)
 
 

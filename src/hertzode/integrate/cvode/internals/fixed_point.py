@@ -27,6 +27,7 @@ from ..sundials import (
     libc,
     nvector_data,
     nvector_length,
+    usable_size,
 )
 from .layout import OPS_SEARCH_WORDS, sentinel_hits, words_at
 
@@ -289,7 +290,7 @@ def fp_layout() -> dict | None:
             return None
         head = words_at(nls)
         content = int(head[0])
-        size = libc().malloc_usable_size(content)
+        size = usable_size(content)
         ints = (ctypes.c_int32 * (size // 4)).from_address(content)
         found = {}
         marks = []
@@ -324,7 +325,7 @@ def fp_layout() -> dict | None:
             if ops in (0, ctx.value):
                 continue
             table = words_at(ops)
-            slots = min(OPS_SEARCH_WORDS, libc().malloc_usable_size(ops) // 8)
+            slots = min(OPS_SEARCH_WORDS, usable_size(ops) // 8)
             hits = [k for k in range(slots) if table[k] == funcs["solve"]]
             if hits:
                 found["ops_word"].append(word)
@@ -356,7 +357,7 @@ def find_cvode_offsets(mem, dky, dky_view, steps) -> tuple[int, int] | None:
     CVodeGetDky reads (doubling it changes the interpolant inside the step).
     """
     sun = lib()
-    words = libc().malloc_usable_size(mem.value) // 8
+    words = usable_size(mem.value) // 8
     out_l, out_d = ctypes.c_long(), ctypes.c_double()
 
     def nfe():
@@ -418,7 +419,7 @@ def install(mem, nls, y, n_state: int, rhs: int, layout: dict, offsets) -> tuple
     head = words_at(nls)
     word = layout["ops_word"]
     content, ops = int(head[0]), int(head[word])
-    size = c.malloc_usable_size(ops)
+    size = usable_size(ops)
     table = words_at(ops)
     slot = layout["solve_slot"]
     if size > FP_STATE_AT or 8 * slot >= size or table[slot] != layout["solve"]:
