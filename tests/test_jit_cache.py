@@ -89,12 +89,12 @@ def test_importing_hertzode_stamps_its_sources():
 
 
 def test_the_cvode_subpackages_are_in_the_stamp():
-    """The CVODE backends' modules two packages down (cvode/internals, cvode/clusters),
+    """The CVODE backends' modules two packages down (cvode/clusters),
     whose kernels compile those of cvode/ and model/ into themselves, are stamped like
     every other source file."""
     stamp = sources_stamp(Path(hertzode.__file__).parent)
     for path in (
-        "integrate/cvode/internals/fixed_point.py",
+        "integrate/cvode/nonlinear.py",
         "integrate/cvode/prediction.py",
         "integrate/cvode/nvector.py",
         "integrate/cvode/clusters/scheduler.py",

@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 import hertzode.integrate.cvode.direct as direct
-from hertzode.integrate.cvode import callbacks, nvector, sundials
+from hertzode.integrate.cvode import callbacks, nonlinear, nvector, sundials
 from hertzode.integrate.cvode.clusters.layout import PM_ZN
-from hertzode.integrate.cvode.internals import fixed_point
 from hertzode.integrate.cvode.interpolant import interp_rows
 from hertzode.integrate.cvode.nordsieck import Q_FUSED, predict
 from hertzode.integrate.cvode.solver import probe_cvode, probe_steps
@@ -367,25 +366,19 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
 
         monkeypatch.setattr(callbacks, "wrms_norm_c", bad)
     elif check == "fused_fixed_point_ok":
-        # the fused iteration, then its correction times (1 + 2^-52)
-        def off_by_one_bit(good):
-            @numba.cfunc(fixed_point.FP_SOLVE_SIG)
-            def bad(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
-                flag = fixed_point.call_solve(good, nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
-                n = numba.carray(
-                    direct.as_voidptr(numba.carray(ycor_nv, 1, dtype=np.uint64)[0]),
-                    1,
-                    dtype=np.int32,
-                )[0]
-                ycor = numba.carray(sundials.nvector_data(ycor_nv), n, dtype=np.float64)
-                for i in range(n):
-                    ycor[i] *= 1.0 + 2.0**-52
-                return flag
+        # hertzode's fixed-point solve, then its correction times (1 + 2^-52)
+        good = np.uint64(nonlinear.SOLVE_C.address)
 
-            return bad
+        @numba.cfunc(nonlinear.SOLVE_SIG)
+        def bad(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
+            flag = nonlinear.call_solve(good, nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
+            n = sundials.nvector_length(ycor_nv)
+            ycor = numba.carray(sundials.nvector_data(ycor_nv), n, dtype=np.float64)
+            for i in range(n):
+                ycor[i] *= 1.0 + 2.0**-52
+            return flag
 
-        bad = {k: off_by_one_bit(np.uint64(f.address)) for k, f in fixed_point.FP_SOLVE_C.items()}
-        monkeypatch.setattr(fixed_point, "FP_SOLVE_C", bad)
+        monkeypatch.setattr(nonlinear, "SOLVE_C", bad)
     else:
 
         @numba.cfunc(
@@ -442,7 +435,7 @@ def test_results_record_the_fast_paths_taken():
     assert "error weights in one pass" in default
     assert "Nordsieck correction in one pass" in default
     assert "N_VScale compiled here" in default
-    assert "fixed-point iteration in two passes" in default
+    assert "fixed-point iteration in four passes" in default
     newton = paths(backend="direct", nonlinear_solver="newton")
     assert "fused Nordsieck" in newton and "partial sums" not in newton
     assert "fixed-point iteration" not in newton

@@ -687,7 +687,7 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     counters too), every solve of every solver must have run in the fused iteration;
     with two iterations allowed, through convergence failures."""
     import hertzode.integrate.cvode.direct as direct
-    from hertzode.integrate.cvode.internals import fixed_point
+    from hertzode.integrate.cvode import nonlinear
 
     assert direct.fused_fixed_point_ok()
 
@@ -699,10 +699,7 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     case = _fast_path_case(nonlinear_solver="fixedpoint")
     fast = solve_reference(case)
     assert solvers and all(cv.fused_fp for cv in solvers)
-    assert all(cv.fp_state[fixed_point.FP_FALLBACK] == 0 for cv in solvers)
-    assert (
-        sum(int(cv.fp_state[fixed_point.FP_FUSED]) for cv in solvers) >= fast.attrs["count_steps"]
-    )
+    assert sum(int(cv.fp_state[nonlinear.FP_SOLVES]) for cv in solvers) >= fast.attrs["count_steps"]
     counts = [cv.counters() for cv in solvers]
     runs = len(solvers)
     monkeypatch.setattr(direct, "fused_fixed_point_ok", lambda: False)
@@ -711,7 +708,7 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     assert [cv.counters() for cv in solvers[runs:]] == counts
     if max_iterations == 2:
         assert sum(c[3] for c in counts) > 0  # convergence failures were taken
-    assert "fixed-point iteration in two passes" in fast.attrs["cvode_fast_paths"]
+    assert "fixed-point iteration in four passes" in fast.attrs["cvode_fast_paths"]
     assert "fixed-point iteration" not in slow.attrs["cvode_fast_paths"]
     _assert_same_run(fast, slow)
 

@@ -148,20 +148,20 @@ def test_an_untested_sundials_warns_that_the_fast_paths_are_off():
 
 
 @pytest.mark.skipif(not direct.available(), reason="the direct backend needs SUNDIALS")
-def test_on_an_untested_sundials_only_public_fast_paths_are_taken(monkeypatch):
-    """With a build that was not tested, the fused fixed-point iteration (which reads
-    the fixed-point solver's and CVODE's fields) says False without probing; the fast
-    paths through hertzode's N_Vector and CVodeWFtolerances are still checked and
-    taken."""
+def test_on_an_untested_sundials_the_fast_paths_are_still_checked(monkeypatch):
+    """With a build that was not tested, every fast path goes through SUNDIALS' public
+    interfaces (hertzode's N_Vector and nonlinear solver, CVodeWFtolerances), so each is
+    still checked against SUNDIALS and taken if its check passes."""
     untested = SundialsBuild((7, 3, 0), "", "int32", "double")
     monkeypatch.setattr(sundials, "build", lambda: untested)
-    assert not checks.fused_fixed_point_ok.__wrapped__()
+    assert not sundials.tested_build()
     for check in (
         checks.fused_prediction_ok,
         checks.fused_scale_add_ok,
         checks.fast_scale_ok,
         checks.fast_norm_ok,
         checks.fast_error_weights_ok,
+        checks.fused_fixed_point_ok,
         solver.local_interp_ok,
     ):
         assert check.__wrapped__(), check.__name__

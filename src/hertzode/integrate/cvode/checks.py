@@ -4,10 +4,7 @@ Each runs once per process on the probe (:func:`~hertzode.integrate.cvode.solver
 three grains, 300 steps, orders 1 to 12) with the fast path and without, in each of
 :data:`PROBE_SETTINGS`, and says True only if the steps are the same bit for bit and the
 fast path was really taken; otherwise CVODE runs as it ships (the numbers are the same;
-only slower).  The steppers ask these before they switch a fast path on.  The check of
-the one fast path that relies on more than SUNDIALS publishes (the fused fixed-point
-iteration) says False without a probe on a SUNDIALS it was not tested on
-(:func:`~hertzode.integrate.cvode.sundials.tested_build`).
+only slower).  The steppers ask these before they switch a fast path on.
 """
 
 from __future__ import annotations
@@ -17,12 +14,11 @@ import functools
 
 import numpy as np
 
-from . import callbacks, nvector
-from .internals import fixed_point
-from .internals.fixed_point import FP_FALLBACK, FP_FUSED
+from . import callbacks, nonlinear, nvector
+from .nonlinear import FP_SOLVES
 from .prediction import ZN_FUSED
 from .solver import probe_cvode, probe_steps
-from .sundials import CV_ONE_STEP, available, lib, tested_build
+from .sundials import CV_ONE_STEP, available, lib
 
 __all__ = [
     "PROBE_SETTINGS",
@@ -209,25 +205,24 @@ def fused_scale_add_ok() -> bool:
 
 @functools.cache
 def fused_fixed_point_ok() -> bool:
-    """True if CVODE with
-    :func:`~hertzode.integrate.cvode.internals.fixed_point.fp_solve` as its fixed-point
-    solve takes bit for bit the steps it takes with SUNNonlinSolSolve_FixedPoint, here.
+    """True if CVODE with hertzode's fixed-point solver
+    (:class:`~hertzode.integrate.cvode.nonlinear.FixedPointSolver`) takes bit for bit the
+    steps it takes with SUNDIALS' SUNNonlinSol_FixedPoint, here.
 
     Checked once per process on the probe of :func:`fused_prediction_ok` (fixed point,
     fixed point limited to one iteration: convergence failures; Newton, where there is
     nothing to replace), every state compared and CVODE's counters of steps,
     right-hand sides, nonlinear iterations and convergence failures too; every solve
-    must have run here (none handed back to SUNDIALS by a guard).  Otherwise CVODE
-    iterates as it ships (the numbers are the same; only slower).
+    must have run in hertzode's solver.  Otherwise CVODE iterates with SUNDIALS' (the
+    numbers are the same; only slower).
     """
-    if not tested_build() or not fixed_point.FP_SOLVE_C:
+    if not available() or nonlinear.layout() is None or nonlinear.SOLVE_C is None:
         return False
 
     def taken(cv):
         if cv.NLS is None:
             return not cv.fused_fp
-        st = cv.fp_state
-        return cv.fused_fp and st[FP_FUSED] > 0 and st[FP_FALLBACK] == 0
+        return cv.fused_fp and cv.fp_state[FP_SOLVES] > 0
 
     return _probe_same_steps("fused_fixed_point", taken, counters=True)
 

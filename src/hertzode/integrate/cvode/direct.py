@@ -21,12 +21,12 @@ bit and against SUNDIALS' norm to round-off (:func:`fast_norm_ok`).  The vector
 operations among them (prediction, norm, correction, N_VScale) are operations of
 hertzode's own N_Vector (:mod:`~hertzode.integrate.cvode.nvector`, SUNDIALS' generic
 vector API), whose clones also say where CVODE's Nordsieck vectors are (for the second);
-the error weights go through CVodeWFtolerances.  Only the last relies on more than
-SUNDIALS publishes (the fixed-point solver's and CVODE's fields), so it is tried only on
-the SUNDIALS builds it was tested on
-(:data:`~hertzode.integrate.cvode.library.TESTED_BUILDS`; on another a
-:class:`SundialsVersionWarning` says it is off).  A result records which were taken
-(``cvode_fast_paths``), and :func:`build_attributes` which SUNDIALS ran them:
+the error weights go through CVodeWFtolerances, the fixed-point iteration through a
+nonlinear solver of hertzode's (SUNDIALS' generic nonlinear-solver API).  Nothing reads
+or writes CVODE's memory or that of a SUNDIALS solver.  A result records which were
+taken (``cvode_fast_paths``), and :func:`build_attributes` which SUNDIALS ran them
+(a SUNDIALS not among :data:`~hertzode.integrate.cvode.library.TESTED_BUILDS` warns,
+:class:`SundialsVersionWarning`):
 
 * CVODE's prediction, 36 passes over the state at order 8, runs as one pass with the same
   additions in the same order, up to order 8 (:mod:`hertzode.integrate.cvode.nordsieck`,
@@ -53,11 +53,11 @@ the SUNDIALS builds it was tested on
   cases and operations as N_VScale_Serial: bit-identical.
 * the fixed-point iteration, six passes over the state per iteration in SUNDIALS
   (SUNNonlinSolSolve_FixedPoint calling CVODE's cvNlsFPFunction: copy, sum, right-hand
-  side, linear sum, scale, copy, difference), runs in two around the right-hand side,
-  with CVODE's own convergence test
-  (:mod:`hertzode.integrate.cvode.internals.fixed_point`: the solver's fields found
-  through its public functions, CVODE's h and right-hand-side count through its own;
-  :func:`fused_fixed_point_ok`): bit-identical.
+  side, linear sum, scale, copy, difference), runs in four: hertzode's own
+  SUNNonlinearSolver (:class:`~hertzode.integrate.cvode.nonlinear.FixedPointSolver`)
+  calls CVODE's system function and test as SUNDIALS' does and does its copies and
+  difference in one pass (:func:`fused_fixed_point_ok`): bit-identical, CVODE's
+  counters included.
 
 On 200 grains these took a run from 0.53 s to 0.40 s; on 2000 the first 5 ms of the
 collision from 3.6 s to 2.0 s (README, "Performance").
@@ -73,10 +73,10 @@ are), :mod:`~hertzode.integrate.cvode.sundials` (the libraries, their functions,
 intrinsics), :mod:`~hertzode.integrate.cvode.callbacks` (the compiled C functions CVODE
 calls), :mod:`~hertzode.integrate.cvode.interpolant` and
 :mod:`~hertzode.integrate.cvode.nordsieck` (the Nordsieck kernels),
-:mod:`~hertzode.integrate.cvode.nvector` (hertzode's N_Vector) and
+:mod:`~hertzode.integrate.cvode.nvector` (hertzode's N_Vector),
 :mod:`~hertzode.integrate.cvode.prediction` (its fused linear sum),
-:mod:`~hertzode.integrate.cvode.internals` (the one fast path that reads or writes
-SUNDIALS' private memory), :mod:`~hertzode.integrate.cvode.stepping` (the compiled step
+:mod:`~hertzode.integrate.cvode.nonlinear` (hertzode's fixed-point solver),
+:mod:`~hertzode.integrate.cvode.stepping` (the compiled step
 loop), :mod:`~hertzode.integrate.cvode.solver` (:class:`DirectCVODE`) and
 :mod:`~hertzode.integrate.cvode.checks` (the checks against SUNDIALS).  This module names
 what the steppers and the driver use of them; a check switched off here (a test's

@@ -4,9 +4,9 @@ Windows (:func:`find_library`), and the version, index type and precision of the
 found (:class:`SundialsBuild`, read from the library itself and from scikit-sundae).
 
 Only the public interfaces of a SUNDIALS 7 built in double precision with a 32- or 64-bit
-index are driven here (else :class:`SundialsVersionError`); the fast paths that rely on
-more than SUNDIALS publishes were checked on the builds of :data:`TESTED_BUILDS` only: on
-another, they stay off and a :class:`SundialsVersionWarning` says so.
+index are driven here (else :class:`SundialsVersionError`); the direct backend was
+tested on the builds of :data:`TESTED_BUILDS`: on another a
+:class:`SundialsVersionWarning` says so.
 """
 
 from __future__ import annotations
@@ -60,8 +60,9 @@ class SundialsVersionError(RuntimeError):
 
 
 class SundialsVersionWarning(UserWarning):
-    """The SUNDIALS found was not checked with the direct backend's fast paths: they stay
-    off (the public interfaces only)."""
+    """The SUNDIALS found was not tested with the direct backend: its fast paths are
+    taken only where the tables of its vector and nonlinear-solver API match a layout
+    known here and the probes pass."""
 
 
 #: per system: the patterns of a SUNDIALS library ``{stem}`` (core, cvode, ...) under a
@@ -189,9 +190,10 @@ class SundialsBuild:
         if not self.tested:
             warnings.warn(
                 f"SUNDIALS {self.version_text} ({self.index_type} index, {platform.system()}) "
-                "was not tested with "
-                f"the direct backend's fast paths (tested: {tested}): it runs through "
-                "SUNDIALS' public interfaces only, slower",
+                f"was not tested with the direct backend (tested: {tested}): it runs "
+                "through SUNDIALS' public interfaces only, its fast paths where the "
+                "tables of SUNDIALS' vector and nonlinear-solver API match a known layout "
+                "and the checks against SUNDIALS pass (else slower)",
                 SundialsVersionWarning,
                 stacklevel=3,
             )

@@ -94,8 +94,6 @@ OP_LAYOUTS = {
     "7.0-7.5": _SLOTS_7_0,
     "7.9": {k: v + (v >= 9) for k, v in _SLOTS_7_0.items()},
 }
-#: the fused operations, NULL in a serial vector as N_VNew_Serial makes it
-_FUSED = ("LinearCombination", "ScaleAddMulti")
 #: the words of a content: the serial vector's (up to its data pointer), the SUNContext,
 #: the registry's address
 _CTX = DATA_WORD + 1
@@ -234,19 +232,18 @@ def serial_function(name: str) -> int:
 
 
 def _matches(table, slots: dict) -> bool:
-    """True if each slot of ``slots`` in ``table`` (filled from a fresh serial vector)
-    holds the serial function of its name (NULL for the fused operations)."""
-    return all(
-        table[slot] == (0 if name in _FUSED else serial_function(name))
-        for name, slot in slots.items()
-    )
+    """True if each slot of ``slots`` in ``table`` (filled from a serial vector with its
+    fused operations on) holds the serial function of its name."""
+    return all(table[slot] == serial_function(name) for name, slot in slots.items())
 
 
 @functools.cache
 def op_slots() -> dict | None:
     """The slots of the operations table of the SUNDIALS loaded: the one table of
-    :data:`OP_LAYOUTS` whose every slot, in a table filled from a fresh serial vector
-    (``N_VCopyOps``), holds the serial function of its name; None if not exactly one
+    :data:`OP_LAYOUTS` whose every slot, in a table filled (``N_VCopyOps``) from a serial
+    vector with its linear combination and scale-add fused operations switched on
+    (``N_VEnableLinearCombination_Serial``, ``N_VEnableScaleAddMulti_Serial``), holds the
+    serial function of its name; None if not exactly one
     does, or if the object is not ``{content, ops, sunctx}`` (its third word the
     SUNContext), or if a vector made here does not have the length and data SUNDIALS'
     own N_VGetLength and N_VGetArrayPointer read."""
@@ -259,7 +256,12 @@ def op_slots() -> dict | None:
     serial = v = 0
     try:
         serial = sun["N_VNew_Serial"](3, ctx)
-        v = int(make(ctx.value, 3, True, serial, 0)) if serial else 0
+        if not serial:
+            return None
+        for fused in ("LinearCombination", "ScaleAddMulti"):
+            if sun[f"N_VEnable{fused}_Serial"](serial, 1) != 0:
+                return None
+        v = int(make(ctx.value, 3, True, serial, 0))
         if not v:
             return None
         table = _table(v)

@@ -12,8 +12,7 @@ import functools
 
 import numpy as np
 
-from . import callbacks, nvector, prediction
-from .internals import fixed_point
+from . import callbacks, nonlinear, nvector, prediction
 from .interpolant import interp_rows
 from .nordsieck import Q_FUSED
 from .stepping import advance
@@ -27,7 +26,7 @@ from .sundials import (
     lib,
 )
 
-__all__ = ["DirectCVODE", "cvode_fp_offsets", "local_interp_ok", "probe_cvode", "probe_steps"]
+__all__ = ["DirectCVODE", "local_interp_ok", "probe_cvode", "probe_steps"]
 
 
 class DirectCVODE:
@@ -70,8 +69,9 @@ class DirectCVODE:
         N_VScale compiled here (:func:`~hertzode.integrate.cvode.callbacks.scale_c`, see
         :func:`~hertzode.integrate.cvode.checks.fast_scale_ok`).
     fused_fixed_point : bool
-        The fixed-point iteration in two passes over the state per iteration
-        (:func:`~hertzode.integrate.cvode.internals.fixed_point.fp_solve`, see
+        The fixed-point iteration in four passes over the state per iteration instead
+        of six (hertzode's SUNNonlinearSolver,
+        :class:`~hertzode.integrate.cvode.nonlinear.FixedPointSolver`, see
         :func:`~hertzode.integrate.cvode.checks.fused_fixed_point_ok`); fixed point only.
     local_interp : bool, optional
         Locate force maxima on the five rows of the interpolant they read
@@ -109,12 +109,11 @@ class DirectCVODE:
         self.params = params
         self.n_state = n_state
         self.mem = None
-        #: the fixed-point solve is the fused one (see :meth:`_fuse_fixed_point`)
+        #: the fixed-point solver is hertzode's (:mod:`~hertzode.integrate.cvode.nonlinear`)
         self.fused_fp = False
-        #: its state (:data:`~hertzode.integrate.cvode.internals.fixed_point.FP_WORDS`),
-        #: or None
+        #: its state (:data:`~hertzode.integrate.cvode.nonlinear.FP_WORDS`), or None
         self.fp_state = None
-        self._fp_vectors: list[int] = []  # its f and delta
+        self._fp: nonlinear.FixedPointSolver | None = None
         self.A = self.LS = self.NLS = self.y = self.dky = self.atol = None
         self.ctx = ctypes.c_void_p()
         if sun["SUNContext_Create"](0, ctypes.byref(self.ctx)) != 0:
@@ -165,13 +164,17 @@ class DirectCVODE:
             "CVodeSetUserData",
         )
         if nonlinear_solver == "fixedpoint":
-            self.NLS = sun["SUNNonlinSol_FixedPoint"](self.y, 0, self.ctx)
+            self.fused_fp = bool(fused_fixed_point and nonlinear.layout() is not None)
+            if self.fused_fp:
+                self._fp = nonlinear.FixedPointSolver(self.ctx.value, self.y)
+                self.NLS, self.fp_state = self._fp.nls, self._fp.state
+            else:
+                self.NLS = sun["SUNNonlinSol_FixedPoint"](self.y, 0, self.ctx)
             if not self.NLS:
                 raise RuntimeError("SUNNonlinSol_FixedPoint failed")
             self._check(
                 sun["CVodeSetNonlinearSolver"](self.mem, self.NLS), "CVodeSetNonlinearSolver"
             )
-            self.fused_fp = bool(fused_fixed_point and self._fuse_fixed_point())
         else:
             self.A = sun["SUNBandMatrix"](n_state, 1, 1, self.ctx)
             self.LS = sun["SUNLinSol_Band"](self.y, self.A, self.ctx) if self.A else None
@@ -232,7 +235,7 @@ class DirectCVODE:
         if self.fast_scale:
             paths.append("N_VScale compiled here")
         if self.fused_fp:
-            paths.append("fixed-point iteration in two passes")
+            paths.append("fixed-point iteration in four passes")
         return "; ".join(paths) or "none"
 
     def counters(self) -> tuple[int, int, int, int]:
@@ -250,19 +253,6 @@ class DirectCVODE:
             self._check(self.lib[name](self.mem, ctypes.byref(v)), name)
             out.append(v.value)
         return tuple(out)
-
-    def _fuse_fixed_point(self) -> bool:
-        """Let the fixed-point solver's solve operation be the fused one
-        (:func:`hertzode.integrate.cvode.internals.fixed_point.install`, on the places
-        of ``fp_layout`` and :func:`cvode_fp_offsets`); False if it is not taken."""
-        got = fixed_point.install(
-            self.mem, self.NLS, self.y, self.n_state, callbacks.rhs_c.address,
-            fixed_point.fp_layout(), cvode_fp_offsets(),
-        )  # fmt: skip
-        if got is None:
-            return False
-        self.fp_state, self._fp_vectors = got
-        return True
 
     def _fast_error_weights(self, rtol, atol) -> bool:
         """Let CVODE take its error weights from the one-pass ``callbacks.ewt_c``
@@ -469,9 +459,11 @@ class DirectCVODE:
             if obj:
                 sun[free](obj)
             setattr(self, name, None)
-        for v in getattr(self, "_fp_vectors", ()):
-            sun["N_VDestroy"](v)
-        self._fp_vectors = []
+        fp = getattr(self, "_fp", None)
+        if fp is not None:
+            fp.nls = None  # freed above (SUNNonlinSolFree: its free operation)
+            fp.close()
+        self._fp = None
         self.registry = None  # (after every vector recorded in it was destroyed)
         ctx = getattr(self, "ctx", None)
         if ctx is not None and ctx.value:
@@ -507,18 +499,6 @@ def probe_steps(cv: DirectCVODE, count: int = 300):
         if cv.lib["CVode"](cv.mem, 1.0, cv.y, ctypes.byref(tret), CV_ONE_STEP) < 0:
             raise RuntimeError("the probe failed")
         yield tret.value
-
-
-@functools.cache
-def cvode_fp_offsets() -> tuple[int, int] | None:
-    """Byte offsets of ``cv_h`` and ``cv_nfe`` in CVODE's memory block, found on the
-    probe (:func:`hertzode.integrate.cvode.internals.fixed_point.find_cvode_offsets`,
-    60 steps), or None."""
-    cv = probe_cvode()
-    try:
-        return fixed_point.find_cvode_offsets(cv.mem, cv.dky, cv.dky_view, probe_steps(cv, 60))
-    finally:
-        cv.close()
 
 
 @functools.cache
