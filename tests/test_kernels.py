@@ -435,7 +435,7 @@ def test_results_record_the_fast_paths_taken():
     assert "error weights in one pass" in default
     assert "Nordsieck correction in one pass" in default
     assert "N_VScale compiled here" in default
-    assert "fixed-point iteration in four passes" in default
+    assert "fixed-point iteration in two passes" in default
     newton = paths(backend="direct", nonlinear_solver="newton")
     assert "fused Nordsieck" in newton and "partial sums" not in newton
     assert "fixed-point iteration" not in newton

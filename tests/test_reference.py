@@ -708,7 +708,7 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     assert [cv.counters() for cv in solvers[runs:]] == counts
     if max_iterations == 2:
         assert sum(c[3] for c in counts) > 0  # convergence failures were taken
-    assert "fixed-point iteration in four passes" in fast.attrs["cvode_fast_paths"]
+    assert "fixed-point iteration in two passes" in fast.attrs["cvode_fast_paths"]
     assert "fixed-point iteration" not in slow.attrs["cvode_fast_paths"]
     _assert_same_run(fast, slow)
 

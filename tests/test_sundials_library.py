@@ -101,6 +101,7 @@ def test_the_installed_wheel_is_found_and_read_here():
     assert attrs["sundials_version"] == got.version_text
     assert attrs["sundials_precision"] == "double"
     assert "sundials_direct_unavailable" not in attrs
+    assert attrs["sundials_tested"] == int(got.tested)
 
 
 def test_the_names_of_index_types_and_precisions():

@@ -15,7 +15,7 @@ import functools
 import numpy as np
 
 from . import callbacks, nonlinear, nvector
-from .nonlinear import FP_SOLVES
+from .nonlinear import FP_FUSED, FP_SOLVES
 from .prediction import ZN_FUSED
 from .solver import probe_cvode, probe_steps
 from .sundials import CV_ONE_STEP, available, lib
@@ -99,17 +99,20 @@ def fused_prediction_ok() -> bool:
     return True
 
 
-def _probe_same_steps(option: str, taken, counters: bool = False) -> bool:
+def _probe_same_steps(option: str, taken, counters: bool = False, also=None) -> bool:
     """True if the probe (300 steps) with ``option=True`` takes bit for bit the steps
     (times and states) it takes with ``option=False``, in each of
     :data:`PROBE_SETTINGS`, and ``taken(cv)`` holds for the solver with it; with
     ``counters``, CVODE's counts of steps, right-hand sides, nonlinear iterations and
-    convergence failures must be the same too.  False if a probe raises."""
+    convergence failures must be the same too; ``also`` are options of both runs.  False
+    if a probe raises."""
     try:
         for setting in PROBE_SETTINGS:
             runs = []
             for on in (False, True):
-                cv = probe_cvode(nonlinear_solver=setting["nonlinear_solver"], **{option: on})
+                cv = probe_cvode(
+                    nonlinear_solver=setting["nonlinear_solver"], **(also or {}), **{option: on}
+                )
                 try:
                     if "max_iterations" in setting:
                         cv.lib["CVodeSetMaxNonlinIters"](cv.mem, setting["max_iterations"])
@@ -213,8 +216,11 @@ def fused_fixed_point_ok() -> bool:
     fixed point limited to one iteration: convergence failures; Newton, where there is
     nothing to replace), every state compared and CVODE's counters of steps,
     right-hand sides, nonlinear iterations and convergence failures too; every solve
-    must have run in hertzode's solver.  Otherwise CVODE iterates with SUNDIALS' (the
-    numbers are the same; only slower).
+    must have run in hertzode's solver.  Checked twice: alone (four passes an
+    iteration) and with the fused prediction and the compiled N_VScale, where the end
+    of CVODE's system function is deferred to the solver's pass (two passes), every
+    iteration of the probe's solves then so.  Otherwise CVODE iterates with SUNDIALS'
+    (the numbers are the same; only slower).
     """
     if not available() or nonlinear.layout() is None or nonlinear.SOLVE_C is None:
         return False
@@ -224,7 +230,16 @@ def fused_fixed_point_ok() -> bool:
             return not cv.fused_fp
         return cv.fused_fp and cv.fp_state[FP_SOLVES] > 0
 
-    return _probe_same_steps("fused_fixed_point", taken, counters=True)
+    def deferred(cv):
+        st = cv.fp_state
+        if cv.NLS is None:
+            return not cv.fused_fp
+        return taken(cv) and st[nonlinear.DEFER] == 1 and st[FP_FUSED] > 0
+
+    both = {"fused_prediction": True, "fast_scale": True}
+    return _probe_same_steps("fused_fixed_point", taken, counters=True) and _probe_same_steps(
+        "fused_fixed_point", deferred, counters=True, also=both
+    )
 
 
 def eight_sum_norm(x: np.ndarray, w: np.ndarray) -> float:

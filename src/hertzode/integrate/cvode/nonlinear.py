@@ -35,17 +35,38 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-from .sundials import HAVE_SYMBOLS, address, as_voidptr, lib, nvector_data, nvector_length
+from .nvector import CONTENT_WORDS, FP_STATE, REG_WORD, REGISTRY_HEAD
+from .sundials import (
+    HAVE_SYMBOLS,
+    N_VLinearSum_Serial,
+    N_VScale_Serial,
+    address,
+    as_voidptr,
+    lib,
+    nvector_data,
+    nvector_length,
+)
 
 __all__ = [
+    "ARMED",
+    "DEFER",
+    "FP_FUSED",
     "FP_SOLVES",
     "FP_WORDS",
+    "GY",
     "NLS_LAYOUTS",
+    "PENDING",
+    "RL1",
+    "SCALE_C",
     "SOLVE_C",
     "SOLVE_SIG",
+    "ZN1",
     "FixedPointSolver",
+    "H",
     "call_solve",
+    "fp_scale",
     "fp_solve",
+    "fp_state_of",
     "layout",
 ]
 
@@ -77,9 +98,15 @@ NLS_LAYOUTS = {
 #: the solver's state (uint64 words, hertzode's memory; the solver's ``content``)
 _SYS, _CTEST, _CTEST_DATA = 0, 1, 2  #: the system function, the test and its data
 _MAXITERS, _NITERS, _CURITER, _NCONVFAILS = 3, 4, 5, 6  #: the counters
-_GY, _DELTA = 7, 8  #: the N_Vectors G(ycor) and the change of the correction
+GY, _DELTA = 7, 8  #: the N_Vectors G(ycor) and the change of the correction
 FP_SOLVES = 9  #: solves done
-FP_WORDS = 10
+#: the deferred end of CVODE's system function (see :func:`fp_scale`): 1 if deferring
+#: is on (the template's linear sum and N_VScale are the deferring ones), 1 while the
+#: system function runs, 0/1/2 operations deferred, h (float64 bits), the N_Vector
+#: zn[1], rl1 (float64 bits), the N_VScale to call otherwise (a C function's address)
+DEFER, ARMED, PENDING, H, ZN1, RL1, _SCALE = 10, 11, 12, 13, 14, 15, 16
+FP_FUSED = 17  #: iterations that ran in two passes
+FP_WORDS = 18
 
 #: SUNNONLINEARSOLVER_FIXEDPOINT (sundials_nonlinearsolver.h)
 _FIXEDPOINT = 1
@@ -94,10 +121,10 @@ def _call_codegen(restype, argtypes):
     """Code calling the C function whose address is the first argument."""
 
     def codegen(context, builder, signature, llargs):
-        fnty = ir.FunctionType(
-            context.get_value_type(restype), [context.get_value_type(a) for a in argtypes]
-        )
-        return builder.call(builder.inttoptr(llargs[0], fnty.as_pointer()), llargs[1:])
+        ret = ir.VoidType() if restype == types.void else context.get_value_type(restype)
+        fnty = ir.FunctionType(ret, [context.get_value_type(a) for a in argtypes])
+        out = builder.call(builder.inttoptr(llargs[0], fnty.as_pointer()), llargs[1:])
+        return context.get_dummy_value() if restype == types.void else out
 
     return codegen
 
@@ -121,6 +148,15 @@ def _call_ctest(typingctx, fn, nls, ycor, delta, tol, ewt, data):
     return types.intc(types.uint64, *_CTEST_ARGS), _call_codegen(types.intc, _CTEST_ARGS)
 
 
+_SCALE_ARGS = (types.double, _vp, _vp)  # N_VScale (c, x, z)
+
+
+@intrinsic
+def _call_scale(typingctx, fn, c, x, z):
+    """Call the N_VScale operation at address ``fn``."""
+    return types.void(types.uint64, *_SCALE_ARGS), _call_codegen(types.void, _SCALE_ARGS)
+
+
 @intrinsic
 def call_solve(typingctx, fn, nls, y0, ycor, w, tol, call_setup, mem):
     """Call the SUNNonlinearSolver solve operation at address ``fn``."""
@@ -134,13 +170,36 @@ def _state(nls):
     return numba.carray(as_voidptr(at), FP_WORDS, dtype=np.uint64)
 
 
+@numba.njit(cache=True, inline="always")
+def _state_f(nls):
+    """The solver's state as float64 (its h and rl1 words)."""
+    at = numba.carray(nls, 1, dtype=np.uint64)[0]
+    return numba.carray(as_voidptr(at), FP_WORDS, dtype=np.float64)
+
+
+@numba.njit(cache=True, inline="always")
+def fp_state_of(v):
+    """The state of the hertzode fixed-point solver recorded in hertzode vector ``v``'s
+    registry, as (uint64 words, float64 words, 1) or, without one, (.., .., 0)."""
+    content = numba.carray(v, 1, dtype=np.uint64)[0]
+    reg = numba.carray(as_voidptr(content), CONTENT_WORDS, dtype=np.uint64)[REG_WORD]
+    at = np.uint64(0)
+    if reg != 0:
+        at = numba.carray(as_voidptr(reg), REGISTRY_HEAD, dtype=np.uint64)[FP_STATE]
+    if at == 0:
+        at = reg  # (any readable words: not used)
+    st = numba.carray(as_voidptr(at), FP_WORDS, dtype=np.uint64)
+    sf = numba.carray(as_voidptr(at), FP_WORDS, dtype=np.float64)
+    return st, sf, at != reg
+
+
 def fp_solve(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
     """SUNNonlinSolSolve_FixedPoint (m = 0) with the copies and the difference around
     the system function in one pass: see the module's docstring."""
     st = _state(nls)
     st[FP_SOLVES] += np.uint64(1)
     n = nvector_length(ycor_nv)
-    gy_nv = as_voidptr(st[_GY])
+    gy_nv = as_voidptr(st[GY])
     delta_nv = as_voidptr(st[_DELTA])
     ycor = numba.carray(nvector_data(ycor_nv), n, dtype=np.float64)
     gy = numba.carray(nvector_data(gy_nv), n, dtype=np.float64)
@@ -148,13 +207,36 @@ def fp_solve(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
     st[_NITERS] = 0
     st[_NCONVFAILS] = 0
     st[_CURITER] = 0
+    sf = _state_f(nls)
     while st[_CURITER] < st[_MAXITERS]:
+        st[PENDING] = 0
+        st[ARMED] = st[DEFER]
         flag = _call_sys(st[_SYS], ycor_nv, gy_nv, mem)
+        st[ARMED] = 0
+        pending = st[PENDING]
+        st[PENDING] = 0
         if flag != 0:
             return flag
-        for i in range(n):
-            delta[i] = gy[i] - ycor[i]
-            ycor[i] = gy[i]
+        if pending == 2:  # gy = f: r = rl1 (h f - zn[1]) here, as N_VLinearSum, N_VScale
+            h, rl1 = sf[H], sf[RL1]
+            zn1 = numba.carray(nvector_data(as_voidptr(st[ZN1])), n, dtype=np.float64)
+            st[FP_FUSED] += np.uint64(1)
+            if h == 1.0:  # N_VLinearSum's ``x -= zn[1]``
+                for i in range(n):
+                    r = (gy[i] - zn1[i]) * rl1
+                    delta[i] = r - ycor[i]
+                    ycor[i] = r
+            else:
+                for i in range(n):
+                    r = (h * gy[i] - zn1[i]) * rl1
+                    delta[i] = r - ycor[i]
+                    ycor[i] = r
+        else:
+            if pending == 1:  # N_VScale was not reached: the linear sum as SUNDIALS does it
+                N_VLinearSum_Serial(sf[H], gy_nv, -1.0, as_voidptr(st[ZN1]), gy_nv)
+            for i in range(n):
+                delta[i] = gy[i] - ycor[i]
+                ycor[i] = gy[i]
         st[_NITERS] += np.uint64(1)
         flag = _call_ctest(
             st[_CTEST], nls, ycor_nv, delta_nv, tol, w_nv, as_voidptr(st[_CTEST_DATA])
@@ -167,6 +249,23 @@ def fp_solve(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
         st[_CURITER] += np.uint64(1)
     st[_NCONVFAILS] += np.uint64(1)
     return _NLS_CONV_RECVR
+
+
+def fp_scale(c, x_nv, z_nv):
+    """N_VScale of hertzode's vector under a fused fixed-point solve: CVODE's system
+    function ends with ``N_VLinearSum(h, gy, -1, zn[1], gy)`` then ``N_VScale(rl1, gy,
+    gy)``; the linear sum (:func:`hertzode.integrate.cvode.prediction.zn_linear_sum`)
+    and this scaling only record h, zn[1] and rl1, and :func:`fp_solve` does both in
+    its one pass.  Every other call goes to the N_VScale in the solver's state."""
+    st, sf, found = fp_state_of(z_nv)  # (z: the vector the operation is of)
+    if not found:
+        N_VScale_Serial(c, x_nv, z_nv)
+        return
+    if st[PENDING] == 1 and address(x_nv) == address(z_nv) and address(x_nv) == st[GY]:
+        sf[RL1] = c
+        st[PENDING] = 2
+        return
+    _call_scale(st[_SCALE], c, x_nv, z_nv)
 
 
 def _get_type(nls):
@@ -223,6 +322,8 @@ SOLVE_SIG = types.intc(*_SOLVE_ARGS)
 _i = types.intc
 if HAVE_SYMBOLS:
     SOLVE_C = numba.cfunc(SOLVE_SIG, cache=True)(fp_solve)
+    #: :func:`fp_scale`
+    SCALE_C = numba.cfunc(types.void(*_SCALE_ARGS), cache=True)(fp_scale)
     #: the operations, by the names of :data:`NLS_LAYOUTS`
     _OPS = {
         "GetType": numba.cfunc(_i(_vp), cache=True)(_get_type),
@@ -236,7 +337,7 @@ if HAVE_SYMBOLS:
         "GetNumConvFails": numba.cfunc(_i(_vp, _vp), cache=True)(_get_num_conv_fails),
     }
 else:  # pragma: no cover
-    SOLVE_C = None
+    SOLVE_C = SCALE_C = None
     _OPS = {}
 
 
@@ -296,9 +397,17 @@ class FixedPointSolver:
         The SUNContext.
     template : int
         A vector of the state's length (its two work vectors are clones of it).
+    registry : Registry, optional
+        The registry of the template (a hertzode vector,
+        :class:`~hertzode.integrate.cvode.nvector.Registry`): the solver's state is
+        recorded in it, for :func:`fp_scale` and the deferring linear sum.
+    scale : int, optional
+        With ``registry``: the address of the N_VScale that :func:`fp_scale` calls when
+        it does not defer; deferring is then on (the template's N_VScale must be
+        :data:`SCALE_C` and its linear sum the deferring one).
     """
 
-    def __init__(self, ctx: int, template: int) -> None:
+    def __init__(self, ctx: int, template: int, registry=None, scale: int = 0) -> None:
         sun = self.lib = lib()
         found = layout()
         if found is None:
@@ -307,6 +416,10 @@ class FixedPointSolver:
         #: the state (:data:`FP_WORDS`): the solver's content
         self.state = np.zeros(FP_WORDS, dtype=np.uint64)
         self.state[_MAXITERS] = 3
+        if registry is not None:
+            self.state[_SCALE] = scale
+            self.state[DEFER] = int(scale != 0)
+            registry.words[FP_STATE] = self.state.ctypes.data
         self.vectors = []
         self.nls = None
         for _ in range(2):
@@ -315,7 +428,7 @@ class FixedPointSolver:
                 self.close()
                 raise MemoryError("N_VClone failed")
             self.vectors.append(v)
-        self.state[_GY], self.state[_DELTA] = self.vectors
+        self.state[GY], self.state[_DELTA] = self.vectors
         self.nls = sun["SUNNonlinSolNewEmpty"](ctx)
         if not self.nls:
             self.close()

@@ -22,8 +22,10 @@ the implementation sets its ``content`` and the operations it provides
   CVODE's prediction in one pass.
 
 The table's slots are those of the header of SUNDIALS 7.0 to 7.5 (unchanged across
-them); :func:`layout_ok` checks them on the library loaded, each slot of a table filled
-from a serial vector holding the serial function of its name.
+them) or of 7.9 (one more slot before ``nvgetlength``; 7.9's header was not at hand, its
+layout was read off its serial vector): :func:`op_slots` takes the candidate under which
+every slot of a table filled from a serial vector holds the serial function of its name,
+and none if no candidate fits (then CVODE gets a serial vector and no vector fast path).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from .sundials import DATA_WORD, HAVE_SYMBOLS, address, as_voidptr, build, lib, 
 
 __all__ = [
     "CONTENT_WORDS",
+    "FP_STATE",
     "OP_LAYOUTS",
     "REGISTRY_HEAD",
     "REG_WORD",
@@ -102,9 +105,11 @@ CONTENT_WORDS = DATA_WORD + 3
 #: the own-data flag, as an int32 index into the content (after a 32- or 64-bit length)
 _OWN = 1 if DATA_WORD == 1 else 2
 #: the registry: [vectors recorded, capacity, address of the fused prediction's state
-#: (0: none), then the vectors' addresses in the order they were made (0: destroyed)]
-REGISTRY_HEAD = 3
+#: (0: none), address of hertzode's fixed-point solver's state (0: none), then the
+#: vectors' addresses in the order they were made (0: destroyed)]
+REGISTRY_HEAD = 4
 STATE = 2
+FP_STATE = 3
 
 _vp = types.voidptr
 _malloc = types.ExternalFunction("malloc", _vp(types.uintp))

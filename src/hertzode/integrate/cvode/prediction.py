@@ -15,6 +15,7 @@ import numba
 import numpy as np
 from numba import types
 
+from .nonlinear import ARMED, GY, PENDING, ZN1, H, fp_state_of
 from .nordsieck import Q_FUSED, predict
 from .nvector import CONTENT_WORDS, REG_WORD, REGISTRY_HEAD, STATE
 from .sundials import HAVE_SYMBOLS, N_VLinearSum_Serial, address, as_voidptr
@@ -85,6 +86,10 @@ def zn_linear_sum(a, x, b, y, z):
     additions per component, in the same order) and the q (q + 1) / 2 - 1 calls that
     follow are skipped; above it they all go to SUNDIALS, as does every other call.  The
     state (see :data:`ZN_STATE_WORDS`) is found through z's registry (:func:`install`).
+
+    Under hertzode's fixed-point solver with deferring on, CVODE's system function's
+    ``N_VLinearSum(h, gy, -1, zn[1], gy)`` only records h and zn[1]: the solver does it
+    in its one pass (:func:`hertzode.integrate.cvode.nonlinear.fp_scale`).
     """
     if a == 1.0 and b == 1.0:
         xa = address(x)
@@ -109,6 +114,13 @@ def zn_linear_sum(a, x, b, y, z):
                                 return
                             st[ZN_PASS] = 1  # CVODE's own passes above Q_FUSED
                     break
+    elif b == -1.0 and address(x) == address(z):
+        fp, fpf, found = fp_state_of(z)
+        if found and fp[ARMED] == 1 and fp[PENDING] == 0 and fp[GY] == address(z):
+            fpf[H] = a  # CVODE's system function: gy = h gy - zn[1], done in fp_solve
+            fp[ZN1] = address(y)
+            fp[PENDING] = 1
+            return
     N_VLinearSum_Serial(a, x, b, y, z)
 
 

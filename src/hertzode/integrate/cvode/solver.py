@@ -69,8 +69,9 @@ class DirectCVODE:
         N_VScale compiled here (:func:`~hertzode.integrate.cvode.callbacks.scale_c`, see
         :func:`~hertzode.integrate.cvode.checks.fast_scale_ok`).
     fused_fixed_point : bool
-        The fixed-point iteration in four passes over the state per iteration instead
-        of six (hertzode's SUNNonlinearSolver,
+        The fixed-point iteration in two passes over the state per iteration (four
+        without ``fused_prediction`` and ``fast_scale``) instead of six (hertzode's
+        SUNNonlinearSolver,
         :class:`~hertzode.integrate.cvode.nonlinear.FixedPointSolver`, see
         :func:`~hertzode.integrate.cvode.checks.fused_fixed_point_ok`); fixed point only.
     local_interp : bool, optional
@@ -146,6 +147,22 @@ class DirectCVODE:
         ):
             if on:
                 nvector.set_op(self.y, name, fn.address)
+        self.fused_fp = bool(
+            nonlinear_solver == "fixedpoint"
+            and fused_fixed_point
+            and nonlinear.layout() is not None
+        )
+        if self.fused_fp:
+            # the end of CVODE's system function deferred to the solver's pass (needs
+            # the linear sum and N_VScale of hertzode's vector; set before any clone)
+            defer = self.fast_scale and self._fused_sum
+            if defer:
+                nvector.set_op(self.y, "Scale", nonlinear.SCALE_C.address)
+            self._fp = nonlinear.FixedPointSolver(
+                self.ctx.value, self.y, self.registry if own else None,
+                callbacks.scale_c.address if defer else 0,
+            )  # fmt: skip
+            self.fp_state = self._fp.state
         self.dky = sun["N_VNew_Serial"](n_state, self.ctx)
         self.atol = sun["N_VNew_Serial"](n_state, self.ctx)
         self.y_view = self._view(self.y)
@@ -164,10 +181,8 @@ class DirectCVODE:
             "CVodeSetUserData",
         )
         if nonlinear_solver == "fixedpoint":
-            self.fused_fp = bool(fused_fixed_point and nonlinear.layout() is not None)
             if self.fused_fp:
-                self._fp = nonlinear.FixedPointSolver(self.ctx.value, self.y)
-                self.NLS, self.fp_state = self._fp.nls, self._fp.state
+                self.NLS = self._fp.nls
             else:
                 self.NLS = sun["SUNNonlinSol_FixedPoint"](self.y, 0, self.ctx)
             if not self.NLS:
@@ -235,7 +250,8 @@ class DirectCVODE:
         if self.fast_scale:
             paths.append("N_VScale compiled here")
         if self.fused_fp:
-            paths.append("fixed-point iteration in four passes")
+            deferred = self.fp_state[nonlinear.DEFER] != 0
+            paths.append(f"fixed-point iteration in {'two' if deferred else 'four'} passes")
         return "; ".join(paths) or "none"
 
     def counters(self) -> tuple[int, int, int, int]:

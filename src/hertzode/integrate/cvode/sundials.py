@@ -1,11 +1,14 @@
-"""SUNDIALS as scikit-sundae ships it, through its public API: the libraries loaded with
-ctypes, the C functions' signatures, an error handler that records instead of printing,
-and what numba code needs to call CVODE (its symbols resolved for LLVM, pointer
-intrinsics, the serial vector's data pointer).
+"""SUNDIALS as scikit-sundae ships it, through its public API: which SUNDIALS it is
+(:func:`build`, checked at start-up), the libraries loaded with ctypes, the C functions'
+signatures (``sunindextype`` as the build has it), an error handler that records instead
+of printing, whether the direct backend can run here and why not (:func:`available`,
+:func:`unavailable_reason`), and what numba code needs to call CVODE (its symbols
+resolved for LLVM, pointer intrinsics, the serial vector's data pointer).
 
 Everything here uses functions SUNDIALS exports; the one layout read directly, that of a
-serial N_Vector's content (:func:`nvector_data`), is checked against
-``N_VGetArrayPointer_Serial`` by :func:`available` before any of this is used.
+serial N_Vector's content (:func:`nvector_data`, ``struct _N_VectorContent_Serial`` of
+nvector_serial.h), is checked against ``N_VGetArrayPointer_Serial`` by :func:`available`
+before any of this is used.
 """
 
 from __future__ import annotations
@@ -49,12 +52,10 @@ __all__ = [
     "error_recorder",
     "last_step",
     "lib",
-    "libc",
     "nvector_data",
     "nvector_length",
     "tested_build",
     "unavailable_reason",
-    "usable_size",
 ]
 
 CV_ADAMS, CV_BDF = 1, 2
@@ -142,11 +143,13 @@ def tested_build() -> bool:
 
 def build_attributes() -> dict:
     """The SUNDIALS of the direct backend as attributes of a result
-    (``sundials_version``, ``sundials_index_type``, ``sundials_precision``), with
+    (``sundials_version``, ``sundials_index_type``, ``sundials_precision``,
+    ``sundials_tested``: 1 if among the builds the backend was tested on), with
     ``sundials_direct_unavailable`` (why it did not load) if it did not; what
     scikit-sundae says of its SUNDIALS where the library cannot be read."""
     try:
-        attrs = build().attributes()
+        found = build()
+        attrs = {**found.attributes(), "sundials_tested": int(found.tested)}
     except (OSError, SundialsVersionError, AttributeError):
         attrs = {
             "sundials_version": str(getattr(sksundae_common, "SUNDIALS_VERSION", "unknown")),
@@ -237,25 +240,6 @@ def lib() -> dict:
     return funcs
 
 
-@functools.cache
-def libc() -> ctypes.CDLL:
-    """The C library, with malloc, free and (glibc only) malloc_usable_size typed."""
-    c = ctypes.CDLL(None)
-    c.malloc.restype, c.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
-    c.free.restype, c.free.argtypes = None, [ctypes.c_void_p]
-    if hasattr(c, "malloc_usable_size"):
-        c.malloc_usable_size.restype = ctypes.c_size_t
-        c.malloc_usable_size.argtypes = [ctypes.c_void_p]
-    return c
-
-
-def usable_size(block: int) -> int:
-    """The usable size of the malloc'd ``block``, bytes (glibc's malloc_usable_size); 0
-    where the C library has no such function (the searches bounded by it find nothing)."""
-    fn = getattr(libc(), "malloc_usable_size", None)
-    return int(fn(block)) if fn is not None else 0
-
-
 def _load_symbols() -> None:
     lib()  # dependencies first, RTLD_GLOBAL
     llvm.load_library_permanently(_library_path("core"))
@@ -330,14 +314,10 @@ CVodeGetDky = types.ExternalFunction("CVodeGetDky", types.intc(_vp, types.double
 CVodeGetLastStep = types.ExternalFunction("CVodeGetLastStep", types.intc(_vp, _vp))
 CVodeGetLastOrder = types.ExternalFunction("CVodeGetLastOrder", types.intc(_vp, _vp))
 CVodeGetNumRhsEvals = types.ExternalFunction("CVodeGetNumRhsEvals", types.intc(_vp, _vp))
-CVodeGetNonlinearSystemData = types.ExternalFunction(
-    "CVodeGetNonlinearSystemData", types.intc(_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp)
-)
+N_VScale_Serial = types.ExternalFunction("N_VScale_Serial", types.void(types.double, _vp, _vp))
 N_VLinearSum_Serial = types.ExternalFunction(
     "N_VLinearSum_Serial", types.void(types.double, _vp, types.double, _vp, _vp)
 )
-N_VClone_Serial = types.ExternalFunction("N_VClone_Serial", types.voidptr(_vp))
-N_VCloneEmpty_Serial = types.ExternalFunction("N_VCloneEmpty_Serial", types.voidptr(_vp))
 
 
 @numba.njit(cache=True)
