@@ -53,11 +53,13 @@ taken (``cvode_fast_paths``), and :func:`build_attributes` which SUNDIALS ran th
   cases and operations as N_VScale_Serial: bit-identical.
 * the fixed-point iteration, six passes over the state per iteration in SUNDIALS
   (SUNNonlinSolSolve_FixedPoint calling CVODE's cvNlsFPFunction: copy, sum, right-hand
-  side, linear sum, scale, copy, difference), runs in four: hertzode's own
+  side, linear sum, scale, copy, difference), runs in two: hertzode's own
   SUNNonlinearSolver (:class:`~hertzode.integrate.cvode.nonlinear.FixedPointSolver`)
-  calls CVODE's system function and test as SUNDIALS' does and does its copies and
-  difference in one pass (:func:`fused_fixed_point_ok`): bit-identical, CVODE's
-  counters included.
+  calls CVODE's system function and test as SUNDIALS' does; the system function's
+  closing linear sum and scaling, operations of hertzode's vector, only record h, zn[1]
+  and rl1, and the solver does them with its copies and difference in one pass (four
+  passes without the fused prediction and compiled N_VScale; :func:`fused_fixed_point_ok`
+  checks both): bit-identical, CVODE's counters included.
 
 On 200 grains these took a run from 0.53 s to 0.40 s; on 2000 the first 5 ms of the
 collision from 3.6 s to 2.0 s (README, "Performance").

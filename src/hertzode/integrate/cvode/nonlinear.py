@@ -16,7 +16,13 @@ G(ycor)`` (the system function), ``ycor = gy`` (a copy), ``delta = ycor - yprev`
 (N_VLinearSum) and CVODE's test; :func:`fp_solve` calls the same system function and
 test, and does the three passes around them in one, ``delta = gy - ycor; ycor = gy``:
 the same numbers (copies are exact; the difference is the same subtraction), the same
-counters and return codes.
+counters and return codes.  CVODE's system function (cvNlsFPFunction) ends with
+``N_VLinearSum(h, gy, -1, zn[1], gy)`` and ``N_VScale(rl1, gy, gy)``, operations of
+hertzode's vector: with deferring on, they only record h, zn[1] and rl1
+(:func:`hertzode.integrate.cvode.prediction.zn_linear_sum`, :func:`fp_scale`), and the
+solver's pass computes ``r = rl1 (h gy - zn[1])`` (SUNDIALS' operations, in its order)
+before its difference and copy: two passes over the state an iteration, around the
+right-hand side, instead of six.
 
 The table's slots and the place of ``ops`` in the object (a ``python`` field comes
 before it in SUNDIALS 7.9) differ between SUNDIALS versions: :func:`layout` takes the
