@@ -10,9 +10,8 @@ import pytest
 
 import hertzode.integrate.cvode.direct as direct
 from case_factory import steel_chain
-from hertzode.integrate.cvode import callbacks, sundials
+from hertzode.integrate.cvode import callbacks, nonlinear, nvector, sundials
 from hertzode.integrate.cvode.clusters.layout import PM_ZN
-from hertzode.integrate.cvode.internals import fixed_point, layout
 from hertzode.integrate.cvode.interpolant import interp_rows
 from hertzode.integrate.cvode.nordsieck import Q_FUSED, predict
 from hertzode.integrate.cvode.solver import probe_cvode, probe_steps
@@ -179,8 +178,8 @@ def test_error_weights_need_their_own_tolerance_words():
 
 def _scale_add_multi(ctx, fused, a, x, ys, in_place):
     """N_VScaleAddMulti(len(a), a, x, Y, Z) of SUNDIALS' core on new serial vectors
-    holding ``x`` and ``ys``, x's slot NULL (SUNDIALS' fallback) or
-    :func:`~hertzode.integrate.cvode.callbacks.scale_add_multi_c` (``fused``); Z is Y or
+    holding ``x`` and ``ys``, x's slot NULL (SUNDIALS' fallback) or, x then a hertzode
+    N_Vector, :func:`~hertzode.integrate.cvode.callbacks.scale_add_multi_c` (``fused``); Z is Y or
     new vectors of NaN.  The Z."""
     lib = sundials.lib()
     core = lib["libs"]["core"]
@@ -191,17 +190,22 @@ def _scale_add_multi(ctx, fused, a, x, ys, in_place):
     try:
         for view, value in zip(views, [x, *ys, *[np.full(n, np.nan)] * nvec], strict=True):
             view[:] = value
+        x_nv = vecs[0]
         if fused:
-            assert lib["N_VEnableScaleAddMulti_Serial"](vecs[0], 1) == 0
-            address = callbacks.scale_add_multi_c.address
-            assert layout.override_op(vecs[0], "N_VScaleAddMulti_Serial", address)
+            registry = nvector.Registry(4)
+            x_nv = registry.new(ctx.value, n, vecs[0])
+            views[0] = np.ctypeslib.as_array(lib["N_VGetArrayPointer"](x_nv), shape=(n,))
+            views[0][:] = x
+            nvector.set_op(x_nv, "ScaleAddMulti", callbacks.scale_add_multi_c.address)
         Y = (ctypes.c_void_p * nvec)(*vecs[1 : 1 + nvec])
         Z = Y if in_place else (ctypes.c_void_p * nvec)(*vecs[1 + nvec :])
-        flag = core.N_VScaleAddMulti(nvec, np.ascontiguousarray(a).ctypes.data, vecs[0], Y, Z)
+        flag = core.N_VScaleAddMulti(nvec, np.ascontiguousarray(a).ctypes.data, x_nv, Y, Z)
         assert flag == 0
         assert np.array_equal(views[0].view(np.uint64), np.asarray(x).view(np.uint64))
         return np.array(views[1 : 1 + nvec] if in_place else views[1 + nvec :])
     finally:
+        if x_nv != vecs[0]:
+            lib["N_VDestroy"](x_nv)
         for v in vecs:
             lib["N_VDestroy_Serial"](v)
 
@@ -274,6 +278,7 @@ def test_the_checks_behind_the_fast_paths_pass_here():
     assert direct.fused_scale_add_ok()
     assert direct.fast_scale_ok()
     assert direct.fused_fixed_point_ok()
+    assert direct.fast_norm_ok()
 
 
 def test_the_interpolant_on_a_few_rows_is_cvodegetdky_bit_for_bit():
@@ -310,7 +315,13 @@ def test_the_interpolant_on_a_few_rows_is_cvodegetdky_bit_for_bit():
 
 @pytest.mark.parametrize(
     "check",
-    ["fast_error_weights_ok", "fused_scale_add_ok", "fast_scale_ok", "fused_fixed_point_ok"],
+    [
+        "fast_error_weights_ok",
+        "fused_scale_add_ok",
+        "fast_scale_ok",
+        "fused_fixed_point_ok",
+        "fast_norm_ok",
+    ],
 )
 def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
     """The probe comparison would notice a kernel that is off in the last bit: with
@@ -347,26 +358,28 @@ def test_the_checks_fail_on_a_kernel_off_by_one_bit(monkeypatch, check):
                 z[i] = (c * x[i]) * (1.0 + 2.0**-52)
 
         monkeypatch.setattr(callbacks, "scale_c", bad)
+    elif check == "fast_norm_ok":
+        good = callbacks.wrms_norm_c.ctypes
+
+        @numba.cfunc(types.double(types.voidptr, types.voidptr))
+        def bad(x_nv, w_nv):
+            return good(x_nv, w_nv) * (1.0 + 2.0**-52)
+
+        monkeypatch.setattr(callbacks, "wrms_norm_c", bad)
     elif check == "fused_fixed_point_ok":
-        # the fused iteration, then its correction times (1 + 2^-52)
-        def off_by_one_bit(good):
-            @numba.cfunc(fixed_point.FP_SOLVE_SIG)
-            def bad(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
-                flag = fixed_point.call_solve(good, nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
-                n = numba.carray(
-                    direct.as_voidptr(numba.carray(ycor_nv, 1, dtype=np.uint64)[0]),
-                    1,
-                    dtype=np.int32,
-                )[0]
-                ycor = numba.carray(sundials.nvector_data(ycor_nv), n, dtype=np.float64)
-                for i in range(n):
-                    ycor[i] *= 1.0 + 2.0**-52
-                return flag
+        # hertzode's fixed-point solve, then its correction times (1 + 2^-52)
+        good = np.uint64(nonlinear.SOLVE_C.address)
 
-            return bad
+        @numba.cfunc(nonlinear.SOLVE_SIG)
+        def bad(nls, y0, ycor_nv, w_nv, tol, call_setup, mem):
+            flag = nonlinear.call_solve(good, nls, y0, ycor_nv, w_nv, tol, call_setup, mem)
+            n = sundials.nvector_length(ycor_nv)
+            ycor = numba.carray(sundials.nvector_data(ycor_nv), n, dtype=np.float64)
+            for i in range(n):
+                ycor[i] *= 1.0 + 2.0**-52
+            return flag
 
-        bad = {k: off_by_one_bit(np.uint64(f.address)) for k, f in fixed_point.FP_SOLVE_C.items()}
-        monkeypatch.setattr(fixed_point, "FP_SOLVE_C", bad)
+        monkeypatch.setattr(nonlinear, "SOLVE_C", bad)
     else:
 
         @numba.cfunc(

@@ -614,7 +614,7 @@ def test_fused_prediction_takes_the_very_same_steps(monkeypatch, solver, order):
     direct backend up to order 8, with the same additions in the same order (above it,
     CVODE's own passes): a run must be bit for bit the run without it, and every
     prediction must have gone through the interception."""
-    from hertzode.integrate.cvode.internals import prediction
+    from hertzode.integrate.cvode import prediction
 
     assert direct.fused_prediction_ok()
     solvers = _record_solvers(monkeypatch)
@@ -642,8 +642,7 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
     N_VScale compiled here, with the same operations per component in the same order:
     a run must be bit for bit the run without them, and every solver of the run must
     have taken them."""
-    from hertzode.integrate.cvode import callbacks
-    from hertzode.integrate.cvode.internals.layout import op_slot
+    from hertzode.integrate.cvode import callbacks, nvector
 
     assert direct.fast_error_weights_ok() and direct.fused_scale_add_ok()
     assert direct.fast_scale_ok()
@@ -652,7 +651,7 @@ def test_one_pass_weights_and_correction_take_the_very_same_steps(monkeypatch, s
     fast = solve_reference(case)
     assert solvers and all(cv.fast_ewt and cv.fused_scale_add and cv.fast_scale for cv in solvers)
     zn0 = solvers[-1].nordsieck_heads()[0]  # CVODE's vectors inherited the operation
-    assert op_slot(zn0, callbacks.scale_add_multi_c.address) is not None
+    assert nvector.op_address(zn0, "ScaleAddMulti") == callbacks.scale_add_multi_c.address
     runs = len(solvers)
     monkeypatch.setattr(direct, "fast_error_weights_ok", lambda: False)
     monkeypatch.setattr(direct, "fused_scale_add_ok", lambda: False)
@@ -671,7 +670,7 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     and CVODE's own convergence test: a run must be bit for bit the run without it (its
     counters too), every solve of every solver must have run in the fused iteration;
     with two iterations allowed, through convergence failures."""
-    from hertzode.integrate.cvode.internals import fixed_point
+    from hertzode.integrate.cvode import nonlinear
 
     assert direct.fused_fixed_point_ok()
 
@@ -683,10 +682,7 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     case = _fast_path_case(nonlinear_solver="fixedpoint")
     fast = solve_reference(case)
     assert solvers and all(cv.fused_fp for cv in solvers)
-    assert all(cv.fp_state[fixed_point.FP_FALLBACK] == 0 for cv in solvers)
-    assert (
-        sum(int(cv.fp_state[fixed_point.FP_FUSED]) for cv in solvers) >= fast.attrs["count_steps"]
-    )
+    assert sum(int(cv.fp_state[nonlinear.FP_SOLVES]) for cv in solvers) >= fast.attrs["count_steps"]
     counts = [cv.counters() for cv in solvers]
     runs = len(solvers)
     monkeypatch.setattr(direct, "fused_fixed_point_ok", lambda: False)

@@ -170,7 +170,10 @@ def _refuse_unsupported(system: System, options: ReferenceOptions, event_states:
 
 _NONLINEAR_SOLVER_TEXT = {
     "newton": "Newton, band linear solver (lband = uband = 1), difference-quotient Jacobian",
-    "fixedpoint": "fixed-point iteration (SUNNonlinSol_FixedPoint, no acceleration)",
+    "fixedpoint": (
+        "fixed-point iteration, no acceleration (SUNNonlinSol_FixedPoint, or hertzode's"
+        " SUNNonlinearSolver of the same iteration where cvode_fast_paths names it)"
+    ),
 }
 
 
@@ -242,4 +245,5 @@ def _solver_attrs(system: System, options: ReferenceOptions, raw: RawRun) -> dic
         "event_open_threshold": atol_z,
         "event_force_maximum_threshold": 100.0 * atol_z,
         "event_force_maximum_speed_threshold": atol_v,
+        **direct.build_attributes(),
     }

@@ -14,17 +14,17 @@ import functools
 
 import numpy as np
 
-from . import callbacks
-from .internals import fixed_point
-from .internals.fixed_point import FP_FALLBACK, FP_FUSED
-from .internals.layout import op_slot, serial_op, words_at
-from .internals.prediction import ZN_FUSED, ZN_SLOTS
+from . import callbacks, nonlinear, nvector
+from .nonlinear import FP_FUSED, FP_SOLVES
+from .prediction import ZN_FUSED
 from .solver import probe_cvode, probe_steps
-from .sundials import CV_ONE_STEP, available
+from .sundials import CV_ONE_STEP, available, lib
 
 __all__ = [
     "PROBE_SETTINGS",
+    "eight_sum_norm",
     "fast_error_weights_ok",
+    "fast_norm_ok",
     "fast_scale_ok",
     "fused_fixed_point_ok",
     "fused_prediction_ok",
@@ -43,9 +43,15 @@ PROBE_SETTINGS = (
 _PROBE_ERRORS = (RuntimeError, OSError, AttributeError, ValueError)
 
 
+def _own_vector() -> bool:
+    """The direct backend loads and hertzode's N_Vector can be made here: the fast
+    paths through the vector's operations may be tried."""
+    return available() and nvector.layout_ok()
+
+
 def _probe_run(fused: bool, *, nonlinear_solver: str, max_iterations: int | None = None):
     """300 steps of the probe: (states with times, fused predictions, convergence
-    failures, whether a clone of zn[3] has SUNDIALS' linear sum)."""
+    failures, whether the 13 Nordsieck vectors were known)."""
     cv = probe_cvode(fused_prediction=fused, nonlinear_solver=nonlinear_solver)
     try:
         lib = cv.lib
@@ -54,18 +60,10 @@ def _probe_run(fused: bool, *, nonlinear_solver: str, max_iterations: int | None
         states = [np.concatenate([[tn], cv.y_view]) for tn in probe_steps(cv)]
         failures = ctypes.c_long()
         lib["CVodeGetNumNonlinSolvConvFails"](cv.mem, ctypes.byref(failures))
-        clone_ok, fused_count = True, 0
+        known, fused_count = len(cv.zn) == 13, 0
         if fused:
             fused_count = int(cv.zn_state[ZN_FUSED])
-            zn3 = words_at(cv.mem.value + cv.zn_offset)[3]
-            clone = lib["N_VClone"](zn3)
-            try:
-                clone_ok = op_slot(clone, serial_op("N_VLinearSum_Serial")) == int(
-                    cv.zn_state[ZN_SLOTS]
-                )
-            finally:
-                lib["N_VDestroy"](clone)
-        return np.array(states), fused_count, failures.value, clone_ok
+        return np.array(states), fused_count, failures.value, known
     finally:
         cv.close()
 
@@ -80,11 +78,11 @@ def fused_prediction_ok() -> bool:
     :data:`~hertzode.integrate.cvode.nordsieck.Q_FUSED` too, with error-test failures and
     order changes), fixed point limited to one iteration (convergence failures: CVODE's
     restore, rescale and predict-again path) and Newton.  Every state is compared, the
-    fusion must have run, the convergence failures must have happened, and a clone of a
-    Nordsieck vector must get SUNDIALS' own operations back.  Otherwise CVODE predicts
-    as it always does (the numbers are the same; only slower).
+    fusion must have run, the convergence failures must have happened, and the 13
+    Nordsieck vectors must have been known.  Otherwise CVODE predicts as it always does
+    (the numbers are the same; only slower).
     """
-    if not available():
+    if not _own_vector():
         return False
     try:
         for setting in PROBE_SETTINGS:
@@ -101,17 +99,20 @@ def fused_prediction_ok() -> bool:
     return True
 
 
-def _probe_same_steps(option: str, taken, counters: bool = False) -> bool:
+def _probe_same_steps(option: str, taken, counters: bool = False, also=None) -> bool:
     """True if the probe (300 steps) with ``option=True`` takes bit for bit the steps
     (times and states) it takes with ``option=False``, in each of
     :data:`PROBE_SETTINGS`, and ``taken(cv)`` holds for the solver with it; with
     ``counters``, CVODE's counts of steps, right-hand sides, nonlinear iterations and
-    convergence failures must be the same too.  False if a probe raises."""
+    convergence failures must be the same too; ``also`` are options of both runs.  False
+    if a probe raises."""
     try:
         for setting in PROBE_SETTINGS:
             runs = []
             for on in (False, True):
-                cv = probe_cvode(nonlinear_solver=setting["nonlinear_solver"], **{option: on})
+                cv = probe_cvode(
+                    nonlinear_solver=setting["nonlinear_solver"], **(also or {}), **{option: on}
+                )
                 try:
                     if "max_iterations" in setting:
                         cv.lib["CVodeSetMaxNonlinIters"](cv.mem, setting["max_iterations"])
@@ -164,15 +165,16 @@ def fast_error_weights_ok() -> bool:
         return False
 
 
-def _inherited_op_ok(option: str, address: int) -> bool:
-    """:func:`_probe_same_steps` for a vector operation that ``option`` points at
-    ``address``: the solver must have taken it and CVODE's Nordsieck vectors, clones of
-    its template, inherited it."""
+def _inherited_op_ok(option: str, name: str, address: int) -> bool:
+    """:func:`_probe_same_steps` for the vector operation ``name`` that ``option`` sets
+    to ``address``: the solver must have taken it and CVODE's Nordsieck vectors, clones
+    of its template, inherited it."""
 
     def inherited(cv):
-        return getattr(cv, option) and op_slot(cv.nordsieck_heads()[0], address) is not None
+        zn0 = cv.nordsieck_heads()[0]
+        return getattr(cv, option) and nvector.op_address(zn0, name) == address
 
-    return available() and _probe_same_steps(option, inherited)
+    return _own_vector() and _probe_same_steps(option, inherited)
 
 
 @functools.cache
@@ -185,7 +187,7 @@ def fast_scale_ok() -> bool:
     Nordsieck vectors must have inherited the operation.  Otherwise CVODE scales with
     SUNDIALS' own (the numbers are the same; only slower).
     """
-    return _inherited_op_ok("fast_scale", callbacks.scale_c.address)
+    return _inherited_op_ok("fast_scale", "Scale", callbacks.scale_c.address)
 
 
 @functools.cache
@@ -201,29 +203,118 @@ def fused_scale_add_ok() -> bool:
     """
     if callbacks.scale_add_multi_c is None:  # pragma: no cover
         return False
-    return _inherited_op_ok("fused_scale_add", callbacks.scale_add_multi_c.address)
+    return _inherited_op_ok("fused_scale_add", "ScaleAddMulti", callbacks.scale_add_multi_c.address)
 
 
 @functools.cache
 def fused_fixed_point_ok() -> bool:
-    """True if CVODE with
-    :func:`~hertzode.integrate.cvode.internals.fixed_point.fp_solve` as its fixed-point
-    solve takes bit for bit the steps it takes with SUNNonlinSolSolve_FixedPoint, here.
+    """True if CVODE with hertzode's fixed-point solver
+    (:class:`~hertzode.integrate.cvode.nonlinear.FixedPointSolver`) takes bit for bit the
+    steps it takes with SUNDIALS' SUNNonlinSol_FixedPoint, here.
 
     Checked once per process on the probe of :func:`fused_prediction_ok` (fixed point,
     fixed point limited to one iteration: convergence failures; Newton, where there is
     nothing to replace), every state compared and CVODE's counters of steps,
     right-hand sides, nonlinear iterations and convergence failures too; every solve
-    must have run here (none handed back to SUNDIALS by a guard).  Otherwise CVODE
-    iterates as it ships (the numbers are the same; only slower).
+    must have run in hertzode's solver.  Checked twice: alone (four passes an
+    iteration) and with the fused prediction and the compiled N_VScale, where the end
+    of CVODE's system function is deferred to the solver's pass (two passes), every
+    iteration of the probe's solves then so.  Otherwise CVODE iterates with SUNDIALS'
+    (the numbers are the same; only slower).
     """
-    if not available() or not fixed_point.FP_SOLVE_C:
+    if not available() or nonlinear.layout() is None or nonlinear.SOLVE_C is None:
         return False
 
     def taken(cv):
         if cv.NLS is None:
             return not cv.fused_fp
-        st = cv.fp_state
-        return cv.fused_fp and st[FP_FUSED] > 0 and st[FP_FALLBACK] == 0
+        return cv.fused_fp and cv.fp_state[FP_SOLVES] > 0
 
-    return _probe_same_steps("fused_fixed_point", taken, counters=True)
+    def deferred(cv):
+        st = cv.fp_state
+        if cv.NLS is None:
+            return not cv.fused_fp
+        return taken(cv) and st[nonlinear.DEFER] == 1 and st[FP_FUSED] > 0
+
+    both = {"fused_prediction": True, "fast_scale": True}
+    return _probe_same_steps("fused_fixed_point", taken, counters=True) and _probe_same_steps(
+        "fused_fixed_point", deferred, counters=True, also=both
+    )
+
+
+def eight_sum_norm(x: np.ndarray, w: np.ndarray) -> float:
+    """The weighted RMS norm ``sqrt(sum((x w)^2) / n)`` in the eight interleaved partial
+    sums of :func:`~hertzode.integrate.cvode.callbacks.wrms_norm_c`, in numpy: the same
+    operations in the same order (the model its compiled code is checked against)."""
+    n = x.size
+    m = n - n % 8
+    p = x[:m] * w[:m]
+    acc = np.zeros(8)
+    for i in range(0, m, 8):
+        acc += p[i : i + 8] * p[i : i + 8]
+    for i in range(m, n):
+        q = x[i] * w[i]
+        acc[0] += q * q
+    total = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    return float(np.sqrt(total / n))
+
+
+#: the lengths the norm is checked on: below, at and above a block of eight, and long
+_NORM_LENGTHS = (1, 5, 8, 13, 401, 4001)
+
+
+@functools.cache
+def fast_norm_ok() -> bool:
+    """True if :func:`~hertzode.integrate.cvode.callbacks.wrms_norm_c` is, bit for bit,
+    the eight-sum norm of :func:`eight_sum_norm`, and within the round-off of a sum of n
+    positive terms (n u, u = 2^-53, plus one u) of SUNDIALS' N_VWrmsNorm_Serial, here.
+
+    Checked once per process on vectors of the lengths of :data:`_NORM_LENGTHS`, values
+    of widely different sizes; then a probe solver must take it.  The norm is another
+    summation order than SUNDIALS', so its results are not SUNDIALS' bit for bit: what
+    is checked is that the compiled code sums as documented.  Otherwise CVODE takes
+    SUNDIALS' norm (the numbers are SUNDIALS' own; only slower).
+    """
+    if not _own_vector():
+        return False
+    sun = lib()
+    serial = sun["libs"]["nvecserial"]
+    theirs = serial.N_VWrmsNorm_Serial
+    theirs.restype, theirs.argtypes = ctypes.c_double, [ctypes.c_void_p, ctypes.c_void_p]
+    mine = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p)(
+        callbacks.wrms_norm_c.address
+    )
+    ctx = ctypes.c_void_p()
+    if sun["SUNContext_Create"](0, ctypes.byref(ctx)) != 0:
+        return False
+    rng = np.random.default_rng(8)
+    try:
+        for n in _NORM_LENGTHS:
+            vecs = [sun["N_VNew_Serial"](n, ctx) for _ in range(2)]
+            try:
+                views = [
+                    np.ctypeslib.as_array(sun["N_VGetArrayPointer_Serial"](v), shape=(n,))
+                    for v in vecs
+                ]
+                for a in views:
+                    a[:] = rng.standard_normal(n) * 10.0 ** rng.integers(-8, 8, n)
+                got, want = mine(*vecs), theirs(*vecs)
+                model = eight_sum_norm(*views)
+                if np.float64(got).view(np.uint64) != np.float64(model).view(np.uint64):
+                    return False
+                if abs(got - want) > (n + 1) * 2.0**-53 * want:
+                    return False
+            finally:
+                for v in vecs:
+                    sun["N_VDestroy_Serial"](v)
+    finally:
+        sun["SUNContext_Free"](ctypes.byref(ctx))
+    try:
+        cv = probe_cvode(fast_norm=True)
+    except _PROBE_ERRORS:
+        return False
+    try:
+        zn0 = cv.nordsieck_heads()[0]
+        return cv.fast_norm and nvector.op_address(zn0, "WrmsNorm") == callbacks.wrms_norm_c.address
+    finally:
+        cv.close()

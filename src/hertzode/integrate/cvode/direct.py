@@ -16,8 +16,17 @@ CVODE's fixed-point nonlinear solver (the default here, see
 
 Seven more things make a step cheaper here.  All but the third are checked against
 SUNDIALS itself once per process and used only if the check passes (else CVODE runs as
-it ships); the third is used if its slot is found, and tested against SUNDIALS' norm in
-the test suite.  A result records which were taken (``cvode_fast_paths``):
+it ships); the third is checked against a numpy model of its summation order bit for
+bit and against SUNDIALS' norm to round-off (:func:`fast_norm_ok`).  The vector
+operations among them (prediction, norm, correction, N_VScale) are operations of
+hertzode's own N_Vector (:mod:`~hertzode.integrate.cvode.nvector`, SUNDIALS' generic
+vector API), whose clones also say where CVODE's Nordsieck vectors are (for the second);
+the error weights go through CVodeWFtolerances, the fixed-point iteration through a
+nonlinear solver of hertzode's (SUNDIALS' generic nonlinear-solver API).  Nothing reads
+or writes CVODE's memory or that of a SUNDIALS solver.  A result records which were
+taken (``cvode_fast_paths``), and :func:`build_attributes` which SUNDIALS ran them
+(a SUNDIALS not among :data:`~hertzode.integrate.cvode.library.TESTED_BUILDS` warns,
+:class:`SundialsVersionWarning`):
 
 * CVODE's prediction, 36 passes over the state at order 8, runs as one pass with the same
   additions in the same order, up to order 8 (:mod:`hertzode.integrate.cvode.nordsieck`,
@@ -27,8 +36,9 @@ the test suite.  A result records which were taken (``cvode_fast_paths``):
   (:func:`hertzode.integrate.cvode.interpolant.interp_rows`, :func:`local_interp_ok`):
   bit-identical;
 * with fixed-point iteration, the weighted RMS norm is summed in eight partial sums
-  (:func:`~hertzode.integrate.cvode.callbacks.wrms_norm_c`): another summation order, so
-  not bit-identical (round-off of a norm that steers the step size);
+  (:func:`~hertzode.integrate.cvode.callbacks.wrms_norm_c`, :func:`fast_norm_ok`):
+  another summation order, so not bit-identical (round-off of a norm that steers the
+  step size);
 * the error weights ``1 / (rtol |y| + atol)``, three passes of cvEwtSetSV before every
   step, are one (:func:`~hertzode.integrate.cvode.callbacks.ewt_c`, a ``CVEwtFn`` given
   to CVodeWFtolerances; rtol and atol sit at the end of the parameter block,
@@ -43,11 +53,13 @@ the test suite.  A result records which were taken (``cvode_fast_paths``):
   cases and operations as N_VScale_Serial: bit-identical.
 * the fixed-point iteration, six passes over the state per iteration in SUNDIALS
   (SUNNonlinSolSolve_FixedPoint calling CVODE's cvNlsFPFunction: copy, sum, right-hand
-  side, linear sum, scale, copy, difference), runs in two around the right-hand side,
-  with CVODE's own convergence test
-  (:mod:`hertzode.integrate.cvode.internals.fixed_point`: the solver's fields found
-  through its public functions, CVODE's h and right-hand-side count through its own;
-  :func:`fused_fixed_point_ok`): bit-identical.
+  side, linear sum, scale, copy, difference), runs in two: hertzode's own
+  SUNNonlinearSolver (:class:`~hertzode.integrate.cvode.nonlinear.FixedPointSolver`)
+  calls CVODE's system function and test as SUNDIALS' does; the system function's
+  closing linear sum and scaling, operations of hertzode's vector, only record h, zn[1]
+  and rl1, and the solver does them with its copies and difference in one pass (four
+  passes without the fused prediction and compiled N_VScale; :func:`fused_fixed_point_ok`
+  checks both): bit-identical, CVODE's counters included.
 
 On 200 grains these took a run from 0.53 s to 0.40 s; on 2000 the first 5 ms of the
 collision from 3.6 s to 2.0 s (docs, "Performance").
@@ -58,12 +70,15 @@ array that CVODE hands to the right-hand side as ``user_data``, so a mode switch
 write into that array.
 
 The code lives in the modules beside this one, from the bottom up:
-:mod:`~hertzode.integrate.cvode.sundials` (the libraries, their functions, pointer
+:mod:`~hertzode.integrate.cvode.library` (where the libraries are, which SUNDIALS they
+are), :mod:`~hertzode.integrate.cvode.sundials` (the libraries, their functions, pointer
 intrinsics), :mod:`~hertzode.integrate.cvode.callbacks` (the compiled C functions CVODE
 calls), :mod:`~hertzode.integrate.cvode.interpolant` and
 :mod:`~hertzode.integrate.cvode.nordsieck` (the Nordsieck kernels),
-:mod:`~hertzode.integrate.cvode.internals` (every fast path that reads or writes
-SUNDIALS' private memory), :mod:`~hertzode.integrate.cvode.stepping` (the compiled step
+:mod:`~hertzode.integrate.cvode.nvector` (hertzode's N_Vector),
+:mod:`~hertzode.integrate.cvode.prediction` (its fused linear sum),
+:mod:`~hertzode.integrate.cvode.nonlinear` (hertzode's fixed-point solver),
+:mod:`~hertzode.integrate.cvode.stepping` (the compiled step
 loop), :mod:`~hertzode.integrate.cvode.solver` (:class:`DirectCVODE`) and
 :mod:`~hertzode.integrate.cvode.checks` (the checks against SUNDIALS).  This module names
 what the steppers and the driver use of them; a check switched off here (a test's
@@ -76,23 +91,43 @@ from __future__ import annotations
 from .callbacks import pack_params
 from .checks import (
     fast_error_weights_ok,
+    fast_norm_ok,
     fast_scale_ok,
     fused_fixed_point_ok,
     fused_prediction_ok,
     fused_scale_add_ok,
 )
+from .library import SundialsVersionError, SundialsVersionWarning
 from .solver import DirectCVODE, local_interp_ok
-from .sundials import CV_ADAMS, CV_BDF, CV_NORMAL, CV_ONE_STEP, as_voidptr, available, last_step
+from .sundials import (
+    CV_ADAMS,
+    CV_BDF,
+    CV_NORMAL,
+    CV_ONE_STEP,
+    DirectBackendWarning,
+    as_voidptr,
+    available,
+    build,
+    build_attributes,
+    last_step,
+    unavailable_reason,
+)
 
 __all__ = [
     "CV_ADAMS",
     "CV_BDF",
     "CV_NORMAL",
     "CV_ONE_STEP",
+    "DirectBackendWarning",
     "DirectCVODE",
+    "SundialsVersionError",
+    "SundialsVersionWarning",
     "as_voidptr",
     "available",
+    "build",
+    "build_attributes",
     "fast_error_weights_ok",
+    "fast_norm_ok",
     "fast_scale_ok",
     "fused_fixed_point_ok",
     "fused_prediction_ok",
@@ -100,4 +135,5 @@ __all__ = [
     "last_step",
     "local_interp_ok",
     "pack_params",
+    "unavailable_reason",
 ]
