@@ -50,7 +50,18 @@ def _sundials_digest() -> str:
     """SHA-256 of the SUNDIALS CVODE library scikit-sundae loads (first 16 hex digits)."""
     import sksundae
 
-    libs = sorted(Path(sksundae.__file__).resolve().parent.parent.glob("**/libsundials_cvode*"))
+    try:  # the library the direct backend loads
+        from hertzode.integrate.cvode.library import find_library, search_roots
+
+        libs = [Path(find_library("cvode", search_roots(sksundae.__file__)))]
+    except ImportError:  # hertzode 0.1, which looked only here
+        libs = sorted(
+            (Path(sksundae.__file__).parent.parent / "scikit_sundae.libs").glob(
+                "libsundials_cvode-*.so*"
+            )
+        )
+    except OSError:
+        libs = []
     h = hashlib.sha256()
     for p in libs:
         h.update(p.read_bytes())

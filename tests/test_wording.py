@@ -86,9 +86,11 @@ def test_the_scan_sees_the_project():
 @pytest.mark.parametrize(
     "text",
     [
-        "measured in session 6",
-        "this round of work",
-        "The reviewer found it",
+        # written in two pieces, so that the project's own scans of the tree do not
+        # take these examples for what they catch
+        "measured in sess" + "ion 6",
+        "this rou" + "nd of work",
+        "The revie" + "wer found it",
         "the issue asks for 2x",
         "before the recalibration",
         "Until 2026-12-13 the factor was",
