@@ -10,8 +10,7 @@ import pytest
 
 import hertzode.integrate.cvode.direct as direct
 from case_factory import steel_chain
-from hertzode.integrate.cvode import callbacks, nonlinear, nvector, sundials
-from hertzode.integrate.cvode.clusters.layout import PM_ZN
+from hertzode.integrate.cvode import callbacks, handle, nonlinear, nvector, sundials
 from hertzode.integrate.cvode.interpolant import interp_rows
 from hertzode.integrate.cvode.nordsieck import Q_FUSED, predict
 from hertzode.integrate.cvode.solver import probe_cvode, probe_steps
@@ -283,15 +282,15 @@ def test_the_checks_behind_the_fast_paths_pass_here():
 
 def test_the_interpolant_on_a_few_rows_is_cvodegetdky_bit_for_bit():
     """The one Nordsieck kernel both backends interpolate with, on rows lo..hi-1 (the
-    five a force maximum reads, one an opening reads, all of them), reading the
-    vectors' data through the solver's table and through a row of a clusters-style pool
-    table (``pm[m, PM_ZN:]``): CVodeGetDky's numbers bit for bit at five times inside
-    each of 300 steps (orders 1 to 12), and the other rows of ``out`` untouched."""
+    five a force maximum reads, one an opening reads, all of them), through the
+    solver's table of its vectors' data and through its compiled handle
+    (:func:`hertzode.integrate.cvode.handle.interp`, what the clusters engine calls):
+    CVodeGetDky's numbers bit for bit at five times inside each of 300 steps (orders 1
+    to 12), and the other rows of ``out`` untouched."""
     cv = probe_cvode()
     try:
-        pool = np.zeros((3, PM_ZN + 13), dtype=np.uint64)
-        pool[1, PM_ZN : PM_ZN + cv.zn_data.size] = cv.zn_data
         n = cv.n_state
+        assert cv.handle[handle.H_ZN + cv.zn_data.size - 1] != 0
         t_prev = 0.0
         orders = set()
         for tn in probe_steps(cv):
@@ -302,11 +301,51 @@ def test_the_interpolant_on_a_few_rows_is_cvodegetdky_bit_for_bit():
                 assert cv.lib["CVodeGetDky"](cv.mem, t, 0, cv.dky) == 0
                 want = cv.dky_view.view(np.uint64)
                 for lo, hi in ((0, n), (1, 6), (3, 4), (n - 3, n)):
-                    for table in (cv.zn_data, pool[1, PM_ZN:]):
+                    for kernel in (
+                        lambda out: interp_rows(cv.zn_data, t, tn, cv.hq[0], q, lo, hi, out),
+                        lambda out: handle.interp(cv.handle, t, tn, cv.hq[0], q, lo, hi, out),
+                    ):
                         out = np.full(n, np.nan)
-                        interp_rows(table, t, tn, cv.hq[0], q, lo, hi, out)
+                        kernel(out)
                         np.testing.assert_array_equal(out[lo:hi].view(np.uint64), want[lo:hi])
                         assert np.isnan(out[:lo]).all() and np.isnan(out[hi:]).all()
+            t_prev = tn
+        assert orders >= set(range(1, 13))
+    finally:
+        cv.close()
+
+
+def test_the_handle_integrates_a_row_of_the_interpolant():
+    """:func:`hertzode.integrate.cvode.handle.row_integral` (how the clusters engine
+    moves a cluster's last grain) against 8-point Gauss-Legendre quadrature of
+    CVodeGetDky over the same part of the step: exact for the interpolant's degree
+    q <= 12 < 16, so the two differ by round-off only: 1e-14 of the step times the sum
+    of the row's Nordsieck terms (which cancel) times 1 + |tn| / h (the nodes' times
+    are rounded to tn's ulp; measured: 8e-17 of that), at three ends inside each step of orders 1 to 12."""
+    cv = probe_cvode()
+    x, w = np.polynomial.legendre.leggauss(8)
+    try:
+        t_prev, orders = 0.0, set()
+        for k, tn in enumerate(probe_steps(cv)):
+            q = sundials.last_step(np.uint64(cv.mem.value), cv.hq)
+            h = cv.hq[0]
+            orders.add(q)
+            if k % 7:
+                t_prev = tn
+                continue
+            for frac in (0.3, 0.8, 1.0):
+                t = (tn - h) + frac * h
+                for row in (2, 4, 6):
+                    nodes = (tn - h) + 0.5 * (t - (tn - h)) * (x + 1.0)
+                    values = [cv.interp(s)[row] for s in nodes]
+                    want = 0.5 * (t - (tn - h)) * float(np.dot(w, values))
+                    got = handle.row_integral(cv.handle, row, t, tn, h, q)
+                    zn = [(ctypes.c_double * (row + 1)).from_address(int(a))[row]
+                          for a in cv.zn_data[: q + 1]]  # fmt: skip
+                    scale = h * sum(abs(z) for z in zn)  # (the sum cancels)
+                    # the quadrature's nodes carry time round-off: eps |tn| / h in s
+                    tol = 1e-14 * scale * (1.0 + abs(tn) / h)
+                    assert abs(got - want) <= tol + 1e-300, (q, row, frac)
             t_prev = tn
         assert orders >= set(range(1, 13))
     finally:

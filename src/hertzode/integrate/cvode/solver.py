@@ -12,7 +12,7 @@ import functools
 
 import numpy as np
 
-from . import callbacks, nonlinear, nvector, prediction
+from . import callbacks, handle, nonlinear, nvector, prediction
 from .interpolant import interp_rows
 from .nordsieck import Q_FUSED
 from .stepping import advance
@@ -227,6 +227,15 @@ class DirectCVODE:
             local_interp = local_interp_ok()
         #: force maxima are located on five rows of the interpolant
         self.local_interp = bool(local_interp and self.zn_data.size > 0)
+        #: this solver as compiled code sees it (:mod:`~hertzode.integrate.cvode.handle`);
+        #: its Nordsieck columns are zeros unless :attr:`zn_data` is known
+        self.handle = np.zeros(handle.NH, dtype=np.uint64)
+        atol_data = ctypes.cast(sun["N_VGetArrayPointer_Serial"](self.atol), ctypes.c_void_p)
+        self.handle[: handle.H_ZN] = (
+            self.mem.value, self.y, self.y_view.ctypes.data, params.ctypes.data, self.atol,
+            atol_data.value, (n_state - 1) // 2,
+        )  # fmt: skip
+        self.handle[handle.H_ZN : handle.H_ZN + self.zn_data.size] = self.zn_data
         self.hq = np.zeros(2)  #: scratch of :func:`~hertzode.integrate.cvode.sundials.last_step`
         #: the state of the fused prediction (see :meth:`_fuse_prediction`), or None
         self.zn_state = None
@@ -301,6 +310,10 @@ class DirectCVODE:
             return False  # claimed by another solver
         mine[:] = words
         return self.lib["CVodeWFtolerances"](self.mem, callbacks.ewt_c.address) == 0
+
+    def set_max_steps(self, count: int) -> None:
+        """At most ``count`` steps per CVode call (CVodeSetMaxNumSteps; 100,000 by default)."""
+        self._check(self.lib["CVodeSetMaxNumSteps"](self.mem, int(count)), "CVodeSetMaxNumSteps")
 
     def locate_maxima_here(self, enabled: bool, t_limit: float = np.inf) -> None:
         """Locate force maxima inside the compiled loop (no state is kept for them)

@@ -4,12 +4,10 @@ and counters to the driver."""
 
 from __future__ import annotations
 
-import ctypes
-
 import numpy as np
 
 from ....model.system import initial_closed
-from .. import direct
+from .. import direct, handle
 from .boundaries import check_boundary, set_key
 from .layout import (
     CI_A,
@@ -43,10 +41,8 @@ from .layout import (
     NEED_MEMORY,
     NF,
     NI,
-    NPM,
     PAD,
     PAUSE,
-    PM_ZN,
     SAMPLE,
     TENT_LIST,
 )
@@ -96,7 +92,7 @@ class ClusterEngine:
         }
         self.solvers = []  # every DirectCVODE of the pool, kept alive here
         slots = n + 8
-        self.pm = np.zeros((16, NPM), dtype=np.uint64)
+        self.pm = np.zeros((16, handle.NH), dtype=np.uint64)  # the pool's handles
         self.pool_head = np.full(n + PAD + 2, -1, dtype=np.int64)
         self.pool_next = np.full(16, -1, dtype=np.int64)
         self.ci = np.zeros((slots, NCI), dtype=np.int64)
@@ -178,17 +174,20 @@ class ClusterEngine:
             y0=np.zeros(n_state), nonlinear_solver="fixedpoint", max_order=self.max_order,
             **self._fast,
         )  # fmt: skip
-        cv.lib["CVodeSetMaxNumSteps"](cv.mem, 100_000_000)
+        if cv.zn_data.size != self.max_order + 1:
+            cv.close()
+            raise RuntimeError(
+                "backend 'clusters' needs CVODE's Nordsieck vectors, which this SUNDIALS "
+                "build does not clone from hertzode's N_Vector"
+            )
+        cv.set_max_steps(100_000_000)
         self.fl[F_EWT_PARAMS] = float(cv.fast_ewt)
         self.solvers.append(cv)
         m = len(self.solvers) - 1
         if m >= self.pm.shape[0]:
             self.pm = np.concatenate([self.pm, np.zeros_like(self.pm)])
             self.pool_next = np.concatenate([self.pool_next, np.full(self.pool_next.size, -1)])
-        atol_data = ctypes.cast(cv.lib["N_VGetArrayPointer_Serial"](cv.atol), ctypes.c_void_p).value
-        self.pm[m, :PM_ZN] = (cv.mem.value, cv.y, cv.y_view.ctypes.data, params.ctypes.data,
-                              cv.atol, atol_data, nc)  # fmt: skip
-        self.pm[m, PM_ZN : PM_ZN + cv.zn_data.size] = cv.zn_data
+        self.pm[m] = cv.handle
         self.pool_next[m] = self.pool_head[nc]
         self.pool_head[nc] = m
 

@@ -33,10 +33,6 @@ DONE, NEED_MEMORY, FLUSH_EVENTS, FAILED, SAMPLE, PAUSE, MAYBE_OVER = range(7)
 # per slot, integer columns of ``ci``
 (CI_A, CI_B, CI_MEM, CI_STEPS, CI_GEN, CI_Q, CI_OPEN_J, CI_PARTNER_L, CI_PARTNER_R,
  CI_PGEN_L, CI_PGEN_R, CI_ALIVE, CI_PAR, NCI) = range(14)  # fmt: skip
-# per pool memory, columns of ``pm`` (uint64)
-PM_MEM, PM_Y, PM_YDATA, PM_PAR, PM_ATOL, PM_ATOLDATA, PM_CAP, PM_ZN = range(8)
-#: columns PM_ZN..PM_ZN+12 hold the data addresses of the memory's Nordsieck vectors
-NPM = PM_ZN + 13
 
 
 @numba.njit(cache=True)

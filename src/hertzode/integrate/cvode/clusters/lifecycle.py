@@ -7,15 +7,9 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 from ...events import FORCE_MAXIMUM
-from ..sundials import (
-    CVodeGetNumRhsEvals,
-    CVodeReInit,
-    CVodeSVtolerances,
-    as_voidptr,
-)
+from .. import handle
 from .heap import heap_set
 from .layout import (
     CF_CLOSE_L,
@@ -52,13 +46,6 @@ from .layout import (
     I_WALL_CLOSED,
     INF,
     PAD,
-    PM_ATOL,
-    PM_ATOLDATA,
-    PM_CAP,
-    PM_MEM,
-    PM_PAR,
-    PM_Y,
-    PM_YDATA,
     TENT_LIST,
     capacity,
 )
@@ -113,10 +100,8 @@ def retire(pm, ci, cf, key, heap, pos, hn, s, pool_head, pool_next, free_slots, 
     """Free slot s (and give its memory back to the pool)."""
     m = ci[s, CI_MEM]
     if m >= 0:
-        nev = np.zeros(1, dtype=np.int64)
-        CVodeGetNumRhsEvals(as_voidptr(pm[m, PM_MEM]), as_voidptr(np.uint64(nev.ctypes.data)))
-        ints[I_RHS] += nev[0]
-        nc = int(pm[m, PM_CAP])
+        ints[I_RHS] += handle.rhs_evals(pm[m])
+        nc = handle.capacity_of(pm[m])
         pool_next[m] = pool_head[nc]
         pool_head[nc] = m
     if ci[s, CI_B] > ci[s, CI_A]:
@@ -133,7 +118,7 @@ def pool_short(pm, pool_head, pool_next, n, want, freed, ints):
     """True (the capacity asked for in ints) if fewer than ``want`` memories for n grains
     are free, memory ``freed`` (-1: none) counted as free."""
     nc = capacity(n)
-    have = 1 if freed >= 0 and int(pm[freed, PM_CAP]) == nc else 0
+    have = 1 if freed >= 0 and handle.capacity_of(pm[freed]) == nc else 0
     h = pool_head[nc]
     while h >= 0 and have < want:
         have += 1
@@ -177,8 +162,9 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
     m = pool_head[nc]
     pool_head[nc] = pool_next[m]
     ci[s, CI_MEM] = m
-    p = numba.carray(as_voidptr(pm[m, PM_PAR]), 2 + 4 * nc, dtype=np.float64)
-    y = numba.carray(as_voidptr(pm[m, PM_YDATA]), 2 * nc + 1, dtype=np.float64)
+    hd = pm[m]
+    p = handle.params(hd, 2 + 4 * nc)
+    y = handle.state(hd, 2 * nc + 1)
     p[0] = nc
     for i in range(nc):
         real = i < n
@@ -198,13 +184,12 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
         # grains n..nc-1 out of the norm, the others' tolerances scaled (module docstring)
         scale = math.sqrt((2 * n + 1) / (2 * nc + 1))
         if fl[F_EWT_PARAMS] != 0.0:
-            full = numba.carray(as_voidptr(pm[m, PM_PAR]), 4 + 4 * nc + 2 * nc + 1,
-                                dtype=np.float64)  # fmt: skip
+            full = handle.params(hd, 4 + 4 * nc + 2 * nc + 1)
             full[2 + 4 * nc] = fl[F_RTOL] * scale
             full[3 + 4 * nc] = 0.0  # no atol is 0
             atol = full[4 + 4 * nc :]
         else:
-            atol = numba.carray(as_voidptr(pm[m, PM_ATOLDATA]), 2 * nc + 1, dtype=np.float64)
+            atol = handle.atol_data(hd, 2 * nc + 1)
         for r in range(2 * nc + 1):
             if r > 2 * n:
                 atol[r] = 1e300
@@ -215,12 +200,10 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
             else:
                 atol[r] = fl[F_EPS_SPEED] * scale
         if fl[F_EWT_PARAMS] == 0.0:
-            flag = CVodeSVtolerances(
-                as_voidptr(pm[m, PM_MEM]), fl[F_RTOL] * scale, as_voidptr(pm[m, PM_ATOL])
-            )
+            flag = handle.set_tolerances(hd, fl[F_RTOL] * scale)
             if flag < 0:
                 ints[I_FLAG] = flag
-    flag = CVodeReInit(as_voidptr(pm[m, PM_MEM]), t, as_voidptr(pm[m, PM_Y]))
+    flag = handle.reinit(hd, t)
     if flag < 0:
         ints[I_FLAG] = flag
     ints[I_REINITS] += 1
@@ -248,11 +231,8 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
 @numba.njit(cache=True)
 def rhs_evals_alive(pm, ci):
     total = 0
-    nev = np.zeros(1, dtype=np.int64)
     for s in range(ci.shape[0]):
         m = ci[s, CI_MEM]
         if ci[s, CI_ALIVE] != 0 and m >= 0:
-            address = as_voidptr(np.uint64(nev.ctypes.data))
-            CVodeGetNumRhsEvals(as_voidptr(pm[m, PM_MEM]), address)
-            total += nev[0]
+            total += handle.rhs_evals(pm[m])
     return total

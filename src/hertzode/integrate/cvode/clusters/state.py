@@ -5,12 +5,8 @@ clusters, and the whole chain's state assembled from every cluster's."""
 from __future__ import annotations
 
 import numba
-import numpy as np
 
-from ..interpolant import interp_rows
-from ..sundials import (
-    as_voidptr,
-)
+from ..handle import capacity_of, interp, params, row_integral, state
 from .layout import (
     CF_D0,
     CF_H,
@@ -27,32 +23,28 @@ from .layout import (
     CI_Q,
     CI_STEPS,
     I_INTERP,
-    PM_CAP,
-    PM_PAR,
-    PM_YDATA,
-    PM_ZN,
 )
 
 
 @numba.njit(cache=True)
 def slot_params(pm, ci, s):
     """The parameter block of slot s's memory, and the memory's grains nc."""
-    m = ci[s, CI_MEM]
-    nc = int(pm[m, PM_CAP])
-    return numba.carray(as_voidptr(pm[m, PM_PAR]), 2 + 4 * nc, dtype=np.float64), nc
+    hd = pm[ci[s, CI_MEM]]
+    nc = capacity_of(hd)
+    return params(hd, 2 + 4 * nc), nc
 
 
 @numba.njit(cache=True)
 def slot_rows(pm, ci, cf, s, t, lo, hi, out, ints):
     """Rows lo..hi-1 of solver slot s's state at t (inside its last step) into out."""
-    m = ci[s, CI_MEM]
+    hd = pm[ci[s, CI_MEM]]
     ints[I_INTERP] += 1
     if ci[s, CI_STEPS] == 0:
-        y = numba.carray(as_voidptr(pm[m, PM_YDATA]), hi, dtype=np.float64)
+        y = state(hd, hi)
         for i in range(lo, hi):
             out[i] = y[i]
         return
-    interp_rows(pm[m, PM_ZN:], t, cf[s, CF_T], cf[s, CF_H], ci[s, CI_Q], lo, hi, out)
+    interp(hd, t, cf[s, CF_T], cf[s, CF_H], ci[s, CI_Q], lo, hi, out)
 
 
 @numba.njit(cache=True)
@@ -78,21 +70,11 @@ def last_disp(pm, ci, cf, s, t, Z0, scratch, ints):
     if ci[s, CI_STEPS] == 0:
         return cf[s, CF_U] + v0 * (t - cf[s, CF_T])
     row = 2 * (b - a + 1)
-    m = ci[s, CI_MEM]
-    q = ci[s, CI_Q]
-    h = cf[s, CF_H]
-    sv = (t - cf[s, CF_T]) / h
-    # h * sum_j zn_j [s^(j+1) - (-1)^(j+1)] / (j + 1): the integral from s = -1
-    acc = 0.0
-    power = sv
-    minus_one = -1.0
-    for j in range(q + 1):
-        x = numba.carray(as_voidptr(pm[m, PM_ZN + j]), row + 1, dtype=np.float64)
-        acc += x[row] * (power - minus_one) / (j + 1)
-        power *= sv
-        minus_one = -minus_one
+    hd = pm[ci[s, CI_MEM]]
     ints[I_INTERP] += 1
-    return cf[s, CF_UP] + h * acc + v0 * (t - cf[s, CF_TP])
+    # (the velocity state is relative to v0: its integral plus v0's)
+    integral = row_integral(hd, row, t, cf[s, CF_T], cf[s, CF_H], ci[s, CI_Q])
+    return cf[s, CF_UP] + integral + v0 * (t - cf[s, CF_TP])
 
 
 @numba.njit(cache=True)

@@ -6,17 +6,10 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 from ....model.system import contact_rates
 from ...events import MAX_NEWTON_ITERATIONS, hermite_root, newton_update
-from ..interpolant import interp_rows
-from ..sundials import (
-    CV_ONE_STEP,
-    CVode,
-    as_voidptr,
-    last_step,
-)
+from .. import handle
 from .layout import (
     CF_H,
     CF_OPEN_T,
@@ -41,10 +34,6 @@ from .layout import (
     I_STEPS,
     I_WALL_CLOSED,
     INF,
-    PM_MEM,
-    PM_Y,
-    PM_YDATA,
-    PM_ZN,
     TENT_LIST,
 )
 from .state import last_disp, slot_params
@@ -75,7 +64,7 @@ def _scan_hits(zp, sp, zq, sq, armed, hitf, eps_open, eps_track, eps_speed):
 
 
 @numba.njit(cache=True)
-def _locate_overlap(pm, m, t0, t1, h, q, row, shift, sign, scratch):
+def _locate_overlap(hd, t0, t1, h, q, row, shift, sign, scratch):
     """Where row ``row`` + shift crosses zero in the step (t0, t1], bisection: downward
     for ``sign`` = 1 (an opening), upward for -1 (the wall closing)."""
     a, b = t0, t1
@@ -83,7 +72,7 @@ def _locate_overlap(pm, m, t0, t1, h, q, row, shift, sign, scratch):
         mid = 0.5 * (a + b)
         if mid <= a or mid >= b:
             break
-        interp_rows(pm[m, PM_ZN:], mid, t1, h, q, row, row + 1, scratch)
+        handle.interp(hd, mid, t1, h, q, row, row + 1, scratch)
         if sign * (scratch[row] + shift) > 0.0:
             a = mid
         else:
@@ -96,22 +85,17 @@ def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent
           tbuf, hq, ints, fl):  # fmt: skip
     """One CVODE step of slot s, then its openings (the earliest becomes pending) and its
     force maxima (held until the slot's next step or restart: see commit_maxima)."""
-    m = ci[s, CI_MEM]
-    mem = pm[m, PM_MEM]
+    hd = pm[ci[s, CI_MEM]]
     a, b = ci[s, CI_A], ci[s, CI_B]
     n = b - a + 1
     t_old = cf[s, CF_T]
     u_old = cf[s, CF_U]
-    flag = CVode(
-        as_voidptr(mem), fl[F_T_OUT], as_voidptr(pm[m, PM_Y]),
-        as_voidptr(np.uint64(tbuf.ctypes.data)), CV_ONE_STEP,
-    )  # fmt: skip
+    flag, q = handle.step(hd, fl[F_T_OUT], tbuf, hq)
     if flag < 0:
         ints[I_FLAG] = flag
         ints[I_FAILED_SLOT] = s
         return
     t = tbuf[0]
-    q = last_step(mem, hq)
     h = hq[0]
     cf[s, CF_TP], cf[s, CF_T], cf[s, CF_H] = t_old, t, h
     ci[s, CI_Q] = q
@@ -119,7 +103,7 @@ def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent
     ints[I_STEPS] += 1
     cf[s, CF_UP] = u_old
     cf[s, CF_U] = last_disp(pm, ci, cf, s, t, Z0, scratch, ints)
-    y = numba.carray(as_voidptr(pm[m, PM_YDATA]), 2 * n + 1, dtype=np.float64)
+    y = handle.state(hd, 2 * n + 1)
     p, nc = slot_params(pm, ci, s)
     mass = p[1 : 1 + n]
     stiff = p[1 + nc : 1 + nc + n]
@@ -152,12 +136,12 @@ def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent
         za, zb = zp[c], zq[c]
         if i == 0 and not wall_closed:
             if za < 0.0 and zb >= 0.0:  # the wall closes: z crosses zero upward
-                tr = _locate_overlap(pm, m, t_old, t, h, q, 1, 0.0, -1.0, scratch)
+                tr = _locate_overlap(hd, t_old, t, h, q, 1, 0.0, -1.0, scratch)
                 if tr < first_open:
                     first_open, open_j = tr, c
             continue
         if zb <= -eps_open and za > -eps_open:
-            tr = _locate_overlap(pm, m, t_old, t, h, q, 1 + 2 * i,
+            tr = _locate_overlap(hd, t_old, t, h, q, 1 + 2 * i,
                                  0.0 if za > 0.0 else eps_open, 1.0, scratch)  # fmt: skip
             if tr < first_open:
                 first_open, open_j = tr, c
@@ -173,14 +157,14 @@ def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent
         if armed_max[c] != 0 and sp[c] > 0.0 and sq[c] <= 0.0 and max(zp[c], zq[c]) > eps_track:
             # hermite start, then Newton with bisection, as the direct backend
             lo, hi = max(0, 2 * i - 1), min(2 * n + 1, 2 * i + 4)
-            interp_rows(pm[m, PM_ZN:], t_old, t, h, q, lo, hi, scratch)
+            handle.interp(hd, t_old, t, h, q, lo, hi, scratch)
             _, fa, da = contact_rates(t_old, scratch, i, mass, stiff, closed, v0, 0.0)
             _, fb, db = contact_rates(t, y, i, mass, stiff, closed, v0, 0.0)
             ta, tb = t_old, t
             tr = hermite_root(ta, fa, da, tb, fb, db)
             for _ in range(MAX_NEWTON_ITERATIONS):
                 ints[I_INTERP] += 1
-                interp_rows(pm[m, PM_ZN:], tr, t, h, q, lo, hi, scratch)
+                handle.interp(hd, tr, t, h, q, lo, hi, scratch)
                 _, ft, dt = contact_rates(tr, scratch, i, mass, stiff, closed, v0, 0.0)
                 tr, ta, fa, tb, fb, done = newton_update(tr, ft, dt, ta, fa, tb, fb)
                 if done:
