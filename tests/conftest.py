@@ -1,13 +1,20 @@
-"""Fixtures shared by the command-line tests."""
+"""Fixtures shared by the command-line tests, and the suite's own probe cache."""
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from case_factory import MONO
+
+# The direct backend's probe verdicts (hertzode.integrate.cvode.probe_cache) go to a
+# folder of this test run's own, set before hertzode is imported: the suite probes
+# afresh once, and the processes it starts share that folder's verdicts.
+os.environ["HERTZODE_CACHE_DIR"] = tempfile.mkdtemp(prefix="hertzode-test-cache-")
 
 
 @pytest.fixture

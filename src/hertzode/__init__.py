@@ -11,10 +11,10 @@ The names most scripts need are available here and load on first use, so that
 """
 
 import sys as _sys
-from importlib.metadata import PackageNotFoundError, version
 
 from ._jit_cache import keep_consistent as _keep_consistent
 from ._moved import MovedFinder as _MovedFinder
+from ._version import __version__
 
 # before any compiled kernel loads: drop numba's cache of hertzode if a source changed
 _keep_consistent()
@@ -22,10 +22,6 @@ _keep_consistent()
 if not any(isinstance(f, _MovedFinder) for f in _sys.meta_path):
     _sys.meta_path.append(_MovedFinder())
 
-try:
-    __version__ = version("hertzode")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0+unknown"
 
 #: public name -> the submodule that defines it (loaded on first use)
 _LAZY = {

@@ -301,12 +301,9 @@ def test_the_interpolant_on_a_few_rows_is_cvodegetdky_bit_for_bit():
                 assert cv.lib["CVodeGetDky"](cv.mem, t, 0, cv.dky) == 0
                 want = cv.dky_view.view(np.uint64)
                 for lo, hi in ((0, n), (1, 6), (3, 4), (n - 3, n)):
-                    for kernel in (
-                        lambda out: interp_rows(cv.zn_data, t, tn, cv.hq[0], q, lo, hi, out),
-                        lambda out: handle.interp(cv.handle, t, tn, cv.hq[0], q, lo, hi, out),
-                    ):
+                    for kernel, table in ((interp_rows, cv.zn_data), (handle.interp, cv.handle)):
                         out = np.full(n, np.nan)
-                        kernel(out)
+                        kernel(table, t, tn, cv.hq[0], q, lo, hi, out)
                         np.testing.assert_array_equal(out[lo:hi].view(np.uint64), want[lo:hi])
                         assert np.isnan(out[:lo]).all() and np.isnan(out[hi:]).all()
             t_prev = tn
@@ -321,17 +318,17 @@ def test_the_handle_integrates_a_row_of_the_interpolant():
     CVodeGetDky over the same part of the step: exact for the interpolant's degree
     q <= 12 < 16, so the two differ by round-off only: 1e-14 of the step times the sum
     of the row's Nordsieck terms (which cancel) times 1 + |tn| / h (the nodes' times
-    are rounded to tn's ulp; measured: 8e-17 of that), at three ends inside each step of orders 1 to 12."""
+    are rounded to tn's ulp; measured: 8e-17 of that), at three ends inside each step
+    of orders 1 to 12."""
     cv = probe_cvode()
     x, w = np.polynomial.legendre.leggauss(8)
     try:
-        t_prev, orders = 0.0, set()
+        orders = set()
         for k, tn in enumerate(probe_steps(cv)):
             q = sundials.last_step(np.uint64(cv.mem.value), cv.hq)
             h = cv.hq[0]
             orders.add(q)
             if k % 7:
-                t_prev = tn
                 continue
             for frac in (0.3, 0.8, 1.0):
                 t = (tn - h) + frac * h
@@ -346,7 +343,6 @@ def test_the_handle_integrates_a_row_of_the_interpolant():
                     # the quadrature's nodes carry time round-off: eps |tn| / h in s
                     tol = 1e-14 * scale * (1.0 + abs(tn) / h)
                     assert abs(got - want) <= tol + 1e-300, (q, row, frac)
-            t_prev = tn
         assert orders >= set(range(1, 13))
     finally:
         cv.close()

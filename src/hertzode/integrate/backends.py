@@ -2,24 +2,40 @@
 
 What each backend can integrate is declared once, for the model layer's checks, in
 :data:`hertzode.model.backends.BACKENDS`; this module maps the stepping backends to
-their :class:`~hertzode.integrate.stepper.Stepper` classes.
+their :class:`~hertzode.integrate.stepper.Stepper` classes, each imported when first
+used (scikit-sundae's import alone takes about 0.5 s, scipy.optimize with it).
 """
 
 from __future__ import annotations
+
+import importlib
 
 import numpy as np
 
 from ..model.params import ReferenceOptions
 from ..model.system import System
 from .cvode import direct
-from .cvode.direct_stepper import DirectStepper
-from .cvode.sundae import SundaeStepper
 from .stepper import Stepper
 
-__all__ = ["STEPPERS", "make_stepper", "resolve_backend", "resolve_nonlinear_solver"]
+__all__ = [
+    "STEPPERS",
+    "make_stepper",
+    "resolve_backend",
+    "resolve_nonlinear_solver",
+    "stepper_class",
+]
 
-#: backend name -> its stepper class ("clusters" runs its own scheduler)
-STEPPERS: dict[str, type] = {"sksundae": SundaeStepper, "direct": DirectStepper}
+#: backend name -> "module:class" of its stepper ("clusters" runs its own scheduler)
+STEPPERS: dict[str, str] = {
+    "sksundae": "hertzode.integrate.cvode.sundae:SundaeStepper",
+    "direct": "hertzode.integrate.cvode.direct_stepper:DirectStepper",
+}
+
+
+def stepper_class(backend: str) -> type:
+    """The stepper class of ``backend`` (a key of :data:`STEPPERS`), imported here."""
+    module, name = STEPPERS[backend].split(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def resolve_backend(backend: str) -> str:
@@ -46,4 +62,5 @@ def make_stepper(
     the driver has checked (:func:`hertzode.integrate.reference.integrate_reference`
     refuses what a backend cannot do)."""
     backend = resolve_backend(options.backend)
-    return STEPPERS[backend](system, options, rtol, atol, resolve_nonlinear_solver(options))
+    stepper = stepper_class(backend)
+    return stepper(system, options, rtol, atol, resolve_nonlinear_solver(options))

@@ -100,12 +100,14 @@ def _versions() -> dict[str, str]:
             out[dist] = version(dist)
         except PackageNotFoundError:  # pragma: no cover
             out[dist] = "not installed"
-    # imported here, not at the top: it loads SUNDIALS (2.6 s measured on a busy machine),
-    # which nothing else of the io layer needs, for the provenance of a file being
-    # written only; importing the io layer must not pay for it
-    import sksundae
+    # imported here, not at the top: it loads SUNDIALS and numba, which nothing else of
+    # the io layer needs, for the provenance of a file being written only
+    from ..integrate.cvode.sundials import sksundae_types
 
-    out["sundials"] = str(getattr(sksundae, "SUNDIALS_VERSION", "unknown"))
+    try:
+        out["sundials"] = sksundae_types()[0]
+    except ImportError:  # pragma: no cover - scikit-sundae is a dependency
+        out["sundials"] = "unknown"
     return out
 
 

@@ -10,7 +10,6 @@ only slower).  The steppers ask these before they switch a fast path on.
 from __future__ import annotations
 
 import ctypes
-import functools
 
 import numpy as np
 
@@ -18,7 +17,7 @@ from . import callbacks, nonlinear, nvector
 from .nonlinear import FP_FUSED, FP_SOLVES
 from .prediction import ZN_FUSED
 from .solver import probe_cvode, probe_steps
-from .sundials import CV_ONE_STEP, available, lib
+from .sundials import CV_ONE_STEP, available, disk_cached, lib
 
 __all__ = [
     "PROBE_SETTINGS",
@@ -68,7 +67,7 @@ def _probe_run(fused: bool, *, nonlinear_solver: str, max_iterations: int | None
         cv.close()
 
 
-@functools.cache
+@disk_cached
 def fused_prediction_ok() -> bool:
     """True if CVODE with the fused prediction takes bit for bit the steps it takes
     without it, here.
@@ -132,7 +131,7 @@ def _probe_same_steps(option: str, taken, counters: bool = False, also=None) -> 
     return True
 
 
-@functools.cache
+@disk_cached
 def fast_error_weights_ok() -> bool:
     """True if CVODE with its error weights from
     :func:`~hertzode.integrate.cvode.callbacks.ewt_c` takes bit for bit the steps it
@@ -177,7 +176,7 @@ def _inherited_op_ok(option: str, name: str, address: int) -> bool:
     return _own_vector() and _probe_same_steps(option, inherited)
 
 
-@functools.cache
+@disk_cached
 def fast_scale_ok() -> bool:
     """True if CVODE with :func:`~hertzode.integrate.cvode.callbacks.scale_c` as N_VScale
     takes bit for bit the steps it takes with N_VScale_Serial, here.
@@ -190,7 +189,7 @@ def fast_scale_ok() -> bool:
     return _inherited_op_ok("fast_scale", "Scale", callbacks.scale_c.address)
 
 
-@functools.cache
+@disk_cached
 def fused_scale_add_ok() -> bool:
     """True if CVODE with :func:`~hertzode.integrate.cvode.callbacks.scale_add_multi` as
     N_VScaleAddMulti takes bit for bit the steps it takes with SUNDIALS' fallback (q + 1
@@ -206,7 +205,7 @@ def fused_scale_add_ok() -> bool:
     return _inherited_op_ok("fused_scale_add", "ScaleAddMulti", callbacks.scale_add_multi_c.address)
 
 
-@functools.cache
+@disk_cached
 def fused_fixed_point_ok() -> bool:
     """True if CVODE with hertzode's fixed-point solver
     (:class:`~hertzode.integrate.cvode.nonlinear.FixedPointSolver`) takes bit for bit the
@@ -263,7 +262,7 @@ def eight_sum_norm(x: np.ndarray, w: np.ndarray) -> float:
 _NORM_LENGTHS = (1, 5, 8, 13, 401, 4001)
 
 
-@functools.cache
+@disk_cached
 def fast_norm_ok() -> bool:
     """True if :func:`~hertzode.integrate.cvode.callbacks.wrms_norm_c` is, bit for bit,
     the eight-sum norm of :func:`eight_sum_norm`, and within the round-off of a sum of n

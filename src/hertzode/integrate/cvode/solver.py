@@ -8,7 +8,6 @@ each is safe here is for :mod:`hertzode.integrate.cvode.checks` to say.
 from __future__ import annotations
 
 import ctypes
-import functools
 
 import numpy as np
 
@@ -21,6 +20,7 @@ from .sundials import (
     CV_BDF,
     CV_ONE_STEP,
     available,
+    disk_cached,
     error_recorder,
     last_step,
     lib,
@@ -530,7 +530,7 @@ def probe_steps(cv: DirectCVODE, count: int = 300):
         yield tret.value
 
 
-@functools.cache
+@disk_cached
 def local_interp_ok() -> bool:
     """True if :func:`~hertzode.integrate.cvode.interpolant.interp_rows` on the Nordsieck
     array reproduces CVodeGetDky bit for bit here.

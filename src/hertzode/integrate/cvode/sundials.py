@@ -15,16 +15,20 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import glob
+import importlib
+import importlib.machinery
+import importlib.util
+import os
 import warnings
 
 import llvmlite.binding as llvm
 import numba
 import numpy as np
-import sksundae
-import sksundae._cy_common as sksundae_common
 from numba import types
 from numba.extending import intrinsic
 
+from . import probe_cache
 from .library import (
     INDEX_CTYPES,
     SundialsBuild,
@@ -49,11 +53,14 @@ __all__ = [
     "available",
     "build",
     "build_attributes",
+    "disk_cached",
     "error_recorder",
     "last_step",
     "lib",
+    "library_files",
     "nvector_data",
     "nvector_length",
+    "sksundae_types",
     "tested_build",
     "unavailable_reason",
 ]
@@ -95,10 +102,69 @@ def error_recorder(errors: list[str]):
     return _ERR_HANDLER(record)
 
 
+def _sksundae_folder() -> str:
+    """The folder of the ``sksundae`` package, found without importing it (importing it
+    imports scipy.optimize: about 0.5 s)."""
+    spec = importlib.util.find_spec("sksundae")
+    if spec is None or not spec.submodule_search_locations:
+        raise OSError("scikit-sundae is not installed")
+    return next(iter(spec.submodule_search_locations))
+
+
 def _library_path(stem: str) -> str:
     """The path of ``libsundials_<stem>`` beside scikit-sundae (its wheel's libraries) or
     in a conda prefix (:func:`~hertzode.integrate.cvode.library.find_library`)."""
-    return find_library(stem, search_roots(sksundae.__file__))
+    return find_library(stem, search_roots(os.path.join(_sksundae_folder(), "__init__.py")))
+
+
+#: the SUNDIALS libraries the direct backend loads, dependencies first
+STEMS = ("core", "nvecserial", "sunmatrixband", "sunlinsolband", "cvode")
+
+
+@functools.cache
+def library_files() -> tuple[str, ...]:
+    """The files whose content the probes' verdicts depend on (the key of
+    :mod:`~hertzode.integrate.cvode.probe_cache`): the SUNDIALS libraries loaded and
+    scikit-sundae's compiled module that states their build's types.
+
+    Raises
+    ------
+    OSError
+        If scikit-sundae or a library is not found.
+    """
+    folder = _sksundae_folder()
+    common = sorted(
+        path
+        for suffix in importlib.machinery.EXTENSION_SUFFIXES
+        for path in glob.glob(os.path.join(glob.escape(folder), f"_cy_common{suffix}"))
+    )
+    return (*(_library_path(stem) for stem in STEMS), *common[:1])
+
+
+#: a verdict (a function returning True or False) answered from the disk when it can
+#: (:func:`hertzode.integrate.cvode.probe_cache.remember` keyed on :func:`library_files`)
+disk_cached = functools.partial(probe_cache.remember, library_files)
+
+
+def sksundae_types() -> tuple[str, str, str]:
+    """What scikit-sundae says of its SUNDIALS: (``SUNDIALS_VERSION``,
+    ``SUNDIALS_INT_TYPE``, ``SUNDIALS_FLOAT_TYPE``), from the disk cache when it has
+    them, else from ``sksundae._cy_common`` (then kept)."""
+    try:
+        files = library_files()
+    except OSError:
+        files = None
+    hit = probe_cache.lookup(files, "sksundae_types") if files else None
+    if isinstance(hit, list) and len(hit) == 3 and all(isinstance(v, str) for v in hit):
+        return hit[0], hit[1], hit[2]
+    common = importlib.import_module("sksundae._cy_common")
+    found = tuple(
+        str(getattr(common, name, "unknown"))
+        for name in ("SUNDIALS_VERSION", "SUNDIALS_INT_TYPE", "SUNDIALS_FLOAT_TYPE")
+    )
+    if files:
+        probe_cache.store(files, "sksundae_types", list(found))
+    return found
 
 
 @functools.cache
@@ -118,13 +184,8 @@ def build() -> SundialsBuild:
     """
     core = ctypes.CDLL(_library_path("core"), mode=ctypes.RTLD_GLOBAL)
     version, label = read_version(core)
-    found = SundialsBuild(
-        version,
-        label,
-        index_type_name(str(getattr(sksundae_common, "SUNDIALS_INT_TYPE", "unknown"))),
-        precision_name(str(getattr(sksundae_common, "SUNDIALS_FLOAT_TYPE", "unknown"))),
-    )
-    theirs = str(getattr(sksundae_common, "SUNDIALS_VERSION", found.version_text))
+    theirs, index_type, precision = sksundae_types()
+    found = SundialsBuild(version, label, index_type_name(index_type), precision_name(precision))
     if theirs.split("-")[0] != ".".join(str(v) for v in version):
         raise SundialsVersionError(
             f"the SUNDIALS library found is {found.version_text}, scikit-sundae was built "
@@ -151,14 +212,14 @@ def build_attributes() -> dict:
         found = build()
         attrs = {**found.attributes(), "sundials_tested": int(found.tested)}
     except (OSError, SundialsVersionError, AttributeError):
+        try:
+            version, index_type, precision = sksundae_types()
+        except ImportError:
+            version = index_type = precision = "unknown"
         attrs = {
-            "sundials_version": str(getattr(sksundae_common, "SUNDIALS_VERSION", "unknown")),
-            "sundials_index_type": index_type_name(
-                str(getattr(sksundae_common, "SUNDIALS_INT_TYPE", "unknown"))
-            ),
-            "sundials_precision": precision_name(
-                str(getattr(sksundae_common, "SUNDIALS_FLOAT_TYPE", "unknown"))
-            ),
+            "sundials_version": version,
+            "sundials_index_type": index_type_name(index_type),
+            "sundials_precision": precision_name(precision),
         }
     reason = unavailable_reason()
     if reason is not None:
@@ -228,8 +289,7 @@ def lib() -> dict:
     """The SUNDIALS functions used here by name, with their signatures set, and the
     libraries themselves under ``"libs"`` (by stem: core, nvecserial, ..., cvode)."""
     index = INDEX_CTYPES[build().index_type]
-    stems = ("core", "nvecserial", "sunmatrixband", "sunlinsolband", "cvode")
-    libs = {k: ctypes.CDLL(_library_path(k), mode=ctypes.RTLD_GLOBAL) for k in stems}
+    libs = {k: ctypes.CDLL(_library_path(k), mode=ctypes.RTLD_GLOBAL) for k in STEMS}
     funcs = {}
     for (stem, name), (res, args) in _signatures(index).items():
         fn = getattr(libs[stem], name)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-from scipy.interpolate import CubicHermiteSpline
 
 from ...integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
 from ...io.dataset import check_layout
@@ -103,6 +102,10 @@ def wall_force_at(ds: xr.Dataset, t: np.ndarray) -> np.ndarray:
             f"times must lie within the samples [{float(times[0])!r}, {float(times[-1])!r}] "
             f"s, got [{float(t.min())!r}, {float(t.max())!r}]"
         )
+    # imported here, not at the top: scipy.interpolate takes about 0.35 s to import, and
+    # every command of the command line imports this module
+    from scipy.interpolate import CubicHermiteSpline
+
     z0 = ds["overlap"].values[keep, 0]
     z = CubicHermiteSpline(times[keep], z0, -ds["velocity"].values[keep, 0])(t)
     k0 = np.ascontiguousarray(ds["stiffness"].values[:1], dtype=np.float64)
