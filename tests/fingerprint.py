@@ -18,6 +18,7 @@ import json
 import platform
 import sys
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,7 @@ FIELDS = ("event_time", "event_contact", "event_kind", "event_force", "final_vel
 
 def cases() -> dict:
     """The paper's five cases and a 200-grain steel chain at 0.1 m/s on a steel wall,
-    each with only t = 0 sampled and the event states kept."""
+    each with only t = 0 sampled, the event states kept, on the direct backend."""
     try:
         from hertzode.io.cases import load_case
         from hertzode.model.params import STEEL, Case, Chain, InitialState, OutputOptions, Wall
@@ -43,7 +44,11 @@ def cases() -> dict:
         chain=Chain.mono(200, 5e-3, STEEL), wall=Wall(material=STEEL), initial=InitialState(0.1)
     )
     keep = OutputOptions(times=(0.0,), event_states=True)
-    return {name: case.replace(output=keep) for name, case in out.items()}
+    # the numbers recorded are the direct backend's (what "auto" chose for all of them)
+    return {
+        name: case.replace(output=keep, reference=replace(case.reference, backend="direct"))
+        for name, case in out.items()
+    }
 
 
 def _sundials_digest() -> str:

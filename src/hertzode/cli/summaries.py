@@ -22,6 +22,11 @@ def result_summary(ds: xr.Dataset) -> str:
         f"largest F_wall   {ds.attrs['largest_wall_force']:.12g} N at "
         f"{ds.attrs['largest_wall_force_time']:.12g} s",
         f"energy error     {ds.attrs['energy_error']:.3e} (relative)",
+        *(
+            [f"backend          {ds.attrs['cvode_backend']}: {ds.attrs['cvode_backend_reason']}"]
+            if "cvode_backend_reason" in ds.attrs
+            else []
+        ),
         f"solve time       {ds.attrs['solve_seconds']:.3f} s, "
         f"{ds.attrs.get('count_steps', '?')} steps"
         + (

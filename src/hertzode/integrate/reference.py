@@ -43,13 +43,14 @@ CVODE's tolerances come from :mod:`hertzode.integrate.tolerances`.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
 from ..model.backends import unsupported
 from ..model.params import Case, ReferenceOptions
 from ..model.system import System
-from .backends import resolve_backend, resolve_nonlinear_solver
+from .backends import BackendChoice, choose_backend, resolve_backend, resolve_nonlinear_solver
 from .clusters_run import ClusterRun
 from .cvode import direct
 from .driver import SteppedRun
@@ -132,6 +133,8 @@ def integrate_reference(
     if system.gravity > 0 and end_time is None:
         raise ValueError("a run under gravity needs an end time")
     _refuse_unsupported(system, options, event_states)
+    if options.backend == "auto":
+        options = replace(options, backend=choose_backend(system, options, event_states).name)
     when = {
         "end_time": end_time, "sample_times": sample_times, "sample_interval": sample_interval,
         "progress": progress, "sink": sink, "expected_end": expected_end,
@@ -208,7 +211,9 @@ def run_reference(
         On KeyboardInterrupt, holding the raw run up to the interruption, its
         ``solver_attrs`` filled.
     """
-    options = case.reference
+    choice = choose_backend(system, case.reference, case.output.event_states)
+    _refuse_unsupported(system, case.reference, case.output.event_states)
+    options = replace(case.reference, backend=choice.name)
 
     def integrate(final: bool, **when) -> RawRun:
         return integrate_reference(
@@ -220,20 +225,23 @@ def run_reference(
         raw = run_with_samples(case, integrate)
     except RunInterrupted as stop:
         part = stop.result
-        part.solver_attrs = {**_solver_attrs(system, options, part), **part.solver_attrs}
+        part.solver_attrs = {**_solver_attrs(system, options, part, choice), **part.solver_attrs}
         raise
-    raw.solver_attrs = {**_solver_attrs(system, options, raw), **raw.solver_attrs}
+    raw.solver_attrs = {**_solver_attrs(system, options, raw, choice), **raw.solver_attrs}
     return raw
 
 
-def _solver_attrs(system: System, options: ReferenceOptions, raw: RawRun) -> dict:
+def _solver_attrs(
+    system: System, options: ReferenceOptions, raw: RawRun, choice: BackendChoice
+) -> dict:
     """The settings of a reference run, as global attributes of its result."""
     cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, options)
     solver = resolve_nonlinear_solver(options)
     return {
         "rtol": options.rtol,
         "cvode_method": options.method,
-        "cvode_backend": resolve_backend(options.backend),
+        "cvode_backend": choice.name,
+        "cvode_backend_reason": choice.reason,
         "cvode_rtol": cvode_rtol,
         "cvode_atol_overlap": atol_z,
         "cvode_atol_velocity": atol_v,
