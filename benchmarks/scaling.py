@@ -1,0 +1,102 @@
+"""How time and memory grow with the chain's length on the default backend.
+
+    python benchmarks/scaling.py [--sizes 500 1000 2000 5000 10000]
+        [--json benchmarks/results/scaling.json]
+
+Each size runs as its own process, ``hertzode run`` of the barely touching steel chain
+on a steel wall (cases/long/mono-steel-10000.toml with its count changed) to the end of
+the collision, with no backend option.  Prints, per N: the whole process's wall time and
+peak memory (the child's maximum resident set), the backend "auto" chose, the steps,
+the events, the openings and the wall-force maxima, and the energy error; then the
+exponents p of time ~ N^p and memory ~ N^p fitted (least squares in log-log) over the
+sizes run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hertzode.integrate.events import FORCE_MAXIMUM, OPEN
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE = ROOT / "cases" / "long" / "mono-steel-10000.toml"
+
+CHILD = r"""
+import json, resource, sys
+from hertzode.cli.main import main
+code = main(["run", sys.argv[1], "-o", sys.argv[2], "--overwrite", "--quiet"])
+print(json.dumps({"code": code,
+                  "peak_kib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
+"""
+
+
+def run_one(n: int, folder: Path) -> dict:
+    case = folder / f"mono-{n}.toml"
+    case.write_text(CASE.read_text().replace("count = 10000", f"count = {n}"))
+    out = folder / f"mono-{n}.nc"
+    t = time.perf_counter()
+    child = subprocess.run([sys.executable, "-c", CHILD, str(case), str(out)],
+                           capture_output=True, text=True, check=False)  # fmt: skip
+    wall = time.perf_counter() - t
+    if child.returncode != 0:
+        raise SystemExit(f"N = {n} failed:\n{child.stderr}")
+    info = json.loads(child.stdout.strip().splitlines()[-1])
+    import xarray as xr
+
+    with xr.open_dataset(out) as ds:
+        kinds = ds["event_kind"].values
+        row = {
+            "n": n,
+            "seconds": wall,
+            "peak_mib": info["peak_kib"] / 1024.0,
+            "backend": ds.attrs["cvode_backend"],
+            "steps": int(ds.attrs["count_steps"]),
+            "events": int(kinds.size),
+            "openings": int((kinds == OPEN).sum()),
+            "force_maxima_wall": int(
+                ((kinds == FORCE_MAXIMUM) & (ds["event_contact"].values == 0)).sum()
+            ),
+            "energy_error": float(ds.attrs["energy_error"]),
+        }
+    out.unlink()
+    return row
+
+
+def exponent(x, y) -> float:
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0]) if len(x) > 1 else float("nan")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--sizes", type=int, nargs="+", default=[500, 1000, 2000, 5000, 10000])
+    p.add_argument("--json", type=Path)
+    a = p.parse_args()
+    folder = Path(tempfile.mkdtemp(prefix="hertzode-scaling-"))
+    rows = []
+    head = f"{'N':>6} {'s':>9} {'MiB':>8} {'backend':>9} {'steps':>10} {'events':>9}"
+    print(f"{head} {'openings':>9} {'wall maxima':>11} {'energy err':>10}")
+    for n in a.sizes:
+        r = run_one(n, folder)
+        rows.append(r)
+        print(f"{r['n']:6d} {r['seconds']:9.2f} {r['peak_mib']:8.0f} {r['backend']:>9} "
+              f"{r['steps']:10d} {r['events']:9d} {r['openings']:9d} "
+              f"{r['force_maxima_wall']:11d} {r['energy_error']:10.1e}", flush=True)  # fmt: skip
+    ns = [r["n"] for r in rows]
+    print(f"time ~ N^{exponent(ns, [r['seconds'] for r in rows]):.2f}, "
+          f"memory ~ N^{exponent(ns, [r['peak_mib'] for r in rows]):.2f} "
+          f"(fitted over N = {', '.join(map(str, ns))})")  # fmt: skip
+    if a.json:
+        a.json.parent.mkdir(parents=True, exist_ok=True)
+        a.json.write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
