@@ -18,7 +18,15 @@ import pytest
 
 from case_factory import D
 from case_factory import steel_chain as mono
-from event_checks import assert_alternates, assert_same_events, time_differences
+from event_checks import (
+    CLOSE,
+    FORCE_MAXIMUM,
+    OPEN,
+    assert_alternates,
+    assert_same_events,
+    by_contact,
+    time_differences,
+)
 from hertzode.api import solve_reference
 from hertzode.integrate.reference import ReferenceSolverError
 from hertzode.integrate.run import RunInterrupted
@@ -160,6 +168,46 @@ def test_result_records_the_backend(pair):
     assert c.attrs["count_steps"] > 0 and c.attrs["count_rhs_calls"] >= c.attrs["count_steps"]
 
 
+def matched_rows(a, b) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of event tables ``a`` and ``b`` matched contact by contact (the k-th event of
+    each contact in each), for tables :func:`assert_same_events` found alike."""
+    kinds = (CLOSE, OPEN, FORCE_MAXIMUM)
+    sa, sb = by_contact(a, kinds), by_contact(b, kinds)
+    pairs = [(x[2], y[2]) for j in sa for x, y in zip(sa[j], sb[j], strict=True)]
+    ra, rb = np.array(pairs).T
+    return ra, rb
+
+
+@pytest.mark.parametrize("name", ["mono-20", "impure-gapped", "simultaneous", "mono-70"])
+def test_event_states_match_direct(name):
+    """``[output] event_states``: the state at every event, assembled from every
+    cluster's interpolant at the event's time, is the direct backend's there within the
+    tolerance of the samples (10x the direct backend's own error + 1e-10 v0 in
+    velocity, 10x + 1e-17 m in overlap); at an opening or closing the contact's overlap
+    is zero there (within 1e-17 m: the overlap between two clusters is a difference of
+    displacements); the rest of the run is unchanged."""
+    case = CHAINS[name]
+    out = {"times": (0.0,), "event_states": True}
+    d, c = run(case, "direct", **out), run(case, "clusters", **out)
+    tight = run(case, "direct", rtol=1e-13, **out)
+    plain = run(case, "clusters", times=(0.0,))
+    T, v = build_system(case).time_scale, build_system(case).v_ref
+    assert_same_events(d, c, tol=1e-8 * T, names=("direct", "clusters"))
+    assert_same_events(d, tight, tol=1e-8 * T, names=("direct", "direct at rtol 1e-13"))
+    for key in ("event_time", "event_contact", "event_kind", "event_force", "final_velocity"):
+        np.testing.assert_array_equal(c[key].values, plain[key].values)
+    rd, rc = matched_rows(d, c)
+    rd2, rt = matched_rows(d, tight)
+    assert (rd2 == rd).all()
+    for field, floor in (("event_velocity", 1e-10 * v), ("event_overlap", 1e-17)):
+        assert not np.isnan(c[field].values).any()
+        own = np.abs(d[field].values[rd] - tight[field].values[rt]).max()
+        diff = np.abs(d[field].values[rd] - c[field].values[rc]).max()
+        assert diff <= 10 * own + floor, (field, diff, own)
+    z = c.event_overlap.values[np.arange(c.sizes["event"]), c.event_contact.values]
+    assert (np.abs(z[c.event_kind.values != FORCE_MAXIMUM]) <= 1e-17).all()
+
+
 def test_end_time_and_interval_samples_match_direct():
     """An end time inside the collision, samples on an interval (free flight after the
     end is not involved): the same samples within the tolerance, the same events."""
@@ -198,7 +246,6 @@ def test_free_flight_after_the_end_and_grains_that_never_meet():
         ({"gravity": 9.81, "end_time": 1e-4}, "gravity"),
         ({"method": "BDF"}, "method"),
         ({"nonlinear_solver": "newton"}, "nonlinear_solver"),
-        ({"event_states": True}, "event_states"),
     ],
 )
 def test_refuses_what_it_does_not_do(change, field):
@@ -218,9 +265,6 @@ def test_integrator_refuses_what_the_case_did_not_check():
     system = build_system(mono(3, gravity=9.81, end_time=1e-4))
     with pytest.raises(ReferenceSolverError, match="`gravity` must be 0 with backend 'clusters'"):
         integrate_reference(system, ReferenceOptions(backend="clusters"), end_time=1e-4)
-    with pytest.raises(ReferenceSolverError, match="`event_states` must be false"):
-        integrate_reference(build_system(mono(3)), ReferenceOptions(backend="clusters"),
-                            end_time=None, event_states=True)  # fmt: skip
 
 
 def test_unknown_backend_names_the_choices():

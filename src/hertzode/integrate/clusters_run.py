@@ -27,19 +27,21 @@ __all__ = ["ClusterRun"]
 class ClusterRun(ReferenceRun):
     """One reference run on the "clusters" backend; :meth:`run` integrates it.
 
-    The parameters are those of :func:`hertzode.integrate.reference.integrate_reference`
-    (no event states: the backend does not keep them).
+    The parameters are those of :func:`hertzode.integrate.reference.integrate_reference`.
     """
 
-    def __init__(self, system: System, options: ReferenceOptions, **when) -> None:
+    def __init__(
+        self, system: System, options: ReferenceOptions, *, event_states: bool = False, **when
+    ) -> None:
         cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, options)
         super().__init__(system, options, **when)
         self.t_stop = self.t_cap if self.end_time is None else self.end_time
         self.engine = ClusterEngine(
             system, rtol=cvode_rtol, atol_j=atol_j, atol_z=atol_z, atol_v=atol_v,
             max_order=options.order, t_end=self.t_stop, t_out=self.t_cap,
-            max_events=options.max_events,
+            max_events=options.max_events, keep_states=event_states,
         )  # fmt: skip
+        self.event_states = event_states
         self.fast_paths = self.engine.fast_paths()
 
     def collision_over(self, yy: np.ndarray) -> bool:
@@ -120,8 +122,9 @@ class ClusterRun(ReferenceRun):
         et, ec, ek, ef = self.engine.event_table(t_over)
         counters = self.engine.counters()
         counters["events"] = int(et.size)
+        ey = self.engine.event_states(et, ec, ek) if self.event_states else None
         return raw_run(
-            self.system, self.samples, (et, ec, ek.astype(np.int64), ef), None,
+            self.system, self.samples, (et, ec, ek.astype(np.int64), ef), ey,
             t_end, y_end, ended, counters, 0.0, self.fast_paths,
         )  # fmt: skip
 

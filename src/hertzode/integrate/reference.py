@@ -137,7 +137,7 @@ def integrate_reference(
         "progress": progress, "sink": sink, "expected_end": expected_end,
     }  # fmt: skip
     if options.backend == "clusters":
-        return ClusterRun(system, options, **when).run()
+        return ClusterRun(system, options, event_states=event_states, **when).run()
     return SteppedRun(system, options, event_states=event_states, **when).run()
 
 

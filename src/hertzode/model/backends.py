@@ -72,7 +72,7 @@ BACKENDS = {
         "clusters",
         "one CVODE per cluster of grains in contact, free grains in closed form",
         gravity=False,
-        event_states=False,
+        event_states=True,
         methods=("Adams",),
         nonlinear_solvers=("fixedpoint",),
     ),

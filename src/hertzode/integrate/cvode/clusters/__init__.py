@@ -43,7 +43,13 @@ weight in CVODE's norm is about 1e-300, and the others' tolerances are scaled by
 ``sqrt((2 n + 1) / (2 n_mem + 1))``, so that CVODE's norm (a root mean square over the
 memory's length) is the norm of the cluster's own components.
 
-Not offered here (the caller refuses them): gravity, states at events, BDF, Newton.
+States at events (``[output] event_states``): the whole chain's state, assembled from
+every cluster's interpolant (:func:`~.state.assemble`) at the event's time, once every
+cluster has reached that time and none has stepped beyond it: an opening or closing as
+it is taken, a force maximum (found inside one cluster's step, maybe ahead of the
+others) once the scheduler's lowest key reaches its time.
+
+Not offered here (the caller refuses them): gravity, BDF, Newton.
 
 The modules, from the bottom up: :mod:`~.layout` (constants, the columns of the
 engine's arrays), :mod:`~.heap` (the scheduler's queue), :mod:`~.state` (a cluster's

@@ -28,8 +28,10 @@ from .layout import (
     I_FLAG,
     I_FREE_SLOT,
     I_INTERP,
+    I_KEEP_STATES,
     I_LAST_STATUS,
     I_NEED,
+    I_NES,
     I_NEV,
     I_REINITS,
     I_RHS,
@@ -72,11 +74,18 @@ class ClusterEngine:
         restart, as in the direct backend).
     max_events : int
         :meth:`advance` returns (PAUSE) once more events than this are logged.
+    keep_states : bool
+        Keep the whole chain's state at every event (:meth:`event_states`).
     """
 
+    #: Rows of the compiled scheduler's buffer of states at events, at most (it hands
+    #: them over when full); fewer for long chains, to keep the buffer near 16 MiB
+    STATE_ROWS = 4096
+
     def __init__(
-        self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out, max_events
-    ):
+        self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out, max_events,
+        keep_states=False,
+    ):  # fmt: skip
         self.system = system
         n = self.n = system.n
         self.rtol, self.atol_j, self.atol_z, self.atol_v = rtol, atol_j, atol_z, atol_v
@@ -136,6 +145,15 @@ class ClusterEngine:
         self.ev = [np.zeros(cap), np.zeros(cap, dtype=np.int64), np.zeros(cap, dtype=np.int64),
                    np.zeros(cap)]  # fmt: skip
         self.events: list[tuple[np.ndarray, ...]] = []
+        # the states at events: the compiled buffer, its rows handed over so far, and the
+        # force maxima waiting for theirs (an indexed heap of contacts)
+        rows = max(16, min(self.STATE_ROWS, (1 << 21) // (2 * n + 1))) if keep_states else 0
+        self.es = [np.zeros((rows, 2 * n + 1)), np.zeros(rows), np.zeros(rows, dtype=np.int64),
+                   np.zeros(rows, dtype=np.int64)]  # fmt: skip
+        self.kept_states: list[tuple[np.ndarray, ...]] = []
+        self.ints[I_KEEP_STATES] = int(keep_states)
+        self.mheap = [np.full(n, INF), np.zeros(n, dtype=np.int64), np.full(n, -1, dtype=np.int64),
+                      np.zeros(1, dtype=np.int64)]  # fmt: skip
         # the clusters at t = 0: runs of grains joined by closed contacts
         closed = initial_closed(system)
         self.ints[I_WALL_CLOSED] = int(closed[0])
@@ -206,8 +224,9 @@ class ClusterEngine:
                 self.pm, self.pool_head, self.pool_next, self.ci, self.cf, self.key, self.heap,
                 self.pos, self.hn, self.free_slots, self.owner, self.checked, self.armed_max,
                 self.zprev, self.sprev, self.hitf, self.tent_t, self.tent_f, self.tent_n,
-                self.M, self.K, self.Z0, self.scratch, self.scratch2, self.vbuf, self.zbuf,
-                self.tbuf, self.hq, self.ints, self.fl, *self.ev,
+                self.M, self.K, self.Z0, self.V0, self.scratch, self.scratch2, self.vbuf,
+                self.zbuf, self.tbuf, self.hq, self.ints, self.fl, *self.ev, *self.es,
+                *self.mheap,
             )  # fmt: skip
             if status == NEED_MEMORY:
                 self.add_memory(int(self.ints[I_NEED]))
@@ -220,9 +239,14 @@ class ClusterEngine:
             return status, float(self.fl[F_T_NOW])
 
     def flush_events(self) -> None:
+        """Take the events (and states at events) the compiled buffers hold."""
         k = int(self.ints[I_NEV])
         self.events.append(tuple(a[:k].copy() for a in self.ev))
         self.ints[I_NEV] = 0
+        k = int(self.ints[I_NES])
+        if k:
+            self.kept_states.append(tuple(a[:k].copy() for a in self.es))
+            self.ints[I_NES] = 0
 
     def state(self, t: float) -> np.ndarray:
         """The whole chain's state at ``t``, shape (2 N + 1,), hertzode's layout; ``t``
@@ -270,6 +294,24 @@ class ClusterEngine:
         t, c, k, f = t[keep], c[keep], k[keep], f[keep]
         order = np.lexsort((c, t))  # by time, then contact (the direct backend's ties)
         return t[order], c[order], k[order], f[order]
+
+    def event_states(self, times, contacts, kinds) -> np.ndarray:
+        """The chain's states at the events ``times``, ``contacts``, ``kinds`` (an event
+        table of :meth:`event_table`), shape (n_events, 2 N + 1), hertzode's layout; NaN
+        for an event whose state was not taken (a run cut short before its time was
+        reached by every cluster)."""
+        self.flush_events()
+        found = {}
+        for y, t, c, k in self.kept_states:
+            for r in range(t.size):
+                found[(float(t[r]), int(c[r]), int(k[r]))] = y[r]
+        out = np.full((len(times), 2 * self.n + 1), np.nan)
+        for r, key in enumerate(zip(times.tolist(), contacts.tolist(), kinds.tolist(),
+                                    strict=True)):  # fmt: skip
+            y = found.get(key)
+            if y is not None:
+                out[r] = y
+        return out
 
     def counters(self) -> dict:
         return {

@@ -21,9 +21,10 @@ TENT_LIST = 8
 
 # what the scheduler returns
 DONE, NEED_MEMORY, FLUSH_EVENTS, FAILED, SAMPLE, PAUSE, MAYBE_OVER = range(7)
-# integer scalars (the ``ints`` array)
+# integer scalars (the ``ints`` array; I_KEEP_STATES: states at events are kept, I_NES:
+# the rows of their buffer in use)
 (I_NEED, I_NEV, I_FLAG, I_FREE_SLOT, I_STEPS, I_REINITS, I_RHS, I_INTERP, I_SOLVERS,
- I_LAST_STATUS, I_WALL_CLOSED, I_FAILED_SLOT, NI) = range(13)  # fmt: skip
+ I_LAST_STATUS, I_WALL_CLOSED, I_FAILED_SLOT, I_KEEP_STATES, I_NES, NI) = range(15)  # fmt: skip
 # float scalars (the ``fl`` array)
 (F_T_END, F_T_OUT, F_EPS_OPEN, F_EPS_TRACK, F_EPS_SPEED, F_RTOL, F_ATOL_J,
  F_EWT_PARAMS, F_T_SAMPLE, F_T_NOW, NF) = range(11)  # fmt: skip

@@ -1,6 +1,6 @@
-"""Clusters made and retired: the event log, the force maxima a cluster holds until its
-next step or restart, the pool of CVODE memories, and a new cluster's memory set up
-(parameters, tolerances, state, CVodeReInit)."""
+"""Clusters made and retired: the event log (and the chain's states at events), the force
+maxima a cluster holds until its next step or restart, the pool of CVODE memories, and a
+new cluster's memory set up (parameters, tolerances, state, CVodeReInit)."""
 
 from __future__ import annotations
 
@@ -39,6 +39,7 @@ from .layout import (
     I_FLAG,
     I_FREE_SLOT,
     I_NEED,
+    I_NES,
     I_NEV,
     I_REINITS,
     I_RHS,
@@ -49,6 +50,7 @@ from .layout import (
     TENT_LIST,
     capacity,
 )
+from .state import assemble
 
 
 @numba.njit(cache=True)
@@ -56,6 +58,18 @@ def log_event(ev_t, ev_c, ev_k, ev_f, ints, t, c, kind, f):
     k = ints[I_NEV]
     ev_t[k], ev_c[k], ev_k[k], ev_f[k] = t, c, kind, f
     ints[I_NEV] = k + 1
+
+
+@numba.njit(cache=True)
+def keep_state(pm, ci, cf, owner, t, c, kind, V0, Z0, scratch, vbuf, zbuf, ints, es_y, es_t,
+               es_c, es_k):  # fmt: skip
+    """The whole chain's state at t, a time every cluster's last step covers, into the
+    next row of the buffer of states at events (``es_y``, shape (rows, 2 N + 1)), with
+    the event's time, contact and kind (``es_t``, ``es_c``, ``es_k``)."""
+    r = ints[I_NES]
+    assemble(pm, ci, cf, owner, t, V0, Z0, scratch, vbuf, zbuf, ints, es_y[r])
+    es_t[r], es_c[r], es_k[r] = t, c, kind
+    ints[I_NES] = r + 1
 
 
 @numba.njit(cache=True)

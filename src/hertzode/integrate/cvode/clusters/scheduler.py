@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import numba
 
-from ...events import CLOSE, OPEN
+from ...events import CLOSE, FORCE_MAXIMUM, OPEN
 from .boundaries import (
     after_create,
     check_boundary,
     check_neighbours,
     set_key,
 )
+from .heap import heap_set
 from .layout import (
     CF_CLOSE_L,
     CF_CLOSE_R,
@@ -36,7 +37,9 @@ from .layout import (
     FAILED,
     FLUSH_EVENTS,
     I_FLAG,
+    I_KEEP_STATES,
     I_LAST_STATUS,
+    I_NES,
     I_NEV,
     I_SOLVERS,
     I_WALL_CLOSED,
@@ -46,10 +49,12 @@ from .layout import (
     NEED_MEMORY,
     PAUSE,
     SAMPLE,
+    TENT_LIST,
     capacity,
 )
 from .lifecycle import (
     commit_maxima,
+    keep_state,
     log_event,
     make,
     pool_short,
@@ -60,39 +65,79 @@ from .step import step_slot
 
 
 @numba.njit(cache=True)
+def _hold_maxima(ci, s, tent_t, tent_n, mkey, mheap, mpos, mhn):
+    """The force maxima slot s's step has just found (every one it holds: its earlier
+    ones were committed before the step) wait in ``mkey`` for their states."""
+    k = tent_n[s, 0]
+    if k <= TENT_LIST:
+        for r in range(k):
+            c = tent_n[s, 1 + r]
+            heap_set(mkey, mheap, mpos, mhn, c, tent_t[c])
+    else:
+        for c in range(ci[s, CI_A], ci[s, CI_B] + 1):
+            if tent_t[c] < INF:
+                heap_set(mkey, mheap, mpos, mhn, c, tent_t[c])
+
+
+@numba.njit(cache=True)
 def run(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots, owner, checked,
-         armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, M, K, Z0, scratch, scratch2,
-         vbuf, zbuf, tbuf, hq, ints, fl, ev_t, ev_c, ev_k, ev_f):  # fmt: skip
+         armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, M, K, Z0, V0, scratch, scratch2,
+         vbuf, zbuf, tbuf, hq, ints, fl, ev_t, ev_c, ev_k, ev_f, es_y, es_t, es_c, es_k, mkey,
+         mheap, mpos, mhn):  # fmt: skip
     """:func:`_scheduler`, its status kept in ``ints[I_LAST_STATUS]`` (so that an
     interrupt arriving as it returns still knows what it returned)."""
     status = _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
                         owner, checked, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n,
-                        M, K, Z0, scratch, scratch2, vbuf, zbuf, tbuf, hq, ints, fl, ev_t, ev_c,
-                        ev_k, ev_f)  # fmt: skip
+                        M, K, Z0, V0, scratch, scratch2, vbuf, zbuf, tbuf, hq, ints, fl, ev_t,
+                        ev_c, ev_k, ev_f, es_y, es_t, es_c, es_k, mkey, mheap, mpos,
+                        mhn)  # fmt: skip
     ints[I_LAST_STATUS] = status
     return status
 
 
 @numba.njit(cache=True)
 def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots, owner, checked,
-         armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, M, K, Z0, scratch, scratch2,
-         vbuf, zbuf, tbuf, hq, ints, fl, ev_t, ev_c, ev_k, ev_f):  # fmt: skip
+         armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, M, K, Z0, V0, scratch, scratch2,
+         vbuf, zbuf, tbuf, hq, ints, fl, ev_t, ev_c, ev_k, ev_f, es_y, es_t, es_c, es_k, mkey,
+         mheap, mpos, mhn):  # fmt: skip
     """The scheduler: runs until every cluster has reached ``fl[F_T_END]`` (DONE) or
-    Python is needed (the other statuses; ``fl[F_T_NOW]`` then holds the time)."""
+    Python is needed (the other statuses; ``fl[F_T_NOW]`` then holds the time).
+
+    With ``ints[I_KEEP_STATES]`` the chain's state at every event goes to the buffer
+    ``es_*`` (:func:`~.lifecycle.keep_state`): at an opening or closing once it is taken
+    (every cluster's key, so its last step, reaches its time), at a force maximum once
+    the scheduler's lowest key reaches the maximum's time (``mkey``, an indexed heap of
+    contacts by the time of the maximum each holds): then no cluster has stepped beyond
+    it yet, and every one has reached it."""
     t_end = fl[F_T_END]
     eps_speed = fl[F_EPS_SPEED]
+    keep = ints[I_KEEP_STATES] != 0
     N = owner.size
     room = ev_t.size - 4 * N - 16
     loops = 0
-    while hn[0] > 0:
-        s = heap[0]
-        k = key[s]
+    while True:
+        s = heap[0] if hn[0] > 0 else -1
+        k = key[s] if s >= 0 else INF
+        if keep and mhn[0] > 0:
+            c = mheap[0]
+            tm = mkey[c]
+            if tm <= k and tm <= t_end:
+                if ints[I_NES] >= es_t.size:
+                    fl[F_T_NOW] = tm
+                    return FLUSH_EVENTS
+                if tent_t[c] == tm:  # (still held: not dropped by a restart before it)
+                    keep_state(pm, ci, cf, owner, tm, c, FORCE_MAXIMUM, V0, Z0, scratch, vbuf,
+                               zbuf, ints, es_y, es_t, es_c, es_k)  # fmt: skip
+                heap_set(mkey, mheap, mpos, mhn, c, INF)
+                continue
+        if s < 0:
+            break
         if k > t_end:
             break  # (an event at the end time itself is taken, as by the direct backend)
         if k >= fl[F_T_SAMPLE]:
             fl[F_T_NOW] = fl[F_T_SAMPLE]
             return SAMPLE
-        if ints[I_NEV] > room:
+        if ints[I_NEV] > room or (keep and ints[I_NES] >= es_t.size):
             fl[F_T_NOW] = k
             return FLUSH_EVENTS
         loops += 1
@@ -110,6 +155,8 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
             if ints[I_FLAG] < 0:
                 fl[F_T_NOW] = cf[s, CF_T]
                 return FAILED
+            if keep:
+                _hold_maxima(ci, s, tent_t, tent_n, mkey, mheap, mpos, mhn)
             set_key(cf, ci, key, heap, pos, hn, s, t_end)
             check_neighbours(pm, ci, cf, key, heap, pos, hn, s, owner, checked, Z0, scratch, fl,
                               ints)  # fmt: skip
@@ -126,7 +173,8 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
                            ints)  # fmt: skip
             retire(pm, ci, cf, key, heap, pos, hn, s, pool_head, pool_next, free_slots, ints)
             closing = ints[I_WALL_CLOSED] == 0
-            log_event(ev_t, ev_c, ev_k, ev_f, ints, te, 0, CLOSE if closing else OPEN, 0.0)
+            ev_contact, ev_kind = 0, CLOSE if closing else OPEN
+            log_event(ev_t, ev_c, ev_k, ev_f, ints, te, 0, ev_kind, 0.0)
             ints[I_WALL_CLOSED] = 1 if closing else 0
             W = make(pm, ci, cf, 0, b, te, -(wz - Z0[0]), d_last, zbuf[: n - 1], vbuf[:n], wz,
                       j0, owner, zprev, sprev, M, K, pool_head, pool_next, free_slots, ints,
@@ -174,6 +222,7 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
                 checked[a] = max(checked[a], te)
             if b + 1 < N:
                 checked[b + 1] = max(checked[b + 1], te)
+            ev_contact, ev_kind = j, OPEN
             log_event(ev_t, ev_c, ev_k, ev_f, ints, te, j, OPEN, 0.0)
             set_key(cf, ci, key, heap, pos, hn, L, t_end)
             set_key(cf, ci, key, heap, pos, hn, R, t_end)
@@ -226,12 +275,16 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
                 checked[a_l] = te
             if b_r + 1 < N:
                 checked[b_r + 1] = te
+            ev_contact, ev_kind = c, CLOSE
             log_event(ev_t, ev_c, ev_k, ev_f, ints, te, c, CLOSE, 0.0)
             set_key(cf, ci, key, heap, pos, hn, G, t_end)
             after_create(pm, ci, cf, key, heap, pos, hn, G, owner, checked, Z0, scratch, fl, ints)
         if ints[I_FLAG] < 0:
             fl[F_T_NOW] = te
             return FAILED
+        if keep:  # (room for it was checked above)
+            keep_state(pm, ci, cf, owner, te, ev_contact, ev_kind, V0, Z0, scratch, vbuf, zbuf,
+                       ints, es_y, es_t, es_c, es_k)  # fmt: skip
         if ints[I_SOLVERS] <= MAYBE_OVER_SOLVERS:
             # few clusters left: the end test (a cluster of touching grains that move
             # apart at exactly the same speed never opens, yet the collision may be over)
