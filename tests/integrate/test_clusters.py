@@ -208,6 +208,35 @@ def test_event_states_match_direct(name):
     assert (np.abs(z[c.event_kind.values != FORCE_MAXIMUM]) <= 1e-17).all()
 
 
+@pytest.mark.parametrize(
+    "method, solver", [("BDF", "newton"), ("Adams", "newton"), ("BDF", "fixedpoint")]
+)
+@pytest.mark.parametrize("name", ["mono-20", "impure-gapped", "mono-70"])
+def test_bdf_and_newton_match_direct(name, method, solver):
+    """Every cluster's CVODE with the method and corrector asked for (BDF of order 5
+    at most; Newton with the band solver, in padded memories too): the direct
+    backend's events with the same options, within 3x its own error + 2e-10 T, and its
+    final velocities within 2e-11 v0, as for the default options."""
+    case = CHAINS[name]
+
+    def with_options(backend, rtol=1e-12):
+        ref = ReferenceOptions(backend=backend, rtol=rtol, method=method, nonlinear_solver=solver)
+        return solve_reference(case.replace(reference=ref, output=OutputOptions(times=(0.0,))))
+
+    d, c, tight = with_options("direct"), with_options("clusters"), with_options("direct", 1e-13)
+    s = build_system(case)
+    assert c.attrs["cvode_method"] == method and c.attrs["cvode_nonlinear_solver"] == solver
+    assert c.attrs["cvode_max_order"] == (5 if method == "BDF" else 8)
+    assert_same_events(d, tight, tol=np.inf, names=("direct", "direct at rtol 1e-13"))
+    own = time_differences(d, tight)
+    assert_same_events(d, c, tol=3.0 * own + 2e-10 * s.time_scale, names=("direct", "clusters"))
+    assert_alternates(c)
+    assert c.attrs["collision_ended"] == d.attrs["collision_ended"] == 1
+    np.testing.assert_allclose(
+        c.final_velocity.values, d.final_velocity.values, atol=2e-11 * s.v_ref
+    )
+
+
 def test_end_time_and_interval_samples_match_direct():
     """An end time inside the collision, samples on an interval (free flight after the
     end is not involved): the same samples within the tolerance, the same events."""
@@ -244,8 +273,6 @@ def test_free_flight_after_the_end_and_grains_that_never_meet():
     "change, field",
     [
         ({"gravity": 9.81, "end_time": 1e-4}, "gravity"),
-        ({"method": "BDF"}, "method"),
-        ({"nonlinear_solver": "newton"}, "nonlinear_solver"),
     ],
 )
 def test_refuses_what_it_does_not_do(change, field):

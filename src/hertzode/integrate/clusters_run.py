@@ -16,6 +16,7 @@ import numpy as np
 
 from ..model.params import ReferenceOptions
 from ..model.system import System, initial_state
+from .backends import resolve_nonlinear_solver
 from .cvode.clusters import DONE, FAILED, MAYBE_OVER, PAUSE, SAMPLE, ClusterEngine
 from .records import ReferenceRun, raw_run
 from .run import RawRun, ReferenceSolverError
@@ -39,7 +40,8 @@ class ClusterRun(ReferenceRun):
         self.engine = ClusterEngine(
             system, rtol=cvode_rtol, atol_j=atol_j, atol_z=atol_z, atol_v=atol_v,
             max_order=options.order, t_end=self.t_stop, t_out=self.t_cap,
-            max_events=options.max_events, keep_states=event_states,
+            max_events=options.max_events, keep_states=event_states, method=options.method,
+            nonlinear_solver=resolve_nonlinear_solver(options),
         )  # fmt: skip
         self.event_states = event_states
         self.fast_paths = self.engine.fast_paths()

@@ -73,8 +73,8 @@ BACKENDS = {
         "one CVODE per cluster of grains in contact, free grains in closed form",
         gravity=False,
         event_states=True,
-        methods=("Adams",),
-        nonlinear_solvers=("fixedpoint",),
+        methods=("Adams", "BDF"),
+        nonlinear_solvers=("fixedpoint", "newton"),
     ),
 }
 

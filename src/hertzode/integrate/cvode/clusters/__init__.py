@@ -2,9 +2,10 @@
 
 A *cluster* is a run of grains joined by closed contacts (the grain next to the wall
 with the wall contact too, open or closed).  Each cluster has its own CVODE (the direct
-backend's: the same compiled right-hand side, tolerances, Adams with fixed-point
-iteration and fast paths, :mod:`hertzode.integrate.cvode.direct`); a single grain away from the
-wall moves in closed form.  Only the grains of a cluster pay for its steps: in a long
+backend's: the same compiled right-hand side and tolerances, the method and corrector
+asked for, Adams with fixed-point iteration by default, and the fast paths that go with
+them, :mod:`hertzode.integrate.cvode.direct`); a single grain away from the wall moves in
+closed form.  Only the grains of a cluster pay for its steps: in a long
 chain that breaks into debris, most contact events change a cluster of a few grains,
 and a single CVODE for the whole chain would shorten the steps of every grain at each.
 
@@ -49,7 +50,7 @@ cluster has reached that time and none has stepped beyond it: an opening or clos
 it is taken, a force maximum (found inside one cluster's step, maybe ahead of the
 others) once the scheduler's lowest key reaches its time.
 
-Not offered here (the caller refuses them): gravity, BDF, Newton.
+Not offered here (the caller refuses it): gravity.
 
 The modules, from the bottom up: :mod:`~.layout` (constants, the columns of the
 engine's arrays), :mod:`~.heap` (the scheduler's queue), :mod:`~.state` (a cluster's

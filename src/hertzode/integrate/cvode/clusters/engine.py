@@ -66,7 +66,7 @@ class ClusterEngine:
         CVODE's absolute tolerances of the wall impulse (N s), overlaps (m) and
         velocities (m/s); ``atol_z`` is also the opening threshold.
     max_order : int
-        Largest Adams order.
+        Largest order of the method.
     t_end : float
         Where the run stops, s.
     t_out : float
@@ -76,6 +76,12 @@ class ClusterEngine:
         :meth:`advance` returns (PAUSE) once more events than this are logged.
     keep_states : bool
         Keep the whole chain's state at every event (:meth:`event_states`).
+    method : {"Adams", "BDF"}
+        Every cluster's CVODE method.
+    nonlinear_solver : {"fixedpoint", "newton"}
+        Every cluster's corrector iteration: fixed point, or Newton with the direct
+        backend's band linear solver (the grains a padded memory holds beyond its
+        cluster's are open and out of the norm: their Jacobian columns are harmless).
     """
 
     #: Rows of the compiled scheduler's buffer of states at events, at most (it hands
@@ -84,20 +90,24 @@ class ClusterEngine:
 
     def __init__(
         self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out, max_events,
-        keep_states=False,
+        keep_states=False, method="Adams", nonlinear_solver="fixedpoint",
     ):  # fmt: skip
         self.system = system
+        self.method, self.nonlinear_solver = method, nonlinear_solver
         n = self.n = system.n
         self.rtol, self.atol_j, self.atol_z, self.atol_v = rtol, atol_j, atol_z, atol_v
         self.max_order = max_order
         self.max_events = max_events
+        # the direct stepper's fast paths: the fused prediction for Adams only, the
+        # eight-sum norm and the fused iteration for fixed point only
+        fixed_point = nonlinear_solver == "fixedpoint"
         self._fast = {
-            "fused_prediction": direct.fused_prediction_ok(),
+            "fused_prediction": method == "Adams" and direct.fused_prediction_ok(),
             "fast_error_weights": direct.fast_error_weights_ok(),
             "fused_scale_add": direct.fused_scale_add_ok(),
             "fast_scale": direct.fast_scale_ok(),
-            "fused_fixed_point": direct.fused_fixed_point_ok(),
-            "fast_norm": direct.fast_norm_ok(),
+            "fused_fixed_point": fixed_point and direct.fused_fixed_point_ok(),
+            "fast_norm": fixed_point and direct.fast_norm_ok(),
         }
         self.solvers = []  # every DirectCVODE of the pool, kept alive here
         slots = n + 8
@@ -188,8 +198,9 @@ class ClusterEngine:
         atol[2::2] = self.atol_v
         params = direct.pack_params(np.ones(nc), np.zeros(nc), np.ones(nc), np.zeros(nc), 0.0)
         cv = direct.DirectCVODE(
-            params, n_state, method="Adams", rtol=self.rtol, atol=atol, t0=0.0,
-            y0=np.zeros(n_state), nonlinear_solver="fixedpoint", max_order=self.max_order,
+            params, n_state, method=self.method, rtol=self.rtol, atol=atol, t0=0.0,
+            y0=np.zeros(n_state), nonlinear_solver=self.nonlinear_solver,
+            max_order=self.max_order,
             **self._fast,
         )  # fmt: skip
         if cv.zn_data.size != self.max_order + 1:
