@@ -41,6 +41,7 @@ from hertzode.model.params import (
     ReferenceOptions,
     Wall,
 )
+from hertzode.model.system import energy
 
 CHAINS = {
     "mono-20": mono(20),
@@ -237,6 +238,79 @@ def test_bdf_and_newton_match_direct(name, method, solver):
     )
 
 
+#: Chains under gravity (9.81 m/s^2): the paper's chain; grains at rest or slow above the
+#: wall, falling onto it and onto each other across gaps; two impurities, gapped
+GRAVITY_CHAINS = {
+    "mono-20": mono(20, gravity=9.81, end_time=2e-3),
+    "falling": Case(
+        chain=Chain.mono(6, D, STEEL),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=(0.0, 0.01, 0.0, 0.02, 0.0, 0.0), gap=2e-7, wall_gap=1e-6),
+        gravity=9.81,
+        end_time=3e-3,
+    ),
+    "impure-gapped": Case(
+        chain=Chain.mono(12, D, STEEL)
+        .with_impurity(3, mass_ratio=0.3)
+        .with_impurity(8, mass_ratio=3),
+        wall=Wall(material=STEEL),
+        initial=InitialState(velocity=0.1, gap=1e-7),
+        gravity=9.81,
+        end_time=2e-3,
+    ),
+}
+
+
+@pytest.mark.parametrize(
+    "name, method",
+    [("mono-20", "Adams"), ("falling", "Adams"), ("impure-gapped", "Adams"), ("falling", "BDF")],
+)
+def test_gravity_matches_direct(name, method):
+    """Under gravity free grains fall in closed form and every cluster's CVODE has the
+    gravity word: the direct backend's events (3x its own error + 2e-10 T), final
+    velocities (10x its own error + 2e-11 v0), samples and states at events (10x its own
+    error + 1e-10 v0, + 1e-17 m), and the energy with its potential part (m g x)
+    conserved as well as there (1e-11 of the kinetic energy at v0); the collision never
+    ends by itself, the run stops at its end time."""
+    case = GRAVITY_CHAINS[name]
+    out = OutputOptions(interval=2e-5, event_states=True)
+
+    def with_options(backend, rtol=1e-12):
+        ref = ReferenceOptions(backend=backend, rtol=rtol, method=method)
+        return solve_reference(case.replace(reference=ref, output=out))
+
+    d, c, tight = with_options("direct"), with_options("clusters"), with_options("direct", 1e-13)
+    s = build_system(case)
+    T, v = s.time_scale, s.v_ref
+    assert c.attrs["collision_ended"] == d.attrs["collision_ended"] == 0
+    assert c.attrs["end_time"] == d.attrs["end_time"] == case.end_time
+    assert c.attrs["count_reanchors"] >= 0
+    assert_same_events(d, tight, tol=np.inf, names=("direct", "direct at rtol 1e-13"))
+    own = time_differences(d, tight)
+    assert_same_events(d, c, tol=3.0 * own + 2e-10 * T, names=("direct", "clusters"))
+    assert_alternates(c)
+    own_v = np.abs(d.final_velocity.values - tight.final_velocity.values).max()
+    np.testing.assert_allclose(
+        c.final_velocity.values, d.final_velocity.values, atol=10 * own_v + 2e-11 * v
+    )
+    np.testing.assert_array_equal(c.time.values, d.time.values)
+    for field, floor in (("velocity", 1e-10 * v), ("overlap", 1e-17)):
+        own = np.abs(d[field].values - tight[field].values).max()
+        assert np.abs(c[field].values - d[field].values).max() <= 10 * own + floor, field
+    rd, rc = matched_rows(d, c)
+    rd2, rt = matched_rows(d, tight)
+    assert (rd2 == rd).all()
+    for field, floor in (("event_velocity", 1e-10 * v), ("event_overlap", 1e-17)):
+        own = np.abs(d[field].values[rd] - tight[field].values[rt]).max()
+        diff = np.abs(d[field].values[rd] - c[field].values[rc]).max()
+        assert diff <= 10 * own + floor, (field, diff, own)
+    kinetic = 0.5 * (s.mass * v**2).sum()
+    e0 = energy(s, s.velocity0[None], s.overlap0[None], c.position.values[:1])[0]
+    for ds in (c, d):
+        e = energy(s, ds.velocity.values, ds.overlap.values, ds.position.values)
+        assert np.abs(e - e0).max() <= 1e-11 * kinetic
+
+
 def test_end_time_and_interval_samples_match_direct():
     """An end time inside the collision, samples on an interval (free flight after the
     end is not involved): the same samples within the tolerance, the same events."""
@@ -269,29 +343,33 @@ def test_free_flight_after_the_end_and_grains_that_never_meet():
     assert a.attrs["collision_ended"] == 1
 
 
-@pytest.mark.parametrize(
-    "change, field",
-    [
-        ({"gravity": 9.81, "end_time": 1e-4}, "gravity"),
-    ],
-)
-def test_refuses_what_it_does_not_do(change, field):
-    """Refused as bad input when the case is made, naming the field (and what to use)."""
-    ref = {k: v for k, v in change.items() if k in ("method", "nonlinear_solver")}
-    other = {k: v for k, v in change.items() if k in ("gravity", "end_time")}
-    out = OutputOptions(event_states=True) if "event_states" in change else OutputOptions()
-    with pytest.raises(ValueError, match=f"`{field}` must be .* with backend 'clusters', got"):
-        mono(3).replace(reference=ReferenceOptions(backend="clusters", **ref), output=out,
-                        **other)  # fmt: skip
-
-
-def test_integrator_refuses_what_the_case_did_not_check():
-    """integrate_reference on a System (no Case) refuses the same, with the same words."""
+def test_runs_what_the_direct_backend_runs():
+    """Gravity, states at events, BDF and Newton: every case the direct backend takes is
+    taken, when the case is made and by the integrator on a System (no Case)."""
     from hertzode.integrate.reference import integrate_reference
+    from hertzode.model.backends import BACKENDS, unsupported
 
-    system = build_system(mono(3, gravity=9.81, end_time=1e-4))
-    with pytest.raises(ReferenceSolverError, match="`gravity` must be 0 with backend 'clusters'"):
-        integrate_reference(system, ReferenceOptions(backend="clusters"), end_time=1e-4)
+    direct, clusters = BACKENDS["direct"], BACKENDS["clusters"]
+    assert (clusters.gravity, clusters.event_states) == (direct.gravity, direct.event_states)
+    assert clusters.methods == direct.methods
+    assert clusters.nonlinear_solvers == direct.nonlinear_solvers
+    for method in ("Adams", "BDF"):
+        for solver in ("fixedpoint", "newton", "auto"):
+            ask = dict(gravity=9.81, event_states=True, method=method, nonlinear_solver=solver)
+            assert unsupported("clusters", **ask) == []
+            mono(3, gravity=9.81, end_time=1e-4).replace(
+                reference=ReferenceOptions(backend="clusters", method=method,
+                                           nonlinear_solver=solver),
+                output=OutputOptions(event_states=True),
+            )  # fmt: skip
+    system = build_system(mono(3, gravity=9.81, end_time=1e-5))
+    raw = integrate_reference(
+        system, ReferenceOptions(backend="clusters"), end_time=1e-5, event_states=True
+    )
+    assert raw.t_end == 1e-5 and not raw.collision_ended
+    assert raw.event_y is not None and raw.event_y.shape == (raw.event_time.size, 7)
+    with pytest.raises(ValueError, match="a run under gravity needs an end time"):
+        integrate_reference(system, ReferenceOptions(backend="clusters"), end_time=None)
 
 
 def test_unknown_backend_names_the_choices():
@@ -350,16 +428,14 @@ def test_command_line_backend_clusters(tmp_path, small_case, keep_numpy_errstate
     T = build_system(load_case(small_case)).time_scale
     assert_same_events(d, c, tol=2e-10 * T, names=("direct", "clusters"))
     np.testing.assert_allclose(c.final_velocity.values, d.final_velocity.values, atol=2e-12)
-    # a case the backend refuses: exit 2, field named
-    bad = tmp_path / "gravity.toml"
+    # under gravity too, with states at events
+    heavy = tmp_path / "gravity.toml"
     text = small_case.read_text(encoding="utf-8")
-    bad.write_text(text + "\n[forces]\ngravity = 9.81\n[time]\nend = 1e-4\n", encoding="utf-8")
-    capsys.readouterr()
-    code = main(["run", str(bad), "-o", str(tmp_path / "g.nc"), "-q", "--backend", "clusters"])
-    err = capsys.readouterr().err
-    assert code == 2
-    assert "`gravity` must be 0 with backend 'clusters', got 9.81" in err
-    assert not (tmp_path / "g.nc").exists()
+    heavy.write_text(text + "\n[forces]\ngravity = 9.81\n[time]\nend = 1e-4\n", encoding="utf-8")
+    out = tmp_path / "g.nc"
+    assert main(["run", str(heavy), "-o", str(out), "-q", "--backend", "clusters"]) == 0
+    g = xr.load_dataset(out)
+    assert g.attrs["cvode_backend"] == "clusters" and g.attrs["end_time"] == 1e-4
 
 
 # ------------------------------------------------ regressions (each of these failed once)

@@ -48,7 +48,8 @@ class ClusterRun(ReferenceRun):
 
     def collision_over(self, yy: np.ndarray) -> bool:
         """Whether the collision is over at state ``yy``: the wall contact closed by its
-        mode, the others if inside a cluster."""
+        mode, the others if inside a cluster (never under gravity:
+        :class:`~hertzode.integrate.records.EndTest`)."""
         engine = self.engine
         closed = np.zeros(self.system.n, dtype=np.int8)
         closed[0] = engine.wall_closed()

@@ -71,7 +71,7 @@ BACKENDS = {
     "clusters": BackendSupport(
         "clusters",
         "one CVODE per cluster of grains in contact, free grains in closed form",
-        gravity=False,
+        gravity=True,
         event_states=True,
         methods=("Adams", "BDF"),
         nonlinear_solvers=("fixedpoint", "newton"),

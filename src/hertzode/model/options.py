@@ -52,8 +52,8 @@ class ReferenceOptions:
         ``"clusters"``: the direct backend's CVODE, one per cluster of grains in
         contact, free grains in closed form (:mod:`hertzode.integrate.cvode.clusters`); the same
         events and numbers within the tolerance, faster on long chains that break up
-        (2.5x on 2000 grains, docs, "Performance"); Adams with fixed-point iteration, no gravity,
-        no event states.  With
+        (2.5x on 2000 grains, docs, "Performance"); whatever the direct backend
+        integrates (gravity, event states, BDF, Newton).  With
         ``nonlinear_solver = "auto"`` the two backends differ in their solver (fixed
         point against Newton), so their numbers agree within the tolerance, not bit for
         bit; archives record what ran and ``hertzode verify`` re-runs with it.
@@ -62,7 +62,7 @@ class ReferenceOptions:
         banded (tridiagonal) difference-quotient Jacobian, the only choice of
         scikit-sundae.  ``"fixedpoint"``: functional iteration, the classical partner of
         Adams on non-stiff problems; no Jacobian and no linear solve, about half the
-        cost per step (direct backend only).  ``"auto"`` (default): ``"fixedpoint"``
+        cost per step (direct and clusters backends).  ``"auto"`` (default): ``"fixedpoint"``
         for Adams on the direct and clusters backends, else ``"newton"``.
     max_order : int, optional
         Largest order CVODE may use: 1-12 for Adams, 1-5 for BDF.  Default 8 for Adams

@@ -56,6 +56,7 @@ __all__ = [
     "atol_data",
     "capacity_of",
     "interp",
+    "nordsieck",
     "params",
     "reinit",
     "rhs_evals",
@@ -94,6 +95,12 @@ def params(hd, n):
 def atol_data(hd, n):
     """The first ``n`` words of the absolute tolerance vector (a view, float64)."""
     return numba.carray(as_voidptr(hd[H_ATOLDATA]), n, dtype=np.float64)
+
+
+@numba.njit(cache=True, inline="always")
+def nordsieck(hd, j, n):
+    """The first ``n`` words of the Nordsieck vector zn[j] (a view, float64)."""
+    return numba.carray(as_voidptr(hd[H_ZN + j]), n, dtype=np.float64)
 
 
 @numba.njit(cache=True)

@@ -50,7 +50,15 @@ cluster has reached that time and none has stepped beyond it: an opening or clos
 it is taken, a force maximum (found inside one cluster's step, maybe ahead of the
 others) once the scheduler's lowest key reaches its time.
 
-Not offered here (the caller refuses it): gravity.
+Gravity: every memory's right-hand side has the gravity word, and its velocity anchor
+is the cluster's velocities at its start plus g times that time, the model's convention
+(velocity ``v0 - g t + u``, :mod:`~.state`); a free grain falls in closed form, so that
+closings between two free grains stay linear in time (both fall alike) and those of a
+free grain with a cluster are found on the free grain's parabola.  As on the direct
+backend the anchors move onto the velocities once a velocity state drifts more than
+v_ref from its anchor (:func:`~.step.reanchor`), and the collision never ends by itself:
+a run under gravity stops at its end time, so the scheduler does not stop for the end
+test.
 
 The modules, from the bottom up: :mod:`~.layout` (constants, the columns of the
 engine's arrays), :mod:`~.heap` (the scheduler's queue), :mod:`~.state` (a cluster's

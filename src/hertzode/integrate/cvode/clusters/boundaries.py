@@ -10,6 +10,7 @@ from .heap import heap_set
 from .layout import (
     CF_CLOSE_L,
     CF_CLOSE_R,
+    CF_G,
     CF_OPEN_T,
     CF_T,
     CF_VEL,
@@ -65,9 +66,14 @@ def check_boundary(pm, ci, cf, key, heap, pos, hn, c, owner, checked, Z0, scratc
     L, R = owner[c - 1], owner[c]
     lo = checked[c]
     free_l, free_r = ci[L, CI_MEM] < 0, ci[R, CI_MEM] < 0
-    if free_l and free_r:  # two free grains: z is linear in t
+    if free_l and free_r:  # two free grains: z is linear in t (both fall alike)
         z = overlap(pm, ci, cf, c, lo, L, R, Z0, scratch, ints)
         rate = cf[L, CF_VEL] - cf[R, CF_VEL]
+        g = cf[L, CF_G]
+        if g != 0.0:  # (their velocities at lo)
+            rate = (cf[L, CF_VEL] - g * (lo - cf[L, CF_T])) - (
+                cf[R, CF_VEL] - g * (lo - cf[R, CF_T])
+            )
         if rate > 0.0:
             tc = lo + max(0.0, -z) / rate
             if tc <= t_end:

@@ -14,10 +14,12 @@ from .layout import (
     CI_ALIVE,
     CI_B,
     F_ATOL_J,
+    F_DRIFT,
     F_EPS_OPEN,
     F_EPS_SPEED,
     F_EPS_TRACK,
     F_EWT_PARAMS,
+    F_GRAVITY,
     F_RTOL,
     F_T_END,
     F_T_NOW,
@@ -33,6 +35,7 @@ from .layout import (
     I_NEED,
     I_NES,
     I_NEV,
+    I_REANCHORS,
     I_REINITS,
     I_RHS,
     I_STEPS,
@@ -59,7 +62,7 @@ class ClusterEngine:
     Parameters
     ----------
     system : System
-        The resolved chain (no gravity).
+        The resolved chain.
     rtol : float
         CVODE's relative tolerance.
     atol_j, atol_z, atol_v : float
@@ -151,6 +154,9 @@ class ClusterEngine:
         self.fl[F_RTOL] = rtol
         self.fl[F_ATOL_J] = atol_j
         self.fl[F_T_SAMPLE] = INF
+        self.fl[F_GRAVITY] = system.gravity
+        # under gravity velocity anchors follow the motion, as on the direct backend
+        self.fl[F_DRIFT] = system.v_ref if system.gravity > 0.0 else INF
         cap = max(1 << 16, 8 * n)
         self.ev = [np.zeros(cap), np.zeros(cap, dtype=np.int64), np.zeros(cap, dtype=np.int64),
                    np.zeros(cap)]  # fmt: skip
@@ -325,13 +331,16 @@ class ClusterEngine:
         return out
 
     def counters(self) -> dict:
-        return {
+        out = {
             "steps": int(self.ints[I_STEPS]),
             "rhs_calls": int(self.ints[I_RHS]) + int(rhs_evals_alive(self.pm, self.ci)),
             "restarts": int(self.ints[I_REINITS]),
             "interpolations": int(self.ints[I_INTERP]),
             "cvode_memories": len(self.solvers),
         }
+        if self.system.gravity > 0.0:
+            out["reanchors"] = int(self.ints[I_REANCHORS])
+        return out
 
     def close(self) -> None:
         for cv in self.solvers:

@@ -22,15 +22,18 @@ TENT_LIST = 8
 # what the scheduler returns
 DONE, NEED_MEMORY, FLUSH_EVENTS, FAILED, SAMPLE, PAUSE, MAYBE_OVER = range(7)
 # integer scalars (the ``ints`` array; I_KEEP_STATES: states at events are kept, I_NES:
-# the rows of their buffer in use)
+# the rows of their buffer in use, I_REANCHORS: velocity anchors moved under gravity)
 (I_NEED, I_NEV, I_FLAG, I_FREE_SLOT, I_STEPS, I_REINITS, I_RHS, I_INTERP, I_SOLVERS,
- I_LAST_STATUS, I_WALL_CLOSED, I_FAILED_SLOT, I_KEEP_STATES, I_NES, NI) = range(15)  # fmt: skip
-# float scalars (the ``fl`` array)
+ I_LAST_STATUS, I_WALL_CLOSED, I_FAILED_SLOT, I_KEEP_STATES, I_NES, I_REANCHORS,
+ NI) = range(16)  # fmt: skip
+# float scalars (the ``fl`` array; F_GRAVITY: m/s^2 toward the wall, F_DRIFT: how far a
+# cluster's velocity state may drift from its anchor under gravity, m/s)
 (F_T_END, F_T_OUT, F_EPS_OPEN, F_EPS_TRACK, F_EPS_SPEED, F_RTOL, F_ATOL_J,
- F_EWT_PARAMS, F_T_SAMPLE, F_T_NOW, NF) = range(11)  # fmt: skip
-# per slot, float columns of ``cf``
+ F_EWT_PARAMS, F_T_SAMPLE, F_T_NOW, F_GRAVITY, F_DRIFT, NF) = range(13)  # fmt: skip
+# per slot, float columns of ``cf`` (CF_VEL: a free grain's velocity at CF_T; CF_G:
+# gravity, m/s^2, as every slot's motion needs it)
 (CF_T, CF_TP, CF_D0, CF_Y10, CF_U, CF_UP, CF_VEL, CF_H, CF_OPEN_T, CF_CLOSE_L, CF_CLOSE_R,
- CF_J0, NCF) = range(13)  # fmt: skip
+ CF_J0, CF_G, NCF) = range(14)  # fmt: skip
 # per slot, integer columns of ``ci``
 (CI_A, CI_B, CI_MEM, CI_STEPS, CI_GEN, CI_Q, CI_OPEN_J, CI_PARTNER_L, CI_PARTNER_R,
  CI_PGEN_L, CI_PGEN_R, CI_ALIVE, CI_PAR, NCI) = range(14)  # fmt: skip

@@ -15,6 +15,7 @@ from .layout import (
     CF_CLOSE_L,
     CF_CLOSE_R,
     CF_D0,
+    CF_G,
     CF_J0,
     CF_OPEN_T,
     CF_T,
@@ -35,6 +36,7 @@ from .layout import (
     F_EPS_OPEN,
     F_EPS_SPEED,
     F_EWT_PARAMS,
+    F_GRAVITY,
     F_RTOL,
     I_FLAG,
     I_FREE_SLOT,
@@ -149,8 +151,9 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
     """A new cluster of grains a..b at t; returns its slot.
 
     ``zint`` (n - 1,): overlaps of the contacts inside, m; ``v`` (n,): velocities, m/s
-    (the new anchor of the velocity state); ``d_first``, ``d_last``: displacements of the
-    end grains, m; ``wall_z``, ``j0``: wall overlap and wall impulse (a = 0 only).
+    (the new anchor of the velocity state: ``v + g t``, :mod:`~.state`); ``d_first``,
+    ``d_last``: displacements of the end grains, m; ``wall_z``, ``j0``: wall overlap and
+    wall impulse (a = 0 only).
     """
     ints[I_FREE_SLOT] -= 1
     s = free_slots[ints[I_FREE_SLOT]]
@@ -164,6 +167,7 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
     cf[s, CF_D0] = d_first
     cf[s, CF_U] = cf[s, CF_UP] = d_last
     cf[s, CF_J0] = j0
+    g = cf[s, CF_G] = fl[F_GRAVITY]
     for i in range(a, b + 1):
         owner[i] = s
     if n == 1 and a > 0:
@@ -185,10 +189,10 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
         p[1 + i] = M[a + i] if real else 1.0
         p[1 + nc + i] = K[a + i] if real else 0.0
         p[1 + 2 * nc + i] = 1.0 if real else 0.0
-        p[1 + 3 * nc + i] = v[i] if real else 0.0
+        p[1 + 3 * nc + i] = (v[i] + g * t if g != 0.0 else v[i]) if real else 0.0
     if a > 0:
         p[1 + 2 * nc] = 0.0  # the first contact is the boundary: only its "overlap" moves
-    p[1 + 4 * nc] = 0.0
+    p[1 + 4 * nc] = g
     y[:] = 0.0
     y[1] = wall_z if a == 0 else 0.0
     for i in range(1, n):

@@ -30,7 +30,9 @@ from .layout import (
     CI_PGEN_L,
     CI_PGEN_R,
     DONE,
+    F_DRIFT,
     F_EPS_SPEED,
+    F_GRAVITY,
     F_T_END,
     F_T_NOW,
     F_T_SAMPLE,
@@ -61,7 +63,7 @@ from .lifecycle import (
     retire,
 )
 from .state import first_disp, last_disp, overlap, slot_state
-from .step import step_slot
+from .step import reanchor, step_slot
 
 
 @numba.njit(cache=True)
@@ -157,6 +159,8 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
                 return FAILED
             if keep:
                 _hold_maxima(ci, s, tent_t, tent_n, mkey, mheap, mpos, mhn)
+            if fl[F_DRIFT] < INF:
+                reanchor(pm, ci, s, fl[F_DRIFT], ints)
             set_key(cf, ci, key, heap, pos, hn, s, t_end)
             check_neighbours(pm, ci, cf, key, heap, pos, hn, s, owner, checked, Z0, scratch, fl,
                               ints)  # fmt: skip
@@ -285,9 +289,10 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
         if keep:  # (room for it was checked above)
             keep_state(pm, ci, cf, owner, te, ev_contact, ev_kind, V0, Z0, scratch, vbuf, zbuf,
                        ints, es_y, es_t, es_c, es_k)  # fmt: skip
-        if ints[I_SOLVERS] <= MAYBE_OVER_SOLVERS:
+        if ints[I_SOLVERS] <= MAYBE_OVER_SOLVERS and fl[F_GRAVITY] == 0.0:
             # few clusters left: the end test (a cluster of touching grains that move
-            # apart at exactly the same speed never opens, yet the collision may be over)
+            # apart at exactly the same speed never opens, yet the collision may be over;
+            # never under gravity, where grains fall back: records.EndTest)
             fl[F_T_NOW] = te
             return MAYBE_OVER
     return DONE

@@ -31,6 +31,7 @@ from .layout import (
     I_FAILED_SLOT,
     I_FLAG,
     I_INTERP,
+    I_REANCHORS,
     I_STEPS,
     I_WALL_CLOSED,
     INF,
@@ -81,6 +82,34 @@ def _locate_overlap(hd, t0, t1, h, q, row, shift, sign, scratch):
 
 
 @numba.njit(cache=True)
+def reanchor(pm, ci, s, drift, ints):
+    """Under gravity, after a step of slot s: once a velocity state has drifted more than
+    ``drift`` (m/s) from its anchor (the state grows as g t on a grain the wall holds,
+    and CVODE's relative tolerance would weigh that), move the anchors onto the
+    velocities, as the direct backend does (:class:`~hertzode.integrate.driver.SteppedRun`):
+    the velocity states and their rows of the head of CVODE's Nordsieck array shift by
+    the same constants, the rest of the history stays valid
+    (:meth:`~hertzode.integrate.cvode.solver.DirectCVODE.shift_state`)."""
+    hd = pm[ci[s, CI_MEM]]
+    n = ci[s, CI_B] - ci[s, CI_A] + 1
+    y = handle.state(hd, 2 * n + 1)
+    far = False
+    for i in range(n):
+        if abs(y[2 + 2 * i]) > drift:
+            far = True
+    if not far:
+        return
+    p, nc = slot_params(pm, ci, s)
+    zn0 = handle.nordsieck(hd, 0, 2 * n + 1)
+    for i in range(n):
+        d = y[2 + 2 * i]
+        p[1 + 3 * nc + i] += d
+        zn0[2 + 2 * i] -= d
+        y[2 + 2 * i] -= d
+    ints[I_REANCHORS] += 1
+
+
+@numba.njit(cache=True)
 def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent_n, Z0, scratch,
           tbuf, hq, ints, fl):  # fmt: skip
     """One CVODE step of slot s, then its openings (the earliest becomes pending) and its
@@ -120,9 +149,10 @@ def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent
         armed_max[a + 1 : a + n], hitf[a + 1 : a + n], eps_open, eps_track, eps_speed,
     )  # fmt: skip
     wall_closed = ints[I_WALL_CLOSED] != 0
+    g = p[1 + 4 * nc]
     if a == 0:  # the wall contact, checked in every step
         zq[0] = y[1]
-        sq[0] = -(v0[0] + y[2])
+        sq[0] = -((v0[0] - g * t) + y[2]) if g != 0.0 else -(v0[0] + y[2])
     elif hits == 0:
         return
     top = n if hits > 0 else 1  # (only the wall contact: a == 0)
@@ -158,14 +188,14 @@ def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent
             # hermite start, then Newton with bisection, as the direct backend
             lo, hi = max(0, 2 * i - 1), min(2 * n + 1, 2 * i + 4)
             handle.interp(hd, t_old, t, h, q, lo, hi, scratch)
-            _, fa, da = contact_rates(t_old, scratch, i, mass, stiff, closed, v0, 0.0)
-            _, fb, db = contact_rates(t, y, i, mass, stiff, closed, v0, 0.0)
+            _, fa, da = contact_rates(t_old, scratch, i, mass, stiff, closed, v0, g)
+            _, fb, db = contact_rates(t, y, i, mass, stiff, closed, v0, g)
             ta, tb = t_old, t
             tr = hermite_root(ta, fa, da, tb, fb, db)
             for _ in range(MAX_NEWTON_ITERATIONS):
                 ints[I_INTERP] += 1
                 handle.interp(hd, tr, t, h, q, lo, hi, scratch)
-                _, ft, dt = contact_rates(tr, scratch, i, mass, stiff, closed, v0, 0.0)
+                _, ft, dt = contact_rates(tr, scratch, i, mass, stiff, closed, v0, g)
                 tr, ta, fa, tb, fb, done = newton_update(tr, ft, dt, ta, fa, tb, fb)
                 if done:
                     break
