@@ -71,10 +71,10 @@ BACKENDS = {
     "clusters": BackendSupport(
         "clusters",
         "one CVODE per cluster of grains in contact, free grains in closed form",
-        gravity=False,
-        event_states=False,
-        methods=("Adams",),
-        nonlinear_solvers=("fixedpoint",),
+        gravity=True,
+        event_states=True,
+        methods=("Adams", "BDF"),
+        nonlinear_solvers=("fixedpoint", "newton"),
     ),
 }
 

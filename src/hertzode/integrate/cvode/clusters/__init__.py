@@ -2,9 +2,10 @@
 
 A *cluster* is a run of grains joined by closed contacts (the grain next to the wall
 with the wall contact too, open or closed).  Each cluster has its own CVODE (the direct
-backend's: the same compiled right-hand side, tolerances, Adams with fixed-point
-iteration and fast paths, :mod:`hertzode.integrate.cvode.direct`); a single grain away from the
-wall moves in closed form.  Only the grains of a cluster pay for its steps: in a long
+backend's: the same compiled right-hand side and tolerances, the method and corrector
+asked for, Adams with fixed-point iteration by default, and the fast paths that go with
+them, :mod:`hertzode.integrate.cvode.direct`); a single grain away from the wall moves in
+closed form.  Only the grains of a cluster pay for its steps: in a long
 chain that breaks into debris, most contact events change a cluster of a few grains,
 and a single CVODE for the whole chain would shorten the steps of every grain at each.
 
@@ -43,7 +44,21 @@ weight in CVODE's norm is about 1e-300, and the others' tolerances are scaled by
 ``sqrt((2 n + 1) / (2 n_mem + 1))``, so that CVODE's norm (a root mean square over the
 memory's length) is the norm of the cluster's own components.
 
-Not offered here (the caller refuses them): gravity, states at events, BDF, Newton.
+States at events (``[output] event_states``): the whole chain's state, assembled from
+every cluster's interpolant (:func:`~.state.assemble`) at the event's time, once every
+cluster has reached that time and none has stepped beyond it: an opening or closing as
+it is taken, a force maximum (found inside one cluster's step, maybe ahead of the
+others) once the scheduler's lowest key reaches its time.
+
+Gravity: every memory's right-hand side has the gravity word, and its velocity anchor
+is the cluster's velocities at its start plus g times that time, the model's convention
+(velocity ``v0 - g t + u``, :mod:`~.state`); a free grain falls in closed form, so that
+closings between two free grains stay linear in time (both fall alike) and those of a
+free grain with a cluster are found on the free grain's parabola.  As on the direct
+backend the anchors move onto the velocities once a velocity state drifts more than
+v_ref from its anchor (:func:`~.step.reanchor`), and the collision never ends by itself:
+a run under gravity stops at its end time, so the scheduler does not stop for the end
+test.
 
 The modules, from the bottom up: :mod:`~.layout` (constants, the columns of the
 engine's arrays), :mod:`~.heap` (the scheduler's queue), :mod:`~.state` (a cluster's

@@ -14,10 +14,12 @@ from .layout import (
     CI_ALIVE,
     CI_B,
     F_ATOL_J,
+    F_DRIFT,
     F_EPS_OPEN,
     F_EPS_SPEED,
     F_EPS_TRACK,
     F_EWT_PARAMS,
+    F_GRAVITY,
     F_RTOL,
     F_T_END,
     F_T_NOW,
@@ -28,9 +30,12 @@ from .layout import (
     I_FLAG,
     I_FREE_SLOT,
     I_INTERP,
+    I_KEEP_STATES,
     I_LAST_STATUS,
     I_NEED,
+    I_NES,
     I_NEV,
+    I_REANCHORS,
     I_REINITS,
     I_RHS,
     I_STEPS,
@@ -57,14 +62,14 @@ class ClusterEngine:
     Parameters
     ----------
     system : System
-        The resolved chain (no gravity).
+        The resolved chain.
     rtol : float
         CVODE's relative tolerance.
     atol_j, atol_z, atol_v : float
         CVODE's absolute tolerances of the wall impulse (N s), overlaps (m) and
         velocities (m/s); ``atol_z`` is also the opening threshold.
     max_order : int
-        Largest Adams order.
+        Largest order of the method.
     t_end : float
         Where the run stops, s.
     t_out : float
@@ -72,23 +77,40 @@ class ClusterEngine:
         restart, as in the direct backend).
     max_events : int
         :meth:`advance` returns (PAUSE) once more events than this are logged.
+    keep_states : bool
+        Keep the whole chain's state at every event (:meth:`event_states`).
+    method : {"Adams", "BDF"}
+        Every cluster's CVODE method.
+    nonlinear_solver : {"fixedpoint", "newton"}
+        Every cluster's corrector iteration: fixed point, or Newton with the direct
+        backend's band linear solver (the grains a padded memory holds beyond its
+        cluster's are open and out of the norm: their Jacobian columns are harmless).
     """
 
+    #: Rows of the compiled scheduler's buffer of states at events, at most (it hands
+    #: them over when full); fewer for long chains, to keep the buffer near 16 MiB
+    STATE_ROWS = 4096
+
     def __init__(
-        self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out, max_events
-    ):
+        self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out, max_events,
+        keep_states=False, method="Adams", nonlinear_solver="fixedpoint",
+    ):  # fmt: skip
         self.system = system
+        self.method, self.nonlinear_solver = method, nonlinear_solver
         n = self.n = system.n
         self.rtol, self.atol_j, self.atol_z, self.atol_v = rtol, atol_j, atol_z, atol_v
         self.max_order = max_order
         self.max_events = max_events
+        # the direct stepper's fast paths: the fused prediction for Adams only, the
+        # eight-sum norm and the fused iteration for fixed point only
+        fixed_point = nonlinear_solver == "fixedpoint"
         self._fast = {
-            "fused_prediction": direct.fused_prediction_ok(),
+            "fused_prediction": method == "Adams" and direct.fused_prediction_ok(),
             "fast_error_weights": direct.fast_error_weights_ok(),
             "fused_scale_add": direct.fused_scale_add_ok(),
             "fast_scale": direct.fast_scale_ok(),
-            "fused_fixed_point": direct.fused_fixed_point_ok(),
-            "fast_norm": direct.fast_norm_ok(),
+            "fused_fixed_point": fixed_point and direct.fused_fixed_point_ok(),
+            "fast_norm": fixed_point and direct.fast_norm_ok(),
         }
         self.solvers = []  # every DirectCVODE of the pool, kept alive here
         slots = n + 8
@@ -132,10 +154,22 @@ class ClusterEngine:
         self.fl[F_RTOL] = rtol
         self.fl[F_ATOL_J] = atol_j
         self.fl[F_T_SAMPLE] = INF
+        self.fl[F_GRAVITY] = system.gravity
+        # under gravity velocity anchors follow the motion, as on the direct backend
+        self.fl[F_DRIFT] = system.v_ref if system.gravity > 0.0 else INF
         cap = max(1 << 16, 8 * n)
         self.ev = [np.zeros(cap), np.zeros(cap, dtype=np.int64), np.zeros(cap, dtype=np.int64),
                    np.zeros(cap)]  # fmt: skip
         self.events: list[tuple[np.ndarray, ...]] = []
+        # the states at events: the compiled buffer, its rows handed over so far, and the
+        # force maxima waiting for theirs (an indexed heap of contacts)
+        rows = max(16, min(self.STATE_ROWS, (1 << 21) // (2 * n + 1))) if keep_states else 0
+        self.es = [np.zeros((rows, 2 * n + 1)), np.zeros(rows), np.zeros(rows, dtype=np.int64),
+                   np.zeros(rows, dtype=np.int64)]  # fmt: skip
+        self.kept_states: list[tuple[np.ndarray, ...]] = []
+        self.ints[I_KEEP_STATES] = int(keep_states)
+        self.mheap = [np.full(n, INF), np.zeros(n, dtype=np.int64), np.full(n, -1, dtype=np.int64),
+                      np.zeros(1, dtype=np.int64)]  # fmt: skip
         # the clusters at t = 0: runs of grains joined by closed contacts
         closed = initial_closed(system)
         self.ints[I_WALL_CLOSED] = int(closed[0])
@@ -170,8 +204,9 @@ class ClusterEngine:
         atol[2::2] = self.atol_v
         params = direct.pack_params(np.ones(nc), np.zeros(nc), np.ones(nc), np.zeros(nc), 0.0)
         cv = direct.DirectCVODE(
-            params, n_state, method="Adams", rtol=self.rtol, atol=atol, t0=0.0,
-            y0=np.zeros(n_state), nonlinear_solver="fixedpoint", max_order=self.max_order,
+            params, n_state, method=self.method, rtol=self.rtol, atol=atol, t0=0.0,
+            y0=np.zeros(n_state), nonlinear_solver=self.nonlinear_solver,
+            max_order=self.max_order,
             **self._fast,
         )  # fmt: skip
         if cv.zn_data.size != self.max_order + 1:
@@ -206,8 +241,9 @@ class ClusterEngine:
                 self.pm, self.pool_head, self.pool_next, self.ci, self.cf, self.key, self.heap,
                 self.pos, self.hn, self.free_slots, self.owner, self.checked, self.armed_max,
                 self.zprev, self.sprev, self.hitf, self.tent_t, self.tent_f, self.tent_n,
-                self.M, self.K, self.Z0, self.scratch, self.scratch2, self.vbuf, self.zbuf,
-                self.tbuf, self.hq, self.ints, self.fl, *self.ev,
+                self.M, self.K, self.Z0, self.V0, self.scratch, self.scratch2, self.vbuf,
+                self.zbuf, self.tbuf, self.hq, self.ints, self.fl, *self.ev, *self.es,
+                *self.mheap,
             )  # fmt: skip
             if status == NEED_MEMORY:
                 self.add_memory(int(self.ints[I_NEED]))
@@ -220,9 +256,14 @@ class ClusterEngine:
             return status, float(self.fl[F_T_NOW])
 
     def flush_events(self) -> None:
+        """Take the events (and states at events) the compiled buffers hold."""
         k = int(self.ints[I_NEV])
         self.events.append(tuple(a[:k].copy() for a in self.ev))
         self.ints[I_NEV] = 0
+        k = int(self.ints[I_NES])
+        if k:
+            self.kept_states.append(tuple(a[:k].copy() for a in self.es))
+            self.ints[I_NES] = 0
 
     def state(self, t: float) -> np.ndarray:
         """The whole chain's state at ``t``, shape (2 N + 1,), hertzode's layout; ``t``
@@ -271,14 +312,35 @@ class ClusterEngine:
         order = np.lexsort((c, t))  # by time, then contact (the direct backend's ties)
         return t[order], c[order], k[order], f[order]
 
+    def event_states(self, times, contacts, kinds) -> np.ndarray:
+        """The chain's states at the events ``times``, ``contacts``, ``kinds`` (an event
+        table of :meth:`event_table`), shape (n_events, 2 N + 1), hertzode's layout; NaN
+        for an event whose state was not taken (a run cut short before its time was
+        reached by every cluster)."""
+        self.flush_events()
+        found = {}
+        for y, t, c, k in self.kept_states:
+            for r in range(t.size):
+                found[(float(t[r]), int(c[r]), int(k[r]))] = y[r]
+        out = np.full((len(times), 2 * self.n + 1), np.nan)
+        for r, key in enumerate(zip(times.tolist(), contacts.tolist(), kinds.tolist(),
+                                    strict=True)):  # fmt: skip
+            y = found.get(key)
+            if y is not None:
+                out[r] = y
+        return out
+
     def counters(self) -> dict:
-        return {
+        out = {
             "steps": int(self.ints[I_STEPS]),
             "rhs_calls": int(self.ints[I_RHS]) + int(rhs_evals_alive(self.pm, self.ci)),
             "restarts": int(self.ints[I_REINITS]),
             "interpolations": int(self.ints[I_INTERP]),
             "cvode_memories": len(self.solvers),
         }
+        if self.system.gravity > 0.0:
+            out["reanchors"] = int(self.ints[I_REANCHORS])
+        return out
 
     def close(self) -> None:
         for cv in self.solvers:

@@ -1,6 +1,6 @@
-"""Clusters made and retired: the event log, the force maxima a cluster holds until its
-next step or restart, the pool of CVODE memories, and a new cluster's memory set up
-(parameters, tolerances, state, CVodeReInit)."""
+"""Clusters made and retired: the event log (and the chain's states at events), the force
+maxima a cluster holds until its next step or restart, the pool of CVODE memories, and a
+new cluster's memory set up (parameters, tolerances, state, CVodeReInit)."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from .layout import (
     CF_CLOSE_L,
     CF_CLOSE_R,
     CF_D0,
+    CF_G,
     CF_J0,
     CF_OPEN_T,
     CF_T,
@@ -35,10 +36,12 @@ from .layout import (
     F_EPS_OPEN,
     F_EPS_SPEED,
     F_EWT_PARAMS,
+    F_GRAVITY,
     F_RTOL,
     I_FLAG,
     I_FREE_SLOT,
     I_NEED,
+    I_NES,
     I_NEV,
     I_REINITS,
     I_RHS,
@@ -49,6 +52,7 @@ from .layout import (
     TENT_LIST,
     capacity,
 )
+from .state import assemble
 
 
 @numba.njit(cache=True)
@@ -56,6 +60,18 @@ def log_event(ev_t, ev_c, ev_k, ev_f, ints, t, c, kind, f):
     k = ints[I_NEV]
     ev_t[k], ev_c[k], ev_k[k], ev_f[k] = t, c, kind, f
     ints[I_NEV] = k + 1
+
+
+@numba.njit(cache=True)
+def keep_state(pm, ci, cf, owner, t, c, kind, V0, Z0, scratch, vbuf, zbuf, ints, es_y, es_t,
+               es_c, es_k):  # fmt: skip
+    """The whole chain's state at t, a time every cluster's last step covers, into the
+    next row of the buffer of states at events (``es_y``, shape (rows, 2 N + 1)), with
+    the event's time, contact and kind (``es_t``, ``es_c``, ``es_k``)."""
+    r = ints[I_NES]
+    assemble(pm, ci, cf, owner, t, V0, Z0, scratch, vbuf, zbuf, ints, es_y[r])
+    es_t[r], es_c[r], es_k[r] = t, c, kind
+    ints[I_NES] = r + 1
 
 
 @numba.njit(cache=True)
@@ -135,8 +151,9 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
     """A new cluster of grains a..b at t; returns its slot.
 
     ``zint`` (n - 1,): overlaps of the contacts inside, m; ``v`` (n,): velocities, m/s
-    (the new anchor of the velocity state); ``d_first``, ``d_last``: displacements of the
-    end grains, m; ``wall_z``, ``j0``: wall overlap and wall impulse (a = 0 only).
+    (the new anchor of the velocity state: ``v + g t``, :mod:`~.state`); ``d_first``,
+    ``d_last``: displacements of the end grains, m; ``wall_z``, ``j0``: wall overlap and
+    wall impulse (a = 0 only).
     """
     ints[I_FREE_SLOT] -= 1
     s = free_slots[ints[I_FREE_SLOT]]
@@ -150,6 +167,7 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
     cf[s, CF_D0] = d_first
     cf[s, CF_U] = cf[s, CF_UP] = d_last
     cf[s, CF_J0] = j0
+    g = cf[s, CF_G] = fl[F_GRAVITY]
     for i in range(a, b + 1):
         owner[i] = s
     if n == 1 and a > 0:
@@ -171,10 +189,10 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
         p[1 + i] = M[a + i] if real else 1.0
         p[1 + nc + i] = K[a + i] if real else 0.0
         p[1 + 2 * nc + i] = 1.0 if real else 0.0
-        p[1 + 3 * nc + i] = v[i] if real else 0.0
+        p[1 + 3 * nc + i] = (v[i] + g * t if g != 0.0 else v[i]) if real else 0.0
     if a > 0:
         p[1 + 2 * nc] = 0.0  # the first contact is the boundary: only its "overlap" moves
-    p[1 + 4 * nc] = 0.0
+    p[1 + 4 * nc] = g
     y[:] = 0.0
     y[1] = wall_z if a == 0 else 0.0
     for i in range(1, n):
