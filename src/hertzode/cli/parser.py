@@ -128,7 +128,8 @@ def _add_run(sub) -> None:
         "right-hand side and step loop (fixed-point iteration by default; bit-identical to "
         "scikit-sundae with nonlinear_solver = 'newton'); clusters: the direct backend's "
         "CVODE, one per cluster of grains in contact (faster on long chains that break "
-        "up; every case the direct backend takes); default auto = direct when available",
+        "up; every case the direct backend takes); default auto: clusters on long chains, "
+        "direct on shorter ones (the summary says which and why)",
     )
     run.add_argument("--end", type=float, help="end time in s (overrides the case)")
     run.add_argument(

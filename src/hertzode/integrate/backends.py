@@ -56,10 +56,10 @@ def resolve_backend(backend: str) -> str:
 #: chain (:func:`chain_kind`): where it was faster than ``"direct"`` at that length and
 #: every longer one measured (benchmarks/backend_choice.py; docs, "Performance")
 CLUSTERS_FROM = {
-    "barely touching": 150,
-    "precompressed": 150,
-    "gaps": 150,
-    "mixed speeds": 150,
+    "barely touching": 300,
+    "precompressed": 300,
+    "gaps": 1000,
+    "mixed speeds": 300,
 }
 
 

@@ -48,7 +48,10 @@ class ReferenceOptions:
         through ctypes with a compiled right-hand side and step loop (the same SUNDIALS
         library shipped with scikit-sundae; with the same settings bit-identical
         results, 2-5x faster; see :mod:`hertzode.integrate.cvode.direct`).  ``"auto"`` (default)
-        takes ``"direct"`` when its libraries load, else ``"sksundae"``.
+        chooses from the case before solving: ``"clusters"`` on long chains, ``"direct"``
+        on shorter ones, ``"sksundae"`` where the direct backend does not load
+        (:func:`hertzode.integrate.backends.choose_backend`; the result records which
+        and why).
         ``"clusters"``: the direct backend's CVODE, one per cluster of grains in
         contact, free grains in closed form (:mod:`hertzode.integrate.cvode.clusters`); the same
         events and numbers within the tolerance, faster on long chains that break up
