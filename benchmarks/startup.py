@@ -9,11 +9,12 @@ verdicts on disk), and ``hertzode run`` of a 200-grain chain beside a plain scip
 script integrating the same chain to the same end (benchmarks/peers/scipy_dop853.py,
 rtol 1e-10 and 1e-8: no events, its energy error printed beside).
 
-Table 2 splits one fresh process running the paper's chain into its stages: imports,
-the probe verdicts (read from disk when warm), the first solve (numba's cached machine
-code loaded, the integration, the Dataset), a second solve of the same case (the
-integration and the Dataset only), the Dataset built again from the run, and the
-archive written.
+Table 2 splits one fresh process running the paper's chain into its stages: the
+imports (numpy, pandas, xarray and netCDF4; numba; hertzode, whose import loads its
+compiled C callbacks from numba's cache), the probe verdicts (read from disk when warm),
+the first solve (numba's cached machine code of the step loop loaded, the integration,
+the Dataset), a second solve of the same case (the integration and the Dataset only)
+and the archive written.
 """
 
 from __future__ import annotations
@@ -35,6 +36,10 @@ PEER = ROOT / "benchmarks" / "peers" / "scipy_dop853.py"
 STAGES = r"""
 import json, sys, time
 t0 = time.perf_counter()
+import numpy, pandas, xarray, netCDF4
+ta = time.perf_counter()
+import numba
+tb = time.perf_counter()
 import hertzode.api as api
 from hertzode.io.cases import load_case
 from hertzode.io.archive import write_archive
@@ -52,8 +57,11 @@ t4 = time.perf_counter()
 t5 = time.perf_counter()
 write_archive(ds, sys.argv[2], overwrite=True)
 t6 = time.perf_counter()
-print(json.dumps({"imports": t1 - t0, "probe verdicts": t2 - t1, "first solve": t3 - t2,
-                  "second solve": t4 - t3,
+print(json.dumps({"import numpy, pandas, xarray, netCDF4": ta - t0,
+                  "import numba": tb - ta, "import hertzode (its compiled C callbacks)": t1 - tb,
+                  "probe verdicts": t2 - t1,
+                  "first solve (numba's cached code loaded)": t3 - t2,
+                  "second solve (integration and Dataset)": t4 - t3,
                   "archive written": t6 - t5, "all fast paths": all(ok)}))
 """
 
