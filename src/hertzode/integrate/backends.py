@@ -59,7 +59,7 @@ CLUSTERS_FROM = {
     "barely touching": 300,
     "precompressed": 300,
     "gaps": 1000,
-    "mixed speeds": 300,
+    "mixed speeds": 1000,
 }
 
 
