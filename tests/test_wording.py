@@ -91,7 +91,7 @@ def test_the_scan_sees_the_project():
         "measured in sess" + "ion 6",
         "this rou" + "nd of work",
         "The revie" + "wer found it",
-        "the issue asks for 2x",
+        "the iss" + "ue asks for 2x",
         "before the recalibration",
         "Until 2026-12-13 the factor was",
         "see physics.md",

@@ -13,10 +13,11 @@ subpackage's ``__pycache__``, which is then compiled afresh, once (about 12 s).
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
-__all__ = ["keep_consistent", "sources_stamp"]
+__all__ = ["keep_consistent", "own_stamp", "sources_stamp"]
 
 #: name of the stamp file in the package's ``__pycache__``
 STAMP_NAME = "hertzode-sources.stamp"
@@ -30,6 +31,13 @@ def sources_stamp(package: Path) -> str:
         st = path.stat()
         lines.append(f"{path.relative_to(package).as_posix()} {st.st_mtime_ns} {st.st_size}\n")
     return "".join(lines)
+
+
+@functools.cache
+def own_stamp() -> str:
+    """:func:`sources_stamp` of hertzode itself, taken once per process (when hertzode is
+    imported): the sources the machine code loaded in this process was checked against."""
+    return sources_stamp(Path(__file__).parent)
 
 
 def keep_consistent(package: Path | None = None) -> int:
@@ -48,10 +56,11 @@ def keep_consistent(package: Path | None = None) -> int:
     Nothing is raised: on a read-only installation numba caches elsewhere and this
     does nothing.
     """
-    package = Path(__file__).parent if package is None else Path(package)
+    own = package is None
+    package = Path(__file__).parent if own else Path(package)
     cache = package / "__pycache__"
     try:
-        stamp = sources_stamp(package)
+        stamp = own_stamp() if own else sources_stamp(package)
         if (cache / STAMP_NAME).read_text() == stamp:
             return 0
     except OSError:

@@ -9,7 +9,7 @@ file under a key that changes when any of that can:
 * the content (SHA-256) of every SUNDIALS library the backend loads and of
   scikit-sundae's compiled module that states the build's types;
 * hertzode's version and the stamp of its sources (path, modification time and size of
-  every module: :func:`hertzode._jit_cache.sources_stamp`), which also decides when
+  every module: :func:`hertzode._jit_cache.own_stamp`), which also decides when
   numba's cached machine code is dropped;
 * Python's, numba's and llvmlite's versions, the processor architecture, and the CPU
   name and features LLVM compiles for.
@@ -69,10 +69,9 @@ def key(files: tuple[str, ...]) -> str:
     """The cache key (hex, 32 digits) of this machine's code: ``files`` (the libraries,
     by content) and everything else the module docstring lists."""
     h = hashlib.sha256()
-    package = Path(_jit_cache.__file__).parent
     parts = [
         __version__,
-        _jit_cache.sources_stamp(package),
+        _jit_cache.own_stamp(),
         sys.version,
         numba.__version__,
         llvmlite.__version__,
