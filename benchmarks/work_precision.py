@@ -127,7 +127,7 @@ def scipy_run(n, method, rtol, restarts, t_end, repeat):
 
         def f(t, y):
             calls[0] += 1
-            rhs(t, y, yp, m, k, closed, v0, g)
+            rhs(t, y, yp, m, k, closed, v0, g, m, 0)
             return yp.copy()
 
         jac_sparsity = None
@@ -396,7 +396,7 @@ def crossing_cost(n: int, repeat: int) -> dict:
 
     def rhsfn(t, y, yp):
         calls[0] += 1
-        rhs(t, y, yp, m, k, closed, v0, g)
+        rhs(t, y, yp, m, k, closed, v0, g, m, 0)
 
     def via_python():
         calls[0] = 0

@@ -19,11 +19,19 @@ short dip below 0 and back would otherwise log a closing at the instant of the o
 The event list is checked before it is returned: each contact's openings and closings
 alternate, never two at one instant (``tests/event_checks.py``).
 
+Damping (``damping = (a, law)``, for damped chains): the contact force is
+F_j = k_j z^(3/2) + a_j z^p s_j with p = 0, 1/2 or 1/4 for ``law`` 1, 2 or 3 (the
+codes of :mod:`hertzode.model.damping`), written here from the formula, and the energy
+each contact dissipates, the integral of a_j z^p s_j^2, is integrated as ``n`` more
+state components, so that kinetic + elastic + gravitational + dissipated energy is a
+conserved sum (``energy_err``).
+
 At rtol 3e-14 its final velocities on the paper's 20-grain chain change by 1.6e-13 v0
 when rtol or atol change, and DOP853 and Radau agree to 2.3e-13 v0.
 """
 
 import math
+import typing
 
 import numpy as np
 from scipy.integrate import DOP853
@@ -68,7 +76,10 @@ class Oracle:
     initial velocities (m/s, positive away from the wall), initial overlaps (m) and
     gravity toward the wall (m/s^2)."""
 
-    def __init__(self, m, R, k, v_init, z_init, g=0.0):
+    #: the power p of eta(z) = a z^p for each damping law code
+    POWERS: typing.ClassVar[dict[int, float]] = {1: 0.0, 2: 0.5, 3: 0.25}
+
+    def __init__(self, m, R, k, v_init, z_init, g=0.0, damping=None):
         self.m = np.asarray(m, float)
         self.R = np.asarray(R, float)
         self.k = np.asarray(k, float)
@@ -77,6 +88,11 @@ class Oracle:
         self.g = float(g)
         self.n = len(self.m)
         n = self.n
+        a, law = (np.zeros(n), 0) if damping is None else damping
+        self.a = np.broadcast_to(np.asarray(a, float), (n,)).copy()
+        self.damped = law != 0
+        self.p = self.POWERS.get(law, 0.0)
+        self.nd = n if self.damped else 0  # dissipated energy of each contact, J
         kg = np.median(self.k[1:]) if n > 1 else None
         self.vref = np.max(np.abs(self.v_init))
         mref = np.median(self.m)
@@ -88,7 +104,8 @@ class Oracle:
     def from_system(cls, system) -> "Oracle":
         """The chain of a :class:`hertzode.model.System` (parameters only)."""
         s = system
-        return cls(s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0, s.gravity)
+        damping = (s.damping, s.damping_law)
+        return cls(s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0, s.gravity, damping)
 
     def forces(self, z, closed):
         zp = np.where(closed & (z > 0), z, 0.0)
@@ -98,28 +115,36 @@ class Oracle:
         n, m, g = self.n, self.m, self.g
         k = self.k
 
+        a, p, damped = self.a, self.p, self.damped
+
         def f(t, y):
             z = y[1 : n + 1]
-            s = y[n + 1 :]
-            zp = np.where(closed & (z > 0), z, 0.0)
+            s = y[n + 1 : 2 * n + 1]
+            on = closed & (z > 0)
+            zp = np.where(on, z, 0.0)
             F = k * zp * np.sqrt(zp)
+            if damped:
+                drag = np.where(on, a * zp**p * s, 0.0)
+                F = F + drag
             Fn = np.empty(n)
             Fn[:-1] = F[1:]
             Fn[-1] = 0.0
-            a = (F - Fn) / m  # acceleration without gravity
-            dy = np.empty(2 * n + 1)
+            acc = (F - Fn) / m  # acceleration without gravity
+            dy = np.empty(2 * n + 1 + n * damped)
             dy[0] = F[0]
             dy[1 : n + 1] = s
             ds = np.empty(n)
-            ds[0] = -a[0] + g
-            ds[1:] = a[:-1] - a[1:]
-            dy[n + 1 :] = ds
+            ds[0] = -acc[0] + g
+            ds[1:] = acc[:-1] - acc[1:]
+            dy[n + 1 : 2 * n + 1] = ds
+            if damped:
+                dy[2 * n + 1 :] = drag * s
             return dy
 
         return f
 
     def velocities(self, y):
-        s = y[self.n + 1 :]
+        s = y[self.n + 1 : 2 * self.n + 1]
         return -np.cumsum(s)  # v_1 = -s_0, v_{j+1} = v_j - s_j
 
     def positions(self, y):
@@ -137,15 +162,16 @@ class Oracle:
             0.5 * np.sum(self.m * v**2)
             + np.sum(0.4 * self.k * zp**2.5)
             + self.g * np.sum(self.m * self.positions(y))
+            + np.sum(y[2 * self.n + 1 :])  # dissipated (damped chains)
         )
 
     def initial_y(self):
         n = self.n
-        y = np.zeros(2 * n + 1)
+        y = np.zeros(2 * n + 1 + self.nd)
         y[1 : n + 1] = self.z_init
         v = self.v_init
         y[n + 1] = -v[0]
-        y[n + 2 :] = v[:-1] - v[1:]
+        y[n + 2 : 2 * n + 1] = v[:-1] - v[1:]
         return y
 
     def solve(
@@ -162,10 +188,11 @@ class Oracle:
     ):
         n = self.n
         L, vref = self.L, self.vref
-        atol = np.empty(2 * n + 1)
+        atol = np.empty(2 * n + 1 + self.nd)
         atol[0] = rtol * atol_fac * np.max(self.m) * vref
         atol[1 : n + 1] = rtol * atol_fac * L
         atol[n + 1 :] = rtol * atol_fac * vref
+        atol[2 * n + 1 :] = rtol * atol_fac * np.sum(self.m) * vref**2
         closed = self.z_init >= 0
         y = self.initial_y()
         t = 0.0
@@ -195,7 +222,7 @@ class Oracle:
                 nsteps += 1
                 t_new, y_new = solver.t, solver.y
                 z0, z1 = y_old[1 : n + 1], y_new[1 : n + 1]
-                s0, s1 = y_old[n + 1 :], y_new[n + 1 :]
+                s0, s1 = y_old[n + 1 : 2 * n + 1], y_new[n + 1 : 2 * n + 1]
                 # z >= 0 is the closed side, z < 0 the open one (module docstring)
                 opening = closed & armed & (z0 >= 0) & (z1 < 0)
                 closing = (~closed) & (z0 < 0) & (z1 >= 0)
@@ -271,7 +298,7 @@ class Oracle:
                 break
             # end condition (no gravity): all contacts unloaded/open & separating
             z = y[1 : n + 1]
-            s = y[n + 1 :]
+            s = y[n + 1 : 2 * n + 1]
             if self.g == 0 and np.all(z <= 1e-12 * L) and np.all(s <= 0):
                 ended = True
                 break
@@ -282,17 +309,17 @@ class Oracle:
         if ended:
             while isamp < st.size:
                 yy = y_fin.copy()
-                yy[1 : n + 1] += y_fin[n + 1 :] * (st[isamp] - t_fin)
+                yy[1 : n + 1] += y_fin[n + 1 : 2 * n + 1] * (st[isamp] - t_fin)
                 samples[isamp] = yy
                 isamp += 1
             if t_end is not None and t_end > t_fin:
                 y_fin = y_fin.copy()
-                y_fin[1 : n + 1] += y_fin[n + 1 :] * (t_end - t_fin)
+                y_fin[1 : n + 1] += y_fin[n + 1 : 2 * n + 1] * (t_end - t_fin)
                 t_fin = t_end
         samp = (
             np.array([samples[i] for i in range(len(samples))])
             if samples
-            else np.zeros((0, 2 * n + 1))
+            else np.zeros((0, 2 * n + 1 + self.nd))
         )
         inconsistent = alternation_error(events)
         if inconsistent is not None:
@@ -310,6 +337,7 @@ class Oracle:
             samples=samp,
             energy_err=(self.energy(y_fin) - E0) / E0,
             J=y_fin[0],
+            dissipated=y_fin[2 * n + 1 :].copy(),
             momentum_err=(
                 np.sum(self.m * self.velocities(y_fin))
                 - np.sum(self.m * self.v_init)

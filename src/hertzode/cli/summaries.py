@@ -21,7 +21,12 @@ def result_summary(ds: xr.Dataset) -> str:
         f"events           {kinds.size} ({closed} close, {opened} open, {maxima} force maxima)",
         f"largest F_wall   {ds.attrs['largest_wall_force']:.12g} N at "
         f"{ds.attrs['largest_wall_force_time']:.12g} s",
-        f"energy error     {ds.attrs['energy_error']:.3e} (relative)",
+        (
+            f"energy error     {ds.attrs['energy_error']:.3e} (relative)"
+            if "energy_dissipated" not in ds.attrs
+            else f"energy lost      {ds.attrs['energy_dissipated']:.6g} J (damped contacts; "
+            "initial less final energy)"
+        ),
         *(
             [f"backend          {ds.attrs['cvode_backend']}: {ds.attrs['cvode_backend_reason']}"]
             if "cvode_backend_reason" in ds.attrs

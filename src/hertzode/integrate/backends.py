@@ -113,6 +113,7 @@ def choose_backend(
     cannot = unsupported(
         "clusters", gravity=system.gravity, event_states=event_states,
         method=options.method, nonlinear_solver=options.nonlinear_solver,
+        damped=system.damped,
     )  # fmt: skip
     if cannot or not direct.local_interp_ok():
         why = "; ".join(cannot) or "CVODE's Nordsieck array is not known here"

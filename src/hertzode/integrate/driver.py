@@ -162,7 +162,10 @@ class SteppedRun(ReferenceRun):
     # ------------------------------------------------------------------ events
     def value_and_slope(self, t: float, yy: np.ndarray, j: int, which: int) -> tuple[float, float]:
         """A root function of contact j and its time derivative at state yy."""
-        z, s, ds = contact_rates(t, yy, j, self.mass, self.stiffness, self.closed, self.v0, self.g)
+        z, s, ds = contact_rates(
+            t, yy, j, self.mass, self.stiffness, self.closed, self.v0, self.g,
+            self.system.damping, self.system.damping_law,
+        )  # fmt: skip
         if which == ev.ROOT_SPEED:
             return s, ds
         return (z + self.eps_open if which == ev.ROOT_OVERLAP_SHIFTED else z), s

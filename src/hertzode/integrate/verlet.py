@@ -192,13 +192,19 @@ def integrate_verlet(
     Raises
     ------
     ValueError
-        For a bad ``dt`` (:func:`check_dt`) or a run under gravity without an end time.
+        For a bad ``dt`` (:func:`check_dt`), a run under gravity without an end time, or
+        a damped chain.
     VerletError
         If the collision does not end by a generous time cap.
     """
     dt = check_dt(dt, system)
     if system.gravity > 0 and end_time is None:
         raise ValueError("a run under gravity needs an end time")
+    if system.damped:
+        raise ValueError(
+            "`[damping] model` must be 'none' for the Verlet baseline: its kernel has no "
+            "damping yet (the reference integrates damped chains)"
+        )
     n = system.n
     b = KernelState(system)
     eps = EVENT_THRESHOLD * system.length_scale

@@ -26,6 +26,13 @@ A case file (``[grains]``, ``[wall]`` and ``[initial]`` are required)::
     # wall_overlap = 0.0         # m, >= 0, between the wall and grain 1; not with wall_gap
     [forces]
     gravity = 0.0                # m/s^2 toward the wall, >= 0 (> 0 needs [time] end)
+    [damping]                    # optional: F = k z^(3/2) + eta(z) dz/dt, as LAMMPS
+    model = "none"               # "none", "velocity", "mass_velocity", "viscoelastic",
+                                 # "tsuji" (hertzode.model.damping)
+    # coefficient = 0.0          # c in the model's unit (N s/m, 1/s, 1/(m s)), >= 0;
+                                 # for "tsuji" the restitution e, 0 < e <= 1
+    # wall_coefficient = 0.0     # the wall contact's own c (default: coefficient)
+    # limit = false              # LAMMPS's limit_damping: not integrated yet
     [time]
     end = 1.0e-3                 # s, > 0; default: the end of the collision
     [reference]
@@ -66,6 +73,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ..model.damping import Damping
 from ..model.params import (
     MAX_GRAINS,
     Case,
@@ -132,6 +140,12 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "wall_overlap": _NUM,
     },
     "forces": {"gravity": _NUM},
+    "damping": {
+        "model": (str,),
+        "coefficient": _NUM,
+        "wall_coefficient": _NUM,
+        "limit": (bool,),
+    },
     "time": {"end": _NUM},
     "reference": {
         "rtol": _NUM,
@@ -261,6 +275,7 @@ def case_from_dict(data: dict[str, Any], source_text: str = "") -> Case:
     ref = attempt(lambda: ReferenceOptions(**_section(data, "reference")))
     out = attempt(lambda: _output_of(data))
     gravity = attempt(lambda: _section(data, "forces").get("gravity", 0.0))
+    damping = attempt(lambda: Damping(**_section(data, "damping")))
     end_time = attempt(lambda: _section(data, "time").get("end"))
     if problems:
         if len(problems) == 1:
@@ -275,6 +290,7 @@ def case_from_dict(data: dict[str, Any], source_text: str = "") -> Case:
             end_time=end_time,
             reference=ref,
             output=out,
+            damping=damping,
             title=data.get("title", "hertzode case"),
             source_text=source_text,
         )
@@ -424,6 +440,8 @@ def case_to_json(case: Case) -> str:
     """
     data = dataclasses.asdict(case)
     data.pop("source_text", None)
+    if not case.damping.active:
+        data.pop("damping")  # (an undamped case's record is what it was before damping)
     return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
@@ -448,6 +466,7 @@ def case_from_json(text: str, source_text: str = "") -> Case:
             end_time=d["end_time"],
             reference=ReferenceOptions(**d["reference"]),
             output=OutputOptions(**out),
+            damping=Damping(**d.get("damping", {})),
             title=d["title"],
             source_text=source_text,
         )

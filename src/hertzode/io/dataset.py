@@ -33,6 +33,8 @@ With ``event_states`` also ``event_position``, ``event_velocity`` (event, grain)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import xarray as xr
 
@@ -177,6 +179,14 @@ def build_dataset(
         flag_meanings=" ".join(KIND_MEANINGS[f] for f in flags),
     )
     ds["time"].attrs["axis"] = "T"
+    if system.damped:
+        ds["damping_prefactor"] = (("contact",), system.damping.copy())
+        ds["damping_prefactor"].attrs.update(
+            units="N s m-1 (times z^-p)",
+            long_name="prefactor a of the damping coefficient eta = a z^p",
+        )
+        ds.attrs["damping_law"] = int(system.damping_law)
+        ds.attrs["energy_dissipated"] = float(e0 - e_end)
     scale = abs(e0) if e0 != 0 else 1.0
     wall_max = _largest_wall_maximum(ds)
     ds.attrs.update(
@@ -192,7 +202,9 @@ def build_dataset(
             "end_time": float(raw.t_end),
             "collision_ended": int(raw.collision_ended),
             "initial_energy": float(e0),
-            "energy_error": float(e_dev / scale),
+            # a damped chain loses energy by design: its balance needs the dissipated
+            # energy integrated, which is not done yet, so no error is claimed for it
+            "energy_error": math.nan if system.damped else float(e_dev / scale),
             "largest_wall_force": wall_max[0],
             "largest_wall_force_time": wall_max[1],
             "length_scale": float(system.length_scale),

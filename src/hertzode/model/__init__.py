@@ -2,11 +2,13 @@
 
 Nothing here integrates anything.  :mod:`~hertzode.model.params` holds the frozen,
 validated configuration (materials, grains, wall, initial state, options) and the
-whole-case limits; :mod:`~hertzode.model.contact` the one Hertz contact law that every
-integrator uses; :mod:`~hertzode.model.system` the first-order ODE (state layout,
-compiled right-hand side, invariants).
+whole-case limits; :mod:`~hertzode.model.contact` the one contact law that every
+integrator uses (Hertz, with :mod:`~hertzode.model.damping`'s dissipative term);
+:mod:`~hertzode.model.system` the first-order ODE (state layout, compiled right-hand
+side, invariants).
 """
 
+from .damping import DAMPING_MODELS, Damping
 from .params import (
     STEEL,
     Case,
@@ -43,12 +45,14 @@ from .system import (
 )
 
 __all__ = [
+    "DAMPING_MODELS",
     "STEEL",
     "TAU0_CONSTANT",
     "VECTOR_RHS_MIN",
     "Case",
     "Chain",
     "ContactScales",
+    "Damping",
     "Grain",
     "HertzValidityWarning",
     "InitialState",

@@ -32,6 +32,8 @@ class BackendSupport:
         CVODE's multistep families it runs (``"Adams"``, ``"BDF"``).
     nonlinear_solvers : tuple of str
         Corrector iterations it runs (``"fixedpoint"``, ``"newton"``).
+    damping : bool
+        Integrates damped contacts (``[damping]``).
     instead : str
         The backend to name in a refusal.
     why : str
@@ -44,6 +46,7 @@ class BackendSupport:
     event_states: bool
     methods: tuple[str, ...]
     nonlinear_solvers: tuple[str, ...]
+    damping: bool = True
     instead: str = "direct"
     why: str = ""
 
@@ -75,6 +78,7 @@ BACKENDS = {
         event_states=True,
         methods=("Adams", "BDF"),
         nonlinear_solvers=("fixedpoint", "newton"),
+        damping=False,
     ),
 }
 
@@ -86,6 +90,7 @@ def unsupported(
     event_states: bool = False,
     method: str | None = None,
     nonlinear_solver: str | None = None,
+    damped: bool = False,
 ) -> list[str]:
     """What ``backend`` cannot do of what is asked, one message per field.
 
@@ -112,6 +117,11 @@ def unsupported(
         out.append(
             f"`event_states` must be false with backend {backend!r}, got true "
             f"(backend {b.instead!r} keeps the states at events)"
+        )
+    if damped and not b.damping:
+        out.append(
+            f"`[damping] model` must be 'none' with backend {backend!r} "
+            f"(backend {b.instead!r} integrates damped contacts)"
         )
     if method is not None and method not in b.methods:
         rule = " or ".join(repr(m) for m in b.methods)

@@ -11,6 +11,8 @@ import math
 import numba
 
 __all__ = [
+    "contact_force",
+    "damping_factor",
     "hertz_energy",
     "hertz_force",
     "pair_stiffness",
@@ -37,6 +39,53 @@ def hertz_force(k: float, z: float) -> float:
     """
     if z > 0.0:
         return k * z * math.sqrt(z)
+    return 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def damping_factor(law: int, z: float) -> float:
+    """z^p of the damping coefficient eta(z) = a z^p, for z > 0.
+
+    ``law`` is :mod:`hertzode.model.damping`'s code of p: 1 (p = 0), 2 (p = 1/2),
+    3 (p = 1/4); 0 (no damping) gives 0.
+    """
+    if law == 1:
+        return 1.0
+    if law == 2:
+        return math.sqrt(z)
+    if law == 3:
+        return math.sqrt(math.sqrt(z))
+    return 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def contact_force(k: float, a: float, law: int, z: float, w: float) -> float:
+    """The normal force F = k z^(3/2) + a z^p w of a (damped) contact, 0 if z <= 0.
+
+    Parameters
+    ----------
+    k : float
+        Contact stiffness, N/m^1.5.
+    a : float
+        Damping prefactor, N s/m^(1+p) (:func:`hertzode.model.damping.damping_prefactors`).
+    law : int
+        The code of the power p (:func:`damping_factor`); 0: undamped, F = k z^(3/2).
+    z : float
+        Overlap, m (positive = compressed).
+    w : float
+        Closing speed dz/dt, m/s (positive while compressing).
+
+    Returns
+    -------
+    float
+        Force, N; negative (attractive) where the damping term outweighs the elastic
+        one, as in LAMMPS without ``limit_damping``.
+    """
+    if z > 0.0:
+        f = k * z * math.sqrt(z)
+        if law != 0:
+            f += a * damping_factor(law, z) * w
+        return f
     return 0.0
 
 

@@ -47,6 +47,7 @@ from .checks import (
     check_positive,
     show,
 )
+from .damping import Damping
 from .initial import InitialState
 from .limits import check_physics
 from .options import OutputOptions, ReferenceOptions
@@ -89,6 +90,8 @@ class Case:
         no pair able to meet again); required when ``gravity > 0``.
     reference : ReferenceOptions
     output : OutputOptions
+    damping : Damping
+        The contacts' damping (:mod:`hertzode.model.damping`); default none.
     title : str
     source_text : str
         The case file as written, if it came from one (recorded in archives).
@@ -142,6 +145,7 @@ class Case:
     end_time: float | None = None
     reference: ReferenceOptions = field(default_factory=ReferenceOptions)
     output: OutputOptions = field(default_factory=OutputOptions)
+    damping: Damping = field(default_factory=Damping)
     title: str = "hertzode case"
     source_text: str = ""
 
@@ -154,9 +158,12 @@ class Case:
                 f"`gravity` = {show(self.gravity)} > 0: grains fall back forever, so the "
                 "collision has no natural end; give `[time] end`"
             )
+        if not isinstance(self.damping, Damping):
+            raise ValueError(f"`damping` must be a Damping, got {self.damping!r}")
         problems = unsupported(
-            self.reference.backend, gravity=self.gravity, event_states=self.output.event_states
-        )
+            self.reference.backend, gravity=self.gravity, event_states=self.output.event_states,
+            damped=self.damping.active,
+        )  # fmt: skip
         if problems:
             raise ValueError("; ".join(problems))
         n = len(self.chain)

@@ -30,12 +30,14 @@ import numba
 import numpy as np
 
 from .contact import (
+    contact_force,
     hertz_energy,
     hertz_force,
     pair_stiffness,
     rigid_wall_stiffness,
     wall_stiffness,
 )
+from .damping import LAW_NONE, damping_law, damping_prefactors
 
 if TYPE_CHECKING:  # the configuration imports this module for its whole-case limits
     from .params import Case
@@ -44,9 +46,13 @@ __all__ = [
     "ContactScales",
     "System",
     "build_system",
+    "closing_speed",
+    "closing_speeds_of",
     "contact_forces",
     "contact_scales",
+    "damped_contact_forces",
     "energy",
+    "forces_of",
     "from_state",
     "initial_state",
     "momentum",
@@ -81,6 +87,11 @@ class System:
         for N = 1 the pair stiffness of grain 1 with its own kind).
     m_ref, v_ref : float
         Reference mass (median, kg) and speed (largest initial speed, m/s).
+    damping : ndarray, shape (N,), optional
+        Damping prefactor a_j of every contact, N s/m^(1+p) (eta_j(z) = a_j z^p,
+        :mod:`hertzode.model.damping`); zeros (the default) for an undamped chain.
+    damping_law : int
+        The code of the power p (``hertzode.model.damping.LAW_*``); 0: undamped.
     """
 
     mass: np.ndarray
@@ -92,6 +103,20 @@ class System:
     k_grain: float
     m_ref: float
     v_ref: float
+    damping: np.ndarray | None = None
+    damping_law: int = LAW_NONE
+
+    def __post_init__(self) -> None:
+        if self.damping is None:
+            object.__setattr__(self, "damping", np.zeros(self.mass.size))
+        else:
+            object.__setattr__(self, "damping", np.asarray(self.damping, dtype=np.float64))
+        object.__setattr__(self, "damping_law", int(self.damping_law))
+
+    @property
+    def damped(self) -> bool:
+        """Whether any contact is damped."""
+        return self.damping_law != LAW_NONE
 
     @property
     def n(self) -> int:
@@ -146,6 +171,8 @@ def build_system(case: Case) -> System:
     )
     speeds = np.array(case.initial.speeds(n), dtype=np.float64)
     return System(
+        damping=damping_prefactors(case.damping, mass, radius, k),
+        damping_law=damping_law(case.damping),
         mass=mass,
         radius=radius,
         stiffness=k,
@@ -299,7 +326,7 @@ VECTOR_RHS_MIN = 28
 
 
 @numba.njit(cache=True, error_model="numpy")
-def rhs(t, y, yp, mass, stiffness, closed, velocity0, gravity):
+def rhs(t, y, yp, mass, stiffness, closed, velocity0, gravity, damping, law):
     """Right-hand side dy/dt of the chain ODE (fills ``yp`` in place).
 
     Parameters
@@ -317,16 +344,24 @@ def rhs(t, y, yp, mass, stiffness, closed, velocity0, gravity):
         crept above zero before its closing event is located.
     gravity : float
         Acceleration toward the wall, m/s^2.
+    damping : ndarray, shape (N,)
+        Damping prefactors (:attr:`System.damping`); not read if ``law`` is 0.
+    law : int
+        :attr:`System.damping_law`.
 
     Notes
     -----
-    Two loops give bit-identical values (the same operations on each component):
+    A damped chain (``law`` not 0) takes one running loop with the damped contact
+    law (:func:`hertzode.model.contact.contact_force`).  Undamped, two loops give
+    bit-identical values (the same operations on each component):
     below :data:`VECTOR_RHS_MIN` grains one running loop computes each contact force
     once; from there a loop without carried values computes each interior force twice
     (once for each of its grains) and the compiler vectorises it (square roots and
     divisions eight at a time), 2.6 times faster at 2000 grains.
     """
-    if mass.size < VECTOR_RHS_MIN:
+    if law != 0:
+        _rhs_damped(t, y, yp, mass, stiffness, closed, velocity0, gravity, damping, law)
+    elif mass.size < VECTOR_RHS_MIN:
         _rhs_running(t, y, yp, mass, stiffness, closed, velocity0, gravity)
     else:
         _rhs_vectorised(t, y, yp, mass, stiffness, closed, velocity0, gravity)
@@ -344,6 +379,29 @@ def _rhs_running(t, y, yp, mass, stiffness, closed, velocity0, gravity):
             yp[1 + 2 * j] = (velocity0[j - 1] - velocity0[j]) + (y[2 * j] - y[2 + 2 * j])
         if j + 1 < n:
             f_next = hertz_force(stiffness[j + 1], y[3 + 2 * j]) if closed[j + 1] != 0 else 0.0
+        else:
+            f_next = 0.0
+        yp[2 + 2 * j] = (f - f_next) / mass[j]
+        f = f_next
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _rhs_damped(t, y, yp, mass, stiffness, closed, velocity0, gravity, damping, law):
+    """:func:`rhs` of a damped chain: one running loop, each contact's closing speed
+    computed first (it is dz_j/dt) and then its force."""
+    n = mass.size
+    w = -(velocity0[0] - gravity * t + y[2])
+    yp[1] = w
+    f = contact_force(stiffness[0], damping[0], law, y[1], w) if closed[0] != 0 else 0.0
+    yp[0] = f
+    for j in range(n):
+        if j + 1 < n:
+            w = (velocity0[j] - velocity0[j + 1]) + (y[2 + 2 * j] - y[4 + 2 * j])
+            yp[3 + 2 * j] = w
+            on = closed[j + 1] != 0
+            f_next = (
+                contact_force(stiffness[j + 1], damping[j + 1], law, y[3 + 2 * j], w) if on else 0.0
+            )
         else:
             f_next = 0.0
         yp[2 + 2 * j] = (f - f_next) / mass[j]
@@ -434,6 +492,52 @@ def contact_energies(stiffness, overlap):
     return out.reshape(overlap.shape)
 
 
+@numba.njit(cache=True)
+def damped_contact_forces(stiffness, damping, law, overlap, speed):
+    """Damped contact forces (:func:`hertzode.model.contact.contact_force`), N.
+
+    Parameters
+    ----------
+    stiffness, damping : ndarray, shape (N,)
+    law : int
+    overlap, speed : ndarray, shape (n_times, N)
+        Overlaps (m) and closing speeds (m/s).
+
+    Returns
+    -------
+    ndarray, shape (n_times, N)
+    """
+    out = np.empty_like(overlap)
+    for i in range(overlap.shape[0]):
+        for j in range(overlap.shape[1]):
+            out[i, j] = contact_force(stiffness[j], damping[j], law, overlap[i, j], speed[i, j])
+    return out
+
+
+def closing_speeds_of(velocity) -> np.ndarray:
+    """Closing speeds dz_j/dt of velocities, m/s: -v_1 for the wall, v_(j-1) - v_j.
+
+    Shapes: velocity (n_times, N) m/s, positive away from the wall; returns the same.
+    """
+    v = np.asarray(velocity, dtype=np.float64)
+    w = np.empty_like(v)
+    w[..., 0] = -v[..., 0]
+    w[..., 1:] = v[..., :-1] - v[..., 1:]
+    return w
+
+
+def forces_of(system: System, overlap, velocity) -> np.ndarray:
+    """Contact forces of overlaps and velocities, N, with the system's damping.
+
+    Shapes: overlap, velocity (n_times, N); returns (n_times, N).
+    """
+    z = np.ascontiguousarray(overlap, dtype=np.float64)
+    if not system.damped:
+        return contact_forces(system.stiffness, z)
+    w = np.ascontiguousarray(closing_speeds_of(velocity))
+    return damped_contact_forces(system.stiffness, system.damping, system.damping_law, z, w)
+
+
 def from_state(system: System, t, y) -> dict[str, np.ndarray]:
     """Physical quantities from states.
 
@@ -466,7 +570,7 @@ def from_state(system: System, t, y) -> dict[str, np.ndarray]:
         "position": np.cumsum(spacing, axis=1),
         "velocity": v,
         "overlap": z,
-        "force": contact_forces(system.stiffness, z),
+        "force": forces_of(system, z, v),
         "wall_impulse": y[:, 0].copy(),
     }
 
@@ -488,16 +592,29 @@ def momentum(system: System, velocity) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _force(j, y, stiffness, closed):
-    n = stiffness.size
-    if j >= n or not closed[j]:
-        return 0.0
-    return hertz_force(stiffness[j], y[1 + 2 * j])
+def closing_speed(j, t, y, velocity0, gravity):
+    """dz_j/dt of contact ``j`` at state ``y``, m/s: the same operations as :func:`rhs`."""
+    if j == 0:
+        return -(velocity0[0] - gravity * t + y[2])
+    return (velocity0[j - 1] - velocity0[j]) + (y[2 * j] - y[2 + 2 * j])
 
 
 @numba.njit(cache=True)
-def contact_rates(t, y, j, mass, stiffness, closed, velocity0, gravity):
+def _force(j, t, y, stiffness, closed, velocity0, gravity, damping, law):
+    n = stiffness.size
+    if j >= n or not closed[j]:
+        return 0.0
+    if law == 0:
+        return hertz_force(stiffness[j], y[1 + 2 * j])
+    w = closing_speed(j, t, y, velocity0, gravity)
+    return contact_force(stiffness[j], damping[j], law, y[1 + 2 * j], w)
+
+
+@numba.njit(cache=True)
+def contact_rates(t, y, j, mass, stiffness, closed, velocity0, gravity, damping, law):
     """Overlap, closing speed and closing acceleration of contact ``j``, in O(1).
+
+    ``damping`` and ``law`` as in :func:`rhs` (``damping`` not read if ``law`` is 0).
 
     Returns
     -------
@@ -505,13 +622,14 @@ def contact_rates(t, y, j, mass, stiffness, closed, velocity0, gravity):
         z_j (m), dz_j/dt (m/s) and d^2 z_j/dt^2 (m/s^2) at state ``y``.
     """
     z = y[1 + 2 * j]
-    f_j = _force(j, y, stiffness, closed)
-    acc_j = (f_j - _force(j + 1, y, stiffness, closed)) / mass[j]
+    f_j = _force(j, t, y, stiffness, closed, velocity0, gravity, damping, law)
+    f_next = _force(j + 1, t, y, stiffness, closed, velocity0, gravity, damping, law)
+    acc_j = (f_j - f_next) / mass[j]
+    s = closing_speed(j, t, y, velocity0, gravity)
     if j == 0:
-        s = -(velocity0[0] - gravity * t + y[2])
         ds = gravity - acc_j
     else:
-        s = (velocity0[j - 1] - velocity0[j]) + (y[2 * j] - y[2 + 2 * j])
-        acc_prev = (_force(j - 1, y, stiffness, closed) - f_j) / mass[j - 1]
+        f_prev = _force(j - 1, t, y, stiffness, closed, velocity0, gravity, damping, law)
+        acc_prev = (f_prev - f_j) / mass[j - 1]
         ds = acc_prev - acc_j
     return z, s, ds

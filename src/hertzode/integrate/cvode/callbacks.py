@@ -28,9 +28,11 @@ from .sundials import (
 
 __all__ = [
     "SAM_BLOCK",
+    "damping_words",
     "ewt_c",
     "pack_params",
     "rhs_c",
+    "rhs_damped_c",
     "rhs_words",
     "scale_add_multi",
     "scale_add_multi_c",
@@ -44,23 +46,40 @@ def rhs_words(n: int) -> int:
     return 2 + 4 * n
 
 
-def pack_params(mass, stiffness, closed, velocity0, gravity: float) -> np.ndarray:
+def pack_params(
+    mass, stiffness, closed, velocity0, gravity: float, damping=None, law: int = 0
+) -> np.ndarray:
     """The parameter block CVODE hands to the compiled right-hand side as ``user_data``.
 
     Returns
     -------
     ndarray
         ``[n, mass (n), stiffness (n), closed (n), velocity0 (n), gravity, rtol,
-        atol0, atol (2 n + 1)]``, float64.  The right-hand side reads the first
-        ``4 n + 2`` words; the last ``2 n + 3`` (NaN here) are CVODE's tolerances
-        (``atol0`` is 1 if some ``atol`` is 0), written by the
-        :class:`~hertzode.integrate.cvode.solver.DirectCVODE` that computes its error
-        weights in one pass (:func:`ewt_c`).
+        atol0, atol (2 n + 1)]``, float64, then for a damped chain (``law`` not 0)
+        ``[law, damping (n)]``.  The right-hand side reads the first ``4 n + 2``
+        words (and the damping words, :func:`rhs_damped_c`); the next ``2 n + 3``
+        (NaN here) are CVODE's tolerances (``atol0`` is 1 if some ``atol`` is 0),
+        written by the :class:`~hertzode.integrate.cvode.solver.DirectCVODE` that
+        computes its error weights in one pass (:func:`ewt_c`).
     """
     closed = np.asarray(closed, dtype=np.float64)
     n = len(mass)
     tolerances = np.full(2 * n + 3, np.nan)
-    return np.concatenate([[n], mass, stiffness, closed, velocity0, [gravity], tolerances])
+    parts = [[n], mass, stiffness, closed, velocity0, [gravity], tolerances]
+    if law != 0:
+        parts += [[law], np.broadcast_to(np.asarray(damping, dtype=np.float64), (n,))]
+    return np.concatenate(parts)
+
+
+def damping_words(params: np.ndarray) -> tuple[np.ndarray, int]:
+    """The damping prefactors (a view, shape (N,)) and law of a parameter block
+    (:func:`pack_params`); zeros and 0 for an undamped one (or one without the
+    tolerance words)."""
+    n = int(params[0])
+    at = rhs_words(n) + 2 * n + 3
+    if params.size != at + 1 + n:
+        return np.zeros(n), 0
+    return params[at + 1 : at + 1 + n], int(params[at])
 
 
 @numba.cfunc(types.intc(types.double, types.voidptr, types.voidptr, types.voidptr), cache=True)
@@ -79,6 +98,32 @@ def rhs_c(t, y_nv, yp_nv, user):
         p[1 + 2 * n : 1 + 3 * n],
         p[1 + 3 * n : 1 + 4 * n],
         p[1 + 4 * n],
+        p[1 : 1 + n],  # (not read: undamped)
+        0,
+    )
+    return 0
+
+
+@numba.cfunc(types.intc(types.double, types.voidptr, types.voidptr, types.voidptr), cache=True)
+def rhs_damped_c(t, y_nv, yp_nv, user):
+    """The right-hand side of a damped chain (a ``CVRhsFn``): :func:`rhs_c` with the
+    damping words after the tolerances of the parameter block (:func:`pack_params`)."""
+    n = int(numba.carray(user, 1, dtype=np.float64)[0])
+    at = 2 + 4 * n + 2 * n + 3
+    p = numba.carray(user, at + 1 + n, dtype=np.float64)
+    y = numba.carray(nvector_data(y_nv), 2 * n + 1, dtype=np.float64)
+    yp = numba.carray(nvector_data(yp_nv), 2 * n + 1, dtype=np.float64)
+    rhs(
+        t,
+        y,
+        yp,
+        p[1 : 1 + n],
+        p[1 + n : 1 + 2 * n],
+        p[1 + 2 * n : 1 + 3 * n],
+        p[1 + 3 * n : 1 + 4 * n],
+        p[1 + 4 * n],
+        p[at + 1 : at + 1 + n],
+        int(p[at]),
     )
     return 0
 

@@ -33,8 +33,9 @@ class DirectStepper:
             )
         n = system.n
         self.params = direct.pack_params(
-            system.mass, system.stiffness, initial_closed(system), system.velocity0, system.gravity
-        )
+            system.mass, system.stiffness, initial_closed(system), system.velocity0,
+            system.gravity, system.damping, system.damping_law,
+        )  # fmt: skip
         self.closed = self.params[1 + 2 * n : 1 + 3 * n]
         #: the velocity anchor the right-hand side reads (a view into ``params``)
         self.velocity0 = self.params[1 + 3 * n : 1 + 4 * n]

@@ -172,7 +172,10 @@ class DirectCVODE:
         self.mem = ctypes.c_void_p(
             sun["CVodeCreate"](CV_ADAMS if method == "Adams" else CV_BDF, self.ctx)
         )
-        self._check(sun["CVodeInit"](self.mem, callbacks.rhs_c.address, t0, self.y), "CVodeInit")
+        #: the damping prefactors (a view into ``params``) and law of the contact law
+        self._damping, self._law = callbacks.damping_words(params)
+        f = callbacks.rhs_damped_c if self._law else callbacks.rhs_c
+        self._check(sun["CVodeInit"](self.mem, f.address, t0, self.y), "CVodeInit")
         self._check(sun["CVodeSVtolerances"](self.mem, rtol, self.atol), "CVodeSVtolerances")
         #: the error weights are computed in one pass (CVodeWFtolerances)
         self.fast_ewt = bool(fast_error_weights and self._fast_error_weights(rtol, atol))
@@ -299,7 +302,7 @@ class DirectCVODE:
             and p.dtype == np.float64
             and p.ndim == 1
             and p.flags.c_contiguous
-            and p.size == at + 2 + self.n_state
+            and p.size in (at + 2 + self.n_state, at + 3 + self.n_state + n)
             and p[0] == n
             and np.isfinite(atol).all()
         ):
@@ -431,7 +434,8 @@ class DirectCVODE:
             self._y_start, t_out, t_stop, max_steps, drift_limit, *scan, self._out,
             np.uint64(self.dky), self.dky_view, self._mass, self._stiffness, self.t_limit,
             self._m_t, self._m_j, self._m_f, self._m_n,
-            self.zn_data if self.local_interp else self.zn_data[:0], self.hq,
+            self.zn_data if self.local_interp else self.zn_data[:0], self.hq, self._damping,
+            self._law,
         )  # fmt: skip
         steps, nc, flag, in_dky = (int(v) for v in self._out)
         self.failed_in = "CVodeGetDky" if in_dky else "CVode"

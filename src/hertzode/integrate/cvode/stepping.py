@@ -19,7 +19,7 @@ __all__ = ["advance", "locate_maxima"]
 @numba.njit(cache=True)
 def locate_maxima(
     mem, zn, hq, dky_p, dky, t0, y0, t1, y1, nc, cand_contact, mass, stiffness, closed,
-    armed, v0, g, t_limit, m_t, m_j, m_f, m_n,
+    armed, v0, g, t_limit, m_t, m_j, m_f, m_n, damping, law,
 ):  # fmt: skip
     """Locate the force maxima of one step on CVODE's interpolant, in time order.
 
@@ -31,7 +31,8 @@ def locate_maxima(
     flag (< 0 on failure).  A maximum logged disarms its contact (``armed``).
 
     With ``zn`` (the data addresses of the Nordsieck vectors) not empty, only the five
-    state components that contact j's rates read are interpolated
+    state components that contact j's rates read are interpolated (five, or eight for
+    a damped chain, ``law`` not 0, whose neighbouring forces read their closing speeds)
     (:func:`~hertzode.integrate.cvode.interpolant.interp_rows`, bit-identical to
     CVodeGetDky): the cost of a maximum no longer grows with N.
     """
@@ -42,9 +43,12 @@ def locate_maxima(
     q = last_step(mem, hq) if local else 0
     for c in range(nc):
         j = cand_contact[c]
-        lo, hi = max(0, 2 * j - 1), min(n_state, 2 * j + 4)
-        _, fa, da = contact_rates(t0, y0, j, mass, stiffness, closed, v0, g)
-        _, fb, db = contact_rates(t1, y1, j, mass, stiffness, closed, v0, g)
+        if law == 0:
+            lo, hi = max(0, 2 * j - 1), min(n_state, 2 * j + 4)
+        else:
+            lo, hi = max(0, 2 * j - 2), min(n_state, 2 * j + 5)
+        _, fa, da = contact_rates(t0, y0, j, mass, stiffness, closed, v0, g, damping, law)
+        _, fb, db = contact_rates(t1, y1, j, mass, stiffness, closed, v0, g, damping, law)
         a, b = t0, t1
         t = hermite_root(a, fa, da, b, fb, db)
         for _ in range(MAX_NEWTON_ITERATIONS):
@@ -55,7 +59,7 @@ def locate_maxima(
                 flag = CVodeGetDky(mem_p, t, 0, dky_p)
                 if flag < 0:
                     return flag
-            _, ft, dt = contact_rates(t, dky, j, mass, stiffness, closed, v0, g)
+            _, ft, dt = contact_rates(t, dky, j, mass, stiffness, closed, v0, g, damping, law)
             t, a, fa, b, fb, done = newton_update(t, ft, dt, a, fa, b, fb)
             if done:
                 break
@@ -83,7 +87,8 @@ def _swap_rows(a):
 def advance(
     mem, y_nv, tbuf, y, y_start, t_out, t_stop, max_steps, drift_limit, zbuf, sbuf, closed,
     armed, velocity0, gravity, eps_open, eps_track, eps_speed, cand_contact, cand_kind,
-    cand_root, out, dky_nv, dky, mass, stiffness, t_limit, m_t, m_j, m_f, m_n, zn, hq
+    cand_root, out, dky_nv, dky, mass, stiffness, t_limit, m_t, m_j, m_f, m_n, zn, hq, damping,
+    law,
 ):  # fmt: skip
     """CVODE steps without leaving compiled code, until something needs Python.
 
@@ -100,6 +105,8 @@ def advance(
     the state at ``tbuf[0]`` (the start of the last step), and ``zbuf``/``sbuf`` hold
     the overlaps and closing speeds at both ends, as the Python driver keeps them.
     ``out`` = (steps taken, candidates, flag, 1 if the flag is CVodeGetDky's else 0).
+    ``damping`` (shape (N,)) and ``law`` are the contact law's damping
+    (:func:`hertzode.model.system.rhs`), which the maxima's Newton slopes read.
     """
     mem_p = as_voidptr(mem)
     y_p = as_voidptr(y_nv)
@@ -154,6 +161,7 @@ def advance(
             flag = locate_maxima(
                 mem, zn, hq, dky_p, dky, tbuf[0], y_start, t, y, nc, cand_contact,
                 mass, stiffness, closed, armed, velocity0, gravity, t_limit, m_t, m_j, m_f, m_n,
+                damping, law,
             )  # fmt: skip
             if flag < 0:
                 out[2] = flag

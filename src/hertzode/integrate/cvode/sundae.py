@@ -28,11 +28,11 @@ class SundaeStepper:
         self.shifts_in_place = False
         self._calls = 0
         mass, stiffness, v0, g = system.mass, system.stiffness, self.velocity0, system.gravity
-        closed = self.closed
+        closed, damping, law = self.closed, system.damping, system.damping_law
 
         def rhsfn(t, y, yp):
             self._calls += 1
-            rhs(t, y, yp, mass, stiffness, closed, v0, g)
+            rhs(t, y, yp, mass, stiffness, closed, v0, g, damping, law)
 
         self.solver = CVODE(
             rhsfn,

@@ -197,8 +197,13 @@ def write_deck(
     LammpsExportError
         For what the deck cannot express: an end time that is not a whole number of
         steps, a LAMMPS older than :data:`MIN_VERSION` or without GRANULAR, a bad
-        ``dt`` or ``every``, an existing deck without ``overwrite``.
+        ``dt`` or ``every``, an existing deck without ``overwrite``, a damped chain.
     """
+    if case.damping.active:
+        raise LammpsExportError(
+            "`[damping] model` must be 'none' for a LAMMPS deck: damped decks are not "
+            f"written yet, got {case.damping.model!r}"
+        )
     system = build_system(case)
     try:
         dt = check_dt(dt, system)  # LAMMPS runs the same Verlet: the same step limit

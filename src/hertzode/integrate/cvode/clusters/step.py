@@ -188,14 +188,14 @@ def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent
             # hermite start, then Newton with bisection, as the direct backend
             lo, hi = max(0, 2 * i - 1), min(2 * n + 1, 2 * i + 4)
             handle.interp(hd, t_old, t, h, q, lo, hi, scratch)
-            _, fa, da = contact_rates(t_old, scratch, i, mass, stiff, closed, v0, g)
-            _, fb, db = contact_rates(t, y, i, mass, stiff, closed, v0, g)
+            _, fa, da = contact_rates(t_old, scratch, i, mass, stiff, closed, v0, g, mass, 0)
+            _, fb, db = contact_rates(t, y, i, mass, stiff, closed, v0, g, mass, 0)
             ta, tb = t_old, t
             tr = hermite_root(ta, fa, da, tb, fb, db)
             for _ in range(MAX_NEWTON_ITERATIONS):
                 ints[I_INTERP] += 1
                 handle.interp(hd, tr, t, h, q, lo, hi, scratch)
-                _, ft, dt = contact_rates(tr, scratch, i, mass, stiff, closed, v0, g)
+                _, ft, dt = contact_rates(tr, scratch, i, mass, stiff, closed, v0, g, mass, 0)
                 tr, ta, fa, tb, fb, done = newton_update(tr, ft, dt, ta, fa, tb, fb)
                 if done:
                     break
