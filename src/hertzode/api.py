@@ -17,7 +17,7 @@ from .integrate.run import RunInterrupted, SampleStream
 from .integrate.verlet import DEFAULT_DT, run_verlet
 from .io.archive import ArchiveWriter, check_output, write_archive
 from .io.cases import case_to_json
-from .io.dataset import SAMPLE_DIMS, build_dataset, variable_attrs
+from .io.dataset import build_dataset, sample_dims, variable_attrs
 from .model.params import Case
 from .model.system import build_system
 
@@ -226,7 +226,7 @@ def run_to_archive(
         write_archive(ds, path, overwrite=overwrite)
         return ds
     system = build_system(case)
-    specs = {name: (dims, variable_attrs(name)) for name, dims in SAMPLE_DIMS.items()}
+    specs = {name: (dims, variable_attrs(name)) for name, dims in sample_dims(system).items()}
     with ArchiveWriter(path, overwrite=overwrite) as writer:
         writer.define_samples(specs, {"grain": system.n, "contact": system.n})
         stream = SampleStream(system, writer.append)

@@ -19,7 +19,7 @@ from scipy.integrate import quad, solve_ivp
 from case_factory import V0, steel_chain
 from hertzode.api import solve_reference
 from hertzode.integrate.backends import choose_backend
-from hertzode.model import Damping, build_system
+from hertzode.model import Damping, InitialState, build_system
 from hertzode.model.damping import tsuji_alpha
 from hertzode.model.params import ReferenceOptions
 from hertzode.studies.analysis import com_restitution
@@ -51,8 +51,10 @@ def test_against_the_oracle(model, n):
     """Final velocities within 1e-10 v0 and the same openings and closings as the
     oracle (rtol 1e-13), at the default rtol 1e-12: measured 1.1e-11 v0 at worst
     (20 grains, velocity damping), so the bound keeps a margin of 9; the event times
-    within 1e-9 of the collision time, and kinetic + elastic energy at the end equal
-    to the initial energy less what the oracle integrated as dissipated, to 1e-10."""
+    within 1e-9 of the collision time.  The energy each contact dissipated (integrated
+    with the state) within 1e-10 E(0) of the oracle's (measured 4.7e-12 at worst), and
+    kinetic + elastic + dissipated energy conserved over the samples and the end
+    (``energy_error``) to 1e-11 (measured 2.7e-13 at worst)."""
     case = damped(n, model, MODELS[model])
     system = build_system(case)
     ds = solve_reference(case)
@@ -73,10 +75,16 @@ def test_against_the_oracle(model, n):
     assert max(abs(a[0] - b[0]) for a, b in zip(mine, theirs, strict=True)) <= 1e-9 * t_scale
     assert abs(ref["energy_err"]) <= 1e-11  # the oracle's own balance, dissipation included
     e0 = float(ds.attrs["initial_energy"])
+    dissipated = ds["final_energy_dissipated"].values
+    assert dissipated.sum() > 1e-6 * e0  # the damping did something
+    assert np.abs(dissipated - ref["dissipated"]).max() <= 1e-10 * e0
+    assert ds.attrs["energy_dissipated"] == pytest.approx(dissipated.sum(), rel=1e-15)
+    assert 0.0 <= ds.attrs["energy_error"] <= 1e-11
     kinetic = 0.5 * float((system.mass * v**2).sum())  # every contact open at the end
-    dissipated = float(ref["dissipated"].sum())
-    assert dissipated > 1e-6 * e0  # the damping did something
-    assert abs(kinetic + dissipated - e0) <= 1e-10 * e0
+    assert abs(kinetic + dissipated.sum() - e0) <= 1e-11 * e0
+    series = ds["energy_dissipated"].values  # (time, contact): grows, ends at the end's
+    assert np.all(np.diff(series, axis=0) >= -1e-12 * e0)
+    assert np.abs(series[-1] - dissipated).max() <= 1e-12 * e0
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
@@ -102,12 +110,32 @@ def test_the_damping_term_is_the_oracles(model):
 
 def test_sksundae_agrees_with_direct():
     """The same damped chain through scikit-sundae's CVODE (Newton, its own
-    interface to the right-hand side): final velocities within 1e-10 v0."""
+    interface to the right-hand side): final velocities within 1e-10 v0.  It does not
+    integrate the dissipated energies: those are NaN, and so is its energy error."""
     base = damped(10, "viscoelastic", 3e4)
     a = solve_reference(base)
     b = solve_reference(base.replace(reference=ReferenceOptions(backend="sksundae")))
     diff = np.abs(a["final_velocity"].values - b["final_velocity"].values).max()
     assert diff <= 1e-10 * V0
+    assert np.isnan(b.attrs["energy_error"])
+    assert np.isnan(b["energy_dissipated"].values).all()
+
+
+def test_newton_and_bdf_agree():
+    """Newton's iteration and BDF on the damped chain (the dissipated energies lie
+    outside the band the Newton matrix keeps; they do not feed back): final
+    velocities within 1e-10 v0 and dissipated energies within 1e-10 E(0) of Adams
+    with fixed-point iteration."""
+    base = damped(20, "velocity", 2.0)
+    a = solve_reference(base)
+    e0 = a.attrs["initial_energy"]
+    for ref in (ReferenceOptions(nonlinear_solver="newton"), ReferenceOptions(method="BDF")):
+        b = solve_reference(base.replace(reference=ref))
+        diff = np.abs(a["final_velocity"].values - b["final_velocity"].values).max()
+        assert diff <= 1e-10 * V0
+        d = a["final_energy_dissipated"].values - b["final_energy_dissipated"].values
+        assert np.abs(d).max() <= 1e-10 * e0
+        assert b.attrs["energy_error"] <= 1e-10
 
 
 def hertz_integral(weight) -> float:
@@ -213,3 +241,25 @@ def test_clusters_refuses_and_auto_takes_direct():
     choice = choose_backend(build_system(case), case.reference)
     assert choice.name == "direct"
     assert "damping" in choice.reason
+
+
+def test_under_gravity_against_the_oracle():
+    """Three grains falling 0.1 mm onto the wall under gravity with viscoelastic
+    damping, to t = 0.02 s (velocity anchors moved as the grains fall): final
+    velocities within 1e-12 v0 of the oracle (measured 3.4e-14), the same openings
+    and closings, dissipated energies within 1e-12 E(0) (measured 6e-15) and the
+    energy balance, gravitational energy included, to 1e-12."""
+    case = damped(
+        3, "viscoelastic", 1e8, gravity=9.81, end_time=0.02,
+        initial=InitialState(velocity=V0, wall_gap=1e-4),
+    )  # fmt: skip
+    ds = solve_reference(case)
+    ref = Oracle.from_system(build_system(case)).solve(rtol=1e-13, t_end=0.02)
+    e0 = ds.attrs["initial_energy"]
+    assert np.abs(ds["final_velocity"].values - ref["v_end"]).max() <= 1e-12 * V0
+    kinds = ds["event_kind"].values
+    mine = list(zip(ds["event_contact"].values[kinds != 3], kinds[kinds != 3], strict=True))
+    assert mine == [(c, k) for _, c, k in ref["events"] if k != 3]
+    d = ds["final_energy_dissipated"].values
+    assert np.abs(d - ref["dissipated"]).max() <= 1e-12 * e0
+    assert ds.attrs["energy_error"] <= 1e-12

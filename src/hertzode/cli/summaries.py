@@ -21,11 +21,16 @@ def result_summary(ds: xr.Dataset) -> str:
         f"events           {kinds.size} ({closed} close, {opened} open, {maxima} force maxima)",
         f"largest F_wall   {ds.attrs['largest_wall_force']:.12g} N at "
         f"{ds.attrs['largest_wall_force_time']:.12g} s",
-        (
-            f"energy error     {ds.attrs['energy_error']:.3e} (relative)"
-            if "energy_dissipated" not in ds.attrs
-            else f"energy lost      {ds.attrs['energy_dissipated']:.6g} J (damped contacts; "
-            "initial less final energy)"
+        f"energy error     {ds.attrs['energy_error']:.3e} (relative"
+        + (", dissipated energy included)" if "energy_dissipated" in ds.attrs else ")"),
+        *(
+            [
+                f"dissipated       {ds.attrs['energy_dissipated']:.12g} J "
+                f"({ds.attrs['energy_dissipated'] / ds.attrs['initial_energy']:.6g} of the "
+                "initial energy)"
+            ]
+            if "energy_dissipated" in ds.attrs
+            else []
         ),
         *(
             [f"backend          {ds.attrs['cvode_backend']}: {ds.attrs['cvode_backend_reason']}"]

@@ -98,6 +98,11 @@ class SteppedRun(ReferenceRun):
         )
         self.set_scan_start(0.0, self.y0)
         self.scan.armed[:] = self.scan.s[0] > atol_v
+        #: a damped chain's samples carry the dissipated energies (if the stepper
+        #: integrates them)
+        self.t_reached = 0.0
+        if system.damped and self.stepper.dissipated(0.0) is not None:
+            self.samples.extra = self.dissipated_at
         # the last state completed, measured from the system's anchor (for an interrupt)
         self.t_last_good, self.y_last_good = 0.0, self.y0
 
@@ -120,6 +125,12 @@ class SteppedRun(ReferenceRun):
             "that the case's velocities, stiffnesses and times are the ones meant, then try "
             'a looser `rtol`, `method = "BDF"` or `nonlinear_solver = "newton"` in [reference]'
         )
+
+    def dissipated_at(self, t: float) -> np.ndarray:
+        """The energy each contact has dissipated by ``t``, J, shape (N,).  Past the
+        last step taken the chain is in free flight after its collision (every contact
+        open): no energy is dissipated there."""
+        return self.stepper.dissipated(min(t, self.t_reached))
 
     def interp(self, t: float) -> np.ndarray:
         """CVODE's interpolant of the last step at ``t`` (measured from the anchor)."""
@@ -243,6 +254,7 @@ class SteppedRun(ReferenceRun):
             # Steps until a contact candidate, a sample or the end needs Python.
             t_stop = min(samples.next_time(), self.t_cap if end_time is None else end_time)
             _steps, nc, _flag, t_start, t_now, y_start, y_new = self.advance(t_step_start, t_stop)
+            self.t_reached = t_now
             t_step_start = t_start
             self.t_last_good, self.y_last_good = t_start, self.to_user(y_start)
             if nc:
@@ -268,6 +280,7 @@ class SteppedRun(ReferenceRun):
                         return True, y_sw_user
                     y_sw = self.reanchor(y_sw)
                     stepper.init(t_switch, y_sw)
+                    self.t_reached = t_switch
                     self.counters["restarts"] += 1
                     self.set_scan_start(t_switch, y_sw)
                     t_step_start = t_switch
@@ -307,7 +320,7 @@ class SteppedRun(ReferenceRun):
         last = self.samples.last
         if last is not None and last[0] > t_good:
             # samples were taken past the last completed step: end there instead
-            t_good, y_good = last
+            t_good, y_good = last[0], last[1][: self.system.n_state]
         # events may have been logged beyond that point (the rest of their step): the
         # partial run ends at t_good, so they did not happen in it
         self.log.trim(t_good)
@@ -319,7 +332,8 @@ class SteppedRun(ReferenceRun):
         """The run as a :class:`~hertzode.integrate.run.RawRun` (every event logged)."""
         self.counters["events"] = len(self.log)
         self.counters["rhs_calls"] = self.stepper.rhs_calls()
+        dissipated = self.dissipated_at(t_end) if self.samples.extra is not None else None
         return raw_run(
             self.system, self.samples, self.log.arrays(), self.log.state_array(self.system.n_state),
-            t_end, y_end, ended, self.counters, 0.0, self.stepper.fast_paths(),
+            t_end, y_end, ended, self.counters, 0.0, self.stepper.fast_paths(), dissipated,
         )  # fmt: skip

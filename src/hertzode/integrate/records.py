@@ -109,6 +109,12 @@ class Samples:
         Or: a sample every ``interval`` s from t = 0.
     sink : callable, optional
         ``sink(t, y)`` takes the samples in chunks of :data:`CHUNK`.
+
+    Attributes
+    ----------
+    extra : callable or None
+        ``extra(t)``, shape (N,): more columns of each sample row after the state (a
+        damped chain's dissipated energies, J); set by the driver that has them.
     """
 
     CHUNK = 1024  # = the archive's time chunk: each file chunk is compressed once
@@ -126,6 +132,7 @@ class Samples:
         self.t: list[float] = []
         self.y: list[np.ndarray] = []
         self.last: tuple[float, np.ndarray] | None = None
+        self.extra: Callable[[float], np.ndarray] | None = None
 
     def flush(self) -> None:
         """Hand the samples taken so far to the sink (if any)."""
@@ -144,8 +151,10 @@ class Samples:
         return math.inf
 
     def take(self, t: float, y: np.ndarray) -> None:
-        """The sample at ``t`` (the next sample time), state ``y``."""
+        """The sample at ``t`` (the next sample time), state ``y`` (then :attr:`extra`)."""
         yy = np.array(y, dtype=np.float64)
+        if self.extra is not None:
+            yy = np.concatenate([yy, self.extra(t)])
         self.t.append(t)
         self.y.append(yy)
         self.last = (t, yy)
@@ -161,7 +170,10 @@ class Samples:
             ts = self.next_time()
 
     def arrays(self, n_state: int) -> tuple[np.ndarray, np.ndarray]:
-        """The samples kept: times (n,), s, and states (n, ``n_state``)."""
+        """The samples kept: times (n,), s, and rows (n, ``n_state`` + the columns of
+        :attr:`extra`, which holds N for the rows it made)."""
+        if self.extra is not None and self.y:
+            n_state = self.y[0].size
         t = np.array(self.t, dtype=np.float64)
         return t, np.array(self.y, dtype=np.float64).reshape(t.size, n_state)
 
@@ -267,10 +279,12 @@ def raw_run(
     counters: dict,
     seconds: float,
     fast_paths: str,
+    dissipated_end: np.ndarray | None = None,
 ) -> RawRun:
     """The :class:`~hertzode.integrate.run.RawRun` of a reference run: its samples (flushed
     first), its event table ``events`` (times, contacts, kinds, forces) and states
-    ``event_y``, its end and its counters."""
+    ``event_y``, its end, its counters and a damped chain's dissipated energies at the
+    end (J, shape (N,), if integrated)."""
     samples.flush()
     t, y = samples.arrays(system.n_state)
     event_time, event_contact, event_kind, event_force = events
@@ -288,6 +302,7 @@ def raw_run(
         counters=dict(counters),
         solve_seconds=seconds,
         fast_paths=fast_paths,
+        dissipated_end=None if dissipated_end is None else np.array(dissipated_end, float),
     )
 
 

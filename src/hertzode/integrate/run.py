@@ -9,6 +9,7 @@ above (:func:`hertzode.io.dataset.build_dataset`, :mod:`hertzode.api`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,8 +39,9 @@ class RawRun:
     ----------
     t : ndarray, shape (n_samples,)
         Sample times, s.
-    y : ndarray, shape (n_samples, 2 N + 1)
-        States at the sample times.
+    y : ndarray, shape (n_samples, 2 N + 1) or (n_samples, 3 N + 1)
+        States at the sample times; for a damped chain whose integrator integrates
+        them, followed by the energy each contact has dissipated, J.
     event_time, event_contact, event_kind, event_force : ndarray, shape (n_events,)
         The event table (s, index, :mod:`hertzode.integrate.events` kind, N).
     event_y : ndarray, shape (n_events, 2 N + 1) or None
@@ -60,6 +62,9 @@ class RawRun:
     solver_attrs : dict
         The solver's settings, recorded as global attributes of the result (tolerances,
         step size, passes, ...).
+    dissipated_end : ndarray, shape (N,), or None
+        The energy each contact has dissipated by ``t_end``, J (damped chains whose
+        integrator integrates it).
     """
 
     t: np.ndarray
@@ -76,6 +81,7 @@ class RawRun:
     solve_seconds: float = 0.0
     fast_paths: str = "none"
     solver_attrs: dict = field(default_factory=dict)
+    dissipated_end: np.ndarray | None = None
 
 
 class ReferenceSolverError(RuntimeError):
@@ -101,10 +107,11 @@ def sample_variables(system: System, t, y) -> dict[str, np.ndarray]:
     """The per-sample variables of states ``y`` (n, 2 N + 1) at times ``t`` (n,).
 
     Returns arrays shaped as :data:`hertzode.io.dataset.SAMPLE_DIMS` (time first),
-    plus ``time``.
+    plus ``time``; for a damped chain also ``energy_dissipated`` (n, N), J, from the
+    rows' columns after the state (NaN if they have none).
     """
     q = from_state(system, t, y)
-    return {
+    out = {
         "time": np.asarray(t, dtype=np.float64).reshape(-1),
         "position": q["position"],
         "velocity": q["velocity"],
@@ -115,6 +122,14 @@ def sample_variables(system: System, t, y) -> dict[str, np.ndarray]:
         "energy": energy(system, q["velocity"], q["overlap"], q["position"]),
         "momentum": momentum(system, q["velocity"]),
     }
+    if system.damped:
+        rows = np.asarray(y, dtype=np.float64).reshape(out["time"].size, -1)
+        out["energy_dissipated"] = (
+            rows[:, system.n_state :].copy()
+            if rows.shape[1] == system.n_sample
+            else np.full((rows.shape[0], system.n), np.nan)
+        )
+    return out
 
 
 def initial_energy(system: System) -> float:
@@ -153,8 +168,10 @@ class SampleStream:
         if len(t) == 0:
             return
         v = sample_variables(self.system, t, y)
-        self.max_energy_deviation = max(
-            self.max_energy_deviation, float(np.max(np.abs(v["energy"] - self.e0)))
+        total = v["energy"] + (v["energy_dissipated"].sum(axis=1) if self.system.damped else 0.0)
+        deviation = float(np.max(np.abs(total - self.e0)))  # (NaN if not integrated)
+        self.max_energy_deviation = (
+            deviation if math.isnan(deviation) else max(self.max_energy_deviation, deviation)
         )
         self.count += len(t)
         self.write(v)

@@ -71,6 +71,10 @@ class Stepper(Protocol):
     def interp(self, t: float) -> np.ndarray:
         """CVODE's interpolant of the last step at ``t`` (CVodeGetDky, k = 0)."""
 
+    def dissipated(self, t: float) -> np.ndarray | None:
+        """The energy each contact of a damped chain has dissipated by ``t`` (inside the
+        last step), J, shape (N,); None if the stepper does not integrate it."""
+
     def shift(self, delta: np.ndarray) -> None:
         """Subtract ``delta`` from the solution, keeping the history (only where
         :attr:`shifts_in_place`)."""

@@ -14,6 +14,7 @@ variable                  dims                   meaning
 ``wall_impulse``          (time,)                integral of the wall force, N s
 ``energy``                (time,)                kinetic + elastic + gravitational, J
 ``momentum``              (time,)                sum m v, N s
+``energy_dissipated``     (time, contact)        J dissipated by each contact (damped)
 ``final_velocity``        (grain,)               velocity at the end of the run, m/s
 ``final_position``        (grain,)               m
 ``mass``                  (grain,)               kg
@@ -27,13 +28,17 @@ variable                  dims                   meaning
 ``event_force``           (event,)               that contact's force at the event, N
 ========================  =====================  ======================================
 
+A damped chain (:mod:`hertzode.model.damping`) also has ``final_energy_dissipated``
+(contact,), J, and ``damping_prefactor`` (contact,), the attributes ``damping_law``
+and ``energy_dissipated`` (J, the total), and its ``energy_error`` is that of kinetic +
+elastic + gravitational + dissipated energy (NaN where the integrator does not
+integrate the dissipation).
+
 With ``event_states`` also ``event_position``, ``event_velocity`` (event, grain) and
 ``event_overlap`` (event, contact).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import xarray as xr
@@ -44,6 +49,7 @@ from ..integrate.run import RawRun, SampleStream, initial_energy, sample_variabl
 from ..model.system import System, energy, from_state
 
 __all__ = [
+    "DAMPED_SAMPLE_DIMS",
     "SAMPLE_DIMS",
     "build_dataset",
     "check_layout",
@@ -59,10 +65,12 @@ _VAR_ATTRS = {
     "position": ("m", "grain centre position measured from the wall"),
     "velocity": ("m s-1", "grain velocity, positive away from the wall"),
     "overlap": ("m", "contact overlap, positive when compressed"),
-    "force": ("N", "Hertz contact force"),
+    "force": ("N", "contact force: Hertz, plus the damping term of a damped chain"),
     "wall_force": ("N", "force of grain 1 on the wall"),
     "wall_impulse": ("N s", "time integral of the wall force"),
     "energy": ("J", "total energy: kinetic + Hertz elastic + gravitational"),
+    "energy_dissipated": ("J", "energy the contact has dissipated since t = 0"),
+    "final_energy_dissipated": ("J", "energy the contact has dissipated by the end"),
     "momentum": ("N s", "total momentum, positive away from the wall"),
     "final_velocity": ("m s-1", "grain velocity at the end of the run"),
     "final_position": ("m", "grain position at the end of the run"),
@@ -94,6 +102,14 @@ SAMPLE_DIMS = {
     "energy": ("time",),
     "momentum": ("time",),
 }
+
+#: The per-sample variables of a damped chain, besides :data:`SAMPLE_DIMS`.
+DAMPED_SAMPLE_DIMS = {"energy_dissipated": ("time", "contact")}
+
+
+def sample_dims(system: System) -> dict[str, tuple[str, ...]]:
+    """The per-sample variables of ``system``'s results and their dimensions."""
+    return SAMPLE_DIMS | (DAMPED_SAMPLE_DIMS if system.damped else {})
 
 
 def variable_attrs(name: str) -> dict:
@@ -138,15 +154,20 @@ def build_dataset(
     end = from_state(system, np.array([raw.t_end]), raw.y_end[None, :])
     e_end = energy(system, end["velocity"], end["overlap"], end["position"])[0]
     e0 = initial_energy(system)
+    total = samples["energy"]
+    if system.damped:  # kinetic + elastic + gravitational + dissipated is conserved
+        d_end = np.full(n, np.nan) if raw.dissipated_end is None else raw.dissipated_end
+        e_end += float(d_end.sum())
+        total = total + samples["energy_dissipated"].sum(axis=1)
     if stream is not None:
         e_dev = max(stream.max_energy_deviation, abs(e_end - e0))
     else:
-        e_dev = float(np.max(np.abs(np.append(samples["energy"], e_end) - e0)))
+        e_dev = float(np.max(np.abs(np.append(total, e_end) - e0)))
     grain = np.arange(1, n + 1)
     contact = np.arange(n)
     ds = xr.Dataset(
         {
-            **{name: (dims, samples[name]) for name, dims in SAMPLE_DIMS.items()},
+            **{name: (dims, samples[name]) for name, dims in sample_dims(system).items()},
             "final_velocity": (("grain",), end["velocity"][0]),
             "final_position": (("grain",), end["position"][0]),
             "mass": (("grain",), system.mass.copy()),
@@ -186,7 +207,9 @@ def build_dataset(
             long_name="prefactor a of the damping coefficient eta = a z^p",
         )
         ds.attrs["damping_law"] = int(system.damping_law)
-        ds.attrs["energy_dissipated"] = float(e0 - e_end)
+        ds["final_energy_dissipated"] = (("contact",), d_end.copy())
+        ds["final_energy_dissipated"].attrs.update(variable_attrs("final_energy_dissipated"))
+        ds.attrs["energy_dissipated"] = float(d_end.sum())
     scale = abs(e0) if e0 != 0 else 1.0
     wall_max = _largest_wall_maximum(ds)
     ds.attrs.update(
@@ -202,9 +225,7 @@ def build_dataset(
             "end_time": float(raw.t_end),
             "collision_ended": int(raw.collision_ended),
             "initial_energy": float(e0),
-            # a damped chain loses energy by design: its balance needs the dissipated
-            # energy integrated, which is not done yet, so no error is claimed for it
-            "energy_error": math.nan if system.damped else float(e_dev / scale),
+            "energy_error": float(e_dev / scale),  # (NaN: dissipation not integrated)
             "largest_wall_force": wall_max[0],
             "largest_wall_force_time": wall_max[1],
             "length_scale": float(system.length_scale),

@@ -31,6 +31,7 @@ import numpy as np
 
 from .contact import (
     contact_force,
+    damping_factor,
     hertz_energy,
     hertz_force,
     pair_stiffness,
@@ -51,6 +52,7 @@ __all__ = [
     "contact_forces",
     "contact_scales",
     "damped_contact_forces",
+    "dissipation_rates",
     "energy",
     "forces_of",
     "from_state",
@@ -127,6 +129,12 @@ class System:
     def n_state(self) -> int:
         """Length of the state vector, 2 N + 1."""
         return 2 * self.n + 1
+
+    @property
+    def n_sample(self) -> int:
+        """Length of a sample row: the state, then for a damped chain the energy each
+        contact has dissipated (N more), 2 N + 1 or 3 N + 1."""
+        return self.n_state + (self.n if self.damped else 0)
 
     @property
     def length_scale(self) -> float:
@@ -492,6 +500,35 @@ def contact_energies(stiffness, overlap):
     return out.reshape(overlap.shape)
 
 
+@numba.njit(cache=True, error_model="numpy")
+def dissipation_rates(t, y, out, closed, velocity0, gravity, damping, law):
+    """The power each damped contact dissipates, (F_j - k_j z_j^(3/2)) dz_j/dt, W.
+
+    For a closed contact with z_j > 0 that is a_j z_j^p w_j^2 >= 0 (the damping
+    force times the closing speed w_j); 0 for an open one.  Kinetic + elastic +
+    gravitational energy falls at the sum of these rates, so their time integrals, the
+    energy each contact has dissipated, close the energy balance of a damped chain.
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    y : ndarray, shape (2 N + 1,)
+        State.
+    out : ndarray, shape (N,)
+        Output, W.
+    closed, velocity0, gravity, damping, law
+        As in :func:`rhs`.
+    """
+    for j in range(velocity0.size):
+        z = y[1 + 2 * j]
+        if closed[j] != 0 and z > 0.0:
+            w = closing_speed(j, t, y, velocity0, gravity)
+            out[j] = damping[j] * damping_factor(law, z) * w * w
+        else:
+            out[j] = 0.0
+
+
 @numba.njit(cache=True)
 def damped_contact_forces(stiffness, damping, law, overlap, speed):
     """Damped contact forces (:func:`hertzode.model.contact.contact_force`), N.
@@ -557,7 +594,8 @@ def from_state(system: System, t, y) -> dict[str, np.ndarray]:
         (n_times, N) m; ``force`` (n_times, N) N; ``wall_impulse`` (n_times,) N s.
     """
     t = np.asarray(t, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64).reshape(t.size, system.n_state)
+    # (sample rows of a damped chain carry the dissipated energies after the state)
+    y = np.asarray(y, dtype=np.float64).reshape(t.size, -1)[:, : system.n_state]
     z = np.ascontiguousarray(y[:, 1::2])
     u = y[:, 2::2]
     v = system.velocity0[None, :] - system.gravity * t[:, None] + u

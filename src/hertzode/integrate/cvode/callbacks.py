@@ -16,7 +16,7 @@ import numba
 import numpy as np
 from numba import types
 
-from ...model.system import rhs
+from ...model.system import dissipation_rates, rhs
 from .sundials import (
     HAVE_SYMBOLS,
     N_VLinearSum_Serial,
@@ -106,25 +106,23 @@ def rhs_c(t, y_nv, yp_nv, user):
 
 @numba.cfunc(types.intc(types.double, types.voidptr, types.voidptr, types.voidptr), cache=True)
 def rhs_damped_c(t, y_nv, yp_nv, user):
-    """The right-hand side of a damped chain (a ``CVRhsFn``): :func:`rhs_c` with the
-    damping words after the tolerances of the parameter block (:func:`pack_params`)."""
+    """The right-hand side of a damped chain (a ``CVRhsFn``) on the state and, after
+    it, the energy each contact has dissipated (3 N + 1 components): :func:`rhs_c`
+    with the damping words after the tolerances of the parameter block
+    (:func:`pack_params`), then :func:`hertzode.model.system.dissipation_rates`."""
     n = int(numba.carray(user, 1, dtype=np.float64)[0])
     at = 2 + 4 * n + 2 * n + 3
     p = numba.carray(user, at + 1 + n, dtype=np.float64)
-    y = numba.carray(nvector_data(y_nv), 2 * n + 1, dtype=np.float64)
-    yp = numba.carray(nvector_data(yp_nv), 2 * n + 1, dtype=np.float64)
-    rhs(
-        t,
-        y,
-        yp,
-        p[1 : 1 + n],
-        p[1 + n : 1 + 2 * n],
-        p[1 + 2 * n : 1 + 3 * n],
-        p[1 + 3 * n : 1 + 4 * n],
+    y = numba.carray(nvector_data(y_nv), 3 * n + 1, dtype=np.float64)
+    yp = numba.carray(nvector_data(yp_nv), 3 * n + 1, dtype=np.float64)
+    m, k, closed, v0, g = (
+        p[1 : 1 + n], p[1 + n : 1 + 2 * n], p[1 + 2 * n : 1 + 3 * n], p[1 + 3 * n : 1 + 4 * n],
         p[1 + 4 * n],
-        p[at + 1 : at + 1 + n],
-        int(p[at]),
-    )
+    )  # fmt: skip
+    damping, law = p[at + 1 : at + 1 + n], int(p[at])
+    state, rate = yp[: 2 * n + 1], yp[2 * n + 1 :]
+    rhs(t, y[: 2 * n + 1], state, m, k, closed, v0, g, damping, law)
+    dissipation_rates(t, y, rate, closed, v0, g, damping, law)
     return 0
 
 

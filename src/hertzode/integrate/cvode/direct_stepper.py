@@ -12,7 +12,7 @@ import numpy as np
 
 from ...model.params import ReferenceOptions
 from ...model.system import System, initial_closed
-from ..run import ReferenceSolverError
+from ..run import ReferenceSolverError, initial_energy
 from . import direct
 
 __all__ = ["DirectStepper"]
@@ -42,14 +42,21 @@ class DirectStepper:
         #: the anchor can move without a restart (:meth:`DirectCVODE.shift_state`)
         self.shifts_in_place = True
         solver = nonlinear_solver
+        # a damped chain's CVODE vector carries, after the state, the energy each contact
+        # has dissipated (J; absolute tolerance rtol E(0)); the driver sees the state
+        self.n_state = system.n_state
+        self.damped = system.damped
+        if self.damped:
+            atol = np.concatenate([atol, np.full(n, rtol * initial_energy(system))])
+        self._t_start, self._d_start = 0.0, np.zeros(n)
         self.cv = direct.DirectCVODE(
             self.params,
-            system.n_state,
+            system.n_sample,
             method=options.method,
             rtol=rtol,
             atol=atol,
             t0=0.0,
-            y0=np.zeros(system.n_state),
+            y0=np.zeros(system.n_sample),
             nonlinear_solver=solver,
             max_order=options.order,
             fused_prediction=options.method == "Adams" and direct.fused_prediction_ok(),
@@ -62,18 +69,41 @@ class DirectStepper:
         )
 
     def init(self, t: float, y: np.ndarray) -> None:
-        self.cv.reinit(t, y)
+        """(Re)start at ``t`` from the state ``y``; the dissipated energies go on from
+        their values there."""
+        if not self.damped:
+            self.cv.reinit(t, y)
+            return
+        d = self.dissipated(t)
+        self.cv.reinit(t, np.concatenate([y, d]))
+        self._t_start, self._d_start = t, d
 
     def shift(self, delta: np.ndarray) -> None:
         """Subtract ``delta`` from the solution, keeping CVODE's history."""
+        if self.damped:
+            delta = np.concatenate([delta, np.zeros(delta.size // 2)])
         self.cv.shift_state(delta)
 
     def advance(self, *args):
-        """Steps in compiled code: :meth:`DirectCVODE.advance`."""
-        return self.cv.advance(*args)
+        """Steps in compiled code: :meth:`DirectCVODE.advance` (the states it returns
+        without the dissipated energies)."""
+        out = self.cv.advance(*args)
+        if not self.damped:
+            return out
+        m = self.n_state
+        return (*out[:5], out[5][:m], out[6][:m])
 
     def interp(self, t: float) -> np.ndarray:
-        return self.cv.interp(t)
+        y = self.cv.interp(t)
+        return y[: self.n_state] if self.damped else y
+
+    def dissipated(self, t: float) -> np.ndarray | None:
+        """CVODE's quadratures of the dissipated energies (a damped chain), else None."""
+        if not self.damped:
+            return None
+        if t == self._t_start:  # no step from this (re)start yet
+            return self._d_start.copy()
+        return self.cv.interp(t)[self.n_state :]
 
     def locate_maxima_here(self, enabled: bool, t_limit: float = math.inf) -> bool:
         """Let the compiled loop locate force maxima (:meth:`DirectCVODE.advance`)."""

@@ -39,7 +39,8 @@ class DirectCVODE:
         Packed parameters (:func:`~hertzode.integrate.cvode.callbacks.pack_params`);
         kept by reference, so writing ``closed`` into it switches modes.
     n_state : int
-        2 N + 1.
+        2 N + 1; for a damped parameter block 3 N + 1: the state, then the energy each
+        contact has dissipated (:func:`~hertzode.integrate.cvode.callbacks.rhs_damped_c`).
     method : {"Adams", "BDF"}
     rtol : float
     atol : ndarray, shape (n_state,)
@@ -109,6 +110,8 @@ class DirectCVODE:
         sun = self.lib = lib()
         self.params = params
         self.n_state = n_state
+        #: N, the number of grains (the first word of ``params``)
+        self.n_grains = int(params[0])
         self.mem = None
         #: the fixed-point solver is hertzode's (:mod:`~hertzode.integrate.cvode.nonlinear`)
         self.fused_fp = False
@@ -174,6 +177,11 @@ class DirectCVODE:
         )
         #: the damping prefactors (a view into ``params``) and law of the contact law
         self._damping, self._law = callbacks.damping_words(params)
+        if n_state != (3 if self._law else 2) * self.n_grains + 1:
+            raise ValueError(
+                f"`n_state` must be {'3' if self._law else '2'} N + 1 for this parameter block "
+                f"(N = {self.n_grains}), got {n_state}"
+            )
         f = callbacks.rhs_damped_c if self._law else callbacks.rhs_c
         self._check(sun["CVodeInit"](self.mem, f.address, t0, self.y), "CVodeInit")
         self._check(sun["CVodeSVtolerances"](self.mem, rtol, self.atol), "CVodeSVtolerances")
@@ -209,7 +217,7 @@ class DirectCVODE:
         self._tbuf = np.zeros(2)
         self._out = np.zeros(4, dtype=np.int64)
         self._y_start = np.empty(n_state)
-        n = (n_state - 1) // 2
+        n = self.n_grains
         cap = max(self.MAXIMA_BUFFER, 4 * n)
         self._m_t = np.empty(cap)
         self._m_j = np.empty(cap, dtype=np.int64)
@@ -236,7 +244,7 @@ class DirectCVODE:
         atol_data = ctypes.cast(sun["N_VGetArrayPointer_Serial"](self.atol), ctypes.c_void_p)
         self.handle[: handle.H_ZN] = (
             self.mem.value, self.y, self.y_view.ctypes.data, params.ctypes.data, self.atol,
-            atol_data.value, (n_state - 1) // 2,
+            atol_data.value, n,
         )  # fmt: skip
         self.handle[handle.H_ZN : handle.H_ZN + self.zn_data.size] = self.zn_data
         self.hq = np.zeros(2)  #: scratch of :func:`~hertzode.integrate.cvode.sundials.last_step`
@@ -294,7 +302,7 @@ class DirectCVODE:
         solver's tolerances are in them, or an ``atol`` is not finite.
         """
         p = self.params
-        n = (self.n_state - 1) // 2
+        n = self.n_grains
         at = callbacks.rhs_words(n)
         atol = np.broadcast_to(np.asarray(atol, dtype=np.float64), (self.n_state,))
         if not (
@@ -302,6 +310,7 @@ class DirectCVODE:
             and p.dtype == np.float64
             and p.ndim == 1
             and p.flags.c_contiguous
+            and self.n_state == 2 * n + 1  # (ewt_c's layout: not with dissipated energies)
             and p.size in (at + 2 + self.n_state, at + 3 + self.n_state + n)
             and p[0] == n
             and np.isfinite(atol).all()

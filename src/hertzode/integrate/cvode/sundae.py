@@ -85,6 +85,11 @@ class SundaeStepper:
     def interp(self, t: float) -> np.ndarray:
         return self._check(self.solver.step(t, method="normal")).y
 
+    def dissipated(self, t: float) -> None:
+        """None: scikit-sundae offers no quadratures, so a damped chain's dissipated
+        energies are not integrated here."""
+        return None
+
     #: the SUNDIALS call behind a negative flag of :meth:`advance`
     failed_in = "CVode"
 
