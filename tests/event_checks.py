@@ -15,8 +15,11 @@ from collections.abc import Iterable
 
 import numpy as np
 
-CLOSE, OPEN, FORCE_MAXIMUM = 1, 2, 3
-KIND = {CLOSE: "close", OPEN: "open", FORCE_MAXIMUM: "force maximum"}
+CLOSE, OPEN, FORCE_MAXIMUM, UNLOAD, RELOAD = 1, 2, 3, 4, 5
+KIND = {
+    CLOSE: "close", OPEN: "open", FORCE_MAXIMUM: "force maximum", UNLOAD: "unload",
+    RELOAD: "reload",
+}  # fmt: skip
 
 
 def event_rows(events) -> list[tuple[float, int, int, int]]:
@@ -147,10 +150,13 @@ def alternation_error(events, initially_closed=None) -> str | None:
     A contact's openings and closings alternate (an opening is never followed by another
     opening, nor a closing by a closing), no opening or closing shares its instant with
     the contact's previous one, and a force maximum is logged only while the contact is
-    closed.  ``initially_closed`` (bool per contact, optional) also fixes the first:
-    a contact closed at the start opens first.
+    closed and loaded.  A limited damped contact's unloadings and reloadings alternate
+    too, starting with an unloading, only while it is closed.  ``initially_closed``
+    (bool per contact, optional) also fixes the first: a contact closed at the start
+    opens first.
     """
     state: dict[int, tuple[int, float]] = {}  # contact -> (last open/close kind, time)
+    unloaded: set[int] = set()
     for t, j, k, _ in event_rows(events):
         last = state.get(j)
         if last is None and initially_closed is not None:
@@ -158,7 +164,17 @@ def alternation_error(events, initially_closed=None) -> str | None:
         if k == FORCE_MAXIMUM:
             if last is not None and last[0] == OPEN:
                 return f"contact {j}: force maximum at {t!r} s while open (opened at {last[1]!r} s)"
+            if j in unloaded:
+                return f"contact {j}: force maximum at {t!r} s while unloaded"
             continue
+        if k in (UNLOAD, RELOAD):
+            if last is not None and last[0] == OPEN:
+                return f"contact {j}: {KIND[k]} at {t!r} s while open"
+            if (k == UNLOAD) == (j in unloaded):
+                return f"contact {j}: {KIND[k]} at {t!r} s out of turn"
+            (unloaded.add if k == UNLOAD else unloaded.discard)(j)
+            continue
+        unloaded.discard(j)
         if last is not None:
             if last[0] == k:
                 return f"contact {j}: {KIND[k]} at {t!r} s follows a {KIND[k]} at {last[1]!r} s"

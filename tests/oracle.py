@@ -22,9 +22,12 @@ alternate, never two at one instant (``tests/event_checks.py``).
 Damping (``damping = (a, law)``, for damped chains): the contact force is
 F_j = k_j z^(3/2) + a_j z^p s_j with p = 0, 1/2 or 1/4 for ``law`` 1, 2 or 3 (the
 codes of :mod:`hertzode.model.damping`), written here from the formula, and the energy
-each contact dissipates, the integral of a_j z^p s_j^2, is integrated as ``n`` more
-state components, so that kinetic + elastic + gravitational + dissipated energy is a
-conserved sum (``energy_err``).
+each contact dissipates, the integral of (F_j - k_j z^(3/2)) s_j, is integrated as
+``n`` more state components, so that kinetic + elastic + gravitational + dissipated
+energy is a conserved sum (``energy_err``).  With the limit bit (4) in ``law`` a
+negative force is set to 0, and the kinks where the unlimited force G crosses zero
+with z > 0 are located (Illinois on the dense output, as the openings) and restarted
+at: kind 4 (unload: G falls through 0) and 5 (reload: it rises through 0).
 
 At rtol 3e-14 its final velocities on the paper's 20-grain chain change by 1.6e-13 v0
 when rtol or atol change, and DOP853 and Radau agree to 2.3e-13 v0.
@@ -91,7 +94,8 @@ class Oracle:
         a, law = (np.zeros(n), 0) if damping is None else damping
         self.a = np.broadcast_to(np.asarray(a, float), (n,)).copy()
         self.damped = law != 0
-        self.p = self.POWERS.get(law, 0.0)
+        self.p = self.POWERS.get(law & 3, 0.0)
+        self.limit = bool(law & 4)
         self.nd = n if self.damped else 0  # dissipated energy of each contact, J
         kg = np.median(self.k[1:]) if n > 1 else None
         self.vref = np.max(np.abs(self.v_init))
@@ -115,7 +119,7 @@ class Oracle:
         n, m, g = self.n, self.m, self.g
         k = self.k
 
-        a, p, damped = self.a, self.p, self.damped
+        a, p, damped, limit = self.a, self.p, self.damped, self.limit
 
         def f(t, y):
             z = y[1 : n + 1]
@@ -124,8 +128,10 @@ class Oracle:
             zp = np.where(on, z, 0.0)
             F = k * zp * np.sqrt(zp)
             if damped:
-                drag = np.where(on, a * zp**p * s, 0.0)
-                F = F + drag
+                elastic = F
+                F = F + np.where(on, a * zp**p * s, 0.0)
+                if limit:
+                    F = np.maximum(F, 0.0)
             Fn = np.empty(n)
             Fn[:-1] = F[1:]
             Fn[-1] = 0.0
@@ -138,10 +144,15 @@ class Oracle:
             ds[1:] = acc[:-1] - acc[1:]
             dy[n + 1 : 2 * n + 1] = ds
             if damped:
-                dy[2 * n + 1 :] = drag * s
+                dy[2 * n + 1 :] = (F - elastic) * s
             return dy
 
         return f
+
+    def unlimited_force(self, z, s):
+        """G = k z^(3/2) + a z^p s where z > 0 (else 0): the force before the limit."""
+        zp = np.maximum(z, 0.0)
+        return np.where(z > 0, self.k * zp**1.5 + self.a * zp**self.p * s, 0.0)
 
     def velocities(self, y):
         s = y[self.n + 1 : 2 * self.n + 1]
@@ -194,6 +205,7 @@ class Oracle:
         atol[n + 1 :] = rtol * atol_fac * vref
         atol[2 * n + 1 :] = rtol * atol_fac * np.sum(self.m) * vref**2
         closed = self.z_init >= 0
+        unloaded = np.zeros(n, dtype=bool)  # (limit: z > 0 but no force)
         y = self.initial_y()
         t = 0.0
         armed = self.z_init > arm_frac * L  # precompressed contacts armed
@@ -227,6 +239,7 @@ class Oracle:
                 opening = closed & armed & (z0 >= 0) & (z1 < 0)
                 closing = (~closed) & (z0 < 0) & (z1 >= 0)
                 maxc = closed & (s0 > 0) & (s1 <= 0) & (np.maximum(z0, z1) > max_track * L)
+                maxc &= ~unloaded
                 sol = None
                 t_term = math.inf
                 term = []
@@ -239,6 +252,24 @@ class Oracle:
 
                         tr, _ = crossing(fz, t_old, z0[j], t_new, z1[j])
                         term.append((tr, j, 2 if opening[j] else 1))
+                if self.limit:
+                    g0, g1 = self.unlimited_force(z0, s0), self.unlimited_force(z1, s1)
+                    # (ahead of the wave, z and s are round-off: no kinks there)
+                    both = closed & (z0 > 0) & (z1 > 0) & (np.maximum(z0, z1) > max_track * L)
+                    unload = both & ~unloaded & (g0 > 0) & (g1 <= 0)
+                    reload = both & unloaded & (g0 <= 0) & (g1 > 0)
+                    if unload.any() or reload.any():
+                        sol = solver.dense_output() if sol is None else sol
+                    for j in np.flatnonzero(unload | reload):
+
+                        def fg(tt, j=j, sol=sol):
+                            yy = sol(tt)
+                            g = self.unlimited_force(yy[1 : n + 1], yy[n + 1 : 2 * n + 1])
+                            return g[j]
+
+                        tr, _ = crossing(fg, t_old, g0[j], t_new, g1[j])
+                        term.append((tr, j, 4 if unload[j] else 5))
+                if term:
                     term.sort()
                     t_term = term[0][0]
                 if maxc.any():
@@ -266,8 +297,12 @@ class Oracle:
                     y = sol(tr)
                     t = tr
                     for tt, j, kind in term:
-                        if tt <= tr * (1 + 1e-15):
+                        if tt <= tr * (1 + 1e-15) and kind in (4, 5):
+                            unloaded[j] = kind == 4
+                            events.append((tt, j, kind))
+                        elif tt <= tr * (1 + 1e-15):
                             closed[j] = kind == 1
+                            unloaded[j] = False
                             events.append((tt, j, kind))
                             # the first root's state is on its new side (crossing); a
                             # contact switched with it, a few ulps before its own root,

@@ -263,3 +263,73 @@ def test_under_gravity_against_the_oracle():
     d = ds["final_energy_dissipated"].values
     assert np.abs(d - ref["dissipated"]).max() <= 1e-12 * e0
     assert ds.attrs["energy_error"] <= 1e-12
+
+
+#: Coefficients strong enough that every model's force turns attractive before the
+#: contact opens (so ``limit`` acts on every contact).
+STRONG = {"velocity": 8.0, "mass_velocity": 2e4, "viscoelastic": 5e8, "tsuji": 0.3}
+
+
+def same_events(ds, ref, tolerance: float) -> None:
+    """Openings, closings, unloadings and reloadings: the same sequence contact by
+    contact as the oracle's, each within ``tolerance`` s."""
+    kinds = ds["event_kind"].values
+    for j in range(ds.sizes["contact"]):
+        keep = (ds["event_contact"].values == j) & (kinds != 3)
+        mine = list(zip(kinds[keep], ds["event_time"].values[keep], strict=True))
+        theirs = [(k, t) for t, c, k in ref["events"] if c == j and k != 3]
+        assert [k for k, _ in mine] == [k for k, _ in theirs], j
+        assert all(abs(a - b) <= tolerance for (_, a), (_, b) in zip(mine, theirs, strict=True))
+
+
+@pytest.mark.parametrize("model", sorted(STRONG))
+@pytest.mark.parametrize("n", [1, 20])
+def test_limit_against_the_oracle(model, n):
+    """``limit = true``: every contact unloads before it opens (an ``unload`` event
+    where k z^(3/2) + a z^p dz/dt reaches 0 with z > 0), as the oracle locates them,
+    times within 1e-8 of the collision time (a pair that meets again late, slowly,
+    moves its events by the velocity error over its closing speed: measured 3.4e-9);
+    final velocities within 1e-10 v0
+    (measured 2e-12 at worst), every opening preceded by an unloading, dissipated
+    energies within 1e-10 E(0), the energy
+    balance to 1e-11 (measured 1.3e-12), and no sampled force is attractive while the
+    same chain without the limit has attractive forces."""
+    case = damped(n, model, STRONG[model]).replace(
+        damping=Damping(model, STRONG[model], limit=True)
+    )
+    ds = solve_reference(case)
+    ref = Oracle.from_system(build_system(case)).solve(rtol=1e-13)
+    same_events(ds, ref, 1e-8 * float(ds["event_time"].values.max()))
+    kinds = ds["event_kind"].values
+    assert (kinds == 4).sum() == (kinds == 2).sum() >= n  # each contact: unload, open
+    assert np.abs(ds["final_velocity"].values - ref["v_end"]).max() <= 1e-10 * V0
+    e0 = ds.attrs["initial_energy"]
+    assert np.abs(ds["final_energy_dissipated"].values - ref["dissipated"]).max() <= 1e-10 * e0
+    assert ds.attrs["energy_error"] <= 1e-11
+    assert ds["force"].values.min() >= 0.0
+    assert solve_reference(damped(n, model, STRONG[model]))["force"].values.min() < 0.0
+
+
+def test_reload():
+    """Grain 2 catches grain 1 while grain 1's wall contact is unloaded: the wall
+    contact reloads (mass_velocity, c = 3e4 1/s, a gap of 2 um): the same events as
+    the oracle, within 1e-9 of the collision time, and final velocities within
+    1e-10 v0."""
+    case = steel_chain(
+        2, damping=Damping("mass_velocity", 3e4, limit=True),
+        initial=InitialState(velocity=V0, gap=2e-6),
+    )  # fmt: skip
+    ds = solve_reference(case)
+    kinds = ds["event_kind"].values
+    assert ((kinds == 5) & (ds["event_contact"].values == 0)).sum() == 1
+    ref = Oracle.from_system(build_system(case)).solve(rtol=1e-13)
+    same_events(ds, ref, 1e-9 * float(ds["event_time"].values.max()))
+    assert np.abs(ds["final_velocity"].values - ref["v_end"]).max() <= 1e-10 * V0
+
+
+def test_limit_raises_the_restitution():
+    """Without the attractive end of the contact a grain leaves faster: e with the
+    limit is higher than without (velocity damping, one grain), and both are in (0, 1)."""
+    free = rebound(damped(1, "velocity", 8.0))
+    limited = rebound(steel_chain(1, damping=Damping("velocity", 8.0, limit=True)))
+    assert 0.0 < free < limited < 1.0

@@ -16,6 +16,7 @@ from hertzode.io.lammps import write_deck
 from hertzode.model import Damping, build_system
 from hertzode.model.damping import (
     LAW_CONSTANT,
+    LAW_LIMIT,
     LAW_NONE,
     LAW_QUARTER,
     LAW_SQRT,
@@ -34,8 +35,8 @@ from hertzode.model.damping import (
         ({"model": "velocity", "wall_coefficient": -2.0}, r"`wall_coefficient` .*got -2\.0"),
         ({"model": "tsuji", "coefficient": 1.5}, r"restitution e .*\(0, 1\], got 1\.5"),
         ({"model": "tsuji"}, r"`coefficient` of \[damping\] \(e\) must be given"),
-        ({"model": "none", "coefficient": 3.0}, r"must be 0 with model 'none', got 3\.0"),
-        ({"model": "velocity", "limit": True}, r"`limit` of \[damping\] must be false"),
+        ({"model": "none", "coefficient": 3.0}, r"0 and false with model 'none', got 3\.0 and"),
+        ({"model": "none", "limit": True}, r"`limit` .*with model 'none', got 0\.0 and true"),
         ({"model": "velocity", "limit": 1}, r"`limit` .*true or false, got 1"),
     ],
 )
@@ -82,6 +83,11 @@ def test_prefactors_are_lammps(model, law):
     }[model]
     assert system.damping_law == law
     np.testing.assert_allclose(system.damping, expected, rtol=1e-15)
+
+
+def test_limit_is_a_bit_of_the_law():
+    assert damping_law(Damping("viscoelastic", 1.0, limit=True)) == LAW_SQRT | LAW_LIMIT
+    assert damping_law(Damping("tsuji", 0.5, limit=True)) == LAW_QUARTER | LAW_LIMIT
 
 
 def test_undamped_by_default():

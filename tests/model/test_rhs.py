@@ -55,7 +55,38 @@ def test_rhs_is_the_chain_equations_bit_for_bit(n):
         loops = [rhs] + ([_rhs_running, _rhs_vectorised] if n >= 3 else [_rhs_running])
         for f in loops:
             got = np.full(2 * n + 1, np.nan)
-            f(0.25, y, got, mass, stiffness, closed, velocity0, gravity)
+            undamped = (mass, 0) if f is rhs else ()  # (damping not read with law 0)
+            f(0.25, y, got, mass, stiffness, closed, velocity0, gravity, *undamped)
             np.testing.assert_array_equal(
                 got.view(np.uint64), want.view(np.uint64), err_msg=f"{f.__name__}, {trial=}"
             )
+
+
+@pytest.mark.parametrize("law", [1, 2, 3, 5, 6, 7])
+@pytest.mark.parametrize("n", [1, 2, 5, 40])
+def test_damped_rhs_is_the_chain_equations(n, law):
+    """A damped chain's right-hand side against the equations in numpy: F_j = k_j
+    z^(3/2) + a_j z^p w_j (p = 0, 1/2, 1/4 for law 1, 2, 3; with the limit bit 4,
+    max(F, 0)) on closed contacts with z > 0, w_j = dz_j/dt.  To 4 ulps of the largest
+    force term (z^(1/4) is two square roots in the compiled law, ** 0.25 here)."""
+    rng = np.random.default_rng(7 * n + law)
+    y, mass, stiffness, closed, velocity0 = random_chain(n, rng)
+    damping = 10.0 ** rng.uniform(-3, 3, n)
+    want = rhs_numpy(0.25, y, mass, stiffness, closed, velocity0, 9.81)
+    w = want[1::2]
+    z = y[1::2]
+    on = (closed != 0) & (z > 0.0)
+    zpos = np.where(on, z, 0.0)
+    power = {1: 0.0, 2: 0.5, 3: 0.25}[law & 3]
+    elastic = stiffness * zpos * np.sqrt(zpos)
+    force = np.where(on, elastic + damping * zpos**power * w, 0.0)
+    if law & 4:
+        force = np.maximum(force, 0.0)
+    want[0] = force[0]
+    want[2::2] = (force - np.append(force[1:], 0.0)) / mass
+    got = np.full(2 * n + 1, np.nan)
+    rhs(0.25, y, got, mass, stiffness, closed, velocity0, 9.81, damping, law)
+    scale = np.abs(np.concatenate([elastic, damping * zpos**power * np.abs(w)])).max()
+    np.testing.assert_array_equal(got[1::2], want[1::2])  # the closing speeds: exact
+    assert np.abs(got[0] - want[0]) <= 4 * np.spacing(scale)
+    assert np.all(np.abs(got[2::2] - want[2::2]) * mass <= 8 * np.spacing(scale))

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from ..model.contact import hertz_force
+from ..model.contact import hertz_force, net_force_and_slope
 from ..model.params import ReferenceOptions
 from ..model.system import System, contact_rates, initial_state, overlaps_and_speeds
 from . import events as ev
@@ -87,9 +87,12 @@ class SteppedRun(ReferenceRun):
             eps_open=atol_z,
             eps_track=100.0 * atol_z,
             eps_speed=atol_v,
-            contact=np.empty(2 * n, dtype=np.int64),
-            kind=np.empty(2 * n, dtype=np.int64),
-            root=np.empty(2 * n, dtype=np.int64),
+            contact=np.empty(3 * n, dtype=np.int64),
+            kind=np.empty(3 * n, dtype=np.int64),
+            root=np.empty(3 * n, dtype=np.int64),
+            stiffness=system.stiffness,
+            damping=system.damping,
+            law=system.damping_law,
         )
         # force maxima need no restart: the direct backend locates them without leaving
         # compiled code unless their states are kept
@@ -179,6 +182,10 @@ class SteppedRun(ReferenceRun):
         )  # fmt: skip
         if which == ev.ROOT_SPEED:
             return s, ds
+        if which == ev.ROOT_FORCE:
+            return net_force_and_slope(
+                self.stiffness[j], self.system.damping[j], self.system.damping_law, z, s, ds
+            )
         return (z + self.eps_open if which == ev.ROOT_OVERLAP_SHIFTED else z), s
 
     def locate(self, nc: int, t_start: float, y_start: np.ndarray, t_end: float, y_end: np.ndarray):
@@ -273,7 +280,7 @@ class SteppedRun(ReferenceRun):
                     y_sw_user = self.to_user(y_sw)
                     for tr, kind, j, _ in terminal:
                         if tr <= t_switch + tol:
-                            closed[j] = 1 if kind == ev.CLOSE else 0
+                            closed[j] = ev.MODE_AFTER[kind]
                             log.add(tr, j, kind, 0.0, y_sw_user)
                     self.t_now = t_switch
                     if self.collision_over(y_sw):

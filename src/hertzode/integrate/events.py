@@ -20,6 +20,13 @@ Thresholds
   has risen above ``eps_speed`` (the velocity tolerance) since the contact's last
   maximum (hysteresis: the contact is *armed*), so that round-off flickering of a speed
   that is zero in exact arithmetic (a precompressed chain at rest) yields none either.
+
+Damped contacts with ``limit`` (:mod:`hertzode.model.damping`) have a third mode,
+*unloaded* (2): the overlap is positive but the force k z^(3/2) + a z^p dz/dt would be
+attractive and is held at 0.  A loaded contact unloads where that force G falls through
+zero while z > 0 (:data:`UNLOAD`), an unloaded one reloads where G rises through zero
+(:data:`RELOAD`), both located as roots of G (:func:`scan_limits`); an unloaded contact
+opens as a loaded one does and has no force maxima.
 """
 
 from __future__ import annotations
@@ -31,15 +38,22 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ..model.contact import net_force_and_slope
+from ..model.damping import LAW_LIMIT
+
 __all__ = [
     "CLOSE",
     "FORCE_MAXIMUM",
     "KIND_MEANINGS",
+    "MODE_AFTER",
     "OPEN",
+    "RELOAD",
+    "UNLOAD",
     "Scan",
     "hermite_root",
     "locate_root_newton",
     "newton_update",
+    "scan_limits",
     "scan_step",
 ]
 
@@ -47,15 +61,29 @@ __all__ = [
 CLOSE = 1
 OPEN = 2
 FORCE_MAXIMUM = 3
-KIND_MEANINGS = {CLOSE: "close", OPEN: "open", FORCE_MAXIMUM: "force_maximum"}
+#: a damped contact with ``limit``: its force falls to 0 while its overlap is positive
+UNLOAD = 4
+#: ... and becomes positive again
+RELOAD = 5
+KIND_MEANINGS = {
+    CLOSE: "close",
+    OPEN: "open",
+    FORCE_MAXIMUM: "force_maximum",
+    UNLOAD: "unload",
+    RELOAD: "reload",
+}
+#: The contact's mode after each terminal event (1 loaded, 0 open, 2 unloaded).
+MODE_AFTER = {CLOSE: 1, OPEN: 0, UNLOAD: 2, RELOAD: 1}
 
 #: Newton evaluations at most per located root (bisection guarantees progress).
 MAX_NEWTON_ITERATIONS = 50
 
-#: What a located root is a root of: the overlap, overlap + eps_open, or closing speed.
+#: What a located root is a root of: the overlap, overlap + eps_open, closing speed, or
+#: the damped force before its limit (:func:`hertzode.model.contact.net_force_and_slope`).
 ROOT_OVERLAP = 0
 ROOT_OVERLAP_SHIFTED = 1
 ROOT_SPEED = 2
+ROOT_FORCE = 3
 
 
 @numba.njit(cache=True)
@@ -79,7 +107,7 @@ def scan_step(
         Thresholds, m (module docstring).
     eps_speed : float
         Threshold, m/s (module docstring).
-    out_contact, out_kind, out_root : ndarray of int64, shape (2 N,)
+    out_contact, out_kind, out_root : ndarray of int64, shape (3 N,)
         Output: contact index, event kind and root function of each candidate.
 
     Returns
@@ -97,7 +125,8 @@ def scan_step(
         a, b, c0, c1 = z0[j], z1[j], s0[j], s1[j]
         is_closed = closed[j] != 0
         opening = is_closed & (b <= -eps_open) & (a > -eps_open)
-        peak = is_closed & (armed[j] != 0) & (c0 > 0.0) & (c1 <= 0.0) & (max(a, b) > eps_track)
+        loaded = closed[j] == 1
+        peak = loaded & (armed[j] != 0) & (c0 > 0.0) & (c1 <= 0.0) & (max(a, b) > eps_track)
         closing = (not is_closed) & (a < 0.0) & (b >= 0.0)
         hits += opening | peak | closing
         armed[j] = (armed[j] != 0) | (c1 > eps_speed)
@@ -111,7 +140,13 @@ def scan_step(
                 out_kind[c] = OPEN
                 out_root[c] = ROOT_OVERLAP if z0[j] > 0.0 else ROOT_OVERLAP_SHIFTED
                 c += 1
-            if armed[j] and s0[j] > 0.0 and s1[j] <= 0.0 and max(z0[j], z1[j]) > eps_track:
+            if (
+                closed[j] == 1
+                and armed[j]
+                and s0[j] > 0.0
+                and s1[j] <= 0.0
+                and max(z0[j], z1[j]) > eps_track
+            ):
                 out_contact[c] = j
                 out_kind[c] = FORCE_MAXIMUM
                 out_root[c] = ROOT_SPEED
@@ -121,6 +156,39 @@ def scan_step(
             out_kind[c] = CLOSE
             out_root[c] = ROOT_OVERLAP
             c += 1
+    return c
+
+
+@numba.njit(cache=True)
+def scan_limits(z0, s0, z1, s1, closed, stiffness, damping, law, eps_track, out_contact,
+                out_kind, out_root, start):  # fmt: skip
+    """The unloadings and reloadings of one step (damped contacts with ``limit``),
+    appended to the candidates after the first ``start``; returns the new count.
+
+    G = k z^(3/2) + a z^p dz/dt at both ends of the step, for contacts with z > 0 at
+    both and above ``eps_track`` at one end (as force maxima: ahead of the wave the
+    overlaps and closing speeds are far below the tolerances, and the sign of G there is
+    round-off): a loaded contact (mode 1) unloads if G goes from > 0 to <= 0, an
+    unloaded one (mode 2) reloads if G goes from <= 0 to > 0.  Arguments as
+    :func:`scan_step`, with the contact law's ``stiffness``, ``damping`` (N,) and ``law``.
+    """
+    c = start
+    for j in range(z0.size):
+        mode = closed[j]
+        if mode == 0 or z0[j] <= 0.0 or z1[j] <= 0.0 or max(z0[j], z1[j]) <= eps_track:
+            continue
+        g0, _ = net_force_and_slope(stiffness[j], damping[j], law, z0[j], s0[j], 0.0)
+        g1, _ = net_force_and_slope(stiffness[j], damping[j], law, z1[j], s1[j], 0.0)
+        if mode == 1 and g0 > 0.0 and g1 <= 0.0:
+            kind = UNLOAD
+        elif mode == 2 and g0 <= 0.0 and g1 > 0.0:
+            kind = RELOAD
+        else:
+            continue
+        out_contact[c] = j
+        out_kind[c] = kind
+        out_root[c] = ROOT_FORCE
+        c += 1
     return c
 
 
@@ -140,13 +208,16 @@ class Scan(NamedTuple):
     eps_open: float  #: m
     eps_track: float  #: m
     eps_speed: float  #: m/s
-    contact: np.ndarray  #: (2 N,) candidates found: contact index
-    kind: np.ndarray  #: (2 N,) candidates found: event kind
-    root: np.ndarray  #: (2 N,) candidates found: root function
+    contact: np.ndarray  #: (3 N,) candidates found: contact index
+    kind: np.ndarray  #: (3 N,) candidates found: event kind
+    root: np.ndarray  #: (3 N,) candidates found: root function
+    stiffness: np.ndarray  #: (N,) the contact law's k, N/m^1.5
+    damping: np.ndarray  #: (N,) and its damping prefactors
+    law: int  #: and its code (:mod:`hertzode.model.damping`)
 
     def run(self) -> int:
         """Scan the step held in ``z`` and ``s``; the number of candidates."""
-        return scan_step(
+        nc = scan_step(
             self.z[0],
             self.s[0],
             self.z[1],
@@ -160,6 +231,12 @@ class Scan(NamedTuple):
             self.kind,
             self.root,
         )
+        if self.law & LAW_LIMIT:
+            nc = scan_limits(
+                self.z[0], self.s[0], self.z[1], self.s[1], self.closed, self.stiffness,
+                self.damping, self.law, self.eps_track, self.contact, self.kind, self.root, nc,
+            )  # fmt: skip
+        return nc
 
 
 @numba.njit(cache=True)

@@ -15,6 +15,7 @@ __all__ = [
     "damping_factor",
     "hertz_energy",
     "hertz_force",
+    "net_force_and_slope",
     "pair_stiffness",
     "rigid_wall_stiffness",
     "wall_stiffness",
@@ -47,13 +48,14 @@ def damping_factor(law: int, z: float) -> float:
     """z^p of the damping coefficient eta(z) = a z^p, for z > 0.
 
     ``law`` is :mod:`hertzode.model.damping`'s code of p: 1 (p = 0), 2 (p = 1/2),
-    3 (p = 1/4); 0 (no damping) gives 0.
+    3 (p = 1/4), with or without its limit bit 4; 0 (no damping) gives 0.
     """
-    if law == 1:
+    p = law & 3
+    if p == 1:
         return 1.0
-    if law == 2:
+    if p == 2:
         return math.sqrt(z)
-    if law == 3:
+    if p == 3:
         return math.sqrt(math.sqrt(z))
     return 0.0
 
@@ -70,6 +72,8 @@ def contact_force(k: float, a: float, law: int, z: float, w: float) -> float:
         Damping prefactor, N s/m^(1+p) (:func:`hertzode.model.damping.damping_prefactors`).
     law : int
         The code of the power p (:func:`damping_factor`); 0: undamped, F = k z^(3/2).
+        With the limit bit (4, :data:`hertzode.model.damping.LAW_LIMIT`) a negative
+        force is set to 0 (LAMMPS's ``limit_damping``).
     z : float
         Overlap, m (positive = compressed).
     w : float
@@ -79,14 +83,44 @@ def contact_force(k: float, a: float, law: int, z: float, w: float) -> float:
     -------
     float
         Force, N; negative (attractive) where the damping term outweighs the elastic
-        one, as in LAMMPS without ``limit_damping``.
+        one, as in LAMMPS without ``limit_damping`` (0 there with it).
     """
     if z > 0.0:
         f = k * z * math.sqrt(z)
         if law != 0:
             f += a * damping_factor(law, z) * w
+            if law & 4 and f < 0.0:
+                f = 0.0
         return f
     return 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def net_force_and_slope(k: float, a: float, law: int, z: float, w: float, dw: float):
+    """G = k z^(3/2) + a z^p w, the force before ``limit`` sets it to max(G, 0), and
+    dG/dt, for z > 0: the root function of the events where a limited contact's force
+    vanishes or returns.
+
+    Parameters
+    ----------
+    k, a, law, z, w
+        As in :func:`contact_force` (z > 0).
+    dw : float
+        d^2 z / dt^2, m/s^2.
+
+    Returns
+    -------
+    g, dg : float
+        N and N/s.
+    """
+    r = math.sqrt(z)
+    f = damping_factor(law, z)
+    p = law & 3
+    # d(z^p)/dt = p z^(p-1) w: 0, w / (2 sqrt(z)), w / (4 z^(3/4))
+    df = 0.0 if p == 1 else (0.5 * w / r if p == 2 else 0.25 * w * f / z)
+    g = k * z * r + a * f * w
+    dg = 1.5 * k * r * w + a * (df * w + f * dw)
+    return g, dg
 
 
 @numba.njit(cache=True, inline="always")

@@ -40,6 +40,7 @@ from .checks import show
 
 __all__ = [
     "DAMPING_MODELS",
+    "LAW_LIMIT",
     "LAW_NONE",
     "Damping",
     "damping_law",
@@ -51,8 +52,11 @@ __all__ = [
 DAMPING_MODELS = ("none", "velocity", "mass_velocity", "viscoelastic", "tsuji")
 
 #: The power p of eta(z) = a z^p, as the compiled contact law's integer code
-#: (:func:`hertzode.model.contact.damping_factor`): 0 none, 1 p = 0, 2 p = 1/2, 3 p = 1/4.
+#: (:func:`hertzode.model.contact.damping_factor`): 0 none, 1 p = 0, 2 p = 1/2, 3 p = 1/4;
+#: plus :data:`LAW_LIMIT` with ``limit``.
 LAW_NONE, LAW_CONSTANT, LAW_SQRT, LAW_QUARTER = 0, 1, 2, 3
+#: The bit of the law's code that sets a net attractive force to 0 (``limit``).
+LAW_LIMIT = 4
 _LAWS = {
     "none": LAW_NONE,
     "velocity": LAW_CONSTANT,
@@ -112,11 +116,6 @@ class Damping:
             raise ValueError(f"`model` of [damping] must be one of {rule}, got {self.model!r}")
         if not isinstance(self.limit, bool):
             raise ValueError(f"`limit` of [damping] must be true or false, got {self.limit!r}")
-        if self.limit:
-            raise ValueError(
-                "`limit` of [damping] must be false, got true: LAMMPS's limit_damping (a net "
-                "attractive force set to 0) is not integrated by hertzode yet"
-            )
         if self.model == "tsuji" and self.coefficient == 0.0:
             raise ValueError(
                 "`coefficient` of [damping] (e) must be given with model 'tsuji', in (0, 1]"
@@ -138,12 +137,13 @@ class Damping:
                     f"`{name}` of [damping] is the coefficient of restitution e with model "
                     f"'tsuji' and must be in (0, 1], got {show(value)}"
                 )
-        if self.model == "none" and (self.coefficient != 0.0 or self.wall_coefficient):
+        if self.model == "none" and (
+            self.coefficient != 0.0 or self.wall_coefficient or self.limit
+        ):
             raise ValueError(
-                "`coefficient` of [damping] must be 0 with model 'none', got "
-                f"{show(self.coefficient)} (choose a model: "
-                + ", ".join(repr(m) for m in DAMPING_MODELS[1:])
-                + ")"
+                "`coefficient` and `limit` of [damping] must be 0 and false with model "
+                f"'none', got {show(self.coefficient)} and {str(self.limit).lower()} (choose a "
+                "model: " + ", ".join(repr(m) for m in DAMPING_MODELS[1:]) + ")"
             )
 
     @property
@@ -163,8 +163,10 @@ class Damping:
 
 
 def damping_law(damping: Damping) -> int:
-    """The compiled contact law's code for ``damping``'s power p (``LAW_*``)."""
-    return _LAWS[damping.model]
+    """The compiled contact law's code for ``damping``: its power p (``LAW_*``), plus
+    :data:`LAW_LIMIT` with ``limit``."""
+    code = _LAWS[damping.model]
+    return code | LAW_LIMIT if damping.limit and code != LAW_NONE else code
 
 
 def damping_prefactors(

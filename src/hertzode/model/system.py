@@ -31,7 +31,6 @@ import numpy as np
 
 from .contact import (
     contact_force,
-    damping_factor,
     hertz_energy,
     hertz_force,
     pair_stiffness,
@@ -501,11 +500,12 @@ def contact_energies(stiffness, overlap):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def dissipation_rates(t, y, out, closed, velocity0, gravity, damping, law):
+def dissipation_rates(t, y, out, stiffness, closed, velocity0, gravity, damping, law):
     """The power each damped contact dissipates, (F_j - k_j z_j^(3/2)) dz_j/dt, W.
 
     For a closed contact with z_j > 0 that is a_j z_j^p w_j^2 >= 0 (the damping
-    force times the closing speed w_j); 0 for an open one.  Kinetic + elastic +
+    force times the closing speed w_j), or with ``limit`` where the force is held at
+    0, -k_j z_j^(3/2) w_j >= 0 (w_j < 0 there); 0 for an open one.  Kinetic + elastic +
     gravitational energy falls at the sum of these rates, so their time integrals, the
     energy each contact has dissipated, close the energy balance of a damped chain.
 
@@ -517,14 +517,15 @@ def dissipation_rates(t, y, out, closed, velocity0, gravity, damping, law):
         State.
     out : ndarray, shape (N,)
         Output, W.
-    closed, velocity0, gravity, damping, law
+    stiffness, closed, velocity0, gravity, damping, law
         As in :func:`rhs`.
     """
     for j in range(velocity0.size):
         z = y[1 + 2 * j]
         if closed[j] != 0 and z > 0.0:
             w = closing_speed(j, t, y, velocity0, gravity)
-            out[j] = damping[j] * damping_factor(law, z) * w * w
+            elastic = hertz_force(stiffness[j], z)
+            out[j] = (contact_force(stiffness[j], damping[j], law, z, w) - elastic) * w
         else:
             out[j] = 0.0
 

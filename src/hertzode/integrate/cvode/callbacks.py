@@ -122,7 +122,7 @@ def rhs_damped_c(t, y_nv, yp_nv, user):
     damping, law = p[at + 1 : at + 1 + n], int(p[at])
     state, rate = yp[: 2 * n + 1], yp[2 * n + 1 :]
     rhs(t, y[: 2 * n + 1], state, m, k, closed, v0, g, damping, law)
-    dissipation_rates(t, y, rate, closed, v0, g, damping, law)
+    dissipation_rates(t, y, rate, k, closed, v0, g, damping, law)
     return 0
 
 

@@ -443,8 +443,7 @@ class DirectCVODE:
             self._y_start, t_out, t_stop, max_steps, drift_limit, *scan, self._out,
             np.uint64(self.dky), self.dky_view, self._mass, self._stiffness, self.t_limit,
             self._m_t, self._m_j, self._m_f, self._m_n,
-            self.zn_data if self.local_interp else self.zn_data[:0], self.hq, self._damping,
-            self._law,
+            self.zn_data if self.local_interp else self.zn_data[:0], self.hq,
         )  # fmt: skip
         steps, nc, flag, in_dky = (int(v) for v in self._out)
         self.failed_in = "CVodeGetDky" if in_dky else "CVode"

@@ -8,8 +8,16 @@ import numba
 import numpy as np
 
 from ...model.contact import hertz_force
+from ...model.damping import LAW_LIMIT
 from ...model.system import contact_rates, overlaps_and_speeds
-from ..events import FORCE_MAXIMUM, MAX_NEWTON_ITERATIONS, hermite_root, newton_update, scan_step
+from ..events import (
+    FORCE_MAXIMUM,
+    MAX_NEWTON_ITERATIONS,
+    hermite_root,
+    newton_update,
+    scan_limits,
+    scan_step,
+)
 from .interpolant import interp_rows
 from .sundials import CV_ONE_STEP, CVode, CVodeGetDky, as_voidptr, last_step
 
@@ -87,8 +95,8 @@ def _swap_rows(a):
 def advance(
     mem, y_nv, tbuf, y, y_start, t_out, t_stop, max_steps, drift_limit, zbuf, sbuf, closed,
     armed, velocity0, gravity, eps_open, eps_track, eps_speed, cand_contact, cand_kind,
-    cand_root, out, dky_nv, dky, mass, stiffness, t_limit, m_t, m_j, m_f, m_n, zn, hq, damping,
-    law,
+    cand_root, scan_stiffness, damping, law, out, dky_nv, dky, mass, stiffness, t_limit, m_t,
+    m_j, m_f, m_n, zn, hq,
 ):  # fmt: skip
     """CVODE steps without leaving compiled code, until something needs Python.
 
@@ -105,8 +113,10 @@ def advance(
     the state at ``tbuf[0]`` (the start of the last step), and ``zbuf``/``sbuf`` hold
     the overlaps and closing speeds at both ends, as the Python driver keeps them.
     ``out`` = (steps taken, candidates, flag, 1 if the flag is CVodeGetDky's else 0).
-    ``damping`` (shape (N,)) and ``law`` are the contact law's damping
-    (:func:`hertzode.model.system.rhs`), which the maxima's Newton slopes read.
+    ``scan_stiffness``, ``damping`` (shape (N,)) and ``law`` are the contact law's
+    (:class:`hertzode.integrate.events.Scan`): the maxima's Newton slopes read the
+    damping, and with ``limit`` the scan looks for unloadings and reloadings too
+    (:func:`hertzode.integrate.events.scan_limits`).
     """
     mem_p = as_voidptr(mem)
     y_p = as_voidptr(y_nv)
@@ -150,6 +160,11 @@ def advance(
             cand_kind,
             cand_root,
         )
+        if law & LAW_LIMIT:
+            nc = scan_limits(
+                zbuf[start], sbuf[start], zbuf[end], sbuf[end], closed, scan_stiffness, damping,
+                law, eps_track, cand_contact, cand_kind, cand_root, nc,
+            )  # fmt: skip
         if nc > 0:
             only_maxima = compiled_maxima
             for c in range(nc):
