@@ -83,6 +83,7 @@ HELP_ARGV = [
     (["lammps", "--help"], 0),
     (["lammps", "export", "--help"], 0),
     (["lammps", "import", "--help"], 0),
+    (["restitution", "--help"], 0),
     ([], 2),
     (["run"], 2),
 ]
@@ -120,6 +121,7 @@ WRITERS = [
     ["sweep", "sweep.toml"],
     ["lammps", "export", "case.toml"],
     ["lammps", "import", "deck"],
+    ["restitution", "case.toml", "--speeds", "0.1"],
 ]
 
 
@@ -492,3 +494,18 @@ def test_reference_options_are_refused_with_verlet(tmp_path, capsys, flag):
     assert main(["run", str(case), "-o", str(out), "--method", "verlet", "-q", *flag]) == 2
     assert f"{flag[0]} applies to --method reference only" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_restitution(tmp_path, capsys):
+    """e(v) of a shipped damped case: the table and figure written, exit 0; a speed
+    that is not > 0, or a missing case file, exit 2 with the rule on stderr."""
+    case = str(MONO.parents[1] / "damped" / "viscoelastic.toml")
+    out = tmp_path / "rst"
+    assert main(["restitution", case, "--speeds", "0.05", "0.1", "-o", str(out), "-q"]) == 0
+    table = xr.load_dataset(out / "restitution.nc")
+    assert table["restitution"].shape == (1, 2)
+    assert ((table["restitution"] > 0.9) & (table["restitution"] < 1.0)).all()
+    assert main(["restitution", case, "--speeds", "0", "-o", str(tmp_path / "b")]) == 2
+    assert "--speeds must be > 0 m/s, got 0.0" in capsys.readouterr().err
+    assert main(["restitution", "nope.toml", "--speeds", "1", "-o", str(tmp_path / "c")]) == 2
+    assert "no such case file: nope.toml" in capsys.readouterr().err

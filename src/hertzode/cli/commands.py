@@ -34,6 +34,7 @@ from ..io.progress import Progress
 from ..studies import plot
 from ..studies.audit import audit_archive, case_from_archive
 from ..studies.paper import run_paper
+from ..studies.restitution import run_restitution
 from ..studies.sweep import FAILED, sweep
 from ..studies.verify import (
     VerletStepError,
@@ -256,6 +257,28 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_restitution(args: argparse.Namespace) -> int:
+    check_output_folder(args.output, option="--output")
+    for name in args.cases:
+        if not Path(name).is_file():
+            raise BadInput(f"no such case file: {name}")
+    bad = [v for v in args.speeds if not v > 0.0]
+    if bad:
+        raise BadInput(f"--speeds must be > 0 m/s, got {bad[0]!r}")
+    log = None if args.quiet else (lambda line: print(line, file=sys.stderr))
+    try:
+        paths = run_restitution(
+            args.cases, args.speeds, args.output, overwrite=args.overwrite, log=log,
+            figure_format=args.format,
+        )  # fmt: skip
+    except ValueError as err:  # CaseError included
+        raise BadInput(str(err)) from err
+    if not args.quiet:
+        for p in paths.values():
+            print(f"written {p}")
+    return 0
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     path = Path(args.file)
     if not path.is_file():
@@ -381,6 +404,7 @@ COMMANDS = {
     "verify": cmd_verify,
     "compare": cmd_compare,
     "paper": cmd_paper,
+    "restitution": cmd_restitution,
     "lammps": cmd_lammps,
     "plot": cmd_plot,
     "sweep": cmd_sweep,

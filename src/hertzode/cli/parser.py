@@ -92,6 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compare(sub)
     _add_verify(sub)
     _add_paper(sub)
+    _add_restitution(sub)
     _add_plot(sub)
     _add_sweep(sub)
     _add_lammps(sub)
@@ -201,6 +202,33 @@ def _add_paper(sub) -> None:
         ),
     )
     pap.add_argument("--quick", action="store_true", help="reduced grid (CI, a few seconds)")
+
+
+def _add_restitution(sub) -> None:
+    res = _command(
+        sub,
+        "restitution",
+        help="e(v) of a damped contact: grain 1 of each case alone on its wall",
+        description=(
+            "For each case file and impact speed, grain 1 alone hits the case's wall with "
+            "the case's [damping]; writes restitution.nc (e, its weak-damping form, the "
+            "contact time, the largest force, the energy dissipated) and a figure."
+        ),
+        epilog=(
+            "examples:\n  hertzode restitution cases/damped/*.toml --speeds 0.01 0.1 1 "
+            "--output restitution\n"
+            "  hertzode restitution cases/damped/viscoelastic.toml --speeds 0.001 0.01 0.1 "
+            "-o ve --format svg\n"
+        ),
+        writes=output_options(
+            "folder to write (created)", overwrite="replace existing files", quiet="no table"
+        ),
+    )
+    res.add_argument("cases", nargs="+", help="case files (TOML) with a [damping] table")
+    res.add_argument(
+        "--speeds", type=float, nargs="+", required=True, help="impact speeds, m/s, > 0"
+    )
+    res.add_argument("--format", choices=("png", "svg"), default="png", help="default png")
 
 
 def _add_plot(sub) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import xarray as xr
 
-from ..integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
+from ..integrate.events import CLOSE, FORCE_MAXIMUM, OPEN, RELOAD, UNLOAD
 from ..studies.verify import ERROR_METRICS
 
 
@@ -18,7 +18,12 @@ def result_summary(ds: xr.Dataset) -> str:
         f"wall             k0 = {ds.attrs['k0']:.6g} N/m^1.5, k0/kg = {ds.attrs['k0_over_kg']:.6g}",
         f"end time         {ds.attrs['end_time']:.12g} s "
         f"({'collision over' if ds.attrs['collision_ended'] else 'end time reached'})",
-        f"events           {kinds.size} ({closed} close, {opened} open, {maxima} force maxima)",
+        f"events           {kinds.size} ({closed} close, {opened} open, {maxima} force maxima"
+        + (
+            f", {int((kinds == UNLOAD).sum())} unload, {int((kinds == RELOAD).sum())} reload)"
+            if ((kinds == UNLOAD) | (kinds == RELOAD)).any()
+            else ")"
+        ),
         f"largest F_wall   {ds.attrs['largest_wall_force']:.12g} N at "
         f"{ds.attrs['largest_wall_force_time']:.12g} s",
         f"energy error     {ds.attrs['energy_error']:.3e} (relative"

@@ -123,7 +123,8 @@ def sample_variables(system: System, t, y) -> dict[str, np.ndarray]:
         "momentum": momentum(system, q["velocity"]),
     }
     if system.damped:
-        rows = np.asarray(y, dtype=np.float64).reshape(out["time"].size, -1)
+        rows = np.asarray(y, dtype=np.float64)
+        rows = rows.reshape(out["time"].size, rows.size // max(out["time"].size, 1))
         out["energy_dissipated"] = (
             rows[:, system.n_state :].copy()
             if rows.shape[1] == system.n_sample

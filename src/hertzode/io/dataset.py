@@ -44,8 +44,9 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
-from ..integrate.events import KIND_MEANINGS
+from ..integrate.events import KIND_MEANINGS, RELOAD, UNLOAD
 from ..integrate.run import RawRun, SampleStream, initial_energy, sample_variables
+from ..model.damping import LAW_LIMIT
 from ..model.system import System, energy, from_state
 
 __all__ = [
@@ -194,7 +195,9 @@ def build_dataset(
         ds["event_overlap"] = (("event", "contact"), qe["overlap"])
     for name in ds.variables:
         ds[name].attrs.update(variable_attrs(str(name)))
-    flags = sorted(KIND_MEANINGS)
+    # (unload and reload are kinds of damped contacts with a limit only)
+    limited = bool(system.damping_law & LAW_LIMIT)
+    flags = [k for k in sorted(KIND_MEANINGS) if limited or k not in (UNLOAD, RELOAD)]
     ds["event_kind"].attrs.update(
         flag_values=np.array(flags, dtype=np.int8),
         flag_meanings=" ".join(KIND_MEANINGS[f] for f in flags),

@@ -596,7 +596,9 @@ def from_state(system: System, t, y) -> dict[str, np.ndarray]:
     """
     t = np.asarray(t, dtype=np.float64)
     # (sample rows of a damped chain carry the dissipated energies after the state)
-    y = np.asarray(y, dtype=np.float64).reshape(t.size, -1)[:, : system.n_state]
+    y = np.asarray(y, dtype=np.float64)
+    width = y.size // t.size if t.size else system.n_state
+    y = y.reshape(t.size, width)[:, : system.n_state]
     z = np.ascontiguousarray(y[:, 1::2])
     u = y[:, 2::2]
     v = system.velocity0[None, :] - system.gravity * t[:, None] + u

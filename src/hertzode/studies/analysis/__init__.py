@@ -21,7 +21,8 @@ The paper's theory
 (Eq. 7).  A wall is *rigid* when ``floor(n_max) == 1`` and *soft* when ``n_max >= 2``.
 
 The package: :mod:`.events` (what the event table holds exactly), :mod:`.wave` (the
-leading wave), :mod:`.theory` (the paper's equations and n_max).
+leading wave), :mod:`.theory` (the paper's equations and n_max), :mod:`.restitution`
+(a damped grain's restitution and its known forms).
 """
 
 from .events import (
@@ -40,6 +41,14 @@ from .events import (
     wall_leave_time,
     wall_maxima,
 )
+from .restitution import (
+    LINEAR_INTEGRAL,
+    VISCOELASTIC_C1,
+    VISCOELASTIC_C2,
+    linear_damping_restitution,
+    restitution,
+    viscoelastic_restitution,
+)
 from .theory import (
     PAPER_TAU0_CONSTANT,
     classify_wall,
@@ -54,8 +63,11 @@ from .wave import WaveSpeed, leading_wave, nesterenko_speed, v_max, wave_speed
 __all__ = [
     "F_A",
     "F_B",
+    "LINEAR_INTEGRAL",
     "MASS_TOLERANCE",
     "PAPER_TAU0_CONSTANT",
+    "VISCOELASTIC_C1",
+    "VISCOELASTIC_C2",
     "WallMaxima",
     "WaveSpeed",
     "classify_wall",
@@ -69,12 +81,15 @@ __all__ = [
     "impurities",
     "initial_velocity",
     "leading_wave",
+    "linear_damping_restitution",
     "n_max_simulated",
     "n_max_theory",
     "nesterenko_speed",
+    "restitution",
     "tau0",
     "tau_w",
     "v_max",
+    "viscoelastic_restitution",
     "wall_leave_time",
     "wall_maxima",
     "wave_speed",

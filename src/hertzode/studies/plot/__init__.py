@@ -22,6 +22,8 @@ function                       what it draws
                                (``first_maximum.nc`` of :func:`hertzode.studies.paper.run_paper`)
 :func:`impurity_figure`        F_A and F_B against the impurity's mass and position
                                (``light_impurity.nc``, ``heavy_impurity.nc``)
+:func:`restitution_figure`     e and 1 - e against the impact speed, with the
+                               weak-damping forms (``hertzode restitution``)
 =============================  ==========================================================
 
 :func:`dataset_kind` tells which of these a Dataset is, :func:`figures_for` makes all
@@ -35,6 +37,7 @@ figures of each kind), :mod:`.save` (:func:`figures_for`, :func:`save_figures`).
 from .canvas import has_matplotlib
 from .kinds import dataset_kind, default_grains
 from .reports import comparison_figure, convergence_figure
+from .restitution import restitution_figure
 from .results import spacetime_figure, velocity_figure, wall_force_figure
 from .save import FORMATS, figures_for, save_figures
 from .tables import first_maximum_figure, impurity_figure, sweep_figure
@@ -49,6 +52,7 @@ __all__ = [
     "first_maximum_figure",
     "has_matplotlib",
     "impurity_figure",
+    "restitution_figure",
     "save_figures",
     "spacetime_figure",
     "sweep_figure",

@@ -23,7 +23,8 @@ def dataset_kind(ds: xr.Dataset) -> str:
         ``"comparison"`` (:func:`hertzode.studies.verify.compare`), ``"first_maximum"``
         (F_A on ``stiffness_ratio`` x ``n_grains`` with ``n_max_simulated``) or
         ``"impurity"`` (F_A and F_B on ``mass_ratio`` and ``position``), ``"sweep"`` (a
-        sweep summary with the axes ``grains.count`` and ``wall.stiffness``).
+        sweep summary with the axes ``grains.count`` and ``wall.stiffness``), or
+        ``"restitution"`` (:func:`hertzode.studies.restitution.restitution_table`).
 
     Raises
     ------
@@ -48,6 +49,8 @@ def dataset_kind(ds: xr.Dataset) -> str:
         return "impurity"
     if "F_A" in names and {"grains.count", "wall.stiffness"} <= set(map(str, ds.dims)):
         return "sweep"
+    if "restitution" in names and ds["restitution"].dims == ("case", "speed"):
+        return "restitution"
     shown = sorted(names)
     if len(shown) > 8:
         shown = [*shown[:8], "..."]

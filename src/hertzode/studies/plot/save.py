@@ -11,6 +11,7 @@ import xarray as xr
 from ...io.archive import check_output, write_atomic
 from .kinds import dataset_kind
 from .reports import comparison_figure, convergence_figure
+from .restitution import restitution_figure
 from .results import spacetime_figure, velocity_figure, wall_force_figure
 from .tables import first_maximum_figure, impurity_figure, sweep_figure
 
@@ -35,7 +36,8 @@ def figures_for(ds: xr.Dataset, *, grains: Sequence[int] | None = None) -> dict[
     -------
     dict of str to matplotlib.figure.Figure
         By name: ``wall-force``, ``spacetime`` (sampled results only) and ``velocity``
-        for a result; ``convergence``; ``comparison``; ``first-maximum``; ``impurity``.
+        for a result; ``convergence``; ``comparison``; ``first-maximum``; ``impurity``;
+        ``restitution``.
 
     Raises
     ------
@@ -57,6 +59,7 @@ def figures_for(ds: xr.Dataset, *, grains: Sequence[int] | None = None) -> dict[
         "first_maximum": lambda: {"first-maximum": first_maximum_figure(ds)},
         "impurity": lambda: {"impurity": impurity_figure(ds)},
         "sweep": lambda: {"first-maximum": sweep_figure(ds)},
+        "restitution": lambda: {"restitution": restitution_figure(ds)},
     }[kind]()
 
 

@@ -1,0 +1,166 @@
+"""``hertzode restitution``: e(v) of a damped contact, grain 1 of a case on its wall.
+
+For every case and impact speed, grain 1 alone hits the case's wall with the case's
+damping (:mod:`hertzode.model.damping`) and the reference gives its rebound speed;
+the table holds e, the contact time, the largest overlap and force, and the known
+weak-damping form of the model (:mod:`hertzode.studies.analysis.restitution`) where
+there is one.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ..api import solve_reference
+from ..io.archive import check_output
+from ..io.cases import load_case
+from ..model.chain import Chain
+from ..model.initial import InitialState
+from ..model.options import OutputOptions
+from ..model.params import Case
+from ..model.system import build_system
+from . import plot
+from .analysis import linear_damping_restitution, restitution, viscoelastic_restitution
+from .analysis.events import wall_maxima
+from .cf import write_table
+
+__all__ = ["VARIABLES", "restitution_table", "run_restitution", "single_grain"]
+
+#: The table's variables on (case, speed): units and long names.
+VARIABLES = {
+    "restitution": {"units": "1", "long_name": "rebound speed over impact speed"},
+    "restitution_theory": {"units": "1", "long_name": "weak-damping form (NaN: none known)"},
+    "contact_time": {"units": "s", "long_name": "time from the impact to the opening"},
+    "max_force": {"units": "N", "long_name": "largest wall-force maximum"},
+    "energy_dissipated": {"units": "J", "long_name": "energy the contact dissipated"},
+}
+
+
+def single_grain(case: Case, speed: float) -> Case:
+    """Grain 1 of ``case`` alone on its wall at ``speed`` (m/s, > 0), with its damping
+    and reference options, to the end of the collision."""
+    if not speed > 0.0:
+        raise ValueError(f"`speeds` must be > 0 m/s, got {speed!r}")
+    return case.replace(
+        chain=Chain(case.chain.grains[:1]),
+        initial=InitialState(velocity=float(speed)),
+        gravity=0.0,
+        end_time=None,
+        output=OutputOptions(samples=2),
+        title=f"{case.title}: grain 1 at {speed:g} m/s",
+    )
+
+
+def _theory(case: Case, speed: float) -> float:
+    """The weak-damping e of the case's model at ``speed``, NaN where none is known."""
+    system = build_system(single_grain(case, speed))
+    m, k, a = float(system.mass[0]), float(system.stiffness[0]), float(system.damping[0])
+    model = case.damping.model
+    if case.damping.limit or model in ("none", "tsuji"):
+        return 1.0 if model == "none" else np.nan
+    if model == "viscoelastic":
+        return viscoelastic_restitution(a, m, k, speed)
+    return linear_damping_restitution(a, m, k, speed)  # velocity, mass_velocity: eta = a
+
+
+def restitution_table(
+    cases: Sequence[Case],
+    speeds: Sequence[float],
+    *,
+    names: Sequence[str] | None = None,
+    log: Callable[[str], None] | None = None,
+) -> xr.Dataset:
+    """e(v) of grain 1 of each case on its wall.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+        Each with its ``[damping]`` (any model, ``limit`` too).
+    speeds : sequence of float
+        Impact speeds, m/s, > 0.
+    names : sequence of str, optional
+        A label per case (default: its title).
+    log : callable, optional
+        Called with a line per run.
+
+    Returns
+    -------
+    xarray.Dataset
+        On (case, speed): ``restitution`` (1), ``restitution_theory`` (1, NaN where no
+        form is known), ``contact_time`` (s), ``max_force`` (N), ``energy_dissipated``
+        (J); ``damping_model`` and ``damping_coefficient`` on case.
+    """
+    speeds = np.asarray(speeds, dtype=np.float64)
+    if speeds.ndim != 1 or speeds.size == 0:
+        raise ValueError(f"`speeds` must be a list of speeds in m/s, got {speeds.tolist()!r}")
+    shape = (len(cases), speeds.size)
+    e, theory, contact, force, lost = (np.full(shape, np.nan) for _ in range(5))
+    for i, case in enumerate(cases):
+        for j, v in enumerate(speeds):
+            ds = solve_reference(single_grain(case, float(v)))
+            e[i, j] = restitution(ds)
+            theory[i, j] = _theory(case, float(v))
+            kinds, contacts = ds["event_kind"].values, ds["event_contact"].values
+            opened = ds["event_time"].values[(kinds == 2) & (contacts == 0)]
+            contact[i, j] = float(opened[0]) if opened.size else np.nan
+            maxima = wall_maxima(ds)
+            force[i, j] = float(maxima.force.max()) if maxima.force.size else np.nan
+            lost[i, j] = float(ds.attrs.get("energy_dissipated", 0.0))
+            if log is not None:
+                log(f"{case.damping.model:>13} v = {v:<8g} m/s  e = {e[i, j]:.9f}")
+    labels = list(names) if names is not None else [c.title for c in cases]
+    per_run = {name: (("case", "speed"), values, VARIABLES[name]) for name, values in (
+        ("restitution", e), ("restitution_theory", theory), ("contact_time", contact),
+        ("max_force", force), ("energy_dissipated", lost),
+    )}  # fmt: skip
+    return xr.Dataset(
+        {
+            **per_run,
+            "damping_model": (("case",), np.array([c.damping.model for c in cases])),
+            "damping_coefficient": (("case",), np.array([c.damping.coefficient for c in cases])),
+            "damping_limit": (("case",), np.array([int(c.damping.limit) for c in cases], np.int8)),
+        },
+        coords={
+            "case": ("case", np.array(labels)),
+            "speed": ("speed", speeds, {"units": "m s-1", "long_name": "impact speed"}),
+        },
+        attrs={"title": "restitution of grain 1 on the wall against the impact speed"},
+    )
+
+
+def run_restitution(
+    case_files: Sequence[str | Path],
+    speeds: Sequence[float],
+    output: str | Path,
+    *,
+    overwrite: bool = False,
+    log: Callable[[str], None] | None = None,
+    figure_format: str = "png",
+) -> dict[str, Path]:
+    """The study in a folder: ``restitution.nc`` and the figure ``restitution.FORMAT``.
+
+    Returns
+    -------
+    dict of str to Path
+        ``{"table": ..., "figure": ...}``.
+    """
+    folder = Path(output)
+    cases = [load_case(f) for f in case_files]
+    paths = {"table": folder / "restitution.nc", "figure": folder / f"restitution.{figure_format}"}
+    folder.mkdir(parents=True, exist_ok=True)
+    for path in paths.values():
+        check_output(path, overwrite=overwrite)
+    start = time.perf_counter()
+    table = restitution_table(cases, speeds, names=[Path(f).stem for f in case_files], log=log)
+    write_table(table, paths["table"], {"method": "restitution",
+                                        "solve_seconds": time.perf_counter() - start},
+                overwrite=overwrite)  # fmt: skip
+    saved = plot.save_figures({"restitution": plot.restitution_figure(table)}, folder,
+                              fmt=figure_format, overwrite=overwrite)  # fmt: skip
+    paths["figure"] = saved["restitution"]
+    return paths
