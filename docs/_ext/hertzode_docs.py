@@ -36,6 +36,7 @@ PUBLIC_MODULES = [
     ("hertzode", "The names most scripts need, loaded on first use"),
     ("hertzode.api", "Solve a case in memory or into an archive"),
     ("hertzode.model", "Configuration of a collision and its equations"),
+    ("hertzode.model.damping", "Damped contacts, as LAMMPS computes them"),
     ("hertzode.integrate.reference", "The CVODE reference integrator"),
     ("hertzode.integrate.verlet", "The paper's fixed-step velocity Verlet"),
     ("hertzode.integrate.run", "Raw runs, sampling, interruption"),
@@ -48,6 +49,7 @@ PUBLIC_MODULES = [
     ("hertzode.studies.verify", "Errors of a run against the reference"),
     ("hertzode.studies.audit", "Audits of archives"),
     ("hertzode.studies.paper", "The paper's study"),
+    ("hertzode.studies.restitution", "Restitution against the impact speed"),
     ("hertzode.studies.sweep", "Parameter sweeps on Dask"),
     ("hertzode.studies.plot", "Figures"),
 ]

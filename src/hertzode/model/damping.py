@@ -189,16 +189,17 @@ def damping_prefactors(
         zeros for "none".
     """
     n = mass.size
-    m_eff = np.empty(n)
-    r_eff = np.empty(n)
-    m_eff[0], r_eff[0] = mass[0], radius[0]
-    m_eff[1:] = mass[:-1] * mass[1:] / (mass[:-1] + mass[1:])
-    r_eff[1:] = radius[:-1] * radius[1:] / (radius[:-1] + radius[1:])
-    c = np.full(n, damping.coefficient)
-    c[0] = damping.wall
     model = damping.model
     if model == "none":
         return np.zeros(n)
+    # (m1 / (m1 + m2)) m2: no overflow for masses near the largest float
+    m_eff = np.empty(n)
+    r_eff = np.empty(n)
+    m_eff[0], r_eff[0] = mass[0], radius[0]
+    m_eff[1:] = mass[:-1] / (mass[:-1] + mass[1:]) * mass[1:]
+    r_eff[1:] = radius[:-1] / (radius[:-1] + radius[1:]) * radius[1:]
+    c = np.full(n, damping.coefficient)
+    c[0] = damping.wall
     if model == "velocity":
         return c
     if model == "mass_velocity":
