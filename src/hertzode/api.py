@@ -108,6 +108,8 @@ def solve_verlet(
     case: Case,
     dt: float = DEFAULT_DT,
     progress: Callable[[float, int, float | None], None] | None = None,
+    *,
+    damping_velocity: str = "half_step",
 ) -> xr.Dataset:
     """Solve a case with the paper's fixed-step velocity Verlet.
 
@@ -120,6 +122,10 @@ def solve_verlet(
         Step, s (default 1.0e-8, the paper's).
     progress : callable, optional
         ``progress(t, n_events, end_time)``, called after each chunk of steps.
+    damping_velocity : {"half_step", "implicit"}
+        For a damped chain, the velocities of the damping force: the half-step ones, as
+        LAMMPS (first order), or v(t + dt) solved per step (second order)
+        (:mod:`hertzode.integrate.verlet`, "Damped contacts").
 
     Returns
     -------
@@ -132,8 +138,8 @@ def solve_verlet(
     ------
     ValueError
         For a ``dt`` Verlet cannot integrate the case with
-        (:func:`hertzode.integrate.verlet.check_dt`), before any step is taken, or for
-        ``event_states``.
+        (:func:`hertzode.integrate.verlet.check_dt`), before any step is taken, a bad
+        ``damping_velocity``, or ``event_states``.
     VerletError
         If the collision does not end by the time cap.
 
@@ -146,7 +152,7 @@ def solve_verlet(
     verlet 1e-08
     """
     system = build_system(case)
-    raw = run_verlet(case, system, dt, progress=progress)
+    raw = run_verlet(case, system, dt, progress=progress, damping_velocity=damping_velocity)
     attrs = {**raw.solver_attrs, **_case_attrs(case)}
     return build_dataset(system, raw, method="verlet", title=case.title, solver_attrs=attrs)
 

@@ -6,11 +6,33 @@ Standard kick-drift-kick velocity Verlet, as LAMMPS ``run_style verlet``::
 
     v += a dt/2;   x += v dt;   a = a(x);   v += a dt/2
 
-with the forces of :func:`hertzode.model.contact.hertz_force` and the stiffnesses of
+with the forces of :func:`hertzode.model.contact.contact_force` and the stiffnesses of
 :func:`hertzode.model.build_system`, so a difference from the reference measures the
 integrator, not the physics.  Velocities are lab velocities, positive away from the
 wall; gravity is the acceleration ``-g`` of every grain.  The default step is the
 paper's dt = 1.0e-8 s.  It is second order: global errors O(dt^2).
+
+Damped contacts
+---------------
+A damped contact's force k z^(3/2) + a z^p w needs a closing speed w at the new
+positions, where velocity Verlet has only the half-step velocities.  Two choices
+(``damping_velocity``):
+
+* ``"half_step"`` (default): w from the half-step velocities v(t + dt/2), as LAMMPS,
+  whose ``pair granular`` and ``fix wall/gran`` run between ``fix nve``'s two half
+  kicks (``initial_integrate``: half kick and drift; forces; ``final_integrate``: half
+  kick), so that hertzode's Verlet and LAMMPS agree to round-off.  w is then O(dt) off
+  the closing speed at t + dt, and the damping term makes the scheme *first* order:
+  the final velocities' error falls as dt, not dt^2 (measured in
+  ``benchmarks/damped_verlet_order.py``; ``docs/guide/damped-verlet.rst``).
+* ``"implicit"``: w from v(t + dt) itself.  The last half kick is then linear in the
+  new velocities (the force is linear in w at fixed positions): a tridiagonal system per
+  step, solved exactly.  That is the Stoermer-Verlet (Lobatto IIIA-IIIB) scheme for
+  velocity-dependent forces, second order again; it costs about one more pass over
+  the chain per step.
+
+The forces at t = 0 take the initial closing speeds (LAMMPS's ``setup``).  Undamped,
+both choices are the scheme above bit for bit.
 
 Positions are kept as *displacements* ``d_i = x_i - x_i(0)`` from the initial centres
 ``x_1(0) = R_1 - z_0(0)``, ``x_{i+1}(0) = x_i(0) + R_i + R_{i+1} - z_i(0)``.  In exact
@@ -88,13 +110,23 @@ from .run import FreeFlight, RawRun, run_with_samples
 from .step_events import (
     event_arrays,
 )
-from .verlet_kernel import ENDED, EVENTS_FULL, SAMPLES_DONE, KernelState, advance_steps
+from .verlet_kernel import (
+    ENDED,
+    EVENTS_FULL,
+    HALF_STEP,
+    IMPLICIT,
+    SAMPLES_DONE,
+    KernelState,
+    advance_steps,
+)
 
 __all__ = [
+    "DAMPING_VELOCITIES",
     "DEFAULT_DT",
     "EVENT_THRESHOLD",
     "MAX_DT_FRACTION",
     "VerletError",
+    "check_damping_velocity",
     "check_dt",
     "integrate_verlet",
     "run_verlet",
@@ -102,6 +134,11 @@ __all__ = [
 
 #: The paper's step, s.
 DEFAULT_DT = 1.0e-8
+
+#: The velocities a damped contact's force takes (module docstring, "Damped contacts");
+#: the first is the default, LAMMPS's.
+DAMPING_VELOCITIES = ("half_step", "implicit")
+_DAMPING_CODES = {"half_step": HALF_STEP, "implicit": IMPLICIT}
 
 #: Event threshold relative to the overlap scale L (module docstring).
 EVENT_THRESHOLD = 1e-12
@@ -129,6 +166,20 @@ def _check_dt(dt: float) -> float:
     if not math.isfinite(v) or v <= 0.0:
         raise ValueError(f"`dt` must be finite and > 0, got {dt!r}")
     return v
+
+
+def check_damping_velocity(damping_velocity: str) -> str:
+    """``damping_velocity`` if it is one of :data:`DAMPING_VELOCITIES`.
+
+    Raises
+    ------
+    ValueError
+        Naming the field, the value and the choices.
+    """
+    if damping_velocity not in DAMPING_VELOCITIES:
+        rule = " or ".join(repr(d) for d in DAMPING_VELOCITIES)
+        raise ValueError(f"`damping_velocity` must be {rule}, got {damping_velocity!r}")
+    return damping_velocity
 
 
 def check_dt(dt: float, system: System) -> float:
@@ -162,6 +213,7 @@ def integrate_verlet(
     sample_interval: float | None = None,
     progress: Callable[[float, int, float | None], None] | None = None,
     chunk_steps: int | None = None,
+    damping_velocity: str = "half_step",
 ) -> RawRun:
     """Integrate a chain collision with fixed-step velocity Verlet.
 
@@ -182,6 +234,10 @@ def integrate_verlet(
     chunk_steps : int, optional
         Steps per kernel call (default about 4e6 / N): bounds the time between progress
         calls; memory is bounded by the sample and event buffers.
+    damping_velocity : {"half_step", "implicit"}
+        The velocities of a damped contact's closing speed (module docstring): v(t + dt/2)
+        as LAMMPS (first order), or v(t + dt) solved per step (second order).  Without
+        damping both are the same scheme.
 
     Returns
     -------
@@ -192,19 +248,15 @@ def integrate_verlet(
     Raises
     ------
     ValueError
-        For a bad ``dt`` (:func:`check_dt`), a run under gravity without an end time, or
-        a damped chain.
+        For a bad ``dt`` (:func:`check_dt`) or ``damping_velocity``, or a run under
+        gravity without an end time.
     VerletError
         If the collision does not end by a generous time cap.
     """
     dt = check_dt(dt, system)
     if system.gravity > 0 and end_time is None:
         raise ValueError("a run under gravity needs an end time")
-    if system.damped:
-        raise ValueError(
-            "`[damping] model` must be 'none' for the Verlet baseline: its kernel has no "
-            "damping yet (the reference integrates damped chains)"
-        )
+    damping_code = _DAMPING_CODES[check_damping_velocity(damping_velocity)]
     n = system.n
     b = KernelState(system)
     eps = EVENT_THRESHOLD * system.length_scale
@@ -285,6 +337,9 @@ def integrate_verlet(
             nsteps,
             system.mass,
             system.stiffness,
+            system.damping,
+            system.damping_law,
+            damping_code,
             system.overlap0,
             system.velocity0,
             system.gravity,
@@ -410,28 +465,32 @@ def run_verlet(
     system: System,
     dt: float = DEFAULT_DT,
     progress: Callable[[float, int, float | None], None] | None = None,
+    damping_velocity: str = "half_step",
 ) -> RawRun:
     """Integrate a case with Verlet and the sampling of its ``[output]`` options.
 
     :func:`integrate_verlet` once or twice (:func:`hertzode.integrate.run.run_with_samples`:
     ``samples = n`` without an end time needs the collision's end first); the returned
     run's ``solver_attrs`` hold ``dt``, the scheme, the interpolation, the event
-    threshold and the number of passes.
+    threshold and the number of passes, and for a damped chain ``damping_velocity``.
 
     Raises
     ------
     ValueError
         For a ``dt`` Verlet cannot integrate the case with (:func:`check_dt`), before
-        any step is taken, or for ``event_states``.
+        any step is taken, a bad ``damping_velocity``, or ``event_states``.
     VerletError
         If the collision does not end by the time cap.
     """
     if case.output.event_states:
         raise ValueError("`event_states` is not supported by the Verlet integrator")
     dt = check_dt(dt, system)
+    check_damping_velocity(damping_velocity)
 
     def integrate(final: bool, *, expected_end, **when) -> RawRun:
-        return integrate_verlet(system, dt, progress=progress, **when)
+        return integrate_verlet(
+            system, dt, progress=progress, damping_velocity=damping_velocity, **when
+        )
 
     raw = run_with_samples(case, integrate)
     raw.solver_attrs = {
@@ -445,4 +504,6 @@ def run_verlet(
         "event_threshold_relative": EVENT_THRESHOLD,
         **raw.solver_attrs,
     }
+    if system.damped:
+        raw.solver_attrs["damping_velocity"] = damping_velocity
     return raw

@@ -12,11 +12,20 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..model.contact import hertz_force
+from ..model.contact import contact_force, damping_factor
 from ..model.system import System, initial_closed
 from .step_events import confirm_events, confirm_opening, event_threshold, hermite, track_contact
 
-__all__ = ["ENDED", "EVENTS_FULL", "SAMPLES_DONE", "STEPS_DONE", "KernelState", "advance_steps"]
+__all__ = [
+    "ENDED",
+    "EVENTS_FULL",
+    "HALF_STEP",
+    "IMPLICIT",
+    "SAMPLES_DONE",
+    "STEPS_DONE",
+    "KernelState",
+    "advance_steps",
+]
 
 #: return codes of :func:`advance_steps`: the steps asked for are done, the sample block
 #: is done, the event arrays are nearly full, the collision is over
@@ -24,6 +33,11 @@ STEPS_DONE = 0
 SAMPLES_DONE = 1
 EVENTS_FULL = 2
 ENDED = 3
+
+#: codes of the velocities in a damped contact's force (:mod:`hertzode.integrate.verlet`,
+#: "Damped contacts"): the half-step velocities v(t + dt/2), as LAMMPS; v(t + dt), solved
+HALF_STEP = 0
+IMPLICIT = 1
 
 
 @numba.njit(cache=True)
@@ -40,12 +54,68 @@ def _fill_sample(ts, t0, h, p, q, D, V, A, Z, S, W, J, velocity0, gravity, out):
 
 
 @numba.njit(cache=True)
+def _implicit_forces(h, mass, stiffness, damping, law, gravity, Z, V, q, force, c_work, r_work):
+    """The forces at the overlaps ``Z[q]``, damped with the closing speeds of v(t + dt).
+
+    The last half kick v_j = vh_j + h ((F_j - F_(j+1)) / m_j - g), with
+    F_j = E_j + D_j (v_(j-1) - v_j), E_j = k_j z_j^(3/2) and D_j = a_j z_j^p (both 0 for
+    an open contact; v_(-1) = 0 is the wall, F_N = 0), is linear in the new velocities:
+    the tridiagonal system
+
+        -s_j D_j v_(j-1) + (1 + s_j (D_j + D_(j+1))) v_j - s_j D_(j+1) v_(j+1)
+            = vh_j + s_j (E_j - E_(j+1)) - h g,        s_j = h / m_j,
+
+    diagonally dominant, solved by elimination (Thomas algorithm).  ``V[q]`` holds the
+    half-step velocities vh and is left as it is; ``force[:N]`` receives
+    :func:`~hertzode.model.contact.contact_force` at the solved closing speeds.
+    ``c_work, r_work`` are work arrays, shape (N,).
+    """
+    n = mass.size
+    # D_j into c_work, E_j into r_work
+    for j in range(n):
+        z = Z[q, j]
+        if z > 0.0:
+            c_work[j] = damping[j] * damping_factor(law, z)
+            r_work[j] = contact_force(stiffness[j], 0.0, 0, z, 0.0)
+        else:
+            c_work[j] = 0.0
+            r_work[j] = 0.0
+    # forward elimination: row j's upper coefficient and right side, over the pivot
+    c_prev = 0.0
+    r_prev = 0.0
+    for j in range(n):
+        s = h / mass[j]
+        d_j = c_work[j]
+        e_j = r_work[j]
+        d_next = c_work[j + 1] if j + 1 < n else 0.0
+        e_next = r_work[j + 1] if j + 1 < n else 0.0
+        lower = -s * d_j
+        pivot = 1.0 + s * (d_j + d_next) - lower * c_prev
+        c_prev = -s * d_next / pivot
+        r_prev = (V[q, j] + s * (e_j - e_next) - h * gravity - lower * r_prev) / pivot
+        c_work[j] = c_prev
+        r_work[j] = r_prev
+    # back substitution: v_j = r_j - c_j v_(j+1), into r_work
+    v_next = 0.0
+    for j in range(n - 1, -1, -1):
+        v_next = r_work[j] - c_work[j] * v_next
+        r_work[j] = v_next
+    v_prev = 0.0
+    for j in range(n):
+        force[j] = contact_force(stiffness[j], damping[j], law, Z[q, j], v_prev - r_work[j])
+        v_prev = r_work[j]
+
+
+@numba.njit(cache=True)
 def advance_steps(
     t_start,
     dt,
     n_steps,
     mass,
     stiffness,
+    damping,
+    law,
+    damping_velocity,
     overlap0,
     velocity0,
     gravity,
@@ -77,7 +147,9 @@ def advance_steps(
     Buffers ``D, V, A, Z, S`` (2, N) and ``W, J`` (2,) hold displacements, velocities,
     accelerations, overlaps, closing speeds, wall force and impulse at the last two step
     ends; ``ints = [current buffer, events written, samples written, steps taken]``.
-    Returns a status code (:data:`STEPS_DONE` ...).
+    ``damping, law`` are the contacts' damping prefactors and the code of its power
+    (:class:`hertzode.model.System`), ``damping_velocity`` :data:`HALF_STEP` or
+    :data:`IMPLICIT`.  Returns a status code (:data:`STEPS_DONE` ...).
     """
     n = mass.size
     cur = ints[0]
@@ -88,6 +160,8 @@ def advance_steps(
     h = 0.5 * dt
     flagged = np.empty(n, dtype=np.int64)
     flagged_bits = np.empty(n, dtype=np.int64)
+    implicit = law != 0 and damping_velocity == IMPLICIT
+    work = np.empty((2, n)) if implicit else np.empty((2, 0))
     status = STEPS_DONE
     steps = 0
     while steps < n_steps:
@@ -98,8 +172,11 @@ def advance_steps(
         q = 1 - cur
         t0 = t_start + steps * dt
         t1 = t_start + (steps + 1) * dt
-        # kick, drift, and the forces at the new positions
+        # kick, drift, and the forces at the new positions, damped with the closing
+        # speeds of the half-step velocities (as LAMMPS: its forces are computed between
+        # its two half kicks)
         d_prev = 0.0
+        vh_prev = 0.0
         for j in range(n):
             vh = V[p, j] + h * A[p, j]
             V[q, j] = vh
@@ -107,8 +184,13 @@ def advance_steps(
             D[q, j] = dj
             z = overlap0[j] - (dj - d_prev)
             Z[q, j] = z
-            force[j] = hertz_force(stiffness[j], z)
+            force[j] = contact_force(stiffness[j], damping[j], law, z, vh_prev - vh)
             d_prev = dj
+            vh_prev = vh
+        if implicit:
+            _implicit_forces(
+                h, mass, stiffness, damping, law, gravity, Z, V, q, force, work[0], work[1]
+            )
         force[n] = 0.0
         W[q] = force[0]
         J[q] = J[p] + h * (W[p] + W[q])
@@ -192,13 +274,19 @@ class KernelState:
         self.J = np.zeros(2)
         self.force = np.zeros(n + 1)
         z = system.overlap0.copy()
-        f = np.array([hertz_force(k, zz) for k, zz in zip(system.stiffness, z, strict=True)])
+        self.S[0, 0] = -system.velocity0[0]
+        self.S[0, 1:] = system.velocity0[:-1] - system.velocity0[1:]
+        # the forces at t = 0 with the initial closing speeds (LAMMPS's setup)
+        f = np.array(
+            [
+                contact_force(k, a, system.damping_law, zz, w)
+                for k, a, zz, w in zip(system.stiffness, system.damping, z, self.S[0], strict=True)
+            ]
+        )
         f = np.append(f, 0.0)
         self.V[0] = system.velocity0
         self.A[0] = (f[:-1] - f[1:]) / system.mass - system.gravity
         self.Z[0] = z
-        self.S[0, 0] = -system.velocity0[0]
-        self.S[0, 1:] = system.velocity0[:-1] - system.velocity0[1:]
         self.W[0] = f[0]
         # contact modes as the reference's
         self.state = initial_closed(system)
