@@ -13,6 +13,7 @@ log2(e(dt) / e(dt/2)) between successive steps, and writes
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -52,7 +53,7 @@ def errors(case, dts) -> dict[str, list[float]]:
 
 def orders(errs: list[float]) -> list[float]:
     """log2 of successive error ratios (the steps halve)."""
-    return [math.log2(a / b) for a, b in zip(errs[:-1], errs[1:], strict=True)]
+    return [math.log2(a / b) for a, b in itertools.pairwise(errs)]
 
 
 def main() -> None:
@@ -60,7 +61,8 @@ def main() -> None:
     parser.add_argument("--dt", type=float, nargs="+", default=list(STEPS))
     args = parser.parse_args()
     rows = []
-    print(f"{'model':<14} {'dt (s)':>9} {'half_step':>11} {'order':>6} {'implicit':>11} {'order':>6}")
+    head = ("model", "dt (s)", "half_step", "order", "implicit", "order")
+    print("{:<14} {:>9} {:>11} {:>6} {:>11} {:>6}".format(*head))
     for path in CASES:
         case = load_case(path)
         model = case.damping.model

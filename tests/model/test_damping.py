@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from case_factory import MONO, steel_chain
+from hertzode.integrate.run import initial_energy
 from hertzode.integrate.verlet import integrate_verlet
 from hertzode.io.cases import CaseError, case_from_json, case_from_text, case_to_json
 from hertzode.io.lammps import write_deck
@@ -111,11 +112,15 @@ def test_case_record_round_trip():
     assert case_from_json(case_to_json(steel_chain(4))).damping == Damping()
 
 
-def test_what_has_no_damping_yet_refuses(tmp_path):
-    """The Verlet baseline and the LAMMPS deck do not write damping yet: each says so,
-    naming the field."""
+def test_verlet_and_the_deck_take_damping(tmp_path):
+    """The Verlet baseline integrates a damped chain (the chain leaves with less energy)
+    and the LAMMPS deck writes its damping (tests/integrate/test_verlet_damped.py and
+    tests/io/test_lammps_damped.py check them against the reference and LAMMPS)."""
     case = steel_chain(3, damping=Damping("velocity", 0.5))
-    with pytest.raises(ValueError, match=r"`\[damping\] model` must be 'none' for the Verlet"):
-        integrate_verlet(build_system(case), 1e-8, end_time=None)
-    with pytest.raises(ValueError, match=r"`\[damping\] model` must be 'none' for a LAMMPS deck"):
-        write_deck(case, tmp_path / "deck")
+    system = build_system(case)
+    raw = integrate_verlet(system, 1e-8, end_time=None)
+    v = raw.y_end[2::2] + system.velocity0
+    assert 0.5 * float((system.mass * v**2).sum()) < 0.999 * initial_energy(system)
+    deck = write_deck(case, tmp_path / "deck", lammps_version="29 Sep 2021")
+    assert "hertz/material" in deck.input.read_text()
+    assert " 0.5 0.0 damping velocity tangential" in deck.input.read_text()

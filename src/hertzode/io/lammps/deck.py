@@ -121,6 +121,56 @@ def _lammps_modulus(k: float, r_eff: float) -> float:
     return 1.5 * k / math.sqrt(r_eff)
 
 
+def _damping_words(model: str, coefficient: float) -> tuple[str, float]:
+    """The damping words after ``hertz/material E c nu`` and the coefficient c.
+
+    LAMMPS's damping force is c times its model's factor: ``velocity`` 1,
+    ``mass_velocity`` m_eff, ``viscoelastic`` m_eff sqrt(R_eff z), ``tsuji``
+    sqrt(m_eff k_n a) with c converted from the restitution e by alpha(e) when the
+    coefficients are read (``PairGranular::coeff``, ``FixWallGran`` for the wall), so
+    hertzode's c (for tsuji: e) is passed as it is.  Undamped: ``damping velocity``
+    with c = 0, no damping force at all.
+    """
+    words = "tangential linear_nohistory 0 0"
+    if model == "none":
+        return f"damping velocity {words}", 0.0
+    return f"damping {model} {words}", float(coefficient)
+
+
+def _damping_comment(damping) -> str:
+    if not damping.active:
+        return "#   No damping: 'damping velocity' with the coefficient 0."
+    return (
+        f"#   Damping {damping.model!r} (hertzode's [damping]): F = k z^(3/2) + eta(z) dz/dt, "
+        f"c = {damping.coefficient!r} for grain pairs, {damping.wall!r} for the wall "
+        f"({damping.unit})."
+    )
+
+
+def _wall_position(system: System, x1: float) -> float:
+    """The wall's x in the deck: 0, or just behind it for a damped grain 1 touching it.
+
+    ``fix wall/gran`` counts a grain at exactly R_1 from the wall as a contact (it skips
+    only ``rsq > radius^2``; ``pair granular`` takes ``rsq < radsum^2``), and with a
+    damping of power p = 0 that contact carries c dz/dt at zero overlap, where hertzode's
+    contact law, like the reference, has no force at z <= 0.  A grain 1 that starts
+    exactly touching the wall would get that force at LAMMPS's step 0 and its first
+    half kick, off by c v0 dt / (2 m_1) (2e-5 v0 for the paper's grains at c = 2 N s/m).
+    So a damped deck moves the wall the least distance behind x = 0 (a few ulps of
+    R_1, about 1e-18 m) that makes LAMMPS see no contact there; its overlaps are then
+    hertzode's to that distance, far below LAMMPS's own round-off of positions.
+    """
+    r1 = float(system.radius[0])
+    if not system.damped or system.overlap0[0] > 0.0:
+        return 0.0
+    wall = 0.0
+    step = math.ulp(r1)
+    while (x1 - wall) * (x1 - wall) <= r1 * r1:
+        wall = -step
+        step *= 2.0
+    return wall
+
+
 def _positions(system: System) -> np.ndarray:
     r = system.radius
     z = system.overlap0
@@ -197,13 +247,8 @@ def write_deck(
     LammpsExportError
         For what the deck cannot express: an end time that is not a whole number of
         steps, a LAMMPS older than :data:`MIN_VERSION` or without GRANULAR, a bad
-        ``dt`` or ``every``, an existing deck without ``overwrite``, a damped chain.
+        ``dt`` or ``every``, an existing deck without ``overwrite``.
     """
-    if case.damping.active:
-        raise LammpsExportError(
-            "`[damping] model` must be 'none' for a LAMMPS deck: damped decks are not "
-            f"written yet, got {case.damping.model!r}"
-        )
     system = build_system(case)
     try:
         dt = check_dt(dt, system)  # LAMMPS runs the same Verlet: the same step limit
@@ -232,6 +277,7 @@ def write_deck(
 
     types, kinds = _grain_types(case)
     x0 = _positions(system)
+    wall_x = _wall_position(system, float(x0[0]))
     r_max = float(system.radius.max())
     end_time = steps * dt
     # room for the chain to fly apart: no grain outruns sqrt(2 E / m_min) + g t
@@ -279,7 +325,9 @@ def write_deck(
         data.append(f"{i + 1} {float(system.velocity0[i])!r} 0.0 0.0 0.0 0.0 0.0")
     _write_text(folder / DECK_FILES["data"], "\n".join(data) + "\n")
 
-    model = "damping velocity tangential linear_nohistory 0 0"
+    damping = case.damping
+    pair_model, pair_c = _damping_words(damping.model, damping.coefficient)
+    wall_model, wall_c = _damping_words(damping.model, damping.wall)
     lines = [
         f"# LAMMPS input written by hertzode {__version__}: {case.title}",
         f"# target LAMMPS: {target}; run here with: lmp -in {DECK_FILES['input']}",
@@ -291,7 +339,8 @@ def write_deck(
         f"#   k0 = {version.wall_formula if version else '(4/3) E/(2 (1 - nu)) sqrt(R1)'}"
         " (this version)",
         "#   both equal (4/3) (E/2) sqrt(R*); E = (3/2) k / sqrt(R*) reproduces hertzode's k.",
-        "#   Poisson's ratio enters nothing else: no damping, no tangential force.",
+        "#   Poisson's ratio enters nothing else (no tangential force).",
+        _damping_comment(damping),
         "",
         "units si",
         "atom_style sphere",
@@ -308,15 +357,16 @@ def write_deck(
     for (a, b), (k, r_eff) in sorted(pairs.items()):
         lines.append(f"# types {a}-{b}: expected k = {k!r} N/m^1.5 (R* = {r_eff!r} m)")
         lines.append(
-            f"pair_coeff {a} {b} hertz/material {_lammps_modulus(k, r_eff)!r} 0.0 0.0 {model}"
+            f"pair_coeff {a} {b} hertz/material {_lammps_modulus(k, r_eff)!r} {pair_c!r} 0.0 "
+            f"{pair_model}"
         )
     lines += [
         "",
         "group wallgrain id 1",
         f"# wall at x = 0 against grain 1: expected k0 = {k0!r} N/m^1.5 (R1 = "
         f"{float(system.radius[0])!r} m)",
-        f"fix wall wallgrain wall/gran granular hertz/material {e_wall!r} 0.0 0.0 {model} "
-        "xplane 0.0 NULL",
+        f"fix wall wallgrain wall/gran granular hertz/material {e_wall!r} {wall_c!r} 0.0 "
+        f"{wall_model} xplane {wall_x!r} NULL",
         "fix hold all setforce NULL 0.0 0.0",
     ]
     if system.gravity > 0:
@@ -353,6 +403,7 @@ def write_deck(
         "expected_k0": k0,
         "expected_pair_stiffness": [[a, b, k] for (a, b), (k, _r) in sorted(pairs.items())],
         "stiffness": [float(k) for k in system.stiffness],
+        "wall_x": wall_x,
         "input_sha256": hashlib.sha256(
             (folder / DECK_FILES["input"]).read_bytes() + (folder / DECK_FILES["data"]).read_bytes()
         ).hexdigest(),

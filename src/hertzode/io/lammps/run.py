@@ -16,7 +16,7 @@ from ...integrate.run import RawRun
 from ...integrate.step_events import contact_thresholds, sampled_events
 from ...integrate.verlet import EVENT_THRESHOLD
 from ...model.params import Case
-from ...model.system import System, build_system, collision_over
+from ...model.system import System, build_system, collision_over, forces_of
 from ..cases import case_from_json, case_to_json
 from ..dataset import build_dataset
 from .deck import DECK_FILES, META_FORMAT
@@ -118,6 +118,7 @@ def _check_same_case(system: System, deck_system: System, folder: Path) -> None:
         "mass": "mass",
         "radius": "radius",
         "stiffness": "stiffness",
+        "damping": "damping prefactor",
         "velocity0": "initial velocity",
         "overlap0": "initial overlap",
     }
@@ -130,7 +131,7 @@ def _check_same_case(system: System, deck_system: System, folder: Path) -> None:
         diff = np.nonzero(a != b)[0]
         if diff.size:
             i = int(diff[0])
-            what = "contact" if name in ("stiffness", "overlap0") else "grain"
+            what = "contact" if name in ("stiffness", "damping", "overlap0") else "grain"
             idx = i if what == "contact" else i + 1
             raise LammpsError(
                 f"the case differs from the one the deck in {folder} was written for: "
@@ -141,6 +142,27 @@ def _check_same_case(system: System, deck_system: System, folder: Path) -> None:
             f"the case differs from the one the deck in {folder} was written for: `gravity` "
             f"is {system.gravity!r}, the deck's is {deck_system.gravity!r}"
         )
+
+
+def _show_damping(case: Case) -> str:
+    d = case.damping
+    if not d.active:
+        return "model 'none'"
+    return f"model {d.model!r}, coefficient {d.coefficient!r}, wall {d.wall!r}"
+
+
+def _force_velocities(dump: Dump, mass: np.ndarray, dt: float) -> np.ndarray:
+    """The velocities LAMMPS's forces of each dumped step were computed with, m/s.
+
+    ``fix nve`` computes the forces between its two half kicks, so a dumped step's
+    forces ``fx`` saw v(t + dt/2) = v(t + dt) - (dt/2) fx / m (undone here, to round-off
+    of v); the forces of step 0 are those of LAMMPS's setup, with v(0).  Shape
+    (n_samples, N).
+    """
+    v = dump.vx - (0.5 * dt) * dump.fx / mass[None, :]
+    first = dump.steps == 0
+    v[first] = dump.vx[first]
+    return v
 
 
 def read_run(directory: str | Path, case: Case | None = None) -> xr.Dataset:
@@ -159,15 +181,16 @@ def read_run(directory: str | Path, case: Case | None = None) -> xr.Dataset:
     xarray.Dataset
         The standard layout, ``method = "lammps"``, with attributes ``dt``,
         ``lammps_version``, ``dump_every``, ``lammps_force_check`` (largest difference
-        of LAMMPS's forces from the case's Hertz forces over the samples, relative to
-        the peak force) and ``event_detection``.
+        of LAMMPS's forces from the case's contact forces over the samples, relative to
+        the peak force; a damped contact's with the velocities LAMMPS used, see
+        :func:`_force_velocities`) and ``event_detection``.
 
     Raises
     ------
     LammpsError
         For a folder without a deck, a failed or unfinished LAMMPS run, a malformed or
         truncated dump (file and line named), a case that is not the deck's, or LAMMPS
-        forces that disagree with the case's stiffnesses.
+        forces that disagree with the case's stiffnesses or damping.
     """
     folder = Path(directory)
     meta = _read_meta(folder)
@@ -175,6 +198,11 @@ def read_run(directory: str | Path, case: Case | None = None) -> xr.Dataset:
     if case is None:
         case = deck_case
     system = build_system(case)
+    if case.damping != deck_case.damping:
+        raise LammpsError(
+            f"the case differs from the one the deck in {folder} was written for: "
+            f"`[damping]` is {_show_damping(case)}, the deck's is {_show_damping(deck_case)}"
+        )
     _check_same_case(system, build_system(deck_case), folder)
     n = system.n
     dt = float(meta["dt"])
@@ -213,14 +241,16 @@ def read_run(directory: str | Path, case: Case | None = None) -> xr.Dataset:
     r = system.radius
     x = dump.x
     z = np.empty_like(x)
-    z[:, 0] = r[0] - x[:, 0]
+    z[:, 0] = r[0] - (x[:, 0] - float(meta.get("wall_x", 0.0)))  # as fix wall/gran
     z[:, 1:] = (r[:-1] + r[1:])[None, :] - (x[:, 1:] - x[:, :-1])
     v = dump.vx
     acc = dump.fx / system.mass[None, :]
     g = system.gravity
 
-    # LAMMPS's own forces against the case's Hertz forces
-    fc = np.where(z > 0.0, system.stiffness[None, :] * np.maximum(z, 0.0) ** 1.5, 0.0)
+    # LAMMPS's own forces against the case's contact law, damped with the velocities
+    # LAMMPS computed them from: v(0) at step 0 (its setup), else the half-step
+    # velocities v - (dt/2) fx / m, undone from the dumped end-of-step ones
+    fc = forces_of(system, z, _force_velocities(dump, system.mass, dt))
     f_case = fc - np.concatenate((fc[:, 1:], np.zeros((t.size, 1))), axis=1)
     f_case = f_case - g * system.mass[None, :]
     peak = max(float(np.abs(fc).max()), 1e-300)
@@ -228,11 +258,10 @@ def read_run(directory: str | Path, case: Case | None = None) -> xr.Dataset:
     if force_check > FORCE_CHECK_TOLERANCE:
         s, j = np.unravel_index(int(np.argmax(np.abs(dump.fx - f_case))), f_case.shape)
         raise LammpsError(
-            f"LAMMPS's forces in {folder / DECK_FILES['dump']} differ from the case's Hertz "
+            f"LAMMPS's forces in {folder / DECK_FILES['dump']} differ from the case's contact "
             f"forces by {force_check:.3e} of the peak force (grain {j + 1} at step "
             f"{int(dump.steps[s])}: {float(dump.fx[s, j])!r} N against {float(f_case[s, j])!r} N): "
-            "the deck "
-            "does not give the case's stiffnesses"
+            "the deck does not give the case's stiffnesses or damping"
         )
 
     y = np.empty((t.size, system.n_state))
