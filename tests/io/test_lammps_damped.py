@@ -40,7 +40,15 @@ from case_factory import CASES, V0, steel_chain
 from event_checks import assert_same_events, time_tolerance
 from hertzode.api import solve_reference, solve_verlet
 from hertzode.io.cases import case_from_json, load_case
-from hertzode.io.lammps import DECK_FILES, LammpsError, read_dump, read_run, run_lammps, write_deck
+from hertzode.io.lammps import (
+    DECK_FILES,
+    LammpsError,
+    LammpsExportError,
+    read_dump,
+    read_run,
+    run_lammps,
+    write_deck,
+)
 from hertzode.model import Damping, build_system
 from hertzode.model.contact import contact_force
 from hertzode.model.params import InitialState, OutputOptions
@@ -180,3 +188,16 @@ def test_round_trip_damped_20_grains(tmp_path, model):
     # momentum balance: the wall impulse is the momentum change
     mom = (ds["mass"] * ds["velocity"]).sum("grain").values
     assert np.allclose(ds["wall_impulse"].values, mom - mom[0], rtol=0, atol=1e-15)
+
+
+def test_damped_decks_name_the_versions_they_need(tmp_path):
+    """Older than 29 Sep 2021: refused for every model; tsuji from the 2023 granular
+    rewrite on (its factor carries sqrt(2)); the others are written for new releases."""
+    case = steel_chain(3, damping=Damping("mass_velocity", 5e3))
+    with pytest.raises(LammpsExportError, match=r"`\[damping\] model` 'mass_velocity' cannot "
+                                                r"target LAMMPS 29 Oct 2020"):  # fmt: skip
+        write_deck(case, tmp_path / "old", dt=DT, lammps_version="29 Oct 2020")
+    write_deck(case, tmp_path / "new", dt=DT, lammps_version="2 Aug 2023")
+    tsuji = steel_chain(3, damping=Damping("tsuji", 0.8))
+    with pytest.raises(LammpsExportError, match=r"'tsuji' cannot target LAMMPS 2 Aug 2023"):
+        write_deck(tsuji, tmp_path / "tsuji", dt=DT, lammps_version="2 Aug 2023")

@@ -18,9 +18,10 @@ stiffnesses).  Run it in its folder: ``cd DIR && lmp -in in.hertzode``.
 * Positions and velocities written with ``repr`` (shortest round-trip digits), so
   LAMMPS starts from hertzode's initial state bit for bit.
 * ``pair_style granular`` with ``hertz/material E 0 0 damping velocity tangential
-  linear_nohistory 0 0``: no damping, no tangential force, so no torque and rotation
-  never couples; ``fix nve`` is then translational velocity Verlet (``run_style
-  verlet``), the same kick-drift-kick scheme as :mod:`hertzode.integrate.verlet`.
+  linear_nohistory 0 0``: no damping (a damped case: below), no tangential force, so
+  no torque and rotation never couples; ``fix nve`` is then translational velocity
+  Verlet (``run_style verlet``), the same kick-drift-kick scheme as
+  :mod:`hertzode.integrate.verlet`.
 * ``fix wall/gran`` (granular, the same model) on grain 1 for the wall at ``x = 0``,
   ``fix setforce NULL 0 0`` to hold the motion on the x axis, ``fix gravity`` with the
   case's gravity (along ``-x``).
@@ -42,9 +43,23 @@ The deck passes ``nu = 0`` to every contact, where all of these agree, and the m
 stiffnesses it expects in comments.  Poisson's ratio enters nothing else with zero
 damping and zero tangential force.
 
+Damped contacts
+---------------
+A case's ``[damping]`` is written as ``damping MODEL`` after ``hertz/material E c 0``,
+with the case's coefficient c for the grain pairs and the wall's own on ``fix
+wall/gran`` (for ``tsuji`` the restitution e: LAMMPS converts it to alpha(e) itself).
+LAMMPS 29 Sep 2021's damping is hertzode's term for term (``PairGranular::compute``,
+``FixWallGran::granular`` with m_eff = m_1 and R_eff = R_1 for the flat wall), and its
+forces are computed between ``fix nve``'s half kicks, from the half-step velocities, as
+:mod:`hertzode.integrate.verlet` does by default.  ``fix wall/gran`` counts a grain at
+exactly R_1 as a contact, so a damped deck puts the wall a few ulps of R_1 behind x = 0
+when grain 1 starts touching it (where hertzode's contact law has no force yet).
+
 What the deck cannot express (refused with :class:`LammpsExportError`): an end time
 that is not a whole number of steps (LAMMPS cannot shorten its last step as
-:mod:`hertzode.integrate.verlet` does) and LAMMPS versions older than :data:`MIN_VERSION`.
+:mod:`hertzode.integrate.verlet` does), LAMMPS versions older than :data:`MIN_VERSION`,
+and damped cases for LAMMPS older than :data:`DAMPED_MIN_VERSION` or, for ``tsuji``, from
+the 2023 rewrite of its granular package on (its Tsuji factor carries sqrt(2)).
 
 Reading back
 ------------
@@ -71,6 +86,7 @@ from .deck import DECK_FILES, DEFAULT_DUMP_ROWS, META_FORMAT, Deck, LammpsExport
 from .dump import Dump, read_dump
 from .run import FORCE_CHECK_TOLERANCE, read_run, run_lammps
 from .version import (
+    DAMPED_MIN_VERSION,
     MIN_VERSION,
     NEW_WALL_FORMULA,
     LammpsError,
@@ -80,6 +96,7 @@ from .version import (
 )
 
 __all__ = [
+    "DAMPED_MIN_VERSION",
     "DECK_FILES",
     "DEFAULT_DUMP_ROWS",
     "FORCE_CHECK_TOLERANCE",

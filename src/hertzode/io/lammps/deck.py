@@ -17,7 +17,15 @@ from ...model.params import Case
 from ...model.system import System, build_system
 from ..archive import write_atomic
 from ..cases import case_to_json
-from .version import MIN_VERSION, LammpsError, LammpsVersion, detect_lammps, parse_version
+from .version import (
+    DAMPED_MIN_VERSION,
+    MIN_VERSION,
+    NEW_WALL_FORMULA,
+    LammpsError,
+    LammpsVersion,
+    detect_lammps,
+    parse_version,
+)
 
 __all__ = [
     "DECK_FILES",
@@ -202,6 +210,31 @@ def _target_version(lammps_version: str | None, lmp: str) -> LammpsVersion | Non
     return v
 
 
+def _check_damping_version(case: Case, version: LammpsVersion | None) -> None:
+    """Refuse a damped deck for a LAMMPS whose damping is not hertzode's (see the
+    package docstring): before :data:`DAMPED_MIN_VERSION`, and ``tsuji`` from the
+    granular rewrite on (:data:`NEW_WALL_FORMULA`; its newest source scales alpha(e) by
+    sqrt(2)).  An unknown target (no ``lmp``) is written for 29 Sep 2021."""
+    model = case.damping.model
+    if version is None or model == "none":
+        return
+    if version.date < DAMPED_MIN_VERSION:
+        raise LammpsExportError(
+            f"`[damping] model` {model!r} cannot target LAMMPS {version.label}: damped "
+            f"decks need LAMMPS {DAMPED_MIN_VERSION:%d %b %Y} or newer, whose damping was "
+            "checked against hertzode's (older fix wall/gran lacks mass_velocity and "
+            "does not convert tsuji's e)"
+        )
+    if model == "tsuji" and version.date >= NEW_WALL_FORMULA:
+        raise LammpsExportError(
+            f"`[damping] model` 'tsuji' cannot target LAMMPS {version.label}: from "
+            f"{NEW_WALL_FORMULA:%d %b %Y} on LAMMPS's granular package was rewritten and "
+            "its newest tsuji damping is sqrt(2) alpha(e) sqrt(m_eff F_n / z), not the "
+            "alpha(e) sqrt(m_eff k) z^(1/4) of 29 Sep 2021 that hertzode integrates; "
+            "target LAMMPS 29 Sep 2021 (--lammps-version)"
+        )
+
+
 def _write_text(path: Path, text: str) -> None:
     """One file of the deck, atomically (:func:`hertzode.io.archive.write_atomic`)."""
     write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"), overwrite=True)
@@ -247,7 +280,8 @@ def write_deck(
     LammpsExportError
         For what the deck cannot express: an end time that is not a whole number of
         steps, a LAMMPS older than :data:`MIN_VERSION` or without GRANULAR, a bad
-        ``dt`` or ``every``, an existing deck without ``overwrite``.
+        ``dt`` or ``every``, an existing deck without ``overwrite``, a damped case for
+        a LAMMPS whose damping differs (:func:`_check_damping_version`).
     """
     system = build_system(case)
     try:
@@ -255,6 +289,7 @@ def write_deck(
     except ValueError as err:
         raise LammpsExportError(str(err)) from None
     version = _target_version(lammps_version, lmp)
+    _check_damping_version(case, version)
     n = system.n
     steps, end_source = _run_steps(case, system, dt)
     if every is None:

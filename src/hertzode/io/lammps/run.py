@@ -257,9 +257,10 @@ def read_run(directory: str | Path, case: Case | None = None) -> xr.Dataset:
     force_check = float(np.abs(dump.fx - f_case).max()) / peak
     if force_check > FORCE_CHECK_TOLERANCE:
         s, j = np.unravel_index(int(np.argmax(np.abs(dump.fx - f_case))), f_case.shape)
+        damped = f" (damped: [damping] model {case.damping.model!r})" if system.damped else ""
         raise LammpsError(
-            f"LAMMPS's forces in {folder / DECK_FILES['dump']} differ from the case's contact "
-            f"forces by {force_check:.3e} of the peak force (grain {j + 1} at step "
+            f"LAMMPS's forces in {folder / DECK_FILES['dump']} differ from the case's Hertz "
+            f"forces{damped} by {force_check:.3e} of the peak force (grain {j + 1} at step "
             f"{int(dump.steps[s])}: {float(dump.fx[s, j])!r} N against {float(f_case[s, j])!r} N): "
             "the deck does not give the case's stiffnesses or damping"
         )

@@ -10,6 +10,7 @@ import shutil
 import subprocess
 
 __all__ = [
+    "DAMPED_MIN_VERSION",
     "MIN_VERSION",
     "NEW_WALL_FORMULA",
     "LammpsError",
@@ -23,6 +24,10 @@ MIN_VERSION = _dt.date(2020, 10, 29)
 
 #: From this version on the granular wall uses 1 - nu^2 (only stated; the deck's nu = 0).
 NEW_WALL_FORMULA = _dt.date(2023, 2, 8)
+
+#: Oldest LAMMPS a damped deck targets: the release its damping was checked against (an
+#: older ``fix wall/gran`` has no mass_velocity and uses Tsuji's e unconverted).
+DAMPED_MIN_VERSION = _dt.date(2021, 9, 29)
 
 _MONTHS = {
     m: i for i, m in enumerate(("Jan Feb Mar Apr May Jun Jul Aug Sep Oct Nov Dec").split(), 1)
