@@ -201,3 +201,36 @@ def test_damped_decks_name_the_versions_they_need(tmp_path):
     tsuji = steel_chain(3, damping=Damping("tsuji", 0.8))
     with pytest.raises(LammpsExportError, match=r"'tsuji' cannot target LAMMPS 2 Aug 2023"):
         write_deck(tsuji, tmp_path / "tsuji", dt=DT, lammps_version="2 Aug 2023")
+
+
+#: Coefficients at which every model's force turns attractive before the opening, and
+#: the measured |LAMMPS - Verlet| of the final velocities over v0 with limit_damping
+LIMITED = {
+    "velocity": (8.0, 6.7e-9),
+    "mass_velocity": (2e4, 8.8e-10),
+    "viscoelastic": (5e8, 3.8e-10),
+    "tsuji": (0.3, 3.1e-10),
+}
+
+
+@needs_lmp
+@pytest.mark.parametrize("model", sorted(LIMITED))
+def test_round_trip_limit_damping(tmp_path, model):
+    """``limit = true`` writes LAMMPS's ``limit_damping`` on the pairs and the wall:
+    LAMMPS's step-0 forces are the case's (to 1e-12) and its final velocities within
+    twice the measured difference from hertzode's Verlet (3.1e-10 to 8.8e-10 v0, and
+    6.7e-9 v0 for velocity damping, whose clamped force switches at round-off-sized
+    differences of the overlap where k z^(3/2) + c w crosses 0), and no sampled force
+    of the Verlet run is attractive."""
+    c, measured = LIMITED[model]
+    case = damped_case(model).replace(damping=Damping(model, c, limit=True))
+    deck = write_deck(case, tmp_path / "deck", dt=DT)
+    assert (deck.directory / DECK_FILES["input"]).read_text().count("limit_damping") == 2
+    run_lammps(deck.directory)
+    ds = read_run(deck.directory)
+    assert case_from_json(ds.attrs["case_json"]).damping == case.damping
+    assert ds.attrs["lammps_force_check"] < 1e-12
+    verlet = solve_verlet(case, DT)
+    dv = np.abs(ds["final_velocity"].values - verlet["final_velocity"].values).max()
+    assert dv < 2 * measured * V0
+    assert verlet["force"].values.min() >= 0.0
