@@ -106,3 +106,25 @@ def test_files_follow_the_umask(quick_run):
     assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in files} == {
         p.name: 0o666 & ~umask for p in files
     }
+
+
+def test_damped_table(quick_run):
+    """F_A and the centre-of-mass restitution against N with viscoelastic damping:
+    undamped, one grain rebounds with e = 1 (to 1e-9) and nothing is dissipated, and
+    more damping lowers F_A and the restitution and dissipates more, at every N."""
+    _, out, _ = quick_run
+    ds = _open(out / "damped.nc")
+    _has_metadata(ds)
+    assert ds["F_A"].dims == ("damping_coefficient", "n_grains")
+    np.testing.assert_array_equal(ds["n_grains"].values, QUICK.damped_lengths)
+    c = ds["damping_coefficient"].values
+    assert c[0] == 0.0 and np.all(np.diff(c) > 0)
+    assert abs(ds["restitution"].sel(n_grains=1).values[0] - 1.0) <= 1e-9
+    assert np.all(ds["dissipated_share"].values[0] == 0.0)
+    for name in ("F_A", "restitution"):
+        assert np.all(np.diff(ds[name].values, axis=0) < 0), name
+    assert np.all(np.diff(ds["dissipated_share"].values, axis=0) > 0)
+    assert ((ds["restitution"] > 0) & (ds["restitution"] <= 1 + 1e-9)).all()
+    png = out / "figures" / "damped.png"
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "With viscoelastic damping" in (out / "tables.md").read_text(encoding="utf-8")

@@ -39,6 +39,7 @@ import numpy as np
 from .checks import show
 
 __all__ = [
+    "CF_UNITS",
     "DAMPING_MODELS",
     "LAW_LIMIT",
     "LAW_NONE",
@@ -64,6 +65,9 @@ _LAWS = {
     "viscoelastic": LAW_SQRT,
     "tsuji": LAW_QUARTER,
 }
+#: The coefficient's unit as UDUNITS writes it (CF's ``units``), by model
+CF_UNITS = {"none": "1", "velocity": "N s m-1", "mass_velocity": "s-1",
+            "viscoelastic": "m-1 s-1", "tsuji": "1"}  # fmt: skip
 _UNITS = {
     "velocity": "N s/m",
     "mass_velocity": "1/s",

@@ -121,12 +121,24 @@ def restitution_table(
     return xr.Dataset(
         {
             **per_run,
-            "damping_model": (("case",), np.array([c.damping.model for c in cases])),
-            "damping_coefficient": (("case",), np.array([c.damping.coefficient for c in cases])),
-            "damping_limit": (("case",), np.array([int(c.damping.limit) for c in cases], np.int8)),
+            "damping_model": (
+                ("case",),
+                np.array([c.damping.model for c in cases]),
+                {"units": "1", "long_name": "damping model"},
+            ),
+            "damping_coefficient": (
+                ("case",),
+                np.array([c.damping.coefficient for c in cases]),
+                {"units": "1", "long_name": "damping coefficient c, in the model's unit"},
+            ),
+            "damping_limit": (
+                ("case",),
+                np.array([int(c.damping.limit) for c in cases], np.int8),
+                {"units": "1", "long_name": "1 if a net attractive force is set to 0"},
+            ),
         },
         coords={
-            "case": ("case", np.array(labels)),
+            "case": ("case", np.array(labels), {"units": "1", "long_name": "case"}),
             "speed": ("speed", speeds, {"units": "m s-1", "long_name": "impact speed"}),
         },
         attrs={"title": "restitution of grain 1 on the wall against the impact speed"},

@@ -14,6 +14,9 @@ questions for steel grains (d = 5 mm, v0 = 0.1 m/s) and writes, in ``DIR``:
     F_A and F_B (:func:`hertzode.studies.analysis.collision_forces`) of a 20-grain chain on a
     steel wall against the impurity's mass ratio (at position 5) and against its
     position (at mass ratio 0.5, resp. 2).
+``damped.nc``
+    F_A, the centre-of-mass restitution and the dissipated share against N for a few
+    viscoelastic damping coefficients (:func:`damped_study`).
 ``runs/*.nc``
     Three full results (mono, light, heavy impurity at grain 5) as archives.
 ``tables.md``
@@ -25,9 +28,10 @@ sequential.  Measured on the 2-core development machine: the full study takes ab
 32 s (about 150 runs, up to 102 grains), ``--quick`` about 5 s.
 
 The package: :mod:`.grid` (the chains and grids), :mod:`.study` (the computations),
-:mod:`.run` (:func:`run_paper`, the files).
+:mod:`.damped` (the damped chains), :mod:`.run` (:func:`run_paper`, the files).
 """
 
+from .damped import DAMPED_COEFFICIENTS, DAMPED_MODEL, damped_study
 from .grid import (
     DIAMETER,
     FULL,
@@ -42,6 +46,8 @@ from .run import OUTPUTS, markdown_tables, run_paper
 from .study import first_maximum_study, impurity_study
 
 __all__ = [
+    "DAMPED_COEFFICIENTS",
+    "DAMPED_MODEL",
     "DIAMETER",
     "FULL",
     "NMAX_RTOL",
@@ -49,6 +55,7 @@ __all__ = [
     "QUICK",
     "V0",
     "StudyGrid",
+    "damped_study",
     "first_maximum_study",
     "grain_stiffness",
     "impurity_study",

@@ -37,6 +37,8 @@ class StudyGrid:
         Mass ratio used when the position varies.
     positions : tuple of int
         Impurity positions (1 = at the wall).
+    damped_lengths : tuple of int
+        Chain lengths of the damped study (:mod:`hertzode.studies.paper.damped`).
     archives : bool
         Also write three full results under ``runs/``.
     """
@@ -52,6 +54,7 @@ class StudyGrid:
     light_ratio: float
     heavy_ratio: float
     positions: tuple[int, ...]
+    damped_lengths: tuple[int, ...] = (1, 2, 3, 5, 10, 20, 40)
     archives: bool = True
 
 
@@ -81,6 +84,7 @@ QUICK = StudyGrid(
     light_ratio=0.5,
     heavy_ratio=2.0,
     positions=(2, 5, 8),
+    damped_lengths=(1, 5, 20),
     archives=False,
 )
 

@@ -14,6 +14,7 @@ from ...io.archive import write_archive, write_atomic
 from ...model.params import OutputOptions
 from .. import plot
 from ..cf import write_table
+from .damped import damped_study
 from .grid import FULL, QUICK, V0, paper_case
 from .study import first_maximum_study, impurity_study
 
@@ -27,8 +28,10 @@ def _f(x: float, fmt: str = ".6g") -> str:
     return "-" if not np.isfinite(x) else format(float(x), fmt)
 
 
-def markdown_tables(first: xr.Dataset, light: xr.Dataset, heavy: xr.Dataset) -> str:
-    """The study's tables in markdown."""
+def markdown_tables(
+    first: xr.Dataset, light: xr.Dataset, heavy: xr.Dataset, damped: xr.Dataset | None = None
+) -> str:
+    """The study's tables in markdown (the damped study's too, if given)."""
     lines: list[str] = []
     ratios = first["stiffness_ratio"].values
     lines.append("### F_A (N) against the chain length N, v0 = 0.1 m/s\n")
@@ -93,10 +96,30 @@ def markdown_tables(first: xr.Dataset, light: xr.Dataset, heavy: xr.Dataset) -> 
                 f"{_f(ds['t_B_position'].values[i] * 1e6, '.2f')} | "
                 f"{_f(ds['restitution_position'].values[i], '.4f')} |"
             )
+    if damped is not None:
+        lines += _damped_lines(damped)
     return "\n".join(lines) + "\n"
 
 
-OUTPUTS = ("first_maximum.nc", "light_impurity.nc", "heavy_impurity.nc", "tables.md")
+def _damped_lines(damped: xr.Dataset) -> list[str]:
+    """The damped study in markdown: F_A and the restitution against N."""
+    model = damped.attrs.get("damping_model", "")
+    cs = damped["damping_coefficient"].values
+    lines = [f"\n### With {model} damping: F_A (N) / centre-of-mass restitution against N\n"]
+    lines.append("| N | " + " | ".join("undamped" if c == 0 else f"c = {c:g}" for c in cs) + " |")
+    lines.append("|---:|" + "---:|" * cs.size)
+    for j, n in enumerate(damped["n_grains"].values):
+        cells = (
+            f"{_f(damped['F_A'].values[i, j], '.6g')} / {_f(damped['restitution'].values[i, j])}"
+            for i in range(cs.size)
+        )
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    return lines
+
+
+OUTPUTS = (
+    "first_maximum.nc", "light_impurity.nc", "heavy_impurity.nc", "damped.nc", "tables.md",
+)  # fmt: skip
 
 
 def _figures(out: Path, first: xr.Dataset, tables: dict, runs: dict) -> dict[str, Path]:
@@ -107,6 +130,7 @@ def _figures(out: Path, first: xr.Dataset, tables: dict, runs: dict) -> dict[str
     figs = {"first_maximum": plot.first_maximum_figure(first)}
     for kind in ("light", "heavy"):
         figs[f"{kind}_impurity"] = plot.impurity_figure(tables[kind])
+    figs["damped"] = plot.damped_figure(tables["damped"])
     for name, ds in runs.items():
         for fig_name, fig in plot.figures_for(ds).items():
             figs[f"{name}-{fig_name}"] = fig
@@ -167,6 +191,9 @@ def run_paper(
         _write_table(tables[kind], out / f"{kind}_impurity.nc", seconds, overwrite)
         if log:
             log(f"{kind} impurity study done")
+    ts = time.perf_counter()
+    tables["damped"] = damped_study(grid.damped_lengths, log=log)
+    _write_table(tables["damped"], out / "damped.nc", time.perf_counter() - ts, overwrite)
     runs: dict[str, xr.Dataset] = {}
     if grid.archives:
         (out / "runs").mkdir(exist_ok=True)
@@ -182,7 +209,7 @@ def run_paper(
                 ds, out / "runs" / f"{name}.nc", overwrite=overwrite
             )
     paths.update(_figures(out, first, tables, runs))
-    text = markdown_tables(first, tables["light"], tables["heavy"])
+    text = markdown_tables(first, tables["light"], tables["heavy"], tables["damped"])
     elapsed = time.perf_counter() - t0
     text += f"\nComputed in {elapsed:.1f} s ({'quick' if quick else 'full'} grid).\n"
     md = out / "tables.md"
@@ -192,6 +219,7 @@ def run_paper(
             "first_maximum.nc": out / "first_maximum.nc",
             "light_impurity.nc": out / "light_impurity.nc",
             "heavy_impurity.nc": out / "heavy_impurity.nc",
+            "damped.nc": out / "damped.nc",
             "tables.md": md,
         }
     )

@@ -22,6 +22,8 @@ function                       what it draws
                                (``first_maximum.nc`` of :func:`hertzode.studies.paper.run_paper`)
 :func:`impurity_figure`        F_A and F_B against the impurity's mass and position
                                (``light_impurity.nc``, ``heavy_impurity.nc``)
+:func:`damped_figure`          F_A and the centre-of-mass restitution against N per
+                               damping coefficient (``damped.nc``)
 :func:`restitution_figure`     e and 1 - e against the impact speed, with the
                                weak-damping forms (``hertzode restitution``)
 =============================  ==========================================================
@@ -40,12 +42,13 @@ from .reports import comparison_figure, convergence_figure
 from .restitution import restitution_figure
 from .results import spacetime_figure, velocity_figure, wall_force_figure
 from .save import FORMATS, figures_for, save_figures
-from .tables import first_maximum_figure, impurity_figure, sweep_figure
+from .tables import damped_figure, first_maximum_figure, impurity_figure, sweep_figure
 
 __all__ = [
     "FORMATS",
     "comparison_figure",
     "convergence_figure",
+    "damped_figure",
     "dataset_kind",
     "default_grains",
     "figures_for",

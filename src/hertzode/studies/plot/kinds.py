@@ -24,7 +24,8 @@ def dataset_kind(ds: xr.Dataset) -> str:
         (F_A on ``stiffness_ratio`` x ``n_grains`` with ``n_max_simulated``) or
         ``"impurity"`` (F_A and F_B on ``mass_ratio`` and ``position``), ``"sweep"`` (a
         sweep summary with the axes ``grains.count`` and ``wall.stiffness``), or
-        ``"restitution"`` (:func:`hertzode.studies.restitution.restitution_table`).
+        ``"restitution"`` (:func:`hertzode.studies.restitution.restitution_table`), or
+        ``"damped"`` (:func:`hertzode.studies.paper.damped_study`).
 
     Raises
     ------
@@ -51,6 +52,8 @@ def dataset_kind(ds: xr.Dataset) -> str:
         return "sweep"
     if "restitution" in names and ds["restitution"].dims == ("case", "speed"):
         return "restitution"
+    if "F_A" in names and ds["F_A"].dims == ("damping_coefficient", "n_grains"):
+        return "damped"
     shown = sorted(names)
     if len(shown) > 8:
         shown = [*shown[:8], "..."]

@@ -13,7 +13,7 @@ from .kinds import dataset_kind
 from .reports import comparison_figure, convergence_figure
 from .restitution import restitution_figure
 from .results import spacetime_figure, velocity_figure, wall_force_figure
-from .tables import first_maximum_figure, impurity_figure, sweep_figure
+from .tables import damped_figure, first_maximum_figure, impurity_figure, sweep_figure
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -37,7 +37,7 @@ def figures_for(ds: xr.Dataset, *, grains: Sequence[int] | None = None) -> dict[
     dict of str to matplotlib.figure.Figure
         By name: ``wall-force``, ``spacetime`` (sampled results only) and ``velocity``
         for a result; ``convergence``; ``comparison``; ``first-maximum``; ``impurity``;
-        ``restitution``.
+        ``restitution``; ``damped``.
 
     Raises
     ------
@@ -60,6 +60,7 @@ def figures_for(ds: xr.Dataset, *, grains: Sequence[int] | None = None) -> dict[
         "impurity": lambda: {"impurity": impurity_figure(ds)},
         "sweep": lambda: {"first-maximum": sweep_figure(ds)},
         "restitution": lambda: {"restitution": restitution_figure(ds)},
+        "damped": lambda: {"damped": damped_figure(ds)},
     }[kind]()
 
 

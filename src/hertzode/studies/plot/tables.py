@@ -190,3 +190,37 @@ def sweep_figure(summary: xr.Dataset) -> Figure:
     :func:`first_maximum_figure` (Eq. (7)'s n_max is not marked: it needs v_max).
     """
     return first_maximum_figure(first_maximum_from_sweep(summary))
+
+
+def damped_figure(table: xr.Dataset) -> Figure:
+    """F_A (left) and the centre-of-mass restitution (right) against N, one curve per
+    damping coefficient (gid ``"damped-C"``); ``damped.nc`` of ``hertzode paper``.
+
+    Parameters
+    ----------
+    table : xarray.Dataset
+        :func:`hertzode.studies.paper.damped_study`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if "F_A" not in table.variables or table["F_A"].dims != ("damping_coefficient", "n_grains"):
+        raise ValueError("the damped figure needs `F_A` on (damping_coefficient, n_grains)")
+    n = table["n_grains"].values
+    fig = new_figure((10.0, 4.3))
+    left, right = fig.subplots(1, 2)
+    model = table.attrs.get("damping_model", "")
+    for i, c in enumerate(table["damping_coefficient"].values):
+        label = "undamped" if c == 0 else f"{model} c = {c:g}"
+        kw = {"ms": 3.5, "lw": 1.1, "color": f"C{i % 10}", "label": label, "gid": f"damped-{c:g}"}
+        left.plot(n, table["F_A"].values[i], "o-", **kw)
+        right.plot(n, table["restitution"].values[i], "o-", **kw)
+    for ax in (left, right):
+        ax.set_xscale("log")
+        ax.set_xlabel("chain length N")
+    left.set_ylabel("$F_A$ (N)")
+    right.set_ylabel("centre-of-mass restitution")
+    left.legend(fontsize=8)
+    fig.suptitle(title(table, "the paper's chains with damped contacts"))
+    return fig
