@@ -333,3 +333,13 @@ def test_limit_raises_the_restitution():
     free = rebound(damped(1, "velocity", 8.0))
     limited = rebound(steel_chain(1, damping=Damping("velocity", 8.0, limit=True)))
     assert 0.0 < free < limited < 1.0
+
+
+@pytest.mark.parametrize("e", [0.3, 0.5, 0.8, 0.95])
+def test_coeff_restitution_gives_the_e_it_is_given(e):
+    """LAMMPS's newer ``coeff_restitution`` (beta(e) = -sqrt(5) ln e / sqrt(pi^2 +
+    ln^2 e) in front of sqrt(m_eff k) z^(1/4)): one grain rebounds with the e it is
+    given, at 0.01, 0.1 and 1 m/s, to 1e-10 (measured 2.8e-13), where ``tsuji``'s fit
+    misses by 5e-2."""
+    for v in (0.01, 0.1, 1.0):
+        assert abs(rebound(steel_chain(1, v, damping=Damping("coeff_restitution", e))) - e) <= 1e-10

@@ -234,3 +234,11 @@ def test_round_trip_limit_damping(tmp_path, model):
     dv = np.abs(ds["final_velocity"].values - verlet["final_velocity"].values).max()
     assert dv < 2 * measured * V0
     assert verlet["force"].values.min() >= 0.0
+
+
+def test_coeff_restitution_decks_are_refused(tmp_path):
+    """LAMMPS 29 Sep 2021 has no ``damping coeff_restitution``: no deck is written."""
+    case = steel_chain(3, damping=Damping("coeff_restitution", 0.8))
+    with pytest.raises(LammpsExportError, match=r"'coeff_restitution' cannot be written"):
+        write_deck(case, tmp_path / "deck", dt=DT)
+    assert not (tmp_path / "deck").exists() or not any((tmp_path / "deck").iterdir())

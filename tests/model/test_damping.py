@@ -22,6 +22,7 @@ from hertzode.model.damping import (
     LAW_QUARTER,
     LAW_SQRT,
     damping_law,
+    restitution_beta,
     tsuji_alpha,
 )
 
@@ -36,6 +37,8 @@ from hertzode.model.damping import (
         ({"model": "velocity", "wall_coefficient": -2.0}, r"`wall_coefficient` .*got -2\.0"),
         ({"model": "tsuji", "coefficient": 1.5}, r"restitution e .*\(0, 1\], got 1\.5"),
         ({"model": "tsuji"}, r"`coefficient` of \[damping\] \(e\) must be given"),
+        ({"model": "coeff_restitution", "coefficient": 0.0}, r"\(e\) must be given"),
+        ({"model": "coeff_restitution", "coefficient": 2.0}, r"'coeff_restitution' and must"),
         ({"model": "none", "coefficient": 3.0}, r"0 and false with model 'none', got 3\.0 and"),
         ({"model": "none", "limit": True}, r"`limit` .*with model 'none', got 0\.0 and true"),
         ({"model": "velocity", "limit": 1}, r"`limit` .*true or false, got 1"),
@@ -44,6 +47,21 @@ from hertzode.model.damping import (
 def test_rules_name_the_field_and_the_value(fields, match):
     with pytest.raises(ValueError, match=match):
         Damping(**fields)
+
+
+def beta(e: float) -> float:
+    """LAMMPS's coeff_restitution factor as its source writes it (Hertzian branch)."""
+    log_e = math.log(e)
+    return (
+        -1.22474487139158894067 * 1.82574185835055380345 * log_e / math.sqrt(math.pi**2 + log_e**2)
+    )
+
+
+def test_restitution_beta_is_lammps():
+    """sqrt(3/2) 2 sqrt(5/6) = sqrt(5): the same factor to 4 ulps; 0 at e = 1."""
+    for e in (0.1, 0.5, 0.9):
+        assert restitution_beta(e) == pytest.approx(beta(e), rel=1e-15)
+    assert restitution_beta(1.0) == 0.0
 
 
 def test_tsuji_alpha_is_lammps_fit():
@@ -66,13 +84,13 @@ def two_grain_case(model: str, c: float, wall_c: float | None = None):
 @pytest.mark.parametrize(
     ("model", "law"),
     [("velocity", LAW_CONSTANT), ("mass_velocity", LAW_CONSTANT), ("viscoelastic", LAW_SQRT),
-     ("tsuji", LAW_QUARTER)],
+     ("tsuji", LAW_QUARTER), ("coeff_restitution", LAW_QUARTER)],
 )  # fmt: skip
 def test_prefactors_are_lammps(model, law):
     """a_j of eta = a_j z^p as LAMMPS's PairGranular::compute forms it, from each
     grain's own mass and radius: m_eff = m1 m2 / (m1 + m2), R_eff likewise, grain 1's
     own for the wall, whose coefficient is its own."""
-    c, wall_c = (0.7, 0.9) if model == "tsuji" else (3.0, 5.0)
+    c, wall_c = (0.7, 0.9) if model in ("tsuji", "coeff_restitution") else (3.0, 5.0)
     system = build_system(two_grain_case(model, c, wall_c))
     (m1, m2), (r1, r2), (k0, k1) = system.mass, system.radius, system.stiffness
     m_eff, r_eff = m1 * m2 / (m1 + m2), r1 * r2 / (r1 + r2)
@@ -81,6 +99,7 @@ def test_prefactors_are_lammps(model, law):
         "mass_velocity": [wall_c * m1, c * m_eff],
         "viscoelastic": [wall_c * m1 * math.sqrt(r1), c * m_eff * math.sqrt(r_eff)],
         "tsuji": [tsuji_alpha(wall_c) * math.sqrt(m1 * k0), tsuji_alpha(c) * math.sqrt(m_eff * k1)],
+        "coeff_restitution": [beta(wall_c) * math.sqrt(m1 * k0), beta(c) * math.sqrt(m_eff * k1)],
     }[model]
     assert system.damping_law == law
     np.testing.assert_allclose(system.damping, expected, rtol=1e-15)

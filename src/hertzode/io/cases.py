@@ -28,9 +28,9 @@ A case file (``[grains]``, ``[wall]`` and ``[initial]`` are required)::
     gravity = 0.0                # m/s^2 toward the wall, >= 0 (> 0 needs [time] end)
     [damping]                    # optional: F = k z^(3/2) + eta(z) dz/dt, as LAMMPS
     model = "none"               # "none", "velocity", "mass_velocity", "viscoelastic",
-                                 # "tsuji" (hertzode.model.damping)
+                                 # "tsuji", "coeff_restitution" (hertzode.model.damping)
     # coefficient = 0.0          # c in the model's unit (N s/m, 1/s, 1/(m s)), >= 0;
-                                 # for "tsuji" the restitution e, 0 < e <= 1
+                                 # for the last two the restitution e, 0 < e <= 1
     # wall_coefficient = 0.0     # the wall contact's own c (default: coefficient)
     # limit = false              # LAMMPS's limit_damping: not integrated yet
     [time]

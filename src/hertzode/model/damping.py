@@ -10,21 +10,26 @@ The models and the meaning of their coefficient c are those of LAMMPS's ``pair
 granular`` and ``fix wall/gran granular`` (``damping`` keyword; LAMMPS 29 Sep 2021,
 ``PairGranular::compute`` and ``PairGranular::coeff``):
 
-==================  =================================  =========  ===========
-model               eta(z)                             p          c, unit
-==================  =================================  =========  ===========
-``none``            0                                  -          -
-``velocity``        c                                  0          N s/m
-``mass_velocity``   c m_eff                            0          1/s
-``viscoelastic``    c m_eff sqrt(R_eff z)              1/2        1/(m s)
-``tsuji``           alpha(e) sqrt(m_eff k) z^(1/4)     1/4        e (0 < e <= 1)
-==================  =================================  =========  ===========
+=====================  ================================  =====  ==============
+model                  eta(z)                            p      c, unit
+=====================  ================================  =====  ==============
+``none``               0                                 -      -
+``velocity``           c                                 0      N s/m
+``mass_velocity``      c m_eff                           0      1/s
+``viscoelastic``       c m_eff sqrt(R_eff z)             1/2    1/(m s)
+``tsuji``              alpha(e) sqrt(m_eff k) z^(1/4)    1/4    e (0 < e <= 1)
+``coeff_restitution``  beta(e) sqrt(m_eff k) z^(1/4)     1/4    e (0 < e <= 1)
+=====================  ================================  =====  ==============
 
 m_eff = m_i m_j / (m_i + m_j) and R_eff = R_i R_j / (R_i + R_j) for two grains,
 m_1 and R_1 for grain 1 on the flat wall.  LAMMPS writes the Hertz force as
 k_n a z with a = sqrt(R_eff z), so its ``tsuji`` factor sqrt(m_eff k_n a) is
 sqrt(m_eff k) z^(1/4) in hertzode's k = k_n sqrt(R_eff); alpha(e) is LAMMPS's
-polynomial fit (:func:`tsuji_alpha`).  Without ``limit`` the force of a damped
+polynomial fit (:func:`tsuji_alpha`).  ``coeff_restitution`` is the damping of that
+name in LAMMPS releases newer than 29 Sep 2021 (``GranSubModDampingCoeffRestitution``,
+its Hertzian branch): the same form with beta(e) = -sqrt(5) ln e / sqrt(pi^2 + ln^2 e)
+(:func:`restitution_beta`; LAMMPS writes sqrt(3/2) 2 sqrt(5/6) for sqrt(5)) and
+sqrt(m_eff F_n / z) = sqrt(m_eff k) z^(1/4).  Without ``limit`` the force of a damped
 contact turns attractive (F < 0) near the end of its contact, as in LAMMPS; with
 ``limit`` (LAMMPS's ``limit_damping``) a net attractive force is set to 0.
 """
@@ -43,14 +48,20 @@ __all__ = [
     "DAMPING_MODELS",
     "LAW_LIMIT",
     "LAW_NONE",
+    "RESTITUTION_MODELS",
     "Damping",
     "damping_law",
     "damping_prefactors",
+    "restitution_beta",
     "tsuji_alpha",
 ]
 
 #: The models, in the order of the table in the module docstring.
-DAMPING_MODELS = ("none", "velocity", "mass_velocity", "viscoelastic", "tsuji")
+DAMPING_MODELS = (
+    "none", "velocity", "mass_velocity", "viscoelastic", "tsuji", "coeff_restitution",
+)  # fmt: skip
+#: The models whose coefficient is a coefficient of restitution e, 0 < e <= 1
+RESTITUTION_MODELS = ("tsuji", "coeff_restitution")
 
 #: The power p of eta(z) = a z^p, as the compiled contact law's integer code
 #: (:func:`hertzode.model.contact.damping_factor`): 0 none, 1 p = 0, 2 p = 1/2, 3 p = 1/4;
@@ -64,15 +75,17 @@ _LAWS = {
     "mass_velocity": LAW_CONSTANT,
     "viscoelastic": LAW_SQRT,
     "tsuji": LAW_QUARTER,
+    "coeff_restitution": LAW_QUARTER,
 }
 #: The coefficient's unit as UDUNITS writes it (CF's ``units``), by model
 CF_UNITS = {"none": "1", "velocity": "N s m-1", "mass_velocity": "s-1",
-            "viscoelastic": "m-1 s-1", "tsuji": "1"}  # fmt: skip
+            "viscoelastic": "m-1 s-1", "tsuji": "1", "coeff_restitution": "1"}  # fmt: skip
 _UNITS = {
     "velocity": "N s/m",
     "mass_velocity": "1/s",
     "viscoelastic": "1/(m s)",
     "tsuji": "the coefficient of restitution e",
+    "coeff_restitution": "the coefficient of restitution e",
 }
 
 
@@ -86,17 +99,25 @@ def tsuji_alpha(e: float) -> float:
     return float(sum(ci * e**i for i, ci in enumerate(c)))
 
 
+def restitution_beta(e: float) -> float:
+    """beta(e) = -sqrt(5) ln e / sqrt(pi^2 + ln^2 e) of ``coeff_restitution`` (LAMMPS's
+    ``GranSubModDampingCoeffRestitution::init`` for Hertzian contacts); 0 at e = 1."""
+    log_e = math.log(e)
+    return -math.sqrt(5.0) * log_e / math.sqrt(math.pi**2 + log_e**2)
+
+
 @dataclass(frozen=True)
 class Damping:
     """The ``[damping]`` table of a case: one model for every contact.
 
     Parameters
     ----------
-    model : {"none", "velocity", "mass_velocity", "viscoelastic", "tsuji"}
+    model : {"none", "velocity", "mass_velocity", "viscoelastic", "tsuji", \
+"coeff_restitution"}
         The damping model (module docstring); "none" (default) is the undamped chain.
     coefficient : float
-        c of the grain contacts in the model's unit (for "tsuji": e); >= 0
-        (0 < e <= 1 for "tsuji").
+        c of the grain contacts in the model's unit (for "tsuji" and
+        "coeff_restitution": e); >= 0 (0 < e <= 1 for those two).
     limit : bool
         Set a net attractive force to 0 (LAMMPS's ``limit_damping``).
     wall_coefficient : float, optional
@@ -106,7 +127,8 @@ class Damping:
     ------
     ValueError
         For an unknown model, a negative or non-finite coefficient, an e outside
-        (0, 1] for "tsuji", or coefficients given with model "none".
+        (0, 1] for "tsuji" or "coeff_restitution", or coefficients given with model
+        "none".
     """
 
     model: str = "none"
@@ -120,9 +142,9 @@ class Damping:
             raise ValueError(f"`model` of [damping] must be one of {rule}, got {self.model!r}")
         if not isinstance(self.limit, bool):
             raise ValueError(f"`limit` of [damping] must be true or false, got {self.limit!r}")
-        if self.model == "tsuji" and self.coefficient == 0.0:
+        if self.model in RESTITUTION_MODELS and self.coefficient == 0.0:
             raise ValueError(
-                "`coefficient` of [damping] (e) must be given with model 'tsuji', in (0, 1]"
+                f"`coefficient` of [damping] (e) must be given with model {self.model!r}, in (0, 1]"
             )
         for name in ("coefficient", "wall_coefficient"):
             value = getattr(self, name)
@@ -136,10 +158,10 @@ class Damping:
                 raise ValueError(
                     f"`{name}` of [damping] must be finite and >= 0, got {show(value)}"
                 )
-            if self.model == "tsuji" and not 0.0 < value <= 1.0:
+            if self.model in RESTITUTION_MODELS and not 0.0 < value <= 1.0:
                 raise ValueError(
                     f"`{name}` of [damping] is the coefficient of restitution e with model "
-                    f"'tsuji' and must be in (0, 1], got {show(value)}"
+                    f"{self.model!r} and must be in (0, 1], got {show(value)}"
                 )
         if self.model == "none" and (
             self.coefficient != 0.0 or self.wall_coefficient or self.limit
@@ -189,8 +211,8 @@ def damping_prefactors(
     Returns
     -------
     ndarray, shape (N,)
-        a_j in N s/m^(1+p): c, c m_eff, c m_eff sqrt(R_eff) or alpha(e) sqrt(m_eff k_j);
-        zeros for "none".
+        a_j in N s/m^(1+p): c, c m_eff, c m_eff sqrt(R_eff), alpha(e) sqrt(m_eff k_j) or
+        beta(e) sqrt(m_eff k_j); zeros for "none".
     """
     n = mass.size
     model = damping.model
@@ -210,5 +232,6 @@ def damping_prefactors(
         return c * m_eff
     if model == "viscoelastic":
         return c * m_eff * np.sqrt(r_eff)
-    alpha = np.array([tsuji_alpha(e) for e in c])
+    fit = tsuji_alpha if model == "tsuji" else restitution_beta
+    alpha = np.array([fit(e) for e in c])
     return alpha * np.sqrt(m_eff * stiffness)

@@ -20,6 +20,7 @@ from ..api import solve_reference
 from ..io.archive import check_output
 from ..io.cases import load_case
 from ..model.chain import Chain
+from ..model.damping import RESTITUTION_MODELS
 from ..model.initial import InitialState
 from ..model.options import OutputOptions
 from ..model.params import Case
@@ -34,7 +35,7 @@ __all__ = ["VARIABLES", "restitution_table", "run_restitution", "single_grain"]
 #: The table's variables on (case, speed): units and long names.
 VARIABLES = {
     "restitution": {"units": "1", "long_name": "rebound speed over impact speed"},
-    "restitution_theory": {"units": "1", "long_name": "weak-damping form (NaN: none known)"},
+    "restitution_theory": {"units": "1", "long_name": "known form or target e (NaN: none)"},
     "contact_time": {"units": "s", "long_name": "time from the impact to the opening"},
     "max_force": {"units": "N", "long_name": "largest wall-force maximum"},
     "energy_dissipated": {"units": "J", "long_name": "energy the contact dissipated"},
@@ -61,7 +62,9 @@ def _theory(case: Case, speed: float) -> float:
     system = build_system(single_grain(case, speed))
     m, k, a = float(system.mass[0]), float(system.stiffness[0]), float(system.damping[0])
     model = case.damping.model
-    if case.damping.limit or model in ("none", "tsuji"):
+    if model == "coeff_restitution" and not case.damping.limit:
+        return case.damping.wall  # the e it is given, which it gives (measured to 3e-13)
+    if case.damping.limit or model in ("none", *RESTITUTION_MODELS):
         return 1.0 if model == "none" else np.nan
     if model == "viscoelastic":
         return viscoelastic_restitution(a, m, k, speed)

@@ -216,6 +216,13 @@ def _check_damping_version(case: Case, version: LammpsVersion | None) -> None:
     granular rewrite on (:data:`NEW_WALL_FORMULA`; its newest source scales alpha(e) by
     sqrt(2)).  An unknown target (no ``lmp``) is written for 29 Sep 2021."""
     model = case.damping.model
+    if model == "coeff_restitution":
+        raise LammpsExportError(
+            "`[damping] model` 'coeff_restitution' cannot be written to a deck yet: LAMMPS "
+            "has it only in releases after 29 Sep 2021 (the LAMMPS hertzode's decks are "
+            "checked on), whose granular package differs; use 'tsuji' for LAMMPS "
+            "29 Sep 2021"
+        )
     if version is None or model == "none":
         return
     if version.date < DAMPED_MIN_VERSION:
