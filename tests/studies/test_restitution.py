@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from case_factory import CASES, steel_chain
+from case_factory import CASES, V0, steel_chain
 from hertzode.api import solve_reference
 from hertzode.io.cases import load_case
 from hertzode.io.outputs import ArchiveError
-from hertzode.model import Damping
+from hertzode.model import Damping, InitialState
 from hertzode.studies import plot
 from hertzode.studies.analysis import (
     LINEAR_INTEGRAL,
@@ -20,7 +20,12 @@ from hertzode.studies.analysis import (
     com_restitution,
     restitution,
 )
-from hertzode.studies.restitution import restitution_table, run_restitution, single_grain
+from hertzode.studies.restitution import (
+    pair_case,
+    restitution_table,
+    run_restitution,
+    single_grain,
+)
 
 DAMPED = sorted((CASES / "damped").glob("*.toml"))
 SPEEDS = [0.01, 0.1, 1.0]
@@ -97,3 +102,36 @@ def test_run_writes_the_table_and_figure(tmp_path):
         assert paths["figure"].is_file()
     with pytest.raises(ArchiveError, match="exists; pass --overwrite"):
         run_restitution(DAMPED[:1], [0.1], tmp_path / "out", figure_format="svg")
+
+
+@pytest.mark.parametrize(
+    ("model", "c"),
+    [("velocity", 2.0), ("mass_velocity", 5e3), ("viscoelastic", 1e8), ("tsuji", 0.8),
+     ("coeff_restitution", 0.7)],
+)  # fmt: skip
+def test_pair_is_the_binary_collision(model, c):
+    """The one-grain problem of :func:`pair_case` gives the e of two grains colliding:
+    grain 1 at rest 1 mm from the wall, grain 2 of twice its mass arriving at 0.1 m/s,
+    integrated as a chain until 2e-4 s (the pair has parted, grain 1 has not reached the
+    wall): (v_2 - v_1) / 0.1 after, within 1e-11 (measured 2.4e-13 at worst)."""
+    chain = steel_chain(
+        2, damping=Damping(model, c), impurity=(2, 2.0), end_time=2e-4,
+        initial=InitialState(velocity=(0.0, V0), wall_gap=1e-3),
+    )  # fmt: skip
+    ds = solve_reference(chain)
+    assert set(ds["event_contact"].values.tolist()) == {1}  # the wall never touched
+    v = ds["final_velocity"].values
+    e_pair = restitution(solve_reference(pair_case(chain, V0)))
+    assert abs((v[1] - v[0]) / V0 - e_pair) <= 1e-11
+    if model == "coeff_restitution":
+        assert abs(e_pair - c) <= 1e-10
+
+
+def test_pair_table_and_cli(tmp_path):
+    """``--pair``: the binary collision of the case's grains 1 and 2."""
+    table = restitution_table([load_case(DAMPED[0])], [0.1], pair=True)
+    assert table.attrs["collision"] == "pair"
+    one = solve_reference(pair_case(load_case(DAMPED[0]), 0.1))
+    assert table["restitution"].values[0, 0] == restitution(one)
+    with pytest.raises(ValueError, match="a binary collision needs 2 grains"):
+        pair_case(steel_chain(1, damping=Damping("velocity", 1.0)), 0.1)

@@ -268,8 +268,8 @@ def cmd_restitution(args: argparse.Namespace) -> int:
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr))
     try:
         paths = run_restitution(
-            args.cases, args.speeds, args.output, overwrite=args.overwrite, log=log,
-            figure_format=args.format,
+            args.cases, args.speeds, args.output, overwrite=args.overwrite, pair=args.pair,
+            log=log, figure_format=args.format,
         )  # fmt: skip
     except ValueError as err:  # CaseError included
         raise BadInput(str(err)) from err

@@ -228,6 +228,10 @@ def _add_restitution(sub) -> None:
     res.add_argument(
         "--speeds", type=float, nargs="+", required=True, help="impact speeds, m/s, > 0"
     )
+    res.add_argument(
+        "--pair", action="store_true",
+        help="the binary collision of grains 1 and 2 (relative speed) instead of the wall",
+    )  # fmt: skip
     res.add_argument("--format", choices=("png", "svg"), default="png", help="default png")
 
 

@@ -1,10 +1,19 @@
-"""``hertzode restitution``: e(v) of a damped contact, grain 1 of a case on its wall.
+"""``hertzode restitution``: e(v) of a damped contact, grain 1 of a case on its wall,
+or the binary collision of its grains 1 and 2.
 
 For every case and impact speed, grain 1 alone hits the case's wall with the case's
 damping (:mod:`hertzode.model.damping`) and the reference gives its rebound speed;
-the table holds e, the contact time, the largest overlap and force, and the known
-weak-damping form of the model (:mod:`hertzode.studies.analysis.restitution`) where
-there is one.
+the table holds e, the contact time, the largest force, the energy dissipated and the
+known form of the model (:mod:`hertzode.studies.analysis.restitution`) where there is
+one.
+
+A binary collision (``pair``: grains 1 and 2 meeting at a relative speed v, no wall)
+is the same problem for their relative motion: with z = R_1 + R_2 - |x_2 - x_1|,
+m_eff z'' = -k z^(3/2) - a z^p z', where m_eff, k and a are the pair's (a =
+c m_eff sqrt(R_eff) etc., with the pair's m_eff and R_eff).  That is one grain of mass
+m_eff and radius R_eff on a wall of stiffness k with the same damping coefficient
+(whose wall contact's m_eff and R_eff are the grain's own), exactly: :func:`pair_case`
+builds it, and e is the ratio of the relative speeds after and before.
 """
 
 from __future__ import annotations
@@ -19,8 +28,8 @@ import xarray as xr
 from ..api import solve_reference
 from ..io.archive import check_output
 from ..io.cases import load_case
-from ..model.chain import Chain
-from ..model.damping import RESTITUTION_MODELS
+from ..model.chain import Chain, Grain, Wall
+from ..model.damping import RESTITUTION_MODELS, Damping
 from ..model.initial import InitialState
 from ..model.options import OutputOptions
 from ..model.params import Case
@@ -30,7 +39,7 @@ from .analysis import linear_damping_restitution, restitution, viscoelastic_rest
 from .analysis.events import wall_maxima
 from .cf import write_table
 
-__all__ = ["VARIABLES", "restitution_table", "run_restitution", "single_grain"]
+__all__ = ["VARIABLES", "pair_case", "restitution_table", "run_restitution", "single_grain"]
 
 #: The table's variables on (case, speed): units and long names.
 VARIABLES = {
@@ -42,19 +51,45 @@ VARIABLES = {
 }
 
 
-def single_grain(case: Case, speed: float) -> Case:
+def single_grain(case: Case, speed: float, **changes) -> Case:
     """Grain 1 of ``case`` alone on its wall at ``speed`` (m/s, > 0), with its damping
-    and reference options, to the end of the collision."""
+    and reference options, to the end of the collision; ``changes`` replace more fields
+    of the case (``chain``, ``wall``, ``damping``, ``title``)."""
     if not speed > 0.0:
         raise ValueError(f"`speeds` must be > 0 m/s, got {speed!r}")
-    return case.replace(
-        chain=Chain(case.chain.grains[:1]),
-        initial=InitialState(velocity=float(speed)),
-        gravity=0.0,
-        end_time=None,
-        output=OutputOptions(samples=2),
-        title=f"{case.title}: grain 1 at {speed:g} m/s",
+    fields = {
+        "chain": Chain(case.chain.grains[:1]),
+        "initial": InitialState(velocity=float(speed)),
+        "gravity": 0.0,
+        "end_time": None,
+        "output": OutputOptions(samples=2),
+        "title": f"{case.title}: grain 1 at {speed:g} m/s",
+    }
+    return case.replace(**(fields | changes))
+
+
+def pair_case(case: Case, speed: float) -> Case:
+    """The binary collision of grains 1 and 2 of ``case`` at the relative speed
+    ``speed`` (m/s, > 0), as the one-grain problem of their relative motion (module
+    docstring): a grain of the pair's reduced mass and radius on a wall of the pair's
+    stiffness, with the case's damping (its pair coefficient, also on that wall)."""
+    if len(case.chain) < 2:
+        raise ValueError(f"a binary collision needs 2 grains in the case, got {len(case.chain)}")
+    system = build_system(
+        case.replace(chain=Chain(case.chain.grains[:2]), initial=InitialState(velocity=speed))
     )
+    (m1, m2), (r1, r2) = system.mass, system.radius
+    g = case.chain.grains[0]
+    grain = Grain(
+        mass=m1 / (m1 + m2) * m2, radius=r1 / (r1 + r2) * r2,
+        youngs_modulus=g.youngs_modulus, poisson_ratio=g.poisson_ratio,
+    )  # fmt: skip
+    d = case.damping
+    damping = Damping(d.model, d.coefficient, limit=d.limit) if d.active else d
+    return single_grain(
+        case, speed, chain=Chain((grain,)), wall=Wall(stiffness=float(system.stiffness[1])),
+        damping=damping, title=f"{case.title}: grains 1 and 2 at {speed:g} m/s",
+    )  # fmt: skip
 
 
 def _theory(case: Case, speed: float) -> float:
@@ -76,9 +111,10 @@ def restitution_table(
     speeds: Sequence[float],
     *,
     names: Sequence[str] | None = None,
+    pair: bool = False,
     log: Callable[[str], None] | None = None,
 ) -> xr.Dataset:
-    """e(v) of grain 1 of each case on its wall.
+    """e(v) of grain 1 of each case on its wall, or of its grains 1 and 2 colliding.
 
     Parameters
     ----------
@@ -88,6 +124,9 @@ def restitution_table(
         Impact speeds, m/s, > 0.
     names : sequence of str, optional
         A label per case (default: its title).
+    pair : bool
+        The binary collision of grains 1 and 2 at the relative speed v (:func:`pair_case`)
+        instead of grain 1 on the wall.
     log : callable, optional
         Called with a line per run.
 
@@ -105,9 +144,10 @@ def restitution_table(
     e, theory, contact, force, lost = (np.full(shape, np.nan) for _ in range(5))
     for i, case in enumerate(cases):
         for j, v in enumerate(speeds):
-            ds = solve_reference(single_grain(case, float(v)))
+            problem = (pair_case if pair else single_grain)(case, float(v))
+            ds = solve_reference(problem)
             e[i, j] = restitution(ds)
-            theory[i, j] = _theory(case, float(v))
+            theory[i, j] = _theory(problem, float(v))
             kinds, contacts = ds["event_kind"].values, ds["event_contact"].values
             opened = ds["event_time"].values[(kinds == 2) & (contacts == 0)]
             contact[i, j] = float(opened[0]) if opened.size else np.nan
@@ -144,7 +184,12 @@ def restitution_table(
             "case": ("case", np.array(labels), {"units": "1", "long_name": "case"}),
             "speed": ("speed", speeds, {"units": "m s-1", "long_name": "impact speed"}),
         },
-        attrs={"title": "restitution of grain 1 on the wall against the impact speed"},
+        attrs={
+            "title": "restitution of "
+            + ("grains 1 and 2 colliding" if pair else "grain 1 on the wall")
+            + " against the impact speed",
+            "collision": "pair" if pair else "wall",
+        },
     )
 
 
@@ -154,6 +199,7 @@ def run_restitution(
     output: str | Path,
     *,
     overwrite: bool = False,
+    pair: bool = False,
     log: Callable[[str], None] | None = None,
     figure_format: str = "png",
 ) -> dict[str, Path]:
@@ -171,7 +217,8 @@ def run_restitution(
     for path in paths.values():
         check_output(path, overwrite=overwrite)
     start = time.perf_counter()
-    table = restitution_table(cases, speeds, names=[Path(f).stem for f in case_files], log=log)
+    names = [Path(f).stem for f in case_files]
+    table = restitution_table(cases, speeds, names=names, pair=pair, log=log)
     write_table(table, paths["table"], {"method": "restitution",
                                         "solve_seconds": time.perf_counter() - start},
                 overwrite=overwrite)  # fmt: skip

@@ -48,5 +48,8 @@ def restitution_figure(table: xr.Dataset) -> Figure:
         log_ticks(right, which)
     right.set_xlabel("impact speed v (m/s)")
     right.set_ylabel("1 - e  (dashed: weak-damping form)")
-    fig.suptitle("Restitution of grain 1 on the wall")
+    pair = table.attrs.get("collision") == "pair"
+    fig.suptitle(
+        "Restitution of grains 1 and 2 colliding" if pair else "Restitution of grain 1 on the wall"
+    )
     return fig
