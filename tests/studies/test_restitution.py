@@ -1,4 +1,4 @@
-"""``hertzode restitution`` and :mod:`hertzode.studies.analysis.restitution`."""
+"""``hertzode restitution`` and :mod:`hertzode.studies.analysis.impact`."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ or the binary collision of its grains 1 and 2.
 For every case and impact speed, grain 1 alone hits the case's wall with the case's
 damping (:mod:`hertzode.model.damping`) and the reference gives its rebound speed;
 the table holds e, the contact time, the largest force, the energy dissipated and the
-known form of the model (:mod:`hertzode.studies.analysis.restitution`) where there is
+known form of the model (:mod:`hertzode.studies.analysis.impact`) where there is
 one.
 
 A binary collision (``pair``: grains 1 and 2 meeting at a relative speed v, no wall)

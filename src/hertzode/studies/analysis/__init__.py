@@ -21,7 +21,7 @@ The paper's theory
 (Eq. 7).  A wall is *rigid* when ``floor(n_max) == 1`` and *soft* when ``n_max >= 2``.
 
 The package: :mod:`.events` (what the event table holds exactly), :mod:`.wave` (the
-leading wave), :mod:`.theory` (the paper's equations and n_max), :mod:`.restitution`
+leading wave), :mod:`.theory` (the paper's equations and n_max), :mod:`.impact`
 (a damped grain's restitution and its known forms).
 """
 
@@ -41,7 +41,7 @@ from .events import (
     wall_leave_time,
     wall_maxima,
 )
-from .restitution import (
+from .impact import (
     LINEAR_INTEGRAL,
     VISCOELASTIC_C1,
     VISCOELASTIC_C2,

@@ -1,4 +1,4 @@
-"""Restitution of a damped contact: a result's coefficient, and the known forms.
+"""One grain's impact: its coefficient of restitution, and the known forms.
 
 One grain on the wall (contact 0) is the impact test of DEM codes: ``e`` is its
 rebound speed over its impact speed.  For weak damping the coefficient has closed
