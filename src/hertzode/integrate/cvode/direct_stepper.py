@@ -103,7 +103,8 @@ class DirectStepper:
             return None
         if t == self._t_start:  # no step from this (re)start yet
             return self._d_start.copy()
-        return self.cv.interp(t)[self.n_state :]
+        # (native byte order: the interpolant's buffer is a ctypes array, '<f8')
+        return self.cv.interp(t)[self.n_state :].astype(np.float64)
 
     def locate_maxima_here(self, enabled: bool, t_limit: float = math.inf) -> bool:
         """Let the compiled loop locate force maxima (:meth:`DirectCVODE.advance`)."""
