@@ -15,7 +15,7 @@ import xarray as xr
 from .integrate.reference import run_reference
 from .integrate.run import RunInterrupted, SampleStream
 from .integrate.verlet import DEFAULT_DT, run_verlet
-from .io.archive import ArchiveWriter, check_output, write_archive
+from .io.archive import ArchiveWriter, check_output, open_archive, temp_folder, write_archive
 from .io.cases import case_to_json
 from .io.dataset import SAMPLE_DIMS, build_dataset, variable_attrs
 from .model.params import Case
@@ -34,6 +34,7 @@ def solve_reference(
     *,
     progress: Callable[[float, int, float | None], None] | None = None,
     stream: SampleStream | None = None,
+    event_folder: str | Path | None = None,
 ) -> xr.Dataset:
     """Solve a case with the CVODE reference integrator.
 
@@ -46,6 +47,12 @@ def solve_reference(
     stream : SampleStream, optional
         Hand the samples to this stream (e.g. an archive being written) instead of
         keeping them: the returned Dataset then has an empty ``time`` dimension.
+    event_folder : str or Path, optional
+        On the "clusters" backend, keep a long event table in files in a temporary folder
+        made there (:func:`hertzode.integrate.reference.integrate_reference`): the
+        returned Dataset's event variables are then read from those files lazily
+        (:mod:`hertzode.io.dataset`), and the folder must stay until they are read or
+        written (:func:`run_to_archive` does this, then removes it).
 
     Returns
     -------
@@ -92,7 +99,7 @@ def solve_reference(
     system = build_system(case)
     complete = True
     try:
-        raw = run_reference(case, system, progress=progress, sink=stream)
+        raw = run_reference(case, system, progress=progress, sink=stream, event_folder=event_folder)
     except RunInterrupted as stop:
         raw, complete = stop.result, False
     attrs = {**raw.solver_attrs, "complete": int(complete), **_case_attrs(case)}
@@ -216,7 +223,11 @@ def run_to_archive(
     -------
     xarray.Dataset
         The result without its samples (they are in the file): attributes, event table,
-        final state.
+        final state.  A long event table of the "clusters" backend is kept in files in
+        a temporary folder beside ``path`` while the run goes on
+        (:mod:`hertzode.integrate.event_files`), written to the archive in slices, and
+        then read from the archive lazily: its ``event`` coordinate has no index
+        (:mod:`hertzode.io.dataset`).  The folder is removed however the run ends.
     """
     extra = dict(attrs or {})
     if method != "reference":
@@ -227,15 +238,32 @@ def run_to_archive(
         return ds
     system = build_system(case)
     specs = {name: (dims, variable_attrs(name)) for name, dims in SAMPLE_DIMS.items()}
-    with ArchiveWriter(path, overwrite=overwrite) as writer:
+    with ArchiveWriter(path, overwrite=overwrite) as writer, temp_folder(writer.path) as folder:
         writer.define_samples(specs, {"grain": system.n, "contact": system.n})
         stream = SampleStream(system, writer.append)
         try:
-            ds = solve_reference(case, progress=progress, stream=stream)
+            ds = solve_reference(case, progress=progress, stream=stream, event_folder=folder)
         except RunInterrupted as stop:
             stop.result.attrs.update(extra)
             stop.path = writer.finish(stop.result, complete=False)
+            stop.result = _events_from_archive(stop.result, stop.path)
             raise
         ds.attrs.update(extra)
-        writer.finish(ds)
-    return ds
+        target = writer.finish(ds)
+        return _events_from_archive(ds, target)
+
+
+def _events_from_archive(ds: xr.Dataset, path: Path) -> xr.Dataset:
+    """``ds`` with its event table read lazily from the archive ``path`` it was written
+    to, if it was read from temporary files (:mod:`hertzode.io.dataset`); else ``ds``."""
+    if "event" in ds.indexes:  # held in memory
+        return ds
+    on_file = open_archive(path, load=False, indexes=False)
+    names = [str(n) for n, v in ds.variables.items() if v.dims == ("event",)]
+    lazy = {}
+    for name in names:
+        var = on_file.variables[name].copy(deep=False)
+        var.attrs = dict(ds.variables[name].attrs)
+        lazy[name] = var
+    coords = xr.Coordinates({"event": lazy.pop("event")}, indexes={})
+    return ds.drop_vars(names).assign(lazy).assign_coords(coords)

@@ -5,20 +5,22 @@ from __future__ import annotations
 import xarray as xr
 
 from ..integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
+from ..io.dataset import event_kind_counts
 from ..studies.verify import ERROR_METRICS
 
 
 def result_summary(ds: xr.Dataset) -> str:
     """A result's global attributes and event counts, one aligned line each."""
-    kinds = ds["event_kind"].values
-    closed, opened, maxima = (int((kinds == kind).sum()) for kind in (CLOSE, OPEN, FORCE_MAXIMUM))
+    counts = event_kind_counts(ds)  # in slices: a long table is never read whole
+    closed, opened, maxima = (counts.get(kind, 0) for kind in (CLOSE, OPEN, FORCE_MAXIMUM))
     lines = [
         f"title            {ds.attrs['title']}",
         f"grains           N = {ds.attrs['n_grains']}",
         f"wall             k0 = {ds.attrs['k0']:.6g} N/m^1.5, k0/kg = {ds.attrs['k0_over_kg']:.6g}",
         f"end time         {ds.attrs['end_time']:.12g} s "
         f"({'collision over' if ds.attrs['collision_ended'] else 'end time reached'})",
-        f"events           {kinds.size} ({closed} close, {opened} open, {maxima} force maxima)",
+        f"events           {ds.sizes.get('event', 0)} "
+        f"({closed} close, {opened} open, {maxima} force maxima)",
         f"largest F_wall   {ds.attrs['largest_wall_force']:.12g} N at "
         f"{ds.attrs['largest_wall_force_time']:.12g} s",
         f"energy error     {ds.attrs['energy_error']:.3e} (relative)",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -32,7 +33,13 @@ class ClusterRun(ReferenceRun):
     """
 
     def __init__(
-        self, system: System, options: ReferenceOptions, *, event_states: bool = False, **when
+        self,
+        system: System,
+        options: ReferenceOptions,
+        *,
+        event_states: bool = False,
+        event_folder: str | Path | None = None,
+        **when,
     ) -> None:
         cvode_rtol, atol_z, atol_v, atol_j = tolerances(system, options)
         super().__init__(system, options, **when)
@@ -41,7 +48,7 @@ class ClusterRun(ReferenceRun):
             system, rtol=cvode_rtol, atol_j=atol_j, atol_z=atol_z, atol_v=atol_v,
             max_order=options.order, t_end=self.t_stop, t_out=self.t_cap,
             max_events=options.max_events, keep_states=event_states, method=options.method,
-            nonlinear_solver=resolve_nonlinear_solver(options),
+            nonlinear_solver=resolve_nonlinear_solver(options), event_folder=event_folder,
         )  # fmt: skip
         self.event_states = event_states
         self.fast_paths = self.engine.fast_paths()
@@ -123,12 +130,15 @@ class ClusterRun(ReferenceRun):
         """The run as a :class:`~hertzode.integrate.run.RawRun`: events after ``t_over``
         did not happen (a cluster may have run ahead)."""
         et, ec, ek, ef = self.engine.event_table(t_over)
+        files = self.engine.event_files  # a long table sorted into files: maps of them
+        if files is None:
+            ek = ek.astype(np.int64)
         counters = self.engine.counters()
         counters["events"] = int(et.size)
         ey = self.engine.event_states(et, ec, ek) if self.event_states else None
         return raw_run(
-            self.system, self.samples, (et, ec, ek.astype(np.int64), ef), ey,
-            t_end, y_end, ended, counters, 0.0, self.fast_paths,
+            self.system, self.samples, (et, ec, ek, ef), ey,
+            t_end, y_end, ended, counters, 0.0, self.fast_paths, event_files=files,
         )  # fmt: skip
 
     def close(self) -> None:

@@ -19,6 +19,7 @@ import numpy as np
 from ..model.params import ReferenceOptions
 from ..model.system import System, collision_over, time_cap
 from . import events as ev
+from .event_files import EventTable
 from .run import FreeFlight, RawRun, RunInterrupted
 from .tolerances import end_speed_tolerance
 
@@ -267,10 +268,12 @@ def raw_run(
     counters: dict,
     seconds: float,
     fast_paths: str,
+    event_files: EventTable | None = None,
 ) -> RawRun:
     """The :class:`~hertzode.integrate.run.RawRun` of a reference run: its samples (flushed
     first), its event table ``events`` (times, contacts, kinds, forces) and states
-    ``event_y``, its end and its counters."""
+    ``event_y``, its end and its counters; ``event_files``: the table's files, if it is
+    kept in files (``events`` then maps them)."""
     samples.flush()
     t, y = samples.arrays(system.n_state)
     event_time, event_contact, event_kind, event_force = events
@@ -288,6 +291,7 @@ def raw_run(
         counters=dict(counters),
         solve_seconds=seconds,
         fast_paths=fast_paths,
+        event_files=event_files,
     )
 
 
@@ -340,20 +344,20 @@ class ReferenceRun:
             On KeyboardInterrupt, holding the run up to the interruption.
         """
         try:
-            ended, y_end = self.steps()
-        except KeyboardInterrupt:
-            raw = self.interrupted()
+            try:
+                ended, y_end = self.steps()
+            except KeyboardInterrupt:
+                raise RunInterrupted(self.interrupted()) from None
+            t_end = self.t_now
+            t_out, y_out = free_flight_after(
+                self.system, self.samples, ended, t_end, y_end, self.end_time
+            )
+            raw = self.result(t_end, t_out, y_out, ended)
+            raw.solve_seconds = time.perf_counter() - self.wall_clock
+            self.progress.final(raw.t_end, int(raw.event_time.size))
+            return raw
+        finally:
             self.close()
-            raise RunInterrupted(raw) from None
-        t_end = self.t_now
-        t_out, y_out = free_flight_after(
-            self.system, self.samples, ended, t_end, y_end, self.end_time
-        )
-        raw = self.result(t_end, t_out, y_out, ended)
-        raw.solve_seconds = time.perf_counter() - self.wall_clock
-        self.progress.final(raw.t_end, int(raw.event_time.size))
-        self.close()
-        return raw
 
     def steps(self) -> tuple[bool, np.ndarray]:
         """Integrate until the end time or the end of the collision: whether the

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -92,6 +93,7 @@ def integrate_reference(
     progress: Callable[[float, int, float | None], None] | None = None,
     sink: Callable[[np.ndarray, np.ndarray], None] | None = None,
     expected_end: float | None = None,
+    event_folder: str | Path | None = None,
 ) -> RawRun:
     """Integrate a chain collision with CVODE and located contact events.
 
@@ -117,6 +119,12 @@ def integrate_reference(
     sink : callable, optional
         ``sink(t, y)`` takes the samples in chunks (times (n,), states (n, 2 N + 1)); they
         are then not kept, so memory does not grow with the number of samples.
+    event_folder : str or Path, optional
+        On the "clusters" backend: keep the event table in files in a temporary folder
+        made there, so memory does not grow with the number of events; the run's
+        ``event_files`` then holds them (:class:`~hertzode.integrate.run.RawRun`), and
+        its :meth:`~hertzode.integrate.run.RawRun.close_event_files` removes them.  The
+        other backends keep their events in memory.
 
     Returns
     -------
@@ -140,7 +148,9 @@ def integrate_reference(
         "progress": progress, "sink": sink, "expected_end": expected_end,
     }  # fmt: skip
     if options.backend == "clusters":
-        return ClusterRun(system, options, event_states=event_states, **when).run()
+        return ClusterRun(
+            system, options, event_states=event_states, event_folder=event_folder, **when
+        ).run()
     return SteppedRun(system, options, event_states=event_states, **when).run()
 
 
@@ -186,6 +196,7 @@ def run_reference(
     *,
     progress: Callable[[float, int, float | None], None] | None = None,
     sink: Callable[[np.ndarray, np.ndarray], None] | None = None,
+    event_folder: str | Path | None = None,
 ) -> RawRun:
     """Integrate a case with the sampling of its ``[output]`` options.
 
@@ -204,6 +215,9 @@ def run_reference(
         ``progress(t, n_events, end_time)``, called about twice a second.
     sink : callable, optional
         Takes the samples of the sampling pass (:func:`integrate_reference`).
+    event_folder : str or Path, optional
+        Where the event tables of both passes go in files (:func:`integrate_reference`);
+        the first pass's are removed once it is over.
 
     Raises
     ------
@@ -216,10 +230,14 @@ def run_reference(
     options = replace(case.reference, backend=choice.name)
 
     def integrate(final: bool, **when) -> RawRun:
-        return integrate_reference(
+        raw = integrate_reference(
             system, options, event_states=final and case.output.event_states,
-            progress=progress, sink=sink if final else None, **when,
+            progress=progress, sink=sink if final else None, event_folder=event_folder,
+            **when,
         )  # fmt: skip
+        if not final:  # only its end is needed
+            raw.close_event_files()
+        return raw
 
     try:
         raw = run_with_samples(case, integrate)

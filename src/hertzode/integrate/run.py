@@ -17,6 +17,7 @@ import numpy as np
 
 from ..model.params import Case
 from ..model.system import System, closing_speeds, energy, from_state, initial_state, momentum
+from .event_files import EventTable
 
 __all__ = [
     "FreeFlight",
@@ -60,6 +61,12 @@ class RawRun:
     solver_attrs : dict
         The solver's settings, recorded as global attributes of the result (tolerances,
         step size, passes, ...).
+    event_files : EventTable or None
+        The event table's files when it is kept in files
+        (:class:`~hertzode.integrate.event_files.EventTable`, a long chain on the
+        "clusters" backend given an event folder); the ``event_*`` arrays are then
+        read-only memory maps of them, and :func:`hertzode.io.dataset.build_dataset`
+        reads them in slices.  :meth:`close_event_files` removes them.
     """
 
     t: np.ndarray
@@ -76,6 +83,13 @@ class RawRun:
     solve_seconds: float = 0.0
     fast_paths: str = "none"
     solver_attrs: dict = field(default_factory=dict)
+    event_files: EventTable | None = None
+
+    def close_event_files(self) -> None:
+        """Remove the event table's files, if it is kept in files (the ``event_*``
+        arrays, memory maps of them, stay readable until they are let go)."""
+        if self.event_files is not None:
+            self.event_files.close()
 
 
 class ReferenceSolverError(RuntimeError):

@@ -49,6 +49,7 @@ from .outputs import (
     new_temp_file,
     partial_path,
     remove_stale_parts,
+    temp_folder,
     write_atomic,
     write_error,
     write_netcdf,
@@ -72,6 +73,7 @@ __all__ = [
     "partial_path",
     "read_checksums",
     "remove_stale_parts",
+    "temp_folder",
     "to_archive_dataset",
     "write_archive",
     "write_atomic",
@@ -80,6 +82,7 @@ __all__ = [
 
 CHECKSUM_ATTR = "checksum_sha256"
 _TIME_CHUNK = 1024
+_SLICE_BYTES = 8 << 20  # a variable larger than this is written in slices of about it
 
 
 # ------------------------------------------------------------------ checksums
@@ -303,18 +306,43 @@ class ArchiveWriter:
             name = str(name)
             if name in self._hashes:
                 continue
-            values = np.asarray(var.values)
-            if values.dtype.kind in "OUS":
-                raise ArchiveError(f"variable `{name}` has a non-numeric dtype {values.dtype}")
-            v = self._create(name, tuple(map(str, var.dims)), values.dtype, var.attrs, values.shape)
-            if values.size:
-                v[tuple(slice(0, n) for n in values.shape)] = values
-            v.setncattr(CHECKSUM_ATTR, checksum(values))
+            if var.dtype.kind in "OUS":
+                raise ArchiveError(f"variable `{name}` has a non-numeric dtype {var.dtype}")
+            dims = tuple(map(str, var.dims))
+            v = self._create(name, dims, var.dtype, var.attrs, var.shape)
+            if not var.shape:
+                values = np.asarray(var.values)
+                v[...] = values
+                v.setncattr(CHECKSUM_ATTR, checksum(values))
+                continue
+            h = hashlib.sha256()
+            for lo, hi in _row_slices(dims, var.shape, var.dtype.itemsize):
+                values = np.ascontiguousarray(var[lo:hi].values)
+                if values.size:
+                    v[(slice(lo, hi), *(slice(0, n) for n in values.shape[1:]))] = values
+                h.update(values.astype(values.dtype.newbyteorder("<"), copy=False).tobytes())
+            v.setncattr(CHECKSUM_ATTR, h.hexdigest())
         for name, h in self._hashes.items():
             self.nc.variables[name].setncattr(CHECKSUM_ATTR, h.hexdigest())
         for key, value in global_attributes(attrs).items():
             self.nc.setncattr(key, _netcdf_attr(value))
         self.nc.close()
+
+
+def _row_slices(dims: tuple, shape: tuple, itemsize: int):
+    """``(lo, hi)`` rows of a variable written at a time: all at once up to
+    :data:`_SLICE_BYTES`, else whole file chunks of about that size (each chunk is
+    compressed once), so a variable read lazily (a long event table) is never held
+    whole."""
+    rows = int(shape[0])
+    row_bytes = itemsize * int(np.prod(shape[1:], dtype=np.int64))
+    if rows * row_bytes <= _SLICE_BYTES:
+        yield 0, rows
+        return
+    chunk = _TIME_CHUNK if dims[0] == "time" else max(1, min(rows, 1024))
+    step = chunk * max(1, _SLICE_BYTES // max(1, row_bytes) // chunk)
+    for lo in range(0, rows, step):
+        yield lo, min(lo + step, rows)
 
 
 def write_archive(ds: xr.Dataset, path: str | Path, *, overwrite: bool = False) -> Path:
@@ -358,7 +386,12 @@ def to_archive_dataset(ds: xr.Dataset) -> xr.Dataset:
 
 # ------------------------------------------------------------------ reading
 def open_archive(
-    path: str | Path, *, result: bool = True, raw: bool = False, load: bool = True
+    path: str | Path,
+    *,
+    result: bool = True,
+    raw: bool = False,
+    load: bool = True,
+    indexes: bool = True,
 ) -> xr.Dataset:
     """Open a netCDF file hertzode wrote, ``time`` as float64 seconds.
 
@@ -377,6 +410,10 @@ def open_archive(
     load : bool
         Read the whole file into memory and close it.  False: values are read when used,
         and the caller closes the Dataset (``with open_archive(p, load=False) as ds``).
+    indexes : bool
+        Give the dimension coordinates their indexes (read whole).  False (with
+        ``load=False``): no index, nothing read before it is used and nothing kept once
+        used, e.g. for a long event table.
 
     Raises
     ------
@@ -388,6 +425,8 @@ def open_archive(
         raise ArchiveError(f"no such archive: {path}")
     decoding = {"decode_cf": False} if raw else {"decode_times": False, "decode_timedelta": False}
     try:
+        if not indexes:  # nor a copy kept of what is read
+            decoding.update(create_default_indexes=False, cache=False)
         ds = xr.open_dataset(path, engine="netcdf4", **decoding)
         if load:
             with ds:

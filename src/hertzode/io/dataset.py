@@ -29,24 +29,48 @@ variable                  dims                   meaning
 
 With ``event_states`` also ``event_position``, ``event_velocity`` (event, grain) and
 ``event_overlap`` (event, contact).
+
+A run whose event table is kept in files (``RawRun.event_files``: a long chain on the
+"clusters" backend, :func:`hertzode.api.run_to_archive`) gives a Dataset whose event
+variables and ``event`` coordinate are read from those files lazily, in slices, and
+``event`` has no index: ``ds.event_time[a:b]`` reads those events only, ``.values`` the
+whole column.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import xarray as xr
+from xarray.backends import BackendArray
+from xarray.core import indexing
 
 from .. import __version__
+from ..integrate.event_files import EventTable
 from ..integrate.events import KIND_MEANINGS
 from ..integrate.run import RawRun, SampleStream, initial_energy, sample_variables
 from ..model.system import System, energy, from_state
 
 __all__ = [
+    "EVENT_SLICE",
     "SAMPLE_DIMS",
     "build_dataset",
     "check_layout",
+    "event_kind_counts",
+    "event_slices",
     "variable_attrs",
 ]
+
+#: Events read at a time where a Dataset's event table is gone through in slices.
+EVENT_SLICE = 1 << 20
+
+#: The event variables of an :class:`~hertzode.integrate.event_files.EventTable`'s
+#: columns.
+_EVENT_COLUMNS = {
+    "event_time": "time",
+    "event_contact": "contact",
+    "event_kind": "kind",
+    "event_force": "force",
+}
 
 
 _VAR_ATTRS = {
@@ -142,6 +166,18 @@ def build_dataset(
         e_dev = float(np.max(np.abs(np.append(samples["energy"], e_end) - e0)))
     grain = np.arange(1, n + 1)
     contact = np.arange(n)
+    if raw.event_files is not None:
+        table = raw.event_files
+        event_vars = {name: _lazy(_EventColumn(table, col)) for name, col in _EVENT_COLUMNS.items()}
+        event_coord = xr.Coordinates({"event": _lazy(_EventIndex(table.size))}, indexes={})
+    else:
+        event_vars = {
+            "event_time": (("event",), raw.event_time),
+            "event_contact": (("event",), raw.event_contact.astype(np.int32)),
+            "event_kind": (("event",), raw.event_kind.astype(np.int8)),
+            "event_force": (("event",), raw.event_force),
+        }
+        event_coord = {"event": ("event", np.arange(raw.event_time.size, dtype=np.int32))}
     ds = xr.Dataset(
         {
             **{name: (dims, samples[name]) for name, dims in SAMPLE_DIMS.items()},
@@ -152,18 +188,15 @@ def build_dataset(
             "stiffness": (("contact",), system.stiffness.copy()),
             "initial_velocity": (("grain",), system.velocity0.copy()),
             "initial_overlap": (("contact",), system.overlap0.copy()),
-            "event_time": (("event",), raw.event_time),
-            "event_contact": (("event",), raw.event_contact.astype(np.int32)),
-            "event_kind": (("event",), raw.event_kind.astype(np.int8)),
-            "event_force": (("event",), raw.event_force),
+            **event_vars,
         },
         coords={
             "time": ("time", np.asarray(raw.t, dtype=np.float64)),
             "grain": ("grain", grain.astype(np.int32)),
             "contact": ("contact", contact.astype(np.int32)),
-            "event": ("event", np.arange(raw.event_time.size, dtype=np.int32)),
         },
     )
+    ds = ds.assign_coords(event_coord)
     if raw.event_y is not None:
         qe = from_state(system, raw.event_time, raw.event_y)
         ds["event_position"] = (("event", "grain"), qe["position"])
@@ -208,12 +241,88 @@ def build_dataset(
     return ds
 
 
+class _EventColumn(BackendArray):
+    """One column of an :class:`~hertzode.integrate.event_files.EventTable`, read in
+    the slices asked for."""
+
+    def __init__(self, table: EventTable, column: str) -> None:
+        self.table, self.column = table, column
+        first = table.read(column, 0, 0)
+        self.shape, self.dtype = (table.size,), first.dtype
+
+    def __getitem__(self, key):
+        return indexing.explicit_indexing_adapter(
+            key, self.shape, indexing.IndexingSupport.BASIC, self._read
+        )
+
+    def _read(self, key: tuple) -> np.ndarray:
+        (k,) = key
+        if isinstance(k, slice):
+            lo, hi, step = k.indices(self.table.size)
+            if step > 0:
+                return self.table.read(self.column, lo, hi)[::step]
+            return self.table.read(self.column)[k]
+        i = int(k) + (self.table.size if int(k) < 0 else 0)
+        return self.table.read(self.column, i, i + 1)[0]
+
+
+class _EventIndex(BackendArray):
+    """The ``event`` coordinate (0, 1, ..., int32) made in the slices asked for."""
+
+    def __init__(self, size: int) -> None:
+        self.shape, self.dtype = (int(size),), np.dtype(np.int32)
+
+    def __getitem__(self, key):
+        return indexing.explicit_indexing_adapter(
+            key, self.shape, indexing.IndexingSupport.BASIC, self._read
+        )
+
+    def _read(self, key: tuple) -> np.ndarray:
+        (k,) = key
+        if isinstance(k, slice):
+            return np.arange(*k.indices(self.shape[0]), dtype=np.int32)
+        return np.int32(int(k) + (self.shape[0] if int(k) < 0 else 0))
+
+
+def _lazy(array: BackendArray) -> xr.Variable:
+    return xr.Variable(("event",), indexing.LazilyIndexedArray(array))
+
+
+def event_slices(ds: xr.Dataset, size: int = EVENT_SLICE):
+    """``(lo, hi)`` of consecutive slices of at most ``size`` events covering ``ds``'s
+    event table (read each as ``ds["event_time"][lo:hi].values``: a table kept in files
+    is never read whole)."""
+    n = int(ds.sizes.get("event", 0))
+    for lo in range(0, n, size):
+        yield lo, min(lo + size, n)
+
+
+def event_kind_counts(ds: xr.Dataset) -> dict[int, int]:
+    """How many events of each kind ``ds`` holds: kind -> count, read in slices."""
+    counts: dict[int, int] = {}
+    for lo, hi in event_slices(ds):
+        kinds, n = np.unique(ds["event_kind"][lo:hi].values, return_counts=True)
+        for k, c in zip(kinds.tolist(), n.tolist(), strict=True):
+            counts[k] = counts.get(k, 0) + c
+    return counts
+
+
 def _largest_wall_maximum(ds: xr.Dataset) -> tuple[float, float]:
-    """Largest wall-force maximum from the event table (or the samples if none)."""
-    sel = (ds["event_kind"].values == 3) & (ds["event_contact"].values == 0)
-    if sel.any():
-        i = int(np.argmax(np.where(sel, ds["event_force"].values, -np.inf)))
-        return float(ds["event_force"].values[i]), float(ds["event_time"].values[i])
+    """Largest wall-force maximum from the event table (or the samples if none): the
+    first of the largest, the table read in slices."""
+    best, best_t = -np.inf, np.nan
+    found = False
+    for lo, hi in event_slices(ds):
+        kind, contact = ds["event_kind"][lo:hi].values, ds["event_contact"][lo:hi].values
+        sel = (kind == 3) & (contact == 0)
+        if not sel.any():
+            continue
+        force = ds["event_force"][lo:hi].values
+        i = int(np.argmax(np.where(sel, force, -np.inf)))
+        if not found or force[i] > best:
+            best, best_t, found = force[i], ds["event_time"][lo + i].values, True
+    if found:
+        return float(best), float(best_t)
     if ds.sizes["time"] == 0:
         return float("nan"), float("nan")
     i = int(np.argmax(ds["wall_force"].values))

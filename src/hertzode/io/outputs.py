@@ -18,12 +18,14 @@ next write to the same name from the same host, once its process is gone.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import secrets
+import shutil
 import socket
 import stat
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 import xarray as xr
@@ -39,6 +41,7 @@ __all__ = [
     "new_temp_file",
     "partial_path",
     "remove_stale_parts",
+    "temp_folder",
     "write_atomic",
     "write_error",
     "write_netcdf",
@@ -66,6 +69,7 @@ _KINDS = (
 #: What may stand in a temporary file's name for the host that writes it.
 HOST = re.sub(r"[^A-Za-z0-9.-]", "_", socket.gethostname()) or "host"
 _PART_TAIL = re.compile(r"-(\d+)-[0-9a-f]{8}\.part")
+_FOLDER_TAIL = re.compile(r"-(\d+)-[0-9a-f]{8}\.events")
 
 
 def _label(path: Path, option: str) -> str:
@@ -301,6 +305,42 @@ def new_temp_file(path: Path) -> Path:
         os.close(fd)
         return tmp
     raise FileExistsError(f"no free temporary name for {path}")  # pragma: no cover
+
+
+@contextlib.contextmanager
+def temp_folder(path: Path) -> Iterator[Path]:
+    """A temporary folder for the work files of a write to ``path`` (a long event table,
+    :mod:`hertzode.integrate.event_files`), in ``path``'s folder, removed with everything
+    in it on leaving the block, whatever ends it.
+
+    Its name, ``.NAME.HOST-PID-XXXXXXXX.events``, lets a later write to ``path`` remove
+    it if the process that made it was killed.
+    """
+    path = Path(path)
+    if os.name == "posix":
+        head = f".{path.name}.{HOST}"
+        try:
+            entries = list(os.scandir(path.parent))
+        except OSError:
+            entries = []
+        for entry in entries:
+            if entry.name.startswith(head):
+                m = _FOLDER_TAIL.fullmatch(entry.name, len(head))
+                if m is not None and not _alive(int(m.group(1))):
+                    shutil.rmtree(entry.path, ignore_errors=True)
+    for _ in range(100):
+        folder = path.with_name(f".{path.name}.{HOST}-{os.getpid()}-{secrets.token_hex(4)}.events")
+        try:
+            folder.mkdir()
+        except FileExistsError:  # pragma: no cover - 2**32 names
+            continue
+        break
+    else:  # pragma: no cover
+        raise FileExistsError(f"no free temporary folder name for {path}")
+    try:
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def write_error(path: Path, existed: bool, err: BaseException) -> ArchiveWriteError:

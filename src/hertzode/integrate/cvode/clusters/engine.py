@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ....model.system import initial_closed
+from ...event_files import EventSpill, EventTable
 from .. import direct, handle
 from .boundaries import check_boundary, set_key
 from .layout import (
@@ -85,7 +86,16 @@ class ClusterEngine:
         Every cluster's corrector iteration: fixed point, or Newton with the direct
         backend's band linear solver (the grains a padded memory holds beyond its
         cluster's are open and out of the norm: their Jacobian columns are harmless).
+    event_folder : str or Path, optional
+        Keep the events in files in a temporary folder made there
+        (:class:`~hertzode.integrate.event_files.EventSpill`), not in memory:
+        :meth:`event_table` then sorts a long table there.  :meth:`close` removes the
+        folder, unless :attr:`event_files` holds the table.
     """
+
+    #: Rows of the compiled scheduler's event buffer, at least (8 N for longer chains);
+    #: it hands them over when nearly full
+    EVENT_ROWS = 1 << 16
 
     #: Rows of the compiled scheduler's buffer of states at events, at most (it hands
     #: them over when full); fewer for long chains, to keep the buffer near 16 MiB
@@ -93,7 +103,7 @@ class ClusterEngine:
 
     def __init__(
         self, system, *, rtol, atol_j, atol_z, atol_v, max_order, t_end, t_out, max_events,
-        keep_states=False, method="Adams", nonlinear_solver="fixedpoint",
+        keep_states=False, method="Adams", nonlinear_solver="fixedpoint", event_folder=None,
     ):  # fmt: skip
         self.system = system
         self.method, self.nonlinear_solver = method, nonlinear_solver
@@ -157,10 +167,14 @@ class ClusterEngine:
         self.fl[F_GRAVITY] = system.gravity
         # under gravity velocity anchors follow the motion, as on the direct backend
         self.fl[F_DRIFT] = system.v_ref if system.gravity > 0.0 else INF
-        cap = max(1 << 16, 8 * n)
+        cap = max(self.EVENT_ROWS, 8 * n)
         self.ev = [np.zeros(cap), np.zeros(cap, dtype=np.int64), np.zeros(cap, dtype=np.int64),
                    np.zeros(cap)]  # fmt: skip
+        # the events handed over: chunks in memory, or in the files of a spill
         self.events: list[tuple[np.ndarray, ...]] = []
+        self.spill = None if event_folder is None else EventSpill(event_folder)
+        self.event_files: EventTable | None = None  # the sorted table, if in files
+        self._flushed = 0
         # the states at events: the compiled buffer, its rows handed over so far, and the
         # force maxima waiting for theirs (an indexed heap of contacts)
         rows = max(16, min(self.STATE_ROWS, (1 << 21) // (2 * n + 1))) if keep_states else 0
@@ -258,7 +272,11 @@ class ClusterEngine:
     def flush_events(self) -> None:
         """Take the events (and states at events) the compiled buffers hold."""
         k = int(self.ints[I_NEV])
-        self.events.append(tuple(a[:k].copy() for a in self.ev))
+        if self.spill is not None:
+            self.spill.append(*(a[:k] for a in self.ev))
+        else:
+            self.events.append(tuple(a[:k].copy() for a in self.ev))
+        self._flushed += k
         self.ints[I_NEV] = 0
         k = int(self.ints[I_NES])
         if k:
@@ -288,7 +306,7 @@ class ClusterEngine:
 
     def event_count(self) -> int:
         """Events logged so far (force maxima held by clusters not counted)."""
-        return sum(int(e[0].size) for e in self.events) + int(self.ints[I_NEV])
+        return self._flushed + int(self.ints[I_NEV])
 
     def wall_closed(self) -> bool:
         return bool(self.ints[I_WALL_CLOSED])
@@ -302,10 +320,22 @@ class ClusterEngine:
 
     def event_table(self, t_limit: float) -> tuple[np.ndarray, ...]:
         """Every event up to ``t_limit`` (maxima held by clusters included), time-sorted:
-        (times, contacts, kinds, forces)."""
+        (times, contacts, kinds, forces), shape (n_events,) each.
+
+        With an event folder, once more events came than one run of the spill holds
+        (:data:`EventSpill.RUN_EVENTS <hertzode.integrate.event_files.EventSpill.RUN_EVENTS>`),
+        the table is sorted out of memory into files, :attr:`event_files`, and these
+        are read-only memory maps of them: the same bit for bit as the table held in
+        memory.
+        """
         commit_all(self.ci, t_limit, self.tent_t, self.tent_f, self.tent_n, self.armed_max,
                     *self.ev, self.ints)  # fmt: skip
         self.flush_events()
+        if self.spill is not None:
+            if not self.spill.spilled:
+                return self.spill.memory_table(t_limit)
+            self.event_files = self.spill.sorted_table(t_limit)
+            return self.event_files.memmaps()
         t, c, k, f = (np.concatenate(x) for x in zip(*self.events, strict=True))
         keep = t <= t_limit
         t, c, k, f = t[keep], c[keep], k[keep], f[keep]
@@ -343,6 +373,10 @@ class ClusterEngine:
         return out
 
     def close(self) -> None:
+        """Free the CVODE memories and the event files (not :attr:`event_files`: its
+        :meth:`~hertzode.integrate.event_files.EventTable.close` removes it)."""
         for cv in self.solvers:
             cv.close()
         self.solvers.clear()
+        if self.spill is not None:
+            self.spill.close()
