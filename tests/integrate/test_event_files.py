@@ -104,6 +104,43 @@ def test_spill_sorts_as_lexsort_does_ties_included(tmp_path, monkeypatch, seed):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_run_written_in_part_is_written_again_whole(tmp_path, monkeypatch):
+    """A KeyboardInterrupt while a run's columns are written (here after the first two):
+    the run is not counted, its events stay buffered, and the next write puts it whole
+    where it began: the sorted table is still every event, once."""
+    from hertzode.integrate import event_files
+
+    monkeypatch.setattr(EventSpill, "RUN_EVENTS", 50)
+    monkeypatch.setattr(EventSpill, "SAMPLE_STRIDE", 4)
+    rng = np.random.default_rng(3)
+    spill = EventSpill(tmp_path)
+    chunks = [(rng.random(30), rng.integers(0, 5, 30), np.ones(30), rng.random(30))
+              for _ in range(8)]  # fmt: skip
+    real, writes = event_files._append, []
+
+    def interrupted_once(path, at, values):
+        writes.append(path)
+        if len(writes) == 7:  # the second run's third column
+            raise KeyboardInterrupt
+        real(path, at, values)
+
+    monkeypatch.setattr(event_files, "_append", interrupted_once)
+    for chunk in chunks[:4]:
+        try:
+            spill.append(*chunk)
+        except KeyboardInterrupt:
+            pass
+    assert len(spill) == 120 and len(spill._written) == 1
+    for chunk in chunks[4:]:
+        spill.append(*chunk)
+    table = spill.sorted_table(np.inf)
+    t, c = (np.concatenate([ch[i] for ch in chunks]) for i in (0, 1))
+    order = np.lexsort((c, t))
+    assert table.read("time").tobytes() == t[order].tobytes()
+    assert table.read("contact").tobytes() == c[order].astype("<i4").tobytes()
+    table.close()
+
+
 def test_spill_closed_before_sorting_leaves_nothing(tmp_path, monkeypatch):
     monkeypatch.setattr(EventSpill, "RUN_EVENTS", 10)
     spill = EventSpill(tmp_path)
@@ -230,13 +267,13 @@ def test_python_side_memory_does_not_hold_the_table(in_memory, tiny, tmp_path, m
 
     monkeypatch.setattr(clusters_run.ClusterRun, "result", result)
     held = []
-    real_append = EventSpill.append
+    real_take = EventSpill.take
 
-    def append(self, *chunk):
-        real_append(self, *chunk)
+    def take(self, *chunk):
+        real_take(self, *chunk)
         held.append(self._buffered)
 
-    monkeypatch.setattr(EventSpill, "append", append)
+    monkeypatch.setattr(EventSpill, "take", take)
 
     def growth(path) -> int:
         tracemalloc.start()

@@ -138,17 +138,38 @@ class EventSpill:
             self._runs.path(name).touch()
         self._buffer: list[tuple[np.ndarray, ...]] = []
         self._buffered = 0
-        self._bounds = [0]  # where each run starts in the run files, and the end
-        self._samples: list[np.ndarray] = []  # each run's times every SAMPLE_STRIDE events
+        # each run written: where it ends in the run files, and its times every
+        # SAMPLE_STRIDE events
+        self._written: list[tuple[int, np.ndarray]] = []
         self.table: EventTable | None = None
+
+    @property
+    def _bounds(self) -> list[int]:
+        """Where each run starts in the run files, and the end of the last."""
+        return [0] + [end for end, _ in self._written]
+
+    def _end(self) -> int:
+        """Where the last run written ends in the run files."""
+        return self._written[-1][0] if self._written else 0
+
+    @property
+    def _samples(self) -> list[np.ndarray]:
+        return [samples for _, samples in self._written]
 
     def __len__(self) -> int:
         """Events taken so far."""
-        return self._bounds[-1] + self._buffered
+        return self._end() + self._buffered
 
     def append(self, t, contact, kind, force) -> None:
         """One chunk of events: times (s), contacts, kinds, forces (N), shape (k,) each
-        (copied)."""
+        (copied); :meth:`take`, then :meth:`write_full`."""
+        self.take(t, contact, kind, force)
+        self.write_full()
+
+    def take(self, t, contact, kind, force) -> None:
+        """:meth:`append` without writing: the chunk is buffered (copied) only, so that
+        the caller can count it taken before a run is written (which an interrupt may
+        cut short)."""
         chunk = (
             np.array(t, dtype=COLUMNS["time"]),
             np.array(contact, dtype=COLUMNS["contact"]),
@@ -159,13 +180,16 @@ class EventSpill:
             return
         self._buffer.append(chunk)
         self._buffered += chunk[0].size
+
+    def write_full(self) -> None:
+        """Write the buffered chunks as a run if they hold :data:`RUN_EVENTS` or more."""
         if self._buffered >= self.RUN_EVENTS:
             self._write_run()
 
     @property
     def spilled(self) -> bool:
         """Whether a run was written (else every event is still in memory)."""
-        return len(self._bounds) > 1
+        return bool(self._written)
 
     def memory_table(self, t_limit: float) -> tuple[np.ndarray, ...]:
         """Before any run was written (:attr:`spilled` False): the events up to
@@ -187,21 +211,22 @@ class EventSpill:
             return
         t, c, k, f = (np.concatenate(x) for x in zip(*self._buffer, strict=True))
         order = np.lexsort((c, t))
-        at = self._bounds[-1]
+        at = self._end()
         for name, col in zip(COLUMNS, (t, c, k, f), strict=True):
             _append(self._runs.path(name), at, col[order])
-        t = t[order]
-        self._samples.append(t[:: self.SAMPLE_STRIDE].copy())
-        self._bounds.append(at + t.size)
-        self._runs.size = self._bounds[-1]
+        samples = t[order][:: self.SAMPLE_STRIDE].copy()
+        # the run counts once its files are whole: one append, which an interrupt
+        # cannot split
+        self._written.append((at + t.size, samples))
+        self._runs.size = self._end()
         self._buffer, self._buffered = [], 0
 
-    def _position(self, r: int, value: float, side: str) -> int:
+    def _position(self, bounds: list, samples: list, r: int, value: float, side: str) -> int:
         """Where ``value`` goes in run ``r``'s times (:func:`numpy.searchsorted` with
-        ``side``), found from the run's samples and one block of its file."""
-        lo, hi = self._bounds[r], self._bounds[r + 1]
-        samples = self._samples[r]
-        j = int(np.searchsorted(samples, value, side=side))
+        ``side``), found from the run's ``samples`` and one block of its file; ``bounds``
+        are where the runs start, and the end."""
+        lo, hi = bounds[r], bounds[r + 1]
+        j = int(np.searchsorted(samples[r], value, side=side))
         if j == 0:
             return lo
         a = lo + (j - 1) * self.SAMPLE_STRIDE
@@ -216,23 +241,23 @@ class EventSpill:
         if self.table is not None:
             raise RuntimeError("`sorted_table` was called already: the runs are merged")
         self._write_run()
-        runs = len(self._bounds) - 1
+        bounds, samples = self._bounds, self._samples
+        runs = len(bounds) - 1
+        self._runs.size = bounds[-1]
         out = EventTable(self.folder / "table", 0, root=self.folder)
         out.folder.mkdir()
         for name in COLUMNS:
             out.path(name).touch()
         # window boundaries: every WINDOW_EVENTS-th time of the runs' samples, so that a
         # window holds at most about WINDOW_EVENTS + runs * SAMPLE_STRIDE events
-        every = np.sort(np.concatenate(self._samples)) if runs else np.empty(0)
+        every = np.sort(np.concatenate(samples)) if runs else np.empty(0)
         step = max(1, self.WINDOW_EVENTS // self.SAMPLE_STRIDE)
         cuts = np.unique(every[step::step])
         cuts = cuts[cuts <= t_limit]
-        starts = [self._bounds[r] for r in range(runs)]
+        starts = bounds[:-1]
         for cut in [*cuts.tolist(), None]:
-            if cut is None:
-                ends = [self._position(r, t_limit, "right") for r in range(runs)]
-            else:
-                ends = [self._position(r, cut, "left") for r in range(runs)]
+            value, side = (t_limit, "right") if cut is None else (cut, "left")
+            ends = [self._position(bounds, samples, r, value, side) for r in range(runs)]
             parts = [
                 tuple(self._runs.read(name, a, b) for name in COLUMNS)
                 for a, b in zip(starts, ends, strict=True)

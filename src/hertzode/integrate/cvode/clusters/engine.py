@@ -273,11 +273,13 @@ class ClusterEngine:
         """Take the events (and states at events) the compiled buffers hold."""
         k = int(self.ints[I_NEV])
         if self.spill is not None:
-            self.spill.append(*(a[:k] for a in self.ev))
+            self.spill.take(*(a[:k] for a in self.ev))
         else:
             self.events.append(tuple(a[:k].copy() for a in self.ev))
         self._flushed += k
         self.ints[I_NEV] = 0
+        if self.spill is not None:  # (an interrupt there leaves the run buffered)
+            self.spill.write_full()
         k = int(self.ints[I_NES])
         if k:
             self.kept_states.append(tuple(a[:k].copy() for a in self.es))
