@@ -15,9 +15,11 @@ from hertzode.io.outputs import ArchiveError
 from hertzode.model import Damping, InitialState
 from hertzode.studies import plot
 from hertzode.studies.analysis import (
+    CONTACT_TIME_CONSTANT,
     LINEAR_INTEGRAL,
     VISCOELASTIC_C1,
     com_restitution,
+    hertz_impact,
     restitution,
 )
 from hertzode.studies.restitution import (
@@ -135,3 +137,28 @@ def test_pair_table_and_cli(tmp_path):
     assert table["restitution"].values[0, 0] == restitution(one)
     with pytest.raises(ValueError, match="a binary collision needs 2 grains"):
         pair_case(steel_chain(1, damping=Damping("velocity", 1.0)), 0.1)
+
+
+@pytest.mark.parametrize("speed", [0.01, 0.1, 3.9])
+def test_hertz_impact_closed_form(speed):
+    """The undamped impact of one steel grain on a steel wall and of a steel pair (the
+    one-grain problem of :func:`pair_case`): the force maximum (event table), the
+    overlap there (k z^(3/2) = F) and the opening time (the contact time, from a start
+    just touching) within 1e-10 of :func:`hertz_impact` (the reference's rtol 1e-12;
+    C = 2 sqrt(pi) Gamma(7/5) / Gamma(9/10) = 2.943275...)."""
+    wall = steel_chain(1, speed)
+    pair = pair_case(steel_chain(2), speed)
+    for case in (wall, pair):
+        ds = solve_reference(case)
+        system_k = float(ds["stiffness"].values[0])
+        mass = float(ds["mass"].values[0])
+        want = hertz_impact(mass, system_k, speed)
+        kinds = ds["event_kind"].values
+        force = float(ds["event_force"].values[kinds == 3][0])
+        opened = float(ds["event_time"].values[kinds == 2][0])
+        assert force == pytest.approx(want.max_force, rel=1e-10)
+        assert (force / system_k) ** (2 / 3) == pytest.approx(want.max_overlap, rel=1e-10)
+        assert opened == pytest.approx(want.contact_time, rel=1e-10)
+    assert CONTACT_TIME_CONSTANT == pytest.approx(2.9432751843, rel=1e-10)
+    with pytest.raises(ValueError, match=r"`speed` must be finite and > 0, got -1.0"):
+        hertz_impact(1.0, 1.0, -1.0)

@@ -42,9 +42,12 @@ from .events import (
     wall_maxima,
 )
 from .impact import (
+    CONTACT_TIME_CONSTANT,
     LINEAR_INTEGRAL,
     VISCOELASTIC_C1,
     VISCOELASTIC_C2,
+    HertzImpact,
+    hertz_impact,
     linear_damping_restitution,
     restitution,
     viscoelastic_restitution,
@@ -61,6 +64,7 @@ from .theory import (
 from .wave import WaveSpeed, leading_wave, nesterenko_speed, v_max, wave_speed
 
 __all__ = [
+    "CONTACT_TIME_CONSTANT",
     "F_A",
     "F_B",
     "LINEAR_INTEGRAL",
@@ -68,6 +72,7 @@ __all__ = [
     "PAPER_TAU0_CONSTANT",
     "VISCOELASTIC_C1",
     "VISCOELASTIC_C2",
+    "HertzImpact",
     "WallMaxima",
     "WaveSpeed",
     "classify_wall",
@@ -78,6 +83,7 @@ __all__ = [
     "final_velocities",
     "first_maximum_from_sweep",
     "first_peaks",
+    "hertz_impact",
     "impurities",
     "initial_velocity",
     "leading_wave",

@@ -1,4 +1,13 @@
-"""One grain's impact: its coefficient of restitution, and the known forms.
+"""One grain's impact: the undamped Hertz impact in closed form, the coefficient of
+restitution, and its known forms.
+
+An undamped Hertz contact F = k z^(3/2) between a grain and a rigid flat wall (or the
+relative motion of two grains, with their reduced mass m_eff) hit at the speed v
+reaches its largest overlap z_max = (5 m_eff v^2 / (4 k))^(2/5) (energy: m v^2 / 2 =
+(2/5) k z^(5/2)), the force k z_max^(3/2) there, and lasts
+t_c = 2 int_0^z_max dz / sqrt(v^2 - (4 k / (5 m)) z^(5/2)) = C z_max / v with
+C = 2 sqrt(pi) Gamma(7/5) / Gamma(9/10) = 2.9432... (:data:`CONTACT_TIME_CONSTANT`,
+twice :data:`hertzode.model.TAU0_CONSTANT`; Chung & Ooi's 2.94): :func:`hertz_impact`.
 
 One grain on the wall (contact 0) is the impact test of DEM codes: ``e`` is its
 rebound speed over its impact speed.  For weak damping the coefficient has closed
@@ -19,16 +28,57 @@ L / v, L = (m v^2 / k)^(2/5), x(0) = 0, x'(0) = 1):
 
 from __future__ import annotations
 
+import math
+from typing import NamedTuple
+
 import xarray as xr
 
 __all__ = [
+    "CONTACT_TIME_CONSTANT",
     "LINEAR_INTEGRAL",
     "VISCOELASTIC_C1",
     "VISCOELASTIC_C2",
+    "HertzImpact",
+    "hertz_impact",
     "linear_damping_restitution",
     "restitution",
     "viscoelastic_restitution",
 ]
+
+#: t_c v / z_max of an undamped Hertz impact: 2 sqrt(pi) Gamma(7/5) / Gamma(9/10)
+CONTACT_TIME_CONSTANT = 2.0 * math.sqrt(math.pi) * math.gamma(1.4) / math.gamma(0.9)
+
+
+class HertzImpact(NamedTuple):
+    """The undamped Hertz impact in closed form (module docstring)."""
+
+    max_overlap: float  #: z_max, m
+    max_force: float  #: k z_max^(3/2), N
+    contact_time: float  #: t_c, s
+
+
+def hertz_impact(mass: float, stiffness: float, speed: float) -> HertzImpact:
+    """Largest overlap, largest force and contact time of an undamped Hertz impact.
+
+    Parameters
+    ----------
+    mass : float
+        The grain's mass, or the pair's reduced mass m1 m2 / (m1 + m2), kg.
+    stiffness : float
+        k of F = k z^(3/2), N/m^1.5 ((4/3) E* sqrt(R*)).
+    speed : float
+        Impact (relative) speed, m/s, > 0.
+
+    Returns
+    -------
+    HertzImpact
+    """
+    for name, value in (("mass", mass), ("stiffness", stiffness), ("speed", speed)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"`{name}` must be finite and > 0, got {value!r}")
+    z = (1.25 * mass * speed**2 / stiffness) ** 0.4
+    return HertzImpact(z, stiffness * z**1.5, CONTACT_TIME_CONSTANT * z / speed)
+
 
 #: int x'^2 dtau over the undamped scaled Hertz bounce (scipy's quad, to about 1e-13).
 LINEAR_INTEGRAL = 1.787814144288355
