@@ -3,7 +3,8 @@
     python benchmarks/scaling.py [--sizes 500 1000 2000 5000 10000]
         [--json benchmarks/results/scaling.json]
 
-Each size runs as its own process, ``hertzode run`` of the barely touching steel chain
+Each size runs as its own process (after one unmeasured 400-grain run that makes or
+checks numba's cache), ``hertzode run`` of the barely touching steel chain
 on a steel wall (cases/long/mono-steel-10000.toml with its count changed) to the end of
 the collision, with no backend option.  Prints, per N: the whole process's wall time and
 peak memory (the child's maximum resident set), the backend "auto" chose, the steps,
@@ -80,6 +81,9 @@ def main() -> None:
     p.add_argument("--json", type=Path)
     a = p.parse_args()
     folder = Path(tempfile.mkdtemp(prefix="hertzode-scaling-"))
+    # a first, unmeasured run: numba's cache is made or checked once (after a change of
+    # hertzode's sources the first process compiles its kernels for about 30 s)
+    run_one(400, folder)
     rows = []
     head = f"{'N':>6} {'s':>9} {'MiB':>8} {'backend':>9} {'steps':>10} {'events':>9}"
     print(f"{head} {'openings':>9} {'wall maxima':>11} {'energy err':>10}")
