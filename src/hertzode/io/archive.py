@@ -28,6 +28,7 @@ HDF5 layouts).
 from __future__ import annotations
 
 import hashlib
+import inspect
 import os
 import signal
 import threading
@@ -38,7 +39,7 @@ import netCDF4
 import numpy as np
 import xarray as xr
 
-from .dataset import check_layout, variable_attrs
+from .dataset import check_layout, event_coordinate, variable_attrs
 from .outputs import (
     ArchiveError,
     ArchiveWriteError,
@@ -86,6 +87,12 @@ _SLICE_BYTES = 8 << 20  # a variable larger than this is written in slices of ab
 
 
 # ------------------------------------------------------------------ checksums
+
+#: xarray's open_dataset takes ``create_default_indexes`` (newer releases than the
+#: oldest hertzode supports; see :func:`open_archive`)
+_OPENS_WITHOUT_INDEXES = "create_default_indexes" in inspect.signature(xr.open_dataset).parameters
+
+
 def checksum(values: np.ndarray) -> str:
     """SHA-256 of an array's values: C order, little-endian, its own dtype."""
     a = np.ascontiguousarray(values)
@@ -426,8 +433,14 @@ def open_archive(
     decoding = {"decode_cf": False} if raw else {"decode_times": False, "decode_timedelta": False}
     try:
         if not indexes:  # nor a copy kept of what is read
-            decoding.update(create_default_indexes=False, cache=False)
+            decoding["cache"] = False
+            if _OPENS_WITHOUT_INDEXES:
+                decoding["create_default_indexes"] = False
+            else:  # (older xarray: the event coordinate, 0 .. n - 1, made lazily instead)
+                decoding["drop_variables"] = ["event"]
         ds = xr.open_dataset(path, engine="netcdf4", **decoding)
+        if not indexes and not _OPENS_WITHOUT_INDEXES and "event" in ds.dims:
+            ds = ds.assign_coords(event_coordinate(ds.sizes["event"]))
         if load:
             with ds:
                 ds = ds.load()

@@ -64,6 +64,7 @@ __all__ = [
     "SAMPLE_DIMS",
     "build_dataset",
     "check_layout",
+    "event_coordinate",
     "event_kind_counts",
     "event_slices",
     "variable_attrs",
@@ -193,7 +194,7 @@ def build_dataset(
     if raw.event_files is not None:
         table = raw.event_files
         event_vars = {name: _lazy(_EventColumn(table, col)) for name, col in _EVENT_COLUMNS.items()}
-        event_coord = xr.Coordinates({"event": _lazy(_EventIndex(table.size))}, indexes={})
+        event_coord = event_coordinate(table.size)
     else:
         event_vars = {
             "event_time": (("event",), raw.event_time),
@@ -322,6 +323,12 @@ class _EventIndex(BackendArray):
 
 def _lazy(array: BackendArray) -> xr.Variable:
     return xr.Variable(("event",), indexing.LazilyIndexedArray(array))
+
+
+def event_coordinate(size: int) -> xr.Coordinates:
+    """The ``event`` coordinate 0, 1, ..., ``size`` - 1 (int32), made in the slices
+    read and without an index: a long event table's coordinate is never held whole."""
+    return xr.Coordinates({"event": _lazy(_EventIndex(size))}, indexes={})
 
 
 def event_slices(ds: xr.Dataset, size: int = EVENT_SLICE):
