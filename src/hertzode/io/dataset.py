@@ -278,7 +278,16 @@ def build_dataset(
     return ds
 
 
-class _EventColumn(BackendArray):
+class _Basic(BackendArray):
+    """A 1-D lazily read array indexed by integers and slices (``_read``)."""
+
+    def __getitem__(self, key):
+        return indexing.explicit_indexing_adapter(
+            key, self.shape, indexing.IndexingSupport.BASIC, self._read
+        )
+
+
+class _EventColumn(_Basic):
     """One column of an :class:`~hertzode.integrate.event_files.EventTable`, read in
     the slices asked for."""
 
@@ -286,11 +295,6 @@ class _EventColumn(BackendArray):
         self.table, self.column = table, column
         first = table.read(column, 0, 0)
         self.shape, self.dtype = (table.size,), first.dtype
-
-    def __getitem__(self, key):
-        return indexing.explicit_indexing_adapter(
-            key, self.shape, indexing.IndexingSupport.BASIC, self._read
-        )
 
     def _read(self, key: tuple) -> np.ndarray:
         (k,) = key
@@ -303,16 +307,11 @@ class _EventColumn(BackendArray):
         return self.table.read(self.column, i, i + 1)[0]
 
 
-class _EventIndex(BackendArray):
+class _EventIndex(_Basic):
     """The ``event`` coordinate (0, 1, ..., int32) made in the slices asked for."""
 
     def __init__(self, size: int) -> None:
         self.shape, self.dtype = (int(size),), np.dtype(np.int32)
-
-    def __getitem__(self, key):
-        return indexing.explicit_indexing_adapter(
-            key, self.shape, indexing.IndexingSupport.BASIC, self._read
-        )
 
     def _read(self, key: tuple) -> np.ndarray:
         (k,) = key
