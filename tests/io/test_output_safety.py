@@ -548,6 +548,26 @@ def test_temporary_files_of_killed_processes_are_removed(tmp_path):
     assert left == {p.name for p in (out, alive, mine, elsewhere, legacy, other)}
 
 
+def test_folder_clean_up_removes_files_and_work_folders_of_killed_writers(tmp_path):
+    # what a resumed sweep does to its points folder: a point whose archive was renamed
+    # into place just before its worker was killed keeps no work folder (.events)
+    host = outputs.HOST
+    dead, alive = _dead_pid(), os.getpid()
+    gone_folder = tmp_path / f".a.nc.{host}-{dead}-0123abcd.events"
+    (gone_folder / "run-0").mkdir(parents=True)
+    (gone_folder / "run-0" / "times.f8").write_bytes(b"x" * 16)
+    gone_file = tmp_path / f".b.nc.{host}-{dead}-0123abcd.part"
+    live_folder = tmp_path / f".c.nc.{host}-{alive}-0123abcd.events"
+    live_folder.mkdir()
+    other_host = tmp_path / f".d.nc.{host}x-{dead}-0123abcd.events"
+    other_host.mkdir()
+    done = tmp_path / "a.nc"
+    done.write_bytes(b"complete")
+    outputs.remove_stale_parts(tmp_path)
+    left = {p.name for p in tmp_path.iterdir()}
+    assert left == {live_folder.name, other_host.name, done.name}
+
+
 def test_a_partial_name_taken_while_writing_is_not_replaced(tmp_path, monkeypatch):
     # the free partial name is taken between the start of the final write and the
     # rename (another process): the file goes to the next free name, nothing is lost

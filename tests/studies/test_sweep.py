@@ -68,7 +68,9 @@ def scheduler(tmp_path_factory):
         with (
             dask.config.set(
                 {
-                    "distributed.scheduler.allowed-failures": 1,
+                    # as the sweep's own local cluster: every lost worker reaches the
+                    # sweep, which retries the point (ALLOWED_FAILURES)
+                    "distributed.scheduler.allowed-failures": 0,
                     "distributed.scheduler.worker-saturation": 1.0,
                     # the cluster drops a worker for good (closes its nanny) if, this
                     # long after the worker died, no worker of its name is connected:
@@ -298,8 +300,9 @@ def test_incomplete_or_foreign_archive_is_rerun(tmp_path, scheduler):
 # ------------------------------------------------------------------ lost workers
 @pytest.mark.slow
 def test_killed_worker_is_retried_or_recorded(tmp_path, scheduler):
-    # the hook kills the worker of KILL_ALWAYS on every attempt (allowed-failures = 1:
-    # two deaths, then KilledWorker), and that of KILL_ONCE once (the retry succeeds)
+    # the hook kills the worker of KILL_ALWAYS on every attempt (ALLOWED_FAILURES = 1:
+    # two deaths, then failed), and that of KILL_ONCE once (the retry succeeds); a point
+    # queued on a worker that another point killed is retried, not charged
     speeds = [0.102, 0.103, 0.104, 0.105]
     ds = sweep(spec(initial__velocity=speeds), tmp_path / "out", scheduler=scheduler)
     speed = ds["initial.velocity"].values.tolist()
@@ -308,8 +311,44 @@ def test_killed_worker_is_retried_or_recorded(tmp_path, scheduler):
     assert status == {0.102: OK, 0.103: FAILED, 0.104: OK, 0.105: OK}, messages
     assert HOOK["marker"].is_file()
     msg = str(ds.sel({"initial.velocity": 0.103})["message"].values)
-    assert "KilledWorker" in msg and "worker" in msg
+    assert "KilledWorker" in msg and "died 2 times while running the point" in msg
     assert len(list((tmp_path / "out" / "points").glob("*.nc"))) == 3
+
+
+@pytest.mark.slow
+def test_point_queued_behind_a_worker_killer_is_not_charged(tmp_path, monkeypatch):
+    # one worker and no scheduler-side queuing: both points are sent to the worker at
+    # once, KILL_ALWAYS runs first and kills it on each of its ALLOWED_FAILURES + 1
+    # attempts; Dask charges each death to the queued point too, the sweep retries it
+    # uncharged (it had not started)
+    import dask
+    from distributed import LocalCluster
+
+    monkeypatch.setenv(TEST_KILL_ENV, KILL_ALWAYS)
+    config = {
+        "distributed.scheduler.allowed-failures": 0,
+        "distributed.scheduler.worker-saturation": "inf",
+        "distributed.deploy.lost-worker-timeout": "1h",
+    }
+    with (
+        dask.config.set(config),
+        LocalCluster(
+            n_workers=1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": ":0"},
+            silence_logs=logging.CRITICAL,
+        ) as cluster,
+    ):
+        ds = sweep(
+            spec(initial__velocity=[0.103, 0.102]),
+            tmp_path / "out",
+            scheduler=cluster.scheduler_address,
+        )
+    speeds, status = ds["initial.velocity"].values.tolist(), ds["status"].values.tolist()
+    assert dict(zip(speeds, status, strict=True)) == {0.103: FAILED, 0.102: OK}, ds["message"]
+    assert not list((tmp_path / "out" / "points").glob(".*"))  # start markers removed
 
 
 @pytest.mark.slow

@@ -68,8 +68,9 @@ _KINDS = (
 )
 #: What may stand in a temporary file's name for the host that writes it.
 HOST = re.sub(r"[^A-Za-z0-9.-]", "_", socket.gethostname()) or "host"
-_PART_TAIL = re.compile(r"-(\d+)-[0-9a-f]{8}\.part")
-_FOLDER_TAIL = re.compile(r"-(\d+)-[0-9a-f]{8}\.events")
+#: The tail of a temporary name after ``HOST``: the writer's PID, 8 hex digits, and
+#: ``.part`` (a file being written) or ``.events`` (a folder of work files).
+_TEMP_TAIL = re.compile(r"-(\d+)-[0-9a-f]{8}\.(part|events)")
 
 
 def _label(path: Path, option: str) -> str:
@@ -239,11 +240,13 @@ def _remove_stale_parts(path: Path) -> None:
 
 
 def remove_stale_parts(folder: str | Path, head: str | None = None) -> None:
-    """Remove the temporary files in ``folder`` of hertzode writers of this host that are
-    gone (killed before their rename); ``head`` limits it to names starting so.
+    """Remove the temporary files and folders in ``folder`` of hertzode writers of this
+    host that are gone (killed before their rename or clean-up); ``head`` limits it to
+    names starting so.
 
-    A temporary file is ``.NAME.HOST-PID-XXXXXXXX.part``: one whose process still runs,
-    or that another host wrote, is left alone.
+    A temporary file is ``.NAME.HOST-PID-XXXXXXXX.part``, a folder of work files
+    (:func:`temp_folder`) ``.NAME.HOST-PID-XXXXXXXX.events``: one whose process still
+    runs, or that another host wrote, is left alone.
     """
     if os.name != "posix":  # pragma: no cover - os.kill(pid, 0) is a liveness test on POSIX
         return
@@ -265,10 +268,12 @@ def remove_stale_parts(folder: str | Path, head: str | None = None) -> None:
             if start <= 0:
                 continue
             start += len(marker)
-        m = _PART_TAIL.fullmatch(name, start)
-        if m is None:
+        m = _TEMP_TAIL.fullmatch(name, start)
+        if m is None or _alive(int(m.group(1))):
             continue
-        if not _alive(int(m.group(1))):
+        if m.group(2) == "events":
+            shutil.rmtree(entry.path, ignore_errors=True)
+        else:
             Path(entry.path).unlink(missing_ok=True)
 
 
@@ -317,17 +322,7 @@ def temp_folder(path: Path) -> Iterator[Path]:
     it if the process that made it was killed.
     """
     path = Path(path)
-    if os.name == "posix":
-        head = f".{path.name}.{HOST}"
-        try:
-            entries = list(os.scandir(path.parent))
-        except OSError:
-            entries = []
-        for entry in entries:
-            if entry.name.startswith(head):
-                m = _FOLDER_TAIL.fullmatch(entry.name, len(head))
-                if m is not None and not _alive(int(m.group(1))):
-                    shutil.rmtree(entry.path, ignore_errors=True)
+    _remove_stale_parts(path)
     for _ in range(100):
         folder = path.with_name(f".{path.name}.{HOST}-{os.getpid()}-{secrets.token_hex(4)}.events")
         try:

@@ -23,6 +23,7 @@ import xarray as xr
 from ...api import run_to_archive
 from ...io.archive import remove_stale_parts
 from ...io.cases import case_from_json
+from ...io.outputs import HOST
 from ...io.progress import SweepProgress
 from .spec import Point, SweepError, SweepSpec, load_sweep, sweep_from_dict
 from .summary import (
@@ -35,10 +36,17 @@ from .summary import (
     write_summary,
 )
 
-#: Times a task may lose its worker and be retried before it is recorded as failed
-#: (the local cluster's ``distributed.scheduler.allowed-failures``; a cluster given by
-#: address keeps its own setting, default 3).
+#: Times a point may kill the worker running it and be tried again before it is
+#: recorded as failed.  hertzode counts these itself: Dask charges a dead worker to
+#: every task assigned to it, queued bystanders too, while hertzode charges only the
+#: point that had started (its start marker, :func:`_start_marker`, is on disk).  The
+#: local cluster's ``distributed.scheduler.allowed-failures`` is 0 so that every death
+#: reaches the sweep; a cluster given by address retries first with its own setting.
 ALLOWED_FAILURES = 1
+#: Times a point may be tried again after a worker died that it had not started on
+#: (it was queued there): not its fault, but bounded, so that a cluster whose workers
+#: keep dying cannot loop forever.
+ALLOWED_BYSTANDER_RETRIES = 10
 #: How long the local cluster waits for a dead worker's restart before it drops the
 #: worker for good (``distributed.deploy.lost-worker-timeout``, default 15 s): a point
 #: that crashes its worker twice in a row must not cost the sweep a worker.
@@ -65,18 +73,49 @@ def _test_hook(name: str, stage: str) -> None:
         os.kill(os.getpid(), signal.SIGKILL)
 
 
-def _solve_point(case_json: str, source_text: str, path: str, name: str) -> dict[str, Any]:
+def _start_marker(path: Path, attempt: str, pid: int) -> Path:
+    """The empty file that says attempt ``attempt`` (8 hex digits) of the point archived
+    at ``path`` has started, made by worker process ``pid`` of this host.
+
+    Named as a temporary file of ``path`` (``.NAME.HOST-PID-XXXXXXXX.part``), so that
+    :func:`~hertzode.io.outputs.remove_stale_parts` removes it once that process is
+    gone.
+    """
+    return path.with_name(f".{path.name}.{HOST}-{pid}-{attempt}.part")
+
+
+def _take_start_markers(path: Path, attempt: str) -> bool:
+    """Whether attempt ``attempt`` of the point archived at ``path`` had started (a
+    worker of any host made its :func:`_start_marker`); the markers found are removed."""
+    head, tail = f".{path.name}.", f"-{attempt}.part"
+    found = False
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(path.parent):
+            if entry.name.startswith(head) and entry.name.endswith(tail):
+                found = True
+                Path(entry.path).unlink(missing_ok=True)
+    return found
+
+
+def _solve_point(
+    case_json: str, source_text: str, path: str, name: str, attempt: str
+) -> dict[str, Any]:
     """Task run by a worker: solve one point straight into its archive."""
-    _test_hook(name, "start")
+    marker = _start_marker(Path(path), attempt, os.getpid())
+    marker.touch()
     try:
-        case = case_from_json(case_json, source_text)
-        ds = run_to_archive(case, path, overwrite=True)
-        out = point_scalars(ds)
-    except Exception as err:  # a failing point is a result, not a crash
-        return {"status": FAILED, "message": f"{type(err).__name__}: {err}"}
-    _test_hook(name, "written")
-    out.update(status=OK, message="")
-    return out
+        _test_hook(name, "start")
+        try:
+            case = case_from_json(case_json, source_text)
+            ds = run_to_archive(case, path, overwrite=True)
+            out = point_scalars(ds)
+        except Exception as err:  # a failing point is a result, not a crash
+            return {"status": FAILED, "message": f"{type(err).__name__}: {err}"}
+        _test_hook(name, "written")
+        out.update(status=OK, message="")
+        return out
+    finally:
+        marker.unlink(missing_ok=True)
 
 
 # ------------------------------------------------------------------ running
@@ -109,9 +148,8 @@ def _client(workers: int | None, scheduler: str | None, n_tasks: int) -> Iterato
     with (
         dk.config.set(
             {
-                "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-                # one task per worker at a time: a worker that dies takes only the point
-                # it was running with it, never a queued bystander
+                # every lost worker reaches the sweep, which retries (ALLOWED_FAILURES)
+                "distributed.scheduler.allowed-failures": 0,
                 "distributed.scheduler.worker-saturation": 1.0,
                 "distributed.deploy.lost-worker-timeout": LOST_WORKER_TIMEOUT,
             }
@@ -149,7 +187,7 @@ def dask_setup(worker: Any) -> None:
 def _describe(exc: BaseException) -> str:
     text = f"{type(exc).__name__}: {exc}"
     if type(exc).__name__ == "KilledWorker":
-        text += " (the worker process died while running the point, every time it was tried)"
+        text += " (the worker process died while running the point)"
     return text
 
 
@@ -176,6 +214,11 @@ def outcome(fut: Any, point: Point, points_dir: Path) -> dict[str, Any]:
         return done if done is not None else {"status": FAILED, "message": _describe(exc)}
 
 
+def _killed(fut: Any) -> bool:
+    """Whether the task ``fut`` ended because its worker died (Dask's ``KilledWorker``)."""
+    return fut.status == "error" and type(fut.exception()).__name__ == "KilledWorker"
+
+
 def _run(
     todo: dict[str, Point],
     points_dir: Path,
@@ -185,23 +228,56 @@ def _run(
     scheduler: str | None,
     bar: SweepProgress,
 ) -> None:
+    """Solve the points ``todo`` (by digest) on Dask, filling ``results`` as they end.
+
+    A point whose worker died is tried again: at most :data:`ALLOWED_FAILURES` times if
+    it had started (it may be what kills the worker), at most
+    :data:`ALLOWED_BYSTANDER_RETRIES` times if it was only queued there.
+    """
+    started = dict.fromkeys(todo, 0)
+    queued = dict.fromkeys(todo, 0)
     with _client(workers, scheduler, len(todo)) as client:
-        futures = {}
-        for digest, p in todo.items():
+        futures: dict[Any, tuple[str, str]] = {}
+
+        def submit(digest: str) -> Any:
+            p = todo[digest]
+            attempt = uuid.uuid4().hex[:8]
             fut = client.submit(
                 _solve_point,
                 p.case_json,
                 p.case.source_text,
                 str((points_dir / p.filename).resolve()),
                 p.name,
-                key=f"hertzode-point-{digest[:12]}-{uuid.uuid4().hex[:8]}",
+                attempt,
+                key=f"hertzode-point-{digest[:12]}-{attempt}",
                 pure=False,
             )
-            futures[fut] = digest
+            futures[fut] = (digest, attempt)
+            return fut
+
+        pending = _dask().as_completed([submit(d) for d in todo])
         try:
-            for fut in _dask().as_completed(list(futures)):
-                digest = futures[fut]
-                r = outcome(fut, todo[digest], points_dir)
+            for fut in pending:
+                digest, attempt = futures.pop(fut)
+                p = todo[digest]
+                if _killed(fut) and read_done(points_dir / p.filename, p.case_json) is None:
+                    if _take_start_markers(points_dir / p.filename, attempt):
+                        started[digest] += 1
+                    else:
+                        queued[digest] += 1
+                    if (
+                        started[digest] <= ALLOWED_FAILURES
+                        and queued[digest] <= ALLOWED_BYSTANDER_RETRIES
+                    ):
+                        fut.release()
+                        pending.add(submit(digest))
+                        continue
+                r = outcome(fut, p, points_dir)
+                if r["status"] == FAILED and started[digest] + queued[digest] > 0:
+                    r["message"] += (
+                        f"; tried {started[digest] + queued[digest] + 1} times, the worker "
+                        f"died {started[digest]} times while running the point"
+                    )
                 results[digest] = r
                 bar.update(r["status"] != OK)
                 fut.release()
