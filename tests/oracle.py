@@ -77,18 +77,20 @@ def crossing(f, a, fa, b, fb):
 class Oracle:
     """A chain: masses (kg), radii (m), stiffnesses k_j (N/m^1.5; j = 0 the wall),
     initial velocities (m/s, positive away from the wall), initial overlaps (m) and
-    gravity toward the wall (m/s^2)."""
+    gravity toward the wall (m/s^2); ``wall=False``: no wall (k_0 must be 0 and contact
+    0 far open), so that grain 1 may end moving either way."""
 
     #: the power p of eta(z) = a z^p for each damping law code
     POWERS: typing.ClassVar[dict[int, float]] = {1: 0.0, 2: 0.5, 3: 0.25}
 
-    def __init__(self, m, R, k, v_init, z_init, g=0.0, damping=None):
+    def __init__(self, m, R, k, v_init, z_init, g=0.0, damping=None, wall=True):
         self.m = np.asarray(m, float)
         self.R = np.asarray(R, float)
         self.k = np.asarray(k, float)
         self.v_init = np.asarray(v_init, float)  # positive away from wall
         self.z_init = np.asarray(z_init, float)
         self.g = float(g)
+        self.wall = bool(wall)
         self.n = len(self.m)
         n = self.n
         a, law = (np.zeros(n), 0) if damping is None else damping
@@ -109,7 +111,9 @@ class Oracle:
         """The chain of a :class:`hertzode.model.System` (parameters only)."""
         s = system
         damping = (s.damping, s.damping_law)
-        return cls(s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0, s.gravity, damping)
+        return cls(
+            s.mass, s.radius, s.stiffness, s.velocity0, s.overlap0, s.gravity, damping, s.wall
+        )
 
     def forces(self, z, closed):
         zp = np.where(closed & (z > 0), z, 0.0)
@@ -334,7 +338,8 @@ class Oracle:
             # end condition (no gravity): all contacts unloaded/open & separating
             z = y[1 : n + 1]
             s = y[n + 1 : 2 * n + 1]
-            if self.g == 0 and np.all(z <= 1e-12 * L) and np.all(s <= 0):
+            separating = np.all(s[1:] <= 0) and (s[0] <= 0 or not self.wall)
+            if self.g == 0 and np.all(z <= 1e-12 * L) and separating:
                 ended = True
                 break
             if t_end is not None and t >= t_end:

@@ -557,6 +557,7 @@ def test_folder_clean_up_removes_files_and_work_folders_of_killed_writers(tmp_pa
     (gone_folder / "run-0").mkdir(parents=True)
     (gone_folder / "run-0" / "times.f8").write_bytes(b"x" * 16)
     gone_file = tmp_path / f".b.nc.{host}-{dead}-0123abcd.part"
+    gone_file.write_bytes(b"part")
     live_folder = tmp_path / f".c.nc.{host}-{alive}-0123abcd.events"
     live_folder.mkdir()
     other_host = tmp_path / f".d.nc.{host}x-{dead}-0123abcd.events"

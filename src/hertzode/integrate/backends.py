@@ -76,9 +76,10 @@ def chain_kind(system: System) -> str:
     """The kind of chain :data:`CLUSTERS_FROM` is measured on: ``"precompressed"`` (a
     contact starts with an overlap), ``"gaps"`` (a contact starts open), ``"mixed
     speeds"`` (grains start at different speeds), else ``"barely touching"``."""
-    if (system.overlap0 > 0.0).any():
+    z = system.overlap0 if system.wall else system.overlap0[1:]  # (no wall: 0 is far open)
+    if (z > 0.0).any():
         return "precompressed"
-    if (system.overlap0 < 0.0).any():
+    if (z < 0.0).any():
         return "gaps"
     if system.velocity0.size and np.ptp(system.velocity0) > 0.0:
         return "mixed speeds"
@@ -113,7 +114,7 @@ def choose_backend(
     cannot = unsupported(
         "clusters", gravity=system.gravity, event_states=event_states,
         method=options.method, nonlinear_solver=options.nonlinear_solver,
-        damped=system.damped,
+        damped=system.damped, wall=system.wall,
     )  # fmt: skip
     if cannot or not direct.local_interp_ok():
         why = "; ".join(cannot) or "CVODE's Nordsieck array is not known here"

@@ -187,13 +187,16 @@ class EndTest:
     def __init__(self, system: System, options: ReferenceOptions) -> None:
         self.speed_tolerance = end_speed_tolerance(system, options)
         self.gravity = system.gravity
+        self.wall = system.wall
 
     def __call__(self, y: np.ndarray, velocity0: np.ndarray, closed: np.ndarray) -> bool:
         """For state ``y`` measured from the velocity anchor ``velocity0`` (N,), with the
         contact modes ``closed`` (N,)."""
         if self.gravity > 0:
             return False
-        return collision_over(velocity0 + y[2::2], y[1::2], self.speed_tolerance, closed)
+        return collision_over(
+            velocity0 + y[2::2], y[1::2], self.speed_tolerance, closed, wall=self.wall
+        )
 
 
 class ProgressCalls:

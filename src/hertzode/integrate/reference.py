@@ -161,7 +161,7 @@ def _refuse_unsupported(system: System, options: ReferenceOptions, event_states:
     problems = unsupported(
         options.backend, gravity=system.gravity, event_states=event_states,
         method=options.method, nonlinear_solver=options.nonlinear_solver,
-        damped=system.damped,
+        damped=system.damped, wall=system.wall,
     )  # fmt: skip
     if options.backend == "clusters" and not (direct.available() and direct.local_interp_ok()):
         problems.append(

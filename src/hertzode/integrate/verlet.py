@@ -260,7 +260,8 @@ def integrate_verlet(
     n = system.n
     b = KernelState(system)
     eps = EVENT_THRESHOLD * system.length_scale
-    check_end = system.gravity == 0.0
+    # the end test: 0 none (gravity), 1 grain 1 must leave the wall, 2 no wall
+    check_end = 0 if system.gravity != 0.0 else (1 if system.wall else 2)
     if chunk_steps is None:
         chunk_steps = max(1000, 4_000_000 // n)
 

@@ -229,7 +229,7 @@ def advance_steps(
         cur = q
         steps += 1
         # the end of the collision
-        if check_end and V[q, 0] >= 0.0:
+        if check_end == 2 or (check_end == 1 and V[q, 0] >= 0.0):
             over = True
             for j in range(n):
                 if Z[q, j] > 0.0:

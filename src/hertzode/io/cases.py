@@ -15,7 +15,8 @@ A case file (``[grains]``, ``[wall]`` and ``[initial]`` are required)::
     # youngs_modulus = 1e11      # Pa, > 0;  poisson_ratio = 0.3 (-1 .. 0.5)
     [wall]                       # exactly one of:
     material = "steel"           # or stiffness = 7.2e9 (N/m^1.5, > 0), or rigid = true,
-                                 # or youngs_modulus + poisson_ratio (Pa, 1)
+                                 # or youngs_modulus + poisson_ratio (Pa, 1), or
+                                 # none = true (no wall: a free chain, no gravity)
     [initial]
     velocity = 0.1               # m/s toward the wall, > 0; or one finite value per
                                  # grain (0 at rest, < 0 moving away; not all 0)
@@ -32,7 +33,7 @@ A case file (``[grains]``, ``[wall]`` and ``[initial]`` are required)::
     # coefficient = 0.0          # c in the model's unit (N s/m, 1/s, 1/(m s)), >= 0;
                                  # for the last two the restitution e, 0 < e <= 1
     # wall_coefficient = 0.0     # the wall contact's own c (default: coefficient)
-    # limit = false              # LAMMPS's limit_damping: not integrated yet
+    # limit = false              # true: LAMMPS's limit_damping, F = max(F, 0)
     [time]
     end = 1.0e-3                 # s, > 0; default: the end of the collision
     [reference]
@@ -129,6 +130,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "material": (str,),
         "stiffness": _NUM,
         "rigid": (bool,),
+        "none": (bool,),
         "youngs_modulus": _NUM,
         "poisson_ratio": _NUM,
     },
@@ -350,20 +352,23 @@ def _chain_of(data: dict[str, Any]) -> Chain:
 def _wall_of(data: dict[str, Any]) -> Wall:
     """The wall of [wall], given one way."""
     wall_t = _section(data, "wall")
-    wall_ways = [k for k in ("material", "stiffness", "rigid") if k in wall_t]
+    wall_ways = [k for k in ("material", "stiffness", "rigid", "none") if k in wall_t]
     if "youngs_modulus" in wall_t or "poisson_ratio" in wall_t:
         wall_ways.append("youngs_modulus/poisson_ratio")
-    if wall_t.get("rigid") is False:
-        wall_ways.remove("rigid")
+    for flag in ("rigid", "none"):
+        if wall_t.get(flag) is False:
+            wall_ways.remove(flag)
     if len(wall_ways) > 1:
         raise CaseError(
             f"the wall is given {len(wall_ways)} ways ({', '.join(wall_ways)}); give one"
         )
     if not wall_ways:
         raise CaseError(
-            "[wall] must give the wall one way: `material`, `stiffness`, `rigid = true` "
-            "or `youngs_modulus` and `poisson_ratio`"
+            "[wall] must give the wall one way: `material`, `stiffness`, `rigid = true`, "
+            "`youngs_modulus` and `poisson_ratio`, or `none = true` (no wall)"
         )
+    if wall_t.get("none"):
+        return Wall(none=True)
     if "stiffness" in wall_t:
         return Wall(stiffness=wall_t["stiffness"])
     if wall_t.get("rigid"):
@@ -442,6 +447,8 @@ def case_to_json(case: Case) -> str:
     data.pop("source_text", None)
     if not case.damping.active:
         data.pop("damping")  # (an undamped case's record is what it was before damping)
+    if not case.wall.none:
+        data["wall"].pop("none")  # (and a case with a wall's, before walls could be absent)
     return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
@@ -460,7 +467,12 @@ def case_from_json(text: str, source_text: str = "") -> Case:
             raise ValueError("`chain.grains` must be a list of grain records")
         return Case(
             chain=Chain(tuple(Grain.from_record(g, i) for i, g in enumerate(grains, 1))),
-            wall=Wall(stiffness=wall["stiffness"], material=material, rigid=wall["rigid"]),
+            wall=Wall(
+                stiffness=wall["stiffness"],
+                material=material,
+                rigid=wall["rigid"],
+                none=wall.get("none", False),
+            ),
             initial=InitialState(**init),
             gravity=d["gravity"],
             end_time=d["end_time"],

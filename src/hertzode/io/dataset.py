@@ -8,7 +8,8 @@ variable                  dims                   meaning
 ========================  =====================  ======================================
 ``position``              (time, grain)          centre of each grain from the wall, m
 ``velocity``              (time, grain)          m/s, positive away from the wall
-``overlap``               (time, contact)        m (contact 0 = wall and grain 1)
+``overlap``               (time, contact)        m (contact 0 = wall and grain 1; NaN
+                                                 without a wall)
 ``force``                 (time, contact)        N
 ``wall_force``            (time,)                N
 ``wall_impulse``          (time,)                integral of the wall force, N s
@@ -33,6 +34,10 @@ A damped chain (:mod:`hertzode.model.damping`) also has ``final_energy_dissipate
 and ``energy_dissipated`` (J, the total), and its ``energy_error`` is that of kinetic +
 elastic + gravitational + dissipated energy (NaN where the integrator does not
 integrate the dissipation).
+
+A chain without a wall (``[wall] none = true``) has the attribute ``wall = "none"``:
+contact 0 stays in the tables, always open, with zero force and stiffness and a NaN
+overlap; positions are measured from where grain 1's surface was at t = 0.
 
 With ``event_states`` also ``event_position``, ``event_velocity`` (event, grain) and
 ``event_overlap`` (event, contact).
@@ -227,6 +232,11 @@ def build_dataset(
         ds["event_position"] = (("event", "grain"), qe["position"])
         ds["event_velocity"] = (("event", "grain"), qe["velocity"])
         ds["event_overlap"] = (("event", "contact"), qe["overlap"])
+    if not system.wall:  # contact 0 is no contact: its overlap is not a number
+        for name in ("overlap", "initial_overlap", "event_overlap"):
+            if name in ds:
+                ds[name] = ds[name].where(ds["contact"] != 0)
+        ds.attrs["wall"] = "none"
     for name in ds.variables:
         ds[name].attrs.update(variable_attrs(str(name)))
     # (unload and reload are kinds of damped contacts with a limit only)

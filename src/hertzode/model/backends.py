@@ -34,6 +34,8 @@ class BackendSupport:
         Corrector iterations it runs (``"fixedpoint"``, ``"newton"``).
     damping : bool
         Integrates damped contacts (``[damping]``).
+    free_chain : bool
+        Integrates chains without a wall (``[wall] none = true``).
     instead : str
         The backend to name in a refusal.
     why : str
@@ -47,6 +49,7 @@ class BackendSupport:
     methods: tuple[str, ...]
     nonlinear_solvers: tuple[str, ...]
     damping: bool = True
+    free_chain: bool = True
     instead: str = "direct"
     why: str = ""
 
@@ -79,6 +82,7 @@ BACKENDS = {
         methods=("Adams", "BDF"),
         nonlinear_solvers=("fixedpoint", "newton"),
         damping=False,
+        free_chain=False,
     ),
 }
 
@@ -91,6 +95,7 @@ def unsupported(
     method: str | None = None,
     nonlinear_solver: str | None = None,
     damped: bool = False,
+    wall: bool = True,
 ) -> list[str]:
     """What ``backend`` cannot do of what is asked, one message per field.
 
@@ -122,6 +127,11 @@ def unsupported(
         out.append(
             f"`[damping] model` must be 'none' with backend {backend!r} "
             f"(backend {b.instead!r} integrates damped contacts)"
+        )
+    if not wall and not b.free_chain:
+        out.append(
+            f"`[wall] none` must be false with backend {backend!r}, got true "
+            f"(backend {b.instead!r} integrates chains without a wall)"
         )
     if method is not None and method not in b.methods:
         rule = " or ".join(repr(m) for m in b.methods)

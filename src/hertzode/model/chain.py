@@ -301,9 +301,10 @@ class Chain:
 
 @dataclass(frozen=True)
 class Wall:
-    """The static wall at x = 0, of infinite mass.
+    """The static wall at x = 0, of infinite mass, or no wall at all.
 
-    Exactly one of ``stiffness``, ``material`` or ``rigid=True`` must be given.
+    Exactly one of ``stiffness``, ``material``, ``rigid=True`` or ``none=True`` must be
+    given.
 
     Parameters
     ----------
@@ -314,28 +315,37 @@ class Wall:
         sphere of infinite radius).
     rigid : bool
         Y_wall -> infinity: k_0 = (4/3) Y_1 sqrt(R_1).
+    none : bool
+        No wall: a free chain (two spheres colliding, a striker hitting a resting
+        chain).  Contact 0 stays in every table, always open and carrying no force; x = 0
+        is then where grain 1's surface is at t = 0.
     """
 
     stiffness: float | None = None
     material: Material | None = None
     rigid: bool = False
+    none: bool = False
 
     def __post_init__(self) -> None:
-        if not isinstance(self.rigid, bool | np.bool_):
-            raise ValueError(f"`rigid` of the wall must be true or false, got {show(self.rigid)}")
+        for name in ("rigid", "none"):
+            value = getattr(self, name)
+            if not isinstance(value, bool | np.bool_):
+                raise ValueError(f"`{name}` of the wall must be true or false, got {show(value)}")
         given = [
             name
             for name, v in (
                 ("stiffness", self.stiffness is not None),
                 ("material", self.material is not None),
                 ("rigid", bool(self.rigid)),
+                ("none", bool(self.none)),
             )
             if v
         ]
         if len(given) != 1:
+            got = names_text(given) if given else "none of them"
             raise ValueError(
-                "the wall must be given exactly one way (`stiffness`, `material` or "
-                f"`rigid = true`), got {names_text(given) if given else 'none'}"
+                "the wall must be given exactly one way (`stiffness`, `material`, "
+                f"`rigid = true` or `none = true`), got {got}"
             )
         if self.stiffness is not None:
             object.__setattr__(
@@ -343,8 +353,15 @@ class Wall:
             )
 
     @property
+    def present(self) -> bool:
+        """Whether there is a wall (not ``none``)."""
+        return not self.none
+
+    @property
     def kind(self) -> str:
-        """``"stiffness"``, ``"material"`` or ``"rigid"``: how k_0 was given."""
+        """``"stiffness"``, ``"material"``, ``"rigid"`` or ``"none"``: how k_0 was given."""
+        if self.none:
+            return "none"
         if self.stiffness is not None:
             return "stiffness"
         return "material" if self.material is not None else "rigid"

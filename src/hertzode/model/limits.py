@@ -151,6 +151,8 @@ def _check_stiffnesses(case: Case, system) -> None:
     lo, hi = SCALE_RANGE
     k = system.stiffness
     bad = np.flatnonzero(~(np.isfinite(k) & (k >= lo) & (k <= hi)))
+    if not system.wall:
+        bad = bad[bad > 0]  # k_0 = 0: no wall
     if bad.size:
         j = int(bad[0])
         rule = (
@@ -261,7 +263,7 @@ def _height(system) -> float:
     the sum of the initial gaps (wall gap included) below the top grain.  Touching
     grains do not fall freely; their weight is the static load of :func:`_check_gravity`.
     """
-    return float(np.maximum(-system.overlap0, 0.0).sum())
+    return float(np.maximum(-system.overlap0[0 if system.wall else 1 :], 0.0).sum())
 
 
 def _check_times(case: Case, system, scales) -> None:
@@ -284,6 +286,8 @@ def _check_times(case: Case, system, scales) -> None:
         )
     reach = far * system.v_ref
     gaps = -system.overlap0
+    if not system.wall:
+        gaps = np.where(np.arange(gaps.size) == 0, 0.0, gaps)  # contact 0 is no gap
     if gaps.max() > reach:
         k = int(np.argmax(gaps > reach))
         name = "`wall_gap`" if k == 0 else f"`gap` between grains {k} and {k + 1}"

@@ -158,11 +158,28 @@ class Case:
                 f"`gravity` = {show(self.gravity)} > 0: grains fall back forever, so the "
                 "collision has no natural end; give `[time] end`"
             )
+        if self.wall.none:
+            if len(self.chain) < 2:
+                raise ValueError(
+                    "`[wall] none = true` needs at least 2 grains (one grain alone meets "
+                    f"nothing), got {len(self.chain)}"
+                )
+            if self.gravity > 0:
+                raise ValueError(
+                    f"`gravity` = {show(self.gravity)} needs a wall: with `[wall] none = "
+                    "true` the chain would fall forever; give a wall or gravity = 0"
+                )
+            for name in ("wall_gap", "wall_overlap"):
+                if getattr(self.initial, name) != 0.0:
+                    raise ValueError(
+                        f"`{name}` = {show(getattr(self.initial, name))} needs a wall "
+                        "(`[wall] none = true` has none); leave it out"
+                    )
         if not isinstance(self.damping, Damping):
             raise ValueError(f"`damping` must be a Damping, got {self.damping!r}")
         problems = unsupported(
             self.reference.backend, gravity=self.gravity, event_states=self.output.event_states,
-            damped=self.damping.active,
+            damped=self.damping.active, wall=self.wall.present,
         )  # fmt: skip
         if problems:
             raise ValueError("; ".join(problems))

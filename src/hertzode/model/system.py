@@ -45,6 +45,7 @@ if TYPE_CHECKING:  # the configuration imports this module for its whole-case li
 __all__ = [
     "ContactScales",
     "System",
+    "absent_wall_distance",
     "build_system",
     "closing_speed",
     "closing_speeds_of",
@@ -93,6 +94,11 @@ class System:
         :mod:`hertzode.model.damping`); zeros (the default) for an undamped chain.
     damping_law : int
         The code of the power p (``hertzode.model.damping.LAW_*``); 0: undamped.
+    wall : bool
+        Whether there is a wall.  Without one (``[wall] none = true``) contact 0 has
+        k_0 = 0 and starts :func:`absent_wall_distance` open, so that it can never
+        close; positions are then measured from grain 1's surface at t = 0
+        (:func:`from_state`).
     """
 
     mass: np.ndarray
@@ -106,6 +112,7 @@ class System:
     v_ref: float
     damping: np.ndarray | None = None
     damping_law: int = LAW_NONE
+    wall: bool = True
 
     def __post_init__(self) -> None:
         if self.damping is None:
@@ -142,7 +149,10 @@ class System:
 
     @property
     def wall_length_scale(self) -> float:
-        """delta_max of grain 1 alone on the wall, (5 m_1 v^2 / (4 k_0))^(2/5), m."""
+        """delta_max of grain 1 alone on the wall, (5 m_1 v^2 / (4 k_0))^(2/5), m
+        (:attr:`length_scale` without a wall)."""
+        if not self.wall:
+            return self.length_scale
         return (5.0 * self.mass[0] * self.v_ref**2 / (4.0 * self.stiffness[0])) ** 0.4
 
     @property
@@ -165,7 +175,9 @@ def build_system(case: Case) -> System:
     ymod = np.array([g.plane_modulus for g in grains], dtype=np.float64)
     k = np.empty(n, dtype=np.float64)
     wall = case.wall
-    if wall.kind == "stiffness":
+    if wall.kind == "none":
+        k[0] = 0.0
+    elif wall.kind == "stiffness":
         k[0] = wall.stiffness
     elif wall.kind == "material":
         k[0] = wall_stiffness(ymod[0], wall.material.plane_modulus, radius[0])
@@ -177,7 +189,7 @@ def build_system(case: Case) -> System:
         float(np.median(k[1:])) if n > 1 else pair_stiffness(ymod[0], ymod[0], radius[0], radius[0])
     )
     speeds = np.array(case.initial.speeds(n), dtype=np.float64)
-    return System(
+    system = System(
         damping=damping_prefactors(case.damping, mass, radius, k),
         damping_law=damping_law(case.damping),
         mass=mass,
@@ -189,7 +201,29 @@ def build_system(case: Case) -> System:
         k_grain=k_grain,
         m_ref=float(np.median(mass)),
         v_ref=float(np.abs(speeds).max()),
+        wall=wall.present,
     )
+    if not system.wall:
+        system.overlap0[0] = -absent_wall_distance(system, case.end_time)
+    return system
+
+
+def absent_wall_distance(system: System, end_time: float | None = None) -> float:
+    """How far open contact 0 of a chain without a wall starts, m: so far that it cannot
+    close before the run ends.
+
+    No grain is faster than sqrt(2 E / m_min), E the initial kinetic and elastic energy
+    (no gravity without a wall; damping only lowers it).  The distance is 10 times what
+    that speed covers by :func:`time_cap` (or ``end_time``, s, if later), at least
+    1 m, rounded up to a power of 2.  Contact 0 carries no force (k_0 = 0) and its
+    overlap no physics; the distance only keeps it from ever closing.
+    """
+    z = np.maximum(system.overlap0[1:], 0.0)
+    elastic = float((0.4 * system.stiffness[1:] * z**2.5).sum())
+    kinetic = float(0.5 * (system.mass * system.velocity0**2).sum())
+    fastest = math.sqrt(2.0 * (kinetic + elastic) / float(system.mass.min()))
+    t = max(time_cap(system), end_time or 0.0)
+    return 2.0 ** math.ceil(math.log2(max(1.0, 10.0 * fastest * t)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -225,7 +259,7 @@ class ContactScales:
     @property
     def shortest_time(self) -> tuple[float, int]:
         """The shortest contact time scale (s) and its contact."""
-        j = int(np.argmin(self.log_time))
+        j = int(np.nanargmin(self.log_time))
         return float(10.0 ** self.log_time[j]), j
 
 
@@ -235,7 +269,8 @@ def contact_scales(system: System, speed: float | None = None) -> ContactScales:
     Parameters
     ----------
     system : System
-        Stiffnesses must be finite and > 0.
+        Stiffnesses must be finite and > 0 (but k_0 = 0 without a wall: contact 0's
+        scales are then NaN).
     speed : float, optional
         v, m/s (> 0); default the largest initial speed ``system.v_ref``.
     """
@@ -247,7 +282,12 @@ def contact_scales(system: System, speed: float | None = None) -> ContactScales:
     r[0] = system.radius[0]
     r[1:] = np.minimum(system.radius[:-1], system.radius[1:])
     log_v = math.log10(v)
-    log_k = np.log10(system.stiffness)
+    k = (
+        system.stiffness
+        if system.wall
+        else np.where(np.arange(system.n) == 0, np.nan, system.stiffness)
+    )
+    log_k = np.log10(k)
     log_z = 0.4 * (math.log10(1.25) + np.log10(m) - log_k) + 0.8 * log_v
     return ContactScales(
         speed=v,
@@ -265,7 +305,7 @@ def time_cap(system: System) -> float:
     10^4 (N + 10) times the longer of the chain's and the wall's time scales, plus 100
     times the time the slowest moving grain needs to cross all the gaps.
     """
-    gaps = -np.minimum(system.overlap0, 0.0).sum()
+    gaps = -np.minimum(system.overlap0[0 if system.wall else 1 :], 0.0).sum()
     speeds = np.abs(system.velocity0)
     slowest = speeds[speeds > 0.0].min()
     scale = max(system.time_scale, system.wall_length_scale / system.v_ref)
@@ -277,10 +317,11 @@ def collision_over(
     overlap: np.ndarray,
     speed_tol: float = 0.0,
     closed: np.ndarray | None = None,
+    wall: bool = True,
 ) -> bool:
     """True when no contact can ever be loaded again (no gravity): no closed contact's
-    overlap is positive, grain 1 does not move toward the wall and the velocities do not
-    decrease away from it, the last two within ``speed_tol`` (m/s).
+    overlap is positive, grain 1 does not move toward the wall (if there is one) and the
+    velocities do not decrease away from it, the last two within ``speed_tol`` (m/s).
 
     A pair approaching at less than ``speed_tol`` could still meet, but what it could
     exchange is bounded by that speed: hertzode's reference passes its velocity
@@ -298,10 +339,15 @@ def collision_over(
     closed : ndarray of int8, shape (N,), optional
         Contact modes; an open contact's overlap does not count (it is zero at the
         located opening).  Default: every contact counts.
+    wall : bool
+        Whether there is a wall (:attr:`System.wall`): without one grain 1 may move
+        either way.
     """
     loaded = overlap > 0.0 if closed is None else (closed != 0) & (overlap > 0.0)
     return bool(
-        velocity[0] >= -speed_tol and not loaded.any() and (np.diff(velocity) >= -speed_tol).all()
+        (velocity[0] >= -speed_tol or not wall)
+        and not loaded.any()
+        and (np.diff(velocity) >= -speed_tol).all()
     )
 
 
@@ -607,13 +653,35 @@ def from_state(system: System, t, y) -> dict[str, np.ndarray]:
     spacing = np.empty_like(z)
     spacing[:, 0] = r[0] - z[:, 0]
     spacing[:, 1:] = (r[:-1] + r[1:])[None, :] - z[:, 1:]
+    position = np.cumsum(spacing, axis=1)
+    if not system.wall:
+        position = _free_positions(system, t, v, position)
     return {
-        "position": np.cumsum(spacing, axis=1),
+        "position": position,
         "velocity": v,
         "overlap": z,
         "force": forces_of(system, z, v),
         "wall_impulse": y[:, 0].copy(),
     }
+
+
+def _free_positions(system: System, t, velocity, position) -> np.ndarray:
+    """Positions of a chain without a wall, measured from grain 1's surface at t = 0.
+
+    Its centre of mass moves at the constant P / M (no external force), exactly; the
+    grains sit about it as their overlaps place them.  Contact 0's overlap, far from
+    zero (:func:`absent_wall_distance`), does not enter.
+    """
+    m = system.mass
+    inner = position - position[:, :1]  # x_i - x_1 from the overlaps of contacts >= 1
+    x1_0 = system.radius[0]
+    inner0 = np.concatenate(
+        ([0.0], np.cumsum(system.radius[:-1] + system.radius[1:] - system.overlap0[1:]))
+    )
+    centre0 = x1_0 + (m * inner0).sum() / m.sum()
+    drift = (m * system.velocity0).sum() / m.sum()
+    centre = centre0 + drift * np.asarray(t)[:, None]
+    return centre - (m * inner).sum(axis=1, keepdims=True) / m.sum() + inner
 
 
 def energy(system: System, velocity, overlap, position) -> np.ndarray:

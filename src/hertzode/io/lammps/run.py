@@ -277,7 +277,7 @@ def read_run(directory: str | Path, case: Case | None = None) -> xr.Dataset:
     # the threshold scales with the absolute positions, LAMMPS's overlaps being their
     # differences
     eps = contact_thresholds(EVENT_THRESHOLD * system.length_scale, np.abs(x).max(axis=0)[None], 0)
-    ended = g == 0.0 and collision_over(v[-1], z[-1])
+    ended = g == 0.0 and collision_over(v[-1], z[-1], wall=system.wall)
     # contact modes at t = 0 as the reference's (model.initial_closed), within eps: a
     # touching pair whose grains move apart starts open
     closed0 = ((z[0] > eps) | ((z[0] >= -eps) & (s[0] >= 0.0))).astype(np.int8)
