@@ -47,7 +47,16 @@ from hertzode.io.lammps import (
     write_deck,
 )
 from hertzode.model import build_system
-from hertzode.model.params import STEEL, Case, Chain, InitialState, Material, OutputOptions, Wall
+from hertzode.model.params import (
+    STEEL,
+    Case,
+    Chain,
+    Damping,
+    InitialState,
+    Material,
+    OutputOptions,
+    Wall,
+)
 from hertzode.studies.verify import compare
 
 DT = 1e-8
@@ -157,6 +166,37 @@ def test_impurity_gaps_velocities_direct_wall_gravity(tmp_path):
     assert dv < 1e-9 * V0
     dx = np.abs(ds["final_position"].values - verlet["final_position"].values).max()
     assert dx < 1e-12
+
+
+@needs_lmp
+@pytest.mark.parametrize("damping", ["none", "viscoelastic"])
+def test_a_free_chain_without_a_wall(tmp_path, damping):
+    """No wall: the deck has no fix wall/gran, LAMMPS's run agrees with hertzode's
+    Verlet to round-off (positions measured from grain 1's surface at t = 0 in both),
+    contact 0 has no event, and against the reference its error is Verlet's."""
+    damped = Damping("viscoelastic", 3e8) if damping == "viscoelastic" else Damping()
+    case = Case(
+        chain=Chain.mono(5, D, STEEL).with_impurity(3, mass_ratio=0.4),
+        wall=Wall(none=True),
+        initial=InitialState((-0.1, -0.05, 0.0, 0.05, 0.1)),
+        damping=damped,
+        output=OutputOptions(samples=200),
+    )
+    deck, ds = run_case(case, tmp_path / "deck")
+    assert "wall/gran" not in deck.input.read_text()
+    assert deck.end_source == "collision end" and ds.attrs["collision_ended"] == 1
+    verlet = solve_verlet(case, DT)
+    dv = np.abs(ds["final_velocity"].values - verlet["final_velocity"].values).max()
+    assert dv < 1e-9 * V0
+    # positions at the deck's first steps (both runs sample every step there): the
+    # same origin, grain 1's surface at t = 0
+    x_l = ds["position"].values[:3]
+    x_v = verlet.interp(time=ds["time"].values[:3])["position"].values
+    assert np.abs(x_l - x_v).max() < 1e-12
+    assert 0 not in ds["event_contact"].values
+    assert_same_events(verlet, ds, tol=EVENT_TIME_TOL, names=("verlet", "lammps"))
+    report = compare(solve_reference(case), ds)
+    assert float(report["largest_final_velocity_error"]) < 1e-5
 
 
 # ------------------------------------------------------------------ stiffness probes

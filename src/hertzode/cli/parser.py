@@ -303,7 +303,7 @@ def _add_lammps(sub) -> None:
         help="check LAMMPS against the reference: export an input deck, import its output",
         description=(
             "Write a LAMMPS input deck that integrates a case's physics exactly (velocity "
-            "Verlet, Hertz contacts of the case's stiffnesses, no damping, no friction), "
+            "Verlet, Hertz contacts of the case's stiffnesses and damping, no friction), "
             "or read what LAMMPS wrote into a result file for `hertzode compare --against`."
         ),
         epilog=LAMMPS_EXAMPLES,

@@ -13,10 +13,16 @@ def result_summary(ds: xr.Dataset) -> str:
     """A result's global attributes and event counts, one aligned line each."""
     counts = event_kind_counts(ds)  # in slices: a long table is never read whole
     closed, opened, maxima = (counts.get(kind, 0) for kind in (CLOSE, OPEN, FORCE_MAXIMUM))
+    free = ds.attrs.get("wall") == "none"
+    wall = (
+        "none (a free chain)"
+        if free
+        else f"k0 = {ds.attrs['k0']:.6g} N/m^1.5, k0/kg = {ds.attrs['k0_over_kg']:.6g}"
+    )
     lines = [
         f"title            {ds.attrs['title']}",
         f"grains           N = {ds.attrs['n_grains']}",
-        f"wall             k0 = {ds.attrs['k0']:.6g} N/m^1.5, k0/kg = {ds.attrs['k0_over_kg']:.6g}",
+        f"wall             {wall}",
         f"end time         {ds.attrs['end_time']:.12g} s "
         f"({'collision over' if ds.attrs['collision_ended'] else 'end time reached'})",
         f"events           {ds.sizes.get('event', 0)} "
@@ -26,8 +32,14 @@ def result_summary(ds: xr.Dataset) -> str:
             if counts.get(UNLOAD, 0) or counts.get(RELOAD, 0)
             else ")"
         ),
-        f"largest F_wall   {ds.attrs['largest_wall_force']:.12g} N at "
-        f"{ds.attrs['largest_wall_force_time']:.12g} s",
+        *(
+            []
+            if free
+            else [
+                f"largest F_wall   {ds.attrs['largest_wall_force']:.12g} N at "
+                f"{ds.attrs['largest_wall_force_time']:.12g} s"
+            ]
+        ),
         f"energy error     {ds.attrs['energy_error']:.3e} (relative"
         + (", dissipated energy included)" if "energy_dissipated" in ds.attrs else ")"),
         *(

@@ -169,7 +169,7 @@ def _wall_position(system: System, x1: float) -> float:
     hertzode's to that distance, far below LAMMPS's own round-off of positions.
     """
     r1 = float(system.radius[0])
-    if not system.damped or system.overlap0[0] > 0.0:
+    if not system.wall or not system.damped or system.overlap0[0] > 0.0:
         return 0.0
     wall = 0.0
     step = math.ulp(r1)
@@ -180,10 +180,12 @@ def _wall_position(system: System, x1: float) -> float:
 
 
 def _positions(system: System) -> np.ndarray:
+    """Grain centres at t = 0, m: from the wall, or without one from where grain 1's
+    surface is (as :func:`hertzode.model.system.from_state`)."""
     r = system.radius
     z = system.overlap0
     spacing = np.empty_like(z)
-    spacing[0] = r[0] - z[0]
+    spacing[0] = r[0] - z[0] if system.wall else r[0]
     spacing[1:] = r[:-1] + r[1:] - z[1:]
     return np.cumsum(spacing)
 
@@ -326,7 +328,7 @@ def write_deck(
     e0 = max(initial_energy(system), 0.0)
     v_bound = math.sqrt(2.0 * e0 / float(system.mass.min())) + system.gravity * end_time
     travel = v_bound * end_time
-    xlo = -2.0 * r_max
+    xlo = -2.0 * r_max - (0.0 if system.wall else 2.0 * travel)
     xhi = float(x0[-1] + system.radius[-1]) + 2.0 * travel + 4.0 * r_max
     skin = 0.1 * float(system.radius.min())
     half = 2.0 * r_max + skin
@@ -402,15 +404,18 @@ def write_deck(
             f"pair_coeff {a} {b} hertz/material {_lammps_modulus(k, r_eff)!r} {pair_c!r} 0.0 "
             f"{pair_model}"
         )
-    lines += [
-        "",
-        "group wallgrain id 1",
-        f"# wall at x = 0 against grain 1: expected k0 = {k0!r} N/m^1.5 (R1 = "
-        f"{float(system.radius[0])!r} m)",
-        f"fix wall wallgrain wall/gran granular hertz/material {e_wall!r} {wall_c!r} 0.0 "
-        f"{wall_model} xplane {wall_x!r} NULL",
-        "fix hold all setforce NULL 0.0 0.0",
-    ]
+    if system.wall:
+        lines += [
+            "",
+            "group wallgrain id 1",
+            f"# wall at x = 0 against grain 1: expected k0 = {k0!r} N/m^1.5 (R1 = "
+            f"{float(system.radius[0])!r} m)",
+            f"fix wall wallgrain wall/gran granular hertz/material {e_wall!r} {wall_c!r} 0.0 "
+            f"{wall_model} xplane {wall_x!r} NULL",
+        ]
+    else:
+        lines += ["", "# no wall ([wall] none = true): x = 0 is grain 1's surface at t = 0"]
+    lines += ["fix hold all setforce NULL 0.0 0.0"]
     if system.gravity > 0:
         lines.append(f"fix gravity all gravity {system.gravity!r} vector -1.0 0.0 0.0")
     lines += [

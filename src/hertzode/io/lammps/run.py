@@ -241,7 +241,10 @@ def read_run(directory: str | Path, case: Case | None = None) -> xr.Dataset:
     r = system.radius
     x = dump.x
     z = np.empty_like(x)
-    z[:, 0] = r[0] - (x[:, 0] - float(meta.get("wall_x", 0.0)))  # as fix wall/gran
+    if system.wall:
+        z[:, 0] = r[0] - (x[:, 0] - float(meta.get("wall_x", 0.0)))  # as fix wall/gran
+    else:
+        z[:, 0] = system.overlap0[0]  # no wall: contact 0 far open, as the reference's
     z[:, 1:] = (r[:-1] + r[1:])[None, :] - (x[:, 1:] - x[:, :-1])
     v = dump.vx
     acc = dump.fx / system.mass[None, :]

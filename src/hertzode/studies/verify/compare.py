@@ -207,6 +207,8 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
     t_oth = other_ds["time"].values
     f_ref_all = reference_ds["wall_force"].values
     peak = float(np.max(f_ref_all)) if f_ref_all.size else float("nan")
+    if not peak > 0.0:  # no wall, or a wall never touched: no relative wall errors
+        peak = float("nan")
     if t_oth.size == t_ref.size and np.array_equal(t_oth, t_ref):
         grid = t_ref
         f_oth = other_ds["wall_force"].values
