@@ -117,9 +117,21 @@ BAD = [
     ),
     (
         # per grain, 0 (at rest) and < 0 (moving away) are allowed, but not all 0
+        # unless the grains fall under gravity
         "speed-all-grains-at-rest",
-        lambda: InitialState(velocity=[0.0, 0.0, 0.0]),
-        re.escape("`velocity` must be nonzero for at least one grain"),
+        lambda: Case(chain3(), Wall(rigid=True), InitialState(velocity=[0.0, 0.0, 0.0])),
+        re.escape("`velocity` must be nonzero for at least one grain") + ".* without gravity",
+    ),
+    (
+        "speed-all-at-rest-under-gravity-touching",
+        lambda: Case(
+            chain3(),
+            Wall(rigid=True),
+            InitialState(velocity=[0.0, 0.0, 0.0]),
+            gravity=9.81,
+            end_time=1e-3,
+        ),
+        r"and no gap to fall through",
     ),
     (
         "impurity-mass-ratio-negative",
@@ -549,7 +561,12 @@ def test_valid_configurations_build(make, check):
         ),
         (lambda: OutputOptions(samples=np.int64(1)), "`samples` must be an integer >= 2, got 1"),
         (lambda: OutputOptions(times=(np.float64(2e-6), 1e-6)), "got 2e-06 then 1e-06"),
-        (lambda: InitialState(velocity=(0.0, np.float64(0.0))), "got [0.0, 0.0]"),
+        (
+            lambda: Case(
+                Chain.mono(2, D, STEEL), Wall(rigid=True), InitialState((0.0, np.float64(0.0)))
+            ),
+            "got [0.0, 0.0]",
+        ),
         (lambda: Wall(stiffness=1e9, rigid=np.bool_(True)), "got `stiffness` and `rigid`"),
     ],
     ids=["mass", "poisson", "speed", "samples", "times", "speeds", "wall-ways"],

@@ -41,7 +41,7 @@ class InitialState:
     velocity : float or sequence of float
         Speed toward the wall, m/s: one value for every grain (> 0), or one per grain
         (grain 1 first; finite, 0 for a grain at rest, negative for one moving away
-        from the wall, not all 0).
+        from the wall; all 0 only for grains that fall under gravity through a gap).
     gap : float or sequence of float
         Gap between neighbouring grains, m (>= 0): one value, or N - 1 values (the gap
         between grains i and i+1 at index i-1).  Default 0: barely touching.
@@ -77,15 +77,9 @@ class InitialState:
         if isinstance(self.velocity, tuple):
             if len(self.velocity) == 0:
                 raise ValueError("`velocity` must hold at least one value")
-            speeds = [
+            for i, v in enumerate(self.velocity, 1):
                 check_finite(v, "velocity", f" of grain {i}")
-                for i, v in enumerate(self.velocity, 1)
-            ]
-            if not any(speeds):
-                raise ValueError(
-                    f"`velocity` must be nonzero for at least one grain (a chain at rest "
-                    f"has no velocity scale), got {show(self.velocity)}"
-                )
+            # (all 0 is a drop under gravity: Case checks that the grains can fall)
         else:
             check_positive(self.velocity, "velocity")
         if isinstance(self.gap, tuple):

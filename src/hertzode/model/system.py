@@ -200,12 +200,22 @@ def build_system(case: Case) -> System:
         gravity=float(case.gravity),
         k_grain=k_grain,
         m_ref=float(np.median(mass)),
-        v_ref=float(np.abs(speeds).max()),
+        v_ref=_speed_scale(speeds, case),
         wall=wall.present,
     )
     if not system.wall:
         system.overlap0[0] = -absent_wall_distance(system, case.end_time)
     return system
+
+
+def _speed_scale(speeds: np.ndarray, case: Case) -> float:
+    """v_ref, m/s: the largest initial speed, or for grains dropped from rest under
+    gravity the speed sqrt(2 g h) of a fall through all the gaps h."""
+    v = float(np.abs(speeds).max())
+    if v > 0.0:
+        return v
+    gaps = -np.minimum(np.array(case.initial.contact_overlaps(speeds.size)), 0.0).sum()
+    return math.sqrt(2.0 * case.gravity * gaps)
 
 
 def absent_wall_distance(system: System, end_time: float | None = None) -> float:
@@ -307,7 +317,8 @@ def time_cap(system: System) -> float:
     """
     gaps = -np.minimum(system.overlap0[0 if system.wall else 1 :], 0.0).sum()
     speeds = np.abs(system.velocity0)
-    slowest = speeds[speeds > 0.0].min()
+    moving = speeds[speeds > 0.0]
+    slowest = moving.min() if moving.size else system.v_ref  # (dropped from rest)
     scale = max(system.time_scale, system.wall_length_scale / system.v_ref)
     return 1e4 * (system.n + 10) * scale + 100.0 * gaps / slowest
 
