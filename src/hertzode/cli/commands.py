@@ -33,6 +33,14 @@ from ..io.lammps import DECK_FILES, LammpsError, LammpsExportError, read_run, wr
 from ..io.progress import Progress
 from ..studies import plot
 from ..studies.audit import audit_archive, case_from_archive
+from ..studies.benchmarks import (
+    BENCHMARKS,
+    BenchmarkError,
+    compare_benchmark,
+    format_checks,
+    get_benchmark,
+    run_benchmark,
+)
 from ..studies.paper import run_paper
 from ..studies.restitution import run_restitution
 from ..studies.sweep import FAILED, sweep
@@ -399,6 +407,41 @@ def _lammps_import(args: argparse.Namespace) -> int:
 
 
 #: subcommand name -> its function
+# ------------------------------------------------------------------ benchmark
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    if args.benchmark_command is None:
+        raise BadInput("give a benchmark command: list, run or compare (hertzode benchmark -h)")
+    try:
+        if args.benchmark_command == "list":
+            for b in BENCHMARKS.values():
+                print(f"{b.name:28s} {b.case().title}")
+            return 0
+        if args.benchmark_command == "run":
+            names = list(BENCHMARKS) if args.names == ["all"] else args.names
+            if args.case is not None and len(names) != 1:
+                raise BadInput("--case applies to one benchmark NAME")
+            for name in names:
+                get_benchmark(name)  # every name checked before anything runs
+            failed = 0
+            for name in names:
+                rows, ds = run_benchmark(name, args.case)
+                print(f"{name}: {ds.attrs['title']}\n{format_checks(rows)}\n")
+                failed += sum(not r.passed for r in rows)
+            if failed:
+                print(f"{failed} check(s) outside their tolerance", file=sys.stderr)
+            return 1 if failed else 0
+        path = Path(args.run)
+        if not path.is_file():
+            raise BadInput(f"RUN.nc: {path} is not a file")
+        run = open_archive(path)
+        rows, ref = compare_benchmark(args.name, run, args.case)
+        print(f"{args.name}: {path} ({run.attrs.get('method', 'unknown')}) beside the reference")
+        print(format_checks(rows, ref))
+        return 0
+    except BenchmarkError as err:
+        raise BadInput(str(err)) from err
+
+
 COMMANDS = {
     "run": cmd_run,
     "verify": cmd_verify,
@@ -408,4 +451,5 @@ COMMANDS = {
     "lammps": cmd_lammps,
     "plot": cmd_plot,
     "sweep": cmd_sweep,
+    "benchmark": cmd_benchmark,
 }

@@ -96,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_plot(sub)
     _add_sweep(sub)
     _add_lammps(sub)
+    _add_benchmark(sub)
     return p
 
 
@@ -346,3 +347,70 @@ def _add_lammps(sub) -> None:
     )
     imp.add_argument("directory", metavar="DIR", help="the deck's folder, after LAMMPS ran")
     imp.add_argument("--case", help="the case file (default: the case recorded in the deck)")
+
+
+BENCHMARK_EXAMPLES = textwrap.dedent(
+    """\
+    examples:
+      hertzode benchmark list
+      hertzode benchmark run chung-ooi-1-glass
+      hertzode benchmark run all
+      hertzode benchmark run chung-ooi-2-aluminium --case my-aluminium.toml
+      hertzode lammps export cases/benchmarks/chung-ooi-1-glass.toml --output glass-lammps
+      (cd glass-lammps && lmp -in in.hertzode)
+      hertzode lammps import glass-lammps --output glass-lammps.nc
+      hertzode benchmark compare chung-ooi-1-glass glass-lammps.nc
+
+    exit status: 0 every check within its tolerance, 1 a check outside it, 2 bad input
+    """
+)
+
+
+def _add_benchmark(sub) -> None:
+    """The ``benchmark`` command group: ``list``, ``run``, ``compare``; the group's
+    subcommand is in ``benchmark_command``."""
+    ben = _command(
+        sub,
+        "benchmark",
+        help="the published DEM impact tests (Chung & Ooi, MFIX) with their exact answers",
+        description=(
+            "Built-in cases of the normal-impact tests DEM codes are verified with, each "
+            "with the answer its test publishes or theory gives: Chung & Ooi (2011) tests "
+            "1-3 and MFIX's DEM01 and DEM02. Their case files are in cases/benchmarks/."
+        ),
+        epilog=BENCHMARK_EXAMPLES,
+    )
+    bsub = ben.add_subparsers(dest="benchmark_command", metavar="COMMAND")
+    _command(
+        bsub,
+        "list",
+        help="list the benchmarks",
+        description="Each benchmark's name, title and source.",
+        epilog=BENCHMARK_EXAMPLES,
+    )
+    run = _command(
+        bsub,
+        "run",
+        help="solve benchmarks with the reference and check their answers",
+        description=(
+            "Solve each benchmark's case with the reference and print, for each "
+            "quantity, hertzode's value, the expected one and their difference."
+        ),
+        epilog=BENCHMARK_EXAMPLES,
+    )
+    run.add_argument("names", nargs="+", metavar="NAME", help="benchmark names, or all")
+    run.add_argument("--case", help="an edited copy of the benchmark's case file (one NAME)")
+    cmp_ = _command(
+        bsub,
+        "compare",
+        help="check another code's run of a benchmark (e.g. a LAMMPS import)",
+        description=(
+            "Read RUN.nc (a result in hertzode's layout: hertzode lammps import, "
+            "hertzode run --method verlet) and print its values of the benchmark's "
+            "quantities beside the reference's and the expected ones."
+        ),
+        epilog=BENCHMARK_EXAMPLES,
+    )
+    cmp_.add_argument("name", metavar="NAME", help="the benchmark")
+    cmp_.add_argument("run", metavar="RUN.nc", help="the run to check")
+    cmp_.add_argument("--case", help="the edited case file the run was made from")

@@ -24,6 +24,15 @@ L / v, L = (m v^2 / k)^(2/5), x(0) = 0, x'(0) = 1):
   C1 = 2 int_0^xm sqrt(x) sqrt(1 - 0.8 x^(5/2)) dx;
 * ``tsuji`` (eta = alpha sqrt(m k) z^(1/4)): x'' = -x^(3/2) - alpha x^(1/4) x', so e
   depends on alpha alone, not on the speed or the mass.
+
+A grain dropped from rest under gravity g with its surface a height h above the wall
+(MFIX's DEM01) meets it at t_1 = sqrt(2 h / g) with v_1 = sqrt(2 g h); gravity keeps
+pushing during the contact, so undamped the largest overlap solves
+m v_1^2 / 2 + m g z = (2/5) k z^(5/2) (:func:`hertz_drop`), and the grain leaves at
+v_1 again.  A hard sphere of restitution e rebounds to the heights
+h_k = (h_0 - r) e^(2k) + r of its centre (DEM02, :func:`hard_sphere_bounce_heights`);
+a Hertz contact takes a time t_c, during which gravity acts, so a soft sphere's heights
+differ from these by a fraction of order g t_c / v_1.
 """
 
 from __future__ import annotations
@@ -38,7 +47,10 @@ __all__ = [
     "LINEAR_INTEGRAL",
     "VISCOELASTIC_C1",
     "VISCOELASTIC_C2",
+    "HertzDrop",
     "HertzImpact",
+    "hard_sphere_bounce_heights",
+    "hertz_drop",
     "hertz_impact",
     "linear_damping_restitution",
     "restitution",
@@ -78,6 +90,94 @@ def hertz_impact(mass: float, stiffness: float, speed: float) -> HertzImpact:
             raise ValueError(f"`{name}` must be finite and > 0, got {value!r}")
     z = (1.25 * mass * speed**2 / stiffness) ** 0.4
     return HertzImpact(z, stiffness * z**1.5, CONTACT_TIME_CONSTANT * z / speed)
+
+
+class HertzDrop(NamedTuple):
+    """A grain dropped on the wall under gravity, in closed form (module docstring)."""
+
+    contact_time: float  #: t_1, when it meets the wall, s
+    impact_speed: float  #: v_1, m/s
+    max_overlap: float  #: z_max of the undamped contact, gravity included, m
+    max_force: float  #: k z_max^(3/2), N
+
+
+def hertz_drop(mass: float, stiffness: float, height: float, gravity: float) -> HertzDrop:
+    """First contact, impact speed and undamped largest overlap of a drop from rest.
+
+    Parameters
+    ----------
+    mass : float
+        The grain's mass, kg.
+    stiffness : float
+        k_0 of the wall contact, N/m^1.5.
+    height : float
+        The fall of its surface to the wall (the wall gap), m, > 0.
+    gravity : float
+        g, m/s^2, > 0.
+
+    Returns
+    -------
+    HertzDrop
+        z_max is the root of (2/5) k z^(5/2) - m g z - m v_1^2 / 2 (the energy at the
+        turning point), found to the last bits by bisection refined by Newton's method.
+    """
+    for name, value in (
+        ("mass", mass),
+        ("stiffness", stiffness),
+        ("height", height),
+        ("gravity", gravity),
+    ):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"`{name}` must be finite and > 0, got {value!r}")
+    v1 = math.sqrt(2.0 * gravity * height)
+    t1 = math.sqrt(2.0 * height / gravity)
+
+    def f(z: float) -> float:
+        return 0.4 * stiffness * z**2.5 - mass * gravity * z - 0.5 * mass * v1 * v1
+
+    # f < 0 on (0, z_max), > 0 beyond: the gravity-free overlap is below the root,
+    # and the overlap of twice the energy above it
+    lo = (1.25 * mass * v1 * v1 / stiffness) ** 0.4
+    hi = 2.0 * lo
+    while f(hi) <= 0.0:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if f(mid) > 0.0:
+            hi = mid
+        else:
+            lo = mid
+    z = 0.5 * (lo + hi)
+    for _ in range(3):  # Newton on the bracketed root: exact to round-off
+        z -= f(z) / (stiffness * z**1.5 - mass * gravity)
+    return HertzDrop(t1, v1, z, stiffness * z**1.5)
+
+
+def hard_sphere_bounce_heights(
+    drop_height: float, radius: float, restitution: float, bounces: int
+) -> list[float]:
+    """Heights h_k = (h_0 - r) e^(2k) + r of a hard sphere's centre after bounce k.
+
+    Parameters
+    ----------
+    drop_height : float
+        h_0, the centre's height at rest before the first fall, m.
+    radius : float
+        r, m.
+    restitution : float
+        e, 0 <= e <= 1.
+    bounces : int
+        How many heights, k = 1 .. bounces.
+    """
+    if not 0.0 <= restitution <= 1.0:
+        raise ValueError(f"`restitution` must be in [0, 1], got {restitution!r}")
+    if not drop_height > radius > 0.0:
+        raise ValueError(
+            f"`drop_height` must be > `radius` > 0, got {drop_height!r} and {radius!r}"
+        )
+    return [(drop_height - radius) * restitution ** (2 * k) + radius for k in range(1, bounces + 1)]
 
 
 #: int x'^2 dtau over the undamped scaled Hertz bounce (scipy's quad, to about 1e-13).
