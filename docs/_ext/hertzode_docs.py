@@ -51,6 +51,7 @@ PUBLIC_MODULES = [
     ("hertzode.studies.audit", "Audits of archives"),
     ("hertzode.studies.paper", "The paper's study"),
     ("hertzode.studies.restitution", "Restitution against the impact speed"),
+    ("hertzode.studies.benchmarks", "The published DEM impact tests and their answers"),
     ("hertzode.studies.sweep", "Parameter sweeps on Dask"),
     ("hertzode.studies.plot", "Figures"),
 ]
