@@ -52,7 +52,6 @@ from ..model.backends import unsupported
 from ..model.params import Case, ReferenceOptions
 from ..model.system import System
 from .backends import BackendChoice, choose_backend, resolve_backend, resolve_nonlinear_solver
-from .clusters_run import ClusterRun
 from .cvode import direct
 from .driver import SteppedRun
 from .run import RawRun, ReferenceSolverError, RunInterrupted, run_with_samples
@@ -148,6 +147,9 @@ def integrate_reference(
         "progress": progress, "sink": sink, "expected_end": expected_end,
     }  # fmt: skip
     if options.backend == "clusters":
+        # imported here: its compiled kernels take 0.13 s to load, for long chains only
+        from .clusters_run import ClusterRun
+
         return ClusterRun(
             system, options, event_states=event_states, event_folder=event_folder, **when
         ).run()
