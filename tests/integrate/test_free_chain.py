@@ -244,3 +244,45 @@ def test_auto_takes_direct_for_a_long_free_chain():
     choice = choose_backend(build_system(c), c.reference)
     assert choice.name == "direct"
     assert "`[wall] none` must be false with backend 'clusters'" in choice.reason
+
+
+def test_striker_velocity_is_the_last_grain_moving_the_others_at_rest():
+    one_line = case_from_text(
+        """
+[grains]
+count = 6
+diameter = 5e-3
+material = "steel"
+[wall]
+none = true
+[initial]
+striker_velocity = 0.1
+"""
+    )
+    assert one_line.initial.speeds(6) == (0.0, 0.0, 0.0, 0.0, 0.0, 0.1)
+    spelled = case("none = true", 6, STRIKER)
+    assert one_line.initial == spelled.initial
+
+
+@pytest.mark.parametrize(
+    ("initial", "message"),
+    [
+        ("velocity = 0.1\nstriker_velocity = 0.1", r"gives `velocity` and `striker_velocity`"),
+        ("striker_velocity = -0.1", r"`striker_velocity` must be finite and > 0, got -0\.1"),
+        ("striker_velocity = true", r"striker_velocity"),
+        ("gap = 0.0", r"needs `velocity` \(m/s toward the wall\) or `striker_velocity`"),
+    ],
+)
+def test_bad_striker_velocity(initial, message):
+    src = f"""
+[grains]
+count = 3
+diameter = 5e-3
+material = "steel"
+[wall]
+none = true
+[initial]
+{initial}
+"""
+    with pytest.raises(CaseError, match=message):
+        case_from_text(src)

@@ -20,6 +20,8 @@ A case file (``[grains]``, ``[wall]`` and ``[initial]`` are required)::
     [initial]
     velocity = 0.1               # m/s toward the wall, > 0; or one finite value per
                                  # grain (0 at rest, < 0 moving away; not all 0)
+    # striker_velocity = 0.1     # m/s, > 0: instead of velocity, the last grain moving
+                                 # toward grain 1, the others at rest (a striker)
     gap = 0.0                    # m between neighbours, >= 0 (or a list of N - 1)
     wall_gap = 0.0               # m between the wall and grain 1, >= 0
     # overlap = 1e-7             # precompression between neighbours, m, >= 0 (or a
@@ -69,6 +71,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -136,6 +139,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
     },
     "initial": {
         "velocity": _NUMS,
+        "striker_velocity": _NUM,
         "gap": _NUMS,
         "wall_gap": _NUM,
         "overlap": _NUMS,
@@ -273,7 +277,7 @@ def case_from_dict(data: dict[str, Any], source_text: str = "") -> Case:
     attempt(lambda: check_table(data, "", "the case file"))
     chain = attempt(lambda: _chain_of(data))
     wall = attempt(lambda: _wall_of(data))
-    initial = attempt(lambda: _initial_of(data))
+    initial = attempt(lambda: _initial_of(data, len(chain) if chain is not None else None))
     ref = attempt(lambda: ReferenceOptions(**_section(data, "reference")))
     out = attempt(lambda: _output_of(data))
     gravity = attempt(lambda: _section(data, "forces").get("gravity", 0.0))
@@ -376,13 +380,34 @@ def _wall_of(data: dict[str, Any]) -> Wall:
     return Wall(material=_material(wall_t, "[wall]", need_density=False))
 
 
-def _initial_of(data: dict[str, Any]) -> InitialState:
-    """The initial state of [initial]."""
+def _initial_of(data: dict[str, Any], count: int | None) -> InitialState:
+    """The initial state of [initial]; ``striker_velocity`` is expanded here to one
+    speed per grain (``count`` of them, None if [grains] is bad: not checked then)."""
     init = _section(data, "initial", required=True)
-    if "velocity" not in init:
-        raise CaseError("[initial] needs `velocity` (m/s toward the wall)")
+    velocity = init.get("velocity")
+    if "striker_velocity" in init:
+        if velocity is not None:
+            raise CaseError(
+                "[initial] gives `velocity` and `striker_velocity`; give one (a striker: "
+                "the last grain at `striker_velocity` toward grain 1, the others at rest)"
+            )
+        striker = init["striker_velocity"]
+        ok = isinstance(striker, int | float) and not isinstance(striker, bool)
+        if not (ok and math.isfinite(striker) and striker > 0):
+            raise CaseError(f"`striker_velocity` must be finite and > 0, got {striker!r}")
+        if count is None:
+            velocity = float(striker)
+        elif count < 2:
+            raise CaseError(
+                f"`striker_velocity` needs at least 2 grains (a striker and a grain it "
+                f"hits), got {count}"
+            )
+        else:
+            velocity = [0.0] * (count - 1) + [float(striker)]
+    if velocity is None:
+        raise CaseError("[initial] needs `velocity` (m/s toward the wall) or `striker_velocity`")
     return InitialState(
-        velocity=_scalar_or_tuple(init["velocity"]),
+        velocity=_scalar_or_tuple(velocity),
         gap=_scalar_or_tuple(init.get("gap", 0.0)),
         wall_gap=init.get("wall_gap", 0.0),
         overlap=_scalar_or_tuple(init["overlap"]) if "overlap" in init else None,
