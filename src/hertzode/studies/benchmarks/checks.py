@@ -112,18 +112,21 @@ def measure(ds: xr.Dataset, bounces: int = 0) -> dict[str, float | list[float]]:
     i_open = _first(t, kind, OPEN, t_close) if math.isfinite(t_close) else None
     t_open = float(t[i_open]) if i_open is not None else nan
     i_max = _first(t, kind, FORCE_MAXIMUM, t_close) if math.isfinite(t_close) else None
-    f_max = float(force[i_max]) if i_max is not None and (i_max < (i_open or 1 << 62)) else nan
+    if i_max is not None and i_open is not None and i_max > i_open:
+        i_max = None  # a maximum of a later contact, not of this one
+    f_max = float(force[i_max]) if i_max is not None else nan
     k = float(ds["stiffness"].values[c])
     v = ds["final_velocity"].values
     g = float(ds.attrs.get("gravity", 0.0))
     if c == 1:
         rebound = float(v[1] - v[0])
     elif g > 0.0 and math.isfinite(t_open):
-        # the speed at the opening, from the free flight after it (no later closing)
+        # the speed at the opening, from the free flight after it: to the next closing
+        # (a flight of 2 v / g), or to the end of the run
         later = _first(t, kind, CLOSE, t_open)
-        t_end = float(ds.attrs["end_time"])
-        rebound = float(v[0]) + g * (t_end - t_open) if later is None else nan
-        if later is not None:  # a bounce follows: the flight's duration gives it
+        if later is None:
+            rebound = float(v[0]) + g * (float(ds.attrs["end_time"]) - t_open)
+        else:
             rebound = 0.5 * g * (float(t[later]) - t_open)
     else:
         rebound = float(v[0])
