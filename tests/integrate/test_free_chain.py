@@ -286,3 +286,16 @@ none = true
 """
     with pytest.raises(CaseError, match=message):
         case_from_text(src)
+
+
+def test_scikit_sundae_integrates_a_free_chain_as_the_direct_backend():
+    # the same equations through scikit-sundae's CVODE (Newton): measured 3e-15 v0 apart
+    from dataclasses import replace
+
+    c = case("none = true", 6, STRIKER, samples=2)
+    direct = solve_reference(c)
+    sundae = solve_reference(c.replace(reference=replace(c.reference, backend="sksundae")))
+    assert sundae.attrs["cvode_backend"] == "sksundae"
+    np.testing.assert_array_equal(sundae.event_kind.values, direct.event_kind.values)
+    err = np.abs(sundae.final_velocity.values - direct.final_velocity.values).max() / 0.1
+    assert err < 1e-11
