@@ -198,7 +198,8 @@ BAD_INPUT = [
         "unknown-key",
         ["{bad}", "-o", "{out}"],
         None,
-        r"bad\.toml: unknown key `colour` in \[initial\]; known keys: gap, overlap, velocity",
+        r"bad\.toml: unknown key `colour` in \[initial\]; known keys: gap, overlap, "
+        r"striker_velocity, velocity, wall_gap, wall_overlap",
     ),
     ("rtol-out-of-range", ["{case}", "-o", "{out}", "--rtol", "1"], None, r"`rtol`.*got 1\.0"),
     ("rtol-nan", ["{case}", "-o", "{out}", "--rtol", "nan"], None, r"`rtol`.*nan"),

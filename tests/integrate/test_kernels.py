@@ -509,3 +509,26 @@ def test_cvode_failure_names_sundials_message_and_what_to_change(capfd):
     assert "What to change:" in message
     captured = capfd.readouterr()
     assert "[ERROR]" not in captured.err and "[ERROR]" not in captured.out
+
+
+def test_sundials_warnings_go_to_stderr(capfd):
+    """A step below the resolution of the time makes CVODE warn (``t + h = t``): on
+    stderr, never on stdout, which is a command's data."""
+    ones = np.ones(3)
+    cv = direct.DirectCVODE(
+        direct.pack_params(ones, ones, ones, ones, 0.0), 7, method="Adams", rtol=1e-10,
+        atol=np.full(7, 1e-14), t0=1e10, y0=np.zeros(7),
+    )  # fmt: skip
+    cvode = sundials.lib()["libs"]["cvode"]
+    cvode.CVodeSetInitStep.argtypes = [ctypes.c_void_p, ctypes.c_double]
+    cvode.CVode.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p,
+                            ctypes.POINTER(ctypes.c_double), ctypes.c_int]  # fmt: skip
+    try:
+        cvode.CVodeSetInitStep(cv.mem, 1e-12)  # ulp(1e10) is 1.9e-6
+        t = ctypes.c_double()
+        cvode.CVode(cv.mem, 2e10, cv.y, ctypes.byref(t), sundials.CV_ONE_STEP)
+    finally:
+        cv.close()
+    out, err = capfd.readouterr()
+    assert "t + h = t" in err
+    assert "t + h = t" not in out and "WARNING" not in out

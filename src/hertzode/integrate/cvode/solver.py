@@ -24,6 +24,7 @@ from .sundials import (
     error_recorder,
     last_step,
     lib,
+    warnings_to_stderr,
 )
 
 __all__ = ["DirectCVODE", "local_interp_ok", "probe_cvode", "probe_steps"]
@@ -128,6 +129,7 @@ class DirectCVODE:
         self._error_handler = error_recorder(self.errors)  # kept alive with the context
         sun["SUNContext_ClearErrHandlers"](self.ctx)
         sun["SUNContext_PushErrHandler"](self.ctx, self._error_handler, None)
+        warnings_to_stderr(sun, self.ctx)
         #: the vectors made from the template ``y`` (CVODE's among them), in order
         self.registry = nvector.Registry(self.REGISTRY_CAPACITY)
         #: the template is a hertzode N_Vector (:mod:`~hertzode.integrate.cvode.nvector`):

@@ -391,6 +391,28 @@ def last_step(mem, hq):
     return int(hq[1:].view(np.int32)[0])
 
 
+def warnings_to_stderr(funcs: dict, ctx) -> bool:
+    """Send SUNDIALS' warnings in context ``ctx`` to stderr, not stdout (its default):
+    a CLI's standard output is its data.  ``funcs``: :func:`lib`.
+
+    CVODE warns, for example, when a step is below the resolution of the time
+    (``t + h = t``).  Through SUNDIALS' public logger (``SUNContext_GetLogger``,
+    ``SUNLogger_SetWarningFilename``, SUNDIALS 7); False where the library lacks them.
+    """
+    core = funcs["libs"]["core"]
+    get = getattr(core, "SUNContext_GetLogger", None)
+    to_file = getattr(core, "SUNLogger_SetWarningFilename", None)
+    if get is None or to_file is None:  # pragma: no cover - SUNDIALS < 7
+        return False
+    get.restype = to_file.restype = ctypes.c_int
+    get.argtypes = [_ptr, ctypes.POINTER(_ptr)]
+    to_file.argtypes = [_ptr, ctypes.c_char_p]
+    logger = _ptr()
+    if get(ctx, ctypes.byref(logger)) != 0 or not logger.value:
+        return False  # pragma: no cover - a context always has a logger
+    return to_file(logger, b"stderr") == 0
+
+
 @numba.njit(cache=True)
 def _compiled_layout(nv):
     """(data address, length) of serial N_Vector ``nv`` (an address) as the compiled
