@@ -13,7 +13,10 @@ from hertzode.model.system import absent_wall_distance, time_cap
 from oracle import Oracle
 
 
-def case(wall: str, count: int, velocity: str, extra: str = "", samples: int = 400):
+def case(
+    wall: str, count: int, velocity: str, extra: str = "", samples: int = 400, initial: str = ""
+):
+    """A 5 mm steel chain: ``extra`` TOML after [grains], ``initial`` more [initial] keys."""
     return case_from_text(
         f"""
 title = "free"
@@ -26,6 +29,7 @@ material = "steel"
 {wall}
 [initial]
 velocity = {velocity}
+{initial}
 [output]
 samples = {samples}
 """
@@ -188,53 +192,30 @@ def test_verlet_runs_a_free_chain():
     ],
 )
 def test_gravity_needs_a_wall(text, message):
-    src = f"""
-[grains]
-count = 2
-diameter = 5e-3
-material = "steel"
-[wall]
-none = true
-[initial]
-velocity = [-0.1, 0.1]
-{text}
-"""
     if message is None:
-        case_from_text(src)
+        case("none = true", 2, "[-0.1, 0.1]", text)
         return
     with pytest.raises(CaseError, match=message):
-        case_from_text(src)
+        case("none = true", 2, "[-0.1, 0.1]", text)
 
 
 @pytest.mark.parametrize(
-    ("change", "message"),
+    ("wall", "count", "velocity", "extra", "initial", "message"),
     [
-        ("count = 1", r"`\[wall\] none = true` needs at least 2 grains .*got 1"),
-        ("wall_gap", r"`wall_gap` = 1e-06 needs a wall"),
-        ("both", r"the wall is given 2 ways \(rigid, none\)"),
-        ("clusters", r"`\[wall\] none` must be false with backend 'clusters'"),
+        ("none = true", 1, "0.1", "", "",
+         r"`\[wall\] none = true` needs at least 2 grains .*got 1"),
+        ("none = true", 2, "[-0.1, 0.1]", "", "wall_gap = 1e-6",
+         r"`wall_gap` = 1e-06 needs a wall"),
+        ("none = true\nrigid = true", 2, "[-0.1, 0.1]", "", "",
+         r"the wall is given 2 ways \(rigid, none\)"),
+        ("none = true", 2, "[-0.1, 0.1]", '[reference]\nbackend = "clusters"', "",
+         r"`\[wall\] none` must be false with backend 'clusters'"),
     ],
-)
-def test_bad_free_chains_are_refused(change, message):
-    count = "count = 1" if change == "count = 1" else "count = 2"
-    velocity = "0.1" if change == "count = 1" else "[-0.1, 0.1]"
-    wall = "none = true\nrigid = true" if change == "both" else "none = true"
-    gap = "wall_gap = 1e-6" if change == "wall_gap" else ""
-    backend = '[reference]\nbackend = "clusters"' if change == "clusters" else ""
-    src = f"""
-[grains]
-{count}
-diameter = 5e-3
-material = "steel"
-[wall]
-{wall}
-[initial]
-velocity = {velocity}
-{gap}
-{backend}
-"""
+    ids=["one-grain", "wall_gap", "two-ways", "clusters"],
+)  # fmt: skip
+def test_bad_free_chains_are_refused(wall, count, velocity, extra, initial, message):
     with pytest.raises(CaseError, match=message):
-        case_from_text(src)
+        case(wall, count, velocity, extra, initial=initial)
 
 
 def test_auto_takes_direct_for_a_long_free_chain():

@@ -263,7 +263,7 @@ def _height(system) -> float:
     the sum of the initial gaps (wall gap included) below the top grain.  Touching
     grains do not fall freely; their weight is the static load of :func:`_check_gravity`.
     """
-    return float(np.maximum(-system.overlap0[0 if system.wall else 1 :], 0.0).sum())
+    return system.gap_total
 
 
 def _check_times(case: Case, system, scales) -> None:

@@ -185,15 +185,14 @@ class Case:
             raise ValueError("; ".join(problems))
         n = len(self.chain)
         speeds = self.initial.speeds(n)  # validates lengths
-        gaps = -min(0.0, min(self.initial.contact_overlaps(n))) if n else 0.0
-        if not any(speeds) and not (self.gravity > 0 and gaps > 0):
+        gapped = any(z < 0.0 for z in self.initial.contact_overlaps(n))
+        if not any(speeds) and not (self.gravity > 0 and gapped):
             why = "without gravity" if self.gravity == 0 else "and no gap to fall through"
             raise ValueError(
                 "`velocity` must be nonzero for at least one grain (a chain at rest has no "
                 "velocity scale) unless the grains fall under `gravity` through a gap, got "
                 f"{show(self.initial.velocity)} {why}"
             )
-        self.initial.contact_overlaps(n)
         if (
             self.output.times is not None
             and self.end_time is not None

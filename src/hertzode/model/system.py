@@ -143,6 +143,12 @@ class System:
         return self.n_state + (self.n if self.damped else 0)
 
     @property
+    def gap_total(self) -> float:
+        """The sum of the initial gaps, m: of every contact, the wall's included, and
+        without a wall (contact 0 far open, :func:`absent_wall_distance`) of the others."""
+        return float(-np.minimum(self.overlap0[0 if self.wall else 1 :], 0.0).sum())
+
+    @property
     def length_scale(self) -> float:
         """L = (5 m v0^2 / (4 k_g))^(2/5), m: the overlap scale of the chain."""
         return (5.0 * self.m_ref * self.v_ref**2 / (4.0 * self.k_grain)) ** 0.4
@@ -189,6 +195,7 @@ def build_system(case: Case) -> System:
         float(np.median(k[1:])) if n > 1 else pair_stiffness(ymod[0], ymod[0], radius[0], radius[0])
     )
     speeds = np.array(case.initial.speeds(n), dtype=np.float64)
+    overlap0 = np.array(case.initial.contact_overlaps(n), dtype=np.float64)
     system = System(
         damping=damping_prefactors(case.damping, mass, radius, k),
         damping_law=damping_law(case.damping),
@@ -196,11 +203,11 @@ def build_system(case: Case) -> System:
         radius=radius,
         stiffness=k,
         velocity0=-speeds,
-        overlap0=np.array(case.initial.contact_overlaps(n), dtype=np.float64),
+        overlap0=overlap0,
         gravity=float(case.gravity),
         k_grain=k_grain,
         m_ref=float(np.median(mass)),
-        v_ref=_speed_scale(speeds, case),
+        v_ref=_speed_scale(speeds, overlap0, float(case.gravity)),
         wall=wall.present,
     )
     if not system.wall:
@@ -208,14 +215,13 @@ def build_system(case: Case) -> System:
     return system
 
 
-def _speed_scale(speeds: np.ndarray, case: Case) -> float:
+def _speed_scale(speeds: np.ndarray, overlap0: np.ndarray, gravity: float) -> float:
     """v_ref, m/s: the largest initial speed, or for grains dropped from rest under
-    gravity the speed sqrt(2 g h) of a fall through all the gaps h."""
+    gravity the speed sqrt(2 g h) of a fall through all the gaps h (shapes (N,))."""
     v = float(np.abs(speeds).max())
     if v > 0.0:
         return v
-    gaps = -np.minimum(np.array(case.initial.contact_overlaps(speeds.size)), 0.0).sum()
-    return math.sqrt(2.0 * case.gravity * gaps)
+    return math.sqrt(2.0 * gravity * float(-np.minimum(overlap0, 0.0).sum()))
 
 
 def absent_wall_distance(system: System, end_time: float | None = None) -> float:
@@ -315,7 +321,7 @@ def time_cap(system: System) -> float:
     10^4 (N + 10) times the longer of the chain's and the wall's time scales, plus 100
     times the time the slowest moving grain needs to cross all the gaps.
     """
-    gaps = -np.minimum(system.overlap0[0 if system.wall else 1 :], 0.0).sum()
+    gaps = system.gap_total
     speeds = np.abs(system.velocity0)
     moving = speeds[speeds > 0.0]
     slowest = moving.min() if moving.size else system.v_ref  # (dropped from rest)
