@@ -126,7 +126,10 @@ def main() -> None:
             py, str(PEER), "--n", "200", "--end", repr(end), "--rtol", "1e-8"],
     }  # fmt: skip
     whole = median_times(commands, a.repeat)
-    print(f"Whole processes, median of {a.repeat} (wall clock, s); {os.cpu_count()} cores")
+    no_bytecode = bool(os.environ.get("PYTHONDONTWRITEBYTECODE"))
+    print(f"Whole processes, median of {a.repeat} (wall clock, s); {os.cpu_count()} cores"
+          + ("; PYTHONDONTWRITEBYTECODE is set: Python compiles every module not already"
+             " compiled at each start" if no_bytecode else ""))  # fmt: skip
     for name, t in whole.items():
         print(f"  {name:48s} {t:7.3f}", flush=True)
     ratio = (
@@ -146,6 +149,7 @@ def main() -> None:
         a.json.write_text(json.dumps({"whole": whole, "stages": stages, "end_200": end,
                                       "energy_error_200": hz_error,
                                       "peer_energy_error": peer_error, "repeat": a.repeat,
+                                      "dont_write_bytecode": no_bytecode,
                                       "cores": os.cpu_count()}, indent=1))  # fmt: skip
 
 

@@ -253,6 +253,17 @@ def test_output_folder_missing_exits_2_before_solving(tmp_path, capsys):
     assert re.search(r"hertzode: error: .*folder .*does not exist", err)
 
 
+def test_the_garbage_collector_is_on_again_after_a_command(tmp_path, capsys):
+    # main() keeps the collector off while it imports the library, then freezes what the
+    # imports made and turns it back on: a failing command leaves it on too.
+    import gc
+
+    assert main(["run", str(tmp_path / "missing.toml"), "-o", str(tmp_path / "o.nc")]) == 2
+    assert gc.isenabled()
+    assert gc.get_freeze_count() > 0
+    capsys.readouterr()
+
+
 def test_case_not_utf8_exits_2(tmp_path, capsys):
     # A UnicodeDecodeError in load_case becomes a CaseError naming the file (exit 2).
     p = tmp_path / "latin1.toml"

@@ -13,6 +13,7 @@ the errors they raise load the whole library (numba, scikit-sundae, xarray, ...)
 
 from __future__ import annotations
 
+import gc
 import sys
 import warnings
 from collections.abc import Sequence
@@ -28,15 +29,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
 
-    # The one deferred import (see the module docstring).
-    import numpy as np
+    # The one deferred import (see the module docstring).  Its objects (modules, numba's
+    # machine code and registries) live as long as the process: the garbage collector,
+    # off while they are made, leaves them out of its later passes (gc.freeze), a tenth
+    # of a short run's whole process.
+    gc.disable()
+    try:
+        import numpy as np
 
-    from ..integrate.reference import ReferenceSolverError
-    from ..integrate.verlet import VerletError
-    from ..io.archive import ArchiveError, ArchiveWriteError
-    from ..io.cases import CaseError
-    from ..model.params import HertzValidityWarning
-    from . import commands
+        from ..integrate.reference import ReferenceSolverError
+        from ..integrate.verlet import VerletError
+        from ..io.archive import ArchiveError, ArchiveWriteError
+        from ..io.cases import CaseError
+        from ..model.params import HertzValidityWarning
+        from . import commands
+    finally:
+        gc.freeze()
+        gc.enable()
 
     np.seterr(all="ignore")
     _show_as_messages(HertzValidityWarning)

@@ -62,6 +62,9 @@ from ..integrate.events import KIND_MEANINGS, RELOAD, UNLOAD
 from ..integrate.run import RawRun, SampleStream, initial_energy, sample_variables
 from ..model.damping import LAW_LIMIT
 from ..model.system import System, energy, from_state
+from . import lazy_dask
+
+lazy_dask.install()  # a Dataset built without importing dask (0.5 s)
 
 __all__ = [
     "DAMPED_SAMPLE_DIMS",
