@@ -9,9 +9,12 @@ verdicts on disk), and ``hertzode run`` of a 200-grain chain beside a plain scip
 script integrating the same chain to the same end (benchmarks/peers/scipy_dop853.py,
 rtol 1e-10 and 1e-8: no events, its energy error printed beside).
 
-Table 2 splits one fresh process running the paper's chain into its stages: the
-imports (numpy, pandas, xarray and netCDF4; numba; hertzode, whose import loads its
-compiled C callbacks from numba's cache), the probe verdicts (read from disk when warm),
+Table 2 splits one fresh process running the paper's chain into its stages, with the
+garbage collector handled as the command line does: the imports (numpy, pandas, xarray
+and netCDF4; numba), numba's first use (its target's registries and its BLAS check,
+which imports scipy.linalg: paid once, by whatever first loads a kernel), hertzode
+(whose import loads its compiled C callbacks from numba's cache), the probe verdicts
+(read from disk when warm),
 the first solve (numba's cached machine code of the step loop loaded, the integration,
 the Dataset), a second solve of the same case (the integration and the Dataset only)
 and the archive written.
@@ -34,15 +37,24 @@ PAPER = ROOT / "cases" / "paper" / "mono-steel.toml"
 PEER = ROOT / "benchmarks" / "peers" / "scipy_dop853.py"
 
 STAGES = r"""
-import json, sys, time
+import gc, json, sys, time
+gc.disable()  # as the command line imports the library (hertzode.cli.main)
 t0 = time.perf_counter()
 import numpy, pandas, xarray, netCDF4
 ta = time.perf_counter()
 import numba
 tb = time.perf_counter()
+try:  # numba's first use: its target's registries, and its BLAS check (scipy.linalg)
+    from numba.core.registry import cpu_target
+    cpu_target.target_context.refresh()
+except (ImportError, AttributeError):
+    pass
+tc = time.perf_counter()
 import hertzode.api as api
 from hertzode.io.cases import load_case
 from hertzode.io.archive import write_archive
+gc.freeze()
+gc.enable()
 t1 = time.perf_counter()
 from hertzode.integrate.cvode import direct
 ok = [direct.available(), direct.local_interp_ok(), direct.fused_prediction_ok(),
@@ -58,7 +70,9 @@ t5 = time.perf_counter()
 write_archive(ds, sys.argv[2], overwrite=True)
 t6 = time.perf_counter()
 print(json.dumps({"import numpy, pandas, xarray, netCDF4": ta - t0,
-                  "import numba": tb - ta, "import hertzode (its compiled C callbacks)": t1 - tb,
+                  "import numba": tb - ta,
+                  "numba's first use (registries, BLAS check)": tc - tb,
+                  "import hertzode (its compiled C callbacks)": t1 - tc,
                   "probe verdicts": t2 - t1,
                   "first solve (numba's cached code loaded)": t3 - t2,
                   "second solve (integration and Dataset)": t4 - t3,
