@@ -255,12 +255,20 @@ def test_output_folder_missing_exits_2_before_solving(tmp_path, capsys):
 
 def test_the_garbage_collector_is_on_again_after_a_command(tmp_path, capsys):
     # main() keeps the collector off while it imports the library, then freezes what the
-    # imports made and turns it back on: a failing command leaves it on too.
+    # imports made and turns it back on (if it was on): a failing command leaves it on.
     import gc
 
-    assert main(["run", str(tmp_path / "missing.toml"), "-o", str(tmp_path / "o.nc")]) == 2
+    argv = ["run", str(tmp_path / "missing.toml"), "-o", str(tmp_path / "o.nc")]
+    assert main(argv) == 2
     assert gc.isenabled()
     assert gc.get_freeze_count() > 0
+    # a caller that had turned it off finds it off
+    gc.disable()
+    try:
+        assert main(argv) == 2
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
     capsys.readouterr()
 
 

@@ -33,6 +33,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # machine code and registries) live as long as the process: the garbage collector,
     # off while they are made, leaves them out of its later passes (gc.freeze), a tenth
     # of a short run's whole process.
+    collecting = gc.isenabled()
     gc.disable()
     try:
         import numpy as np
@@ -45,7 +46,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         from . import commands
     finally:
         gc.freeze()
-        gc.enable()
+        if collecting:
+            gc.enable()
 
     np.seterr(all="ignore")
     _show_as_messages(HertzValidityWarning)
