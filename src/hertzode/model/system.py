@@ -146,7 +146,7 @@ class System:
     def gap_total(self) -> float:
         """The sum of the initial gaps, m: of every contact, the wall's included, and
         without a wall (contact 0 far open, :func:`absent_wall_distance`) of the others."""
-        return float(-np.minimum(self.overlap0[0 if self.wall else 1 :], 0.0).sum())
+        return _gap_sum(self.overlap0[0 if self.wall else 1 :])
 
     @property
     def length_scale(self) -> float:
@@ -221,7 +221,12 @@ def _speed_scale(speeds: np.ndarray, overlap0: np.ndarray, gravity: float) -> fl
     v = float(np.abs(speeds).max())
     if v > 0.0:
         return v
-    return math.sqrt(2.0 * gravity * float(-np.minimum(overlap0, 0.0).sum()))
+    return math.sqrt(2.0 * gravity * _gap_sum(overlap0))
+
+
+def _gap_sum(overlaps: np.ndarray) -> float:
+    """The sum of the gaps (negative overlaps) among ``overlaps``, m."""
+    return float(-np.minimum(overlaps, 0.0).sum())
 
 
 def absent_wall_distance(system: System, end_time: float | None = None) -> float:

@@ -235,6 +235,8 @@ def _signatures(index) -> dict:
         ("core", "SUNContext_Free"): (ctypes.c_int, [ctypes.POINTER(_ptr)]),
         ("core", "SUNContext_ClearErrHandlers"): (ctypes.c_int, [_ptr]),
         ("core", "SUNContext_PushErrHandler"): (ctypes.c_int, [_ptr, _ERR_HANDLER, _ptr]),
+        ("core", "SUNContext_GetLogger"): (ctypes.c_int, [_ptr, ctypes.POINTER(_ptr)]),
+        ("core", "SUNLogger_SetWarningFilename"): (ctypes.c_int, [_ptr, ctypes.c_char_p]),
         ("nvecserial", "N_VNew_Serial"): (_ptr, [index, _ptr]),
         ("nvecserial", "N_VDestroy_Serial"): (None, [_ptr]),
         ("nvecserial", "N_VGetArrayPointer_Serial"): (ctypes.POINTER(_real), [_ptr]),
@@ -397,20 +399,12 @@ def warnings_to_stderr(funcs: dict, ctx) -> bool:
 
     CVODE warns, for example, when a step is below the resolution of the time
     (``t + h = t``).  Through SUNDIALS' public logger (``SUNContext_GetLogger``,
-    ``SUNLogger_SetWarningFilename``, SUNDIALS 7); False where the library lacks them.
+    ``SUNLogger_SetWarningFilename``); True once the warnings go to stderr.
     """
-    core = funcs["libs"]["core"]
-    get = getattr(core, "SUNContext_GetLogger", None)
-    to_file = getattr(core, "SUNLogger_SetWarningFilename", None)
-    if get is None or to_file is None:  # pragma: no cover - SUNDIALS < 7
-        return False
-    get.restype = to_file.restype = ctypes.c_int
-    get.argtypes = [_ptr, ctypes.POINTER(_ptr)]
-    to_file.argtypes = [_ptr, ctypes.c_char_p]
     logger = _ptr()
-    if get(ctx, ctypes.byref(logger)) != 0 or not logger.value:
+    if funcs["SUNContext_GetLogger"](ctx, ctypes.byref(logger)) != 0 or not logger.value:
         return False  # pragma: no cover - a context always has a logger
-    return to_file(logger, b"stderr") == 0
+    return funcs["SUNLogger_SetWarningFilename"](logger, b"stderr") == 0
 
 
 @numba.njit(cache=True)

@@ -32,7 +32,7 @@ import xarray as xr
 
 from ...integrate.events import CLOSE, FORCE_MAXIMUM, OPEN
 from ...model.params import Case
-from ...model.system import build_system
+from ...model.system import System, build_system
 from ..analysis.impact import hard_sphere_bounce_heights, hertz_drop, hertz_impact
 from .catalogue import Benchmark, BenchmarkError
 
@@ -155,95 +155,80 @@ def checks(benchmark: Benchmark, case: Case, ds: xr.Dataset) -> list[Check]:
     """The checks of ``benchmark`` for the result ``ds`` of ``case``."""
     system = build_system(case)
     got = measure(ds, benchmark.bounces)
-    rows: list[Check] = []
-    kind = benchmark.kind
-    if kind in ("impact", "restitution"):
-        if system.wall:
-            m, k, w = float(system.mass[0]), float(system.stiffness[0]), -system.velocity0[0]
-        else:
-            m1, m2 = (float(x) for x in system.mass[:2])
-            m, k = m1 * m2 / (m1 + m2), float(system.stiffness[1])
-            w = system.velocity0[0] - system.velocity0[1]
-        w = float(w)
-        if not w > 0.0:
-            raise BenchmarkError(f"{benchmark.name}: its grains do not approach (speed {w!r})")
-        if kind == "impact":
-            theory = hertz_impact(m, k, w)
-            why = "Hertz, closed form"
-            rows += [
-                Check("largest overlap", "m", got["max_overlap"], theory.max_overlap, EXACT, why),
-                Check("largest force", "N", got["max_force"], theory.max_force, EXACT, why),
-                Check("contact time", "s", got["contact_time"], theory.contact_time, EXACT, why),
-                Check("rebound speed", "m/s", got["rebound_speed"], w, EXACT, "elastic: v_in"),
-            ]
-        else:
-            e = float(benchmark.restitution)
-            rows.append(
-                Check(
-                    "rebound speed", "m/s", got["rebound_speed"], e * w, EXACT, f"e v_in, e = {e:g}"
-                )
-            )
-        return rows
-    if kind not in ("drop", "bounces"):  # pragma: no cover - the catalogue's kinds
-        raise BenchmarkError(f"unknown benchmark kind {kind!r}")
+    if benchmark.kind in ("impact", "restitution"):
+        return _impact_checks(benchmark, system, got)
+    if benchmark.kind in ("drop", "bounces"):
+        return _drop_checks(benchmark, system, got)
+    raise BenchmarkError(f"unknown benchmark kind {benchmark.kind!r}")  # pragma: no cover
+
+
+def _impact_checks(benchmark: Benchmark, system: System, got: dict) -> list[Check]:
+    """An impact on the wall, or of two grains without one: Hertz's closed forms
+    (undamped) or the rebound speed the damping is set for."""
+    if system.wall:
+        m, k, w = float(system.mass[0]), float(system.stiffness[0]), -system.velocity0[0]
+    else:
+        m1, m2 = (float(x) for x in system.mass[:2])
+        m, k = m1 * m2 / (m1 + m2), float(system.stiffness[1])
+        w = system.velocity0[0] - system.velocity0[1]
+    w = float(w)
+    if not w > 0.0:
+        raise BenchmarkError(f"{benchmark.name}: its grains do not approach (speed {w!r})")
+    if benchmark.kind == "restitution":
+        e = float(benchmark.restitution)
+        return [
+            Check("rebound speed", "m/s", got["rebound_speed"], e * w, EXACT, f"e v_in, e = {e:g}")
+        ]
+    theory = hertz_impact(m, k, w)
+    why = "Hertz, closed form"
+    return [
+        Check("largest overlap", "m", got["max_overlap"], theory.max_overlap, EXACT, why),
+        Check("largest force", "N", got["max_force"], theory.max_force, EXACT, why),
+        Check("contact time", "s", got["contact_time"], theory.contact_time, EXACT, why),
+        Check("rebound speed", "m/s", got["rebound_speed"], w, EXACT, "elastic: v_in"),
+    ]
+
+
+def _drop_checks(benchmark: Benchmark, system: System, got: dict) -> list[Check]:
+    """A grain dropped on the wall under gravity: first contact, and undamped the
+    largest overlap and rebound speed, damped the hard sphere's rebound ("drop"); or
+    the heights of its bounces ("bounces")."""
     g = system.gravity
     height = -float(system.overlap0[0])
     if not (g > 0.0 and height > 0.0):
         raise BenchmarkError(f"{benchmark.name}: a drop needs gravity > 0 and a wall gap > 0")
-    drop = hertz_drop(float(system.mass[0]), float(system.stiffness[0]), height, g)
+    m, k = float(system.mass[0]), float(system.stiffness[0])
+    drop = hertz_drop(m, k, height, g)
     # gravity pushes during a contact of duration t_c: against a hard sphere, a soft
     # one's rebound differs by a fraction of about g t_c / v_1 (module docstring of
     # hertzode.studies.analysis.impact), the bound (measured: 0.05 of it for DEM01)
-    t_c = hertz_impact(float(system.mass[0]), float(system.stiffness[0]), drop.impact_speed)
-    soft = g * t_c.contact_time / drop.impact_speed
-    if kind == "drop":
-        rows.append(
+    soft = g * hertz_impact(m, k, drop.impact_speed).contact_time / drop.impact_speed
+    e = benchmark.restitution
+    if benchmark.kind == "bounces":
+        r = float(system.radius[0])
+        e = 1.0 if e is None else float(e)
+        expected = hard_sphere_bounce_heights(height + r, r, e, benchmark.bounces)
+        heights = list(got["bounce_heights"]) + [math.nan] * benchmark.bounces
+        return [
             Check(
-                "first contact",
-                "s",
-                got["first_contact"],
-                drop.contact_time,
-                EXACT,
-                "sqrt(2 h / g)",
+                f"height after bounce {i}", "m", heights[i - 1], h, 2.0 * i * soft,
+                f"hard sphere: (h0 - r) e^{2 * i} + r",
             )
-        )
-        if benchmark.restitution is None:
-            rows += [
-                Check(
-                    "largest overlap",
-                    "m",
-                    got["max_overlap"],
-                    drop.max_overlap,
-                    EXACT,
-                    "Hertz with gravity",
-                ),
-                Check(
-                    "rebound speed",
-                    "m/s",
-                    got["rebound_speed"],
-                    drop.impact_speed,
-                    EXACT,
-                    "sqrt(2 g h)",
-                ),
-            ]
-        else:
-            e = float(benchmark.restitution)
-            rows.append(
-                Check(
-                    "rebound speed", "m/s", got["rebound_speed"], e * drop.impact_speed, soft,
-                    f"hard sphere: e sqrt(2 g h), e = {e:g}",
-                )
-            )  # fmt: skip
-        return rows
-    e = 1.0 if benchmark.restitution is None else float(benchmark.restitution)
-    r = float(system.radius[0])
-    expected = hard_sphere_bounce_heights(height + r, r, e, benchmark.bounces)
-    heights = list(got["bounce_heights"]) + [math.nan] * benchmark.bounces
-    for k, h in enumerate(expected, 1):
-        rows.append(
-            Check(
-                f"height after bounce {k}", "m", heights[k - 1], h, 2.0 * k * soft,
-                f"hard sphere: (h0 - r) e^{2 * k} + r",
-            )
-        )  # fmt: skip
-    return rows
+            for i, h in enumerate(expected, 1)
+        ]  # fmt: skip
+    first = Check("first contact", "s", got["first_contact"], drop.contact_time, EXACT,
+                  "sqrt(2 h / g)")  # fmt: skip
+    if e is None:
+        return [
+            first,
+            Check("largest overlap", "m", got["max_overlap"], drop.max_overlap, EXACT,
+                  "Hertz with gravity"),
+            Check("rebound speed", "m/s", got["rebound_speed"], drop.impact_speed, EXACT,
+                  "sqrt(2 g h)"),
+        ]  # fmt: skip
+    e = float(e)
+    return [
+        first,
+        Check("rebound speed", "m/s", got["rebound_speed"], e * drop.impact_speed, soft,
+              f"hard sphere: e sqrt(2 g h), e = {e:g}"),
+    ]  # fmt: skip
