@@ -5,6 +5,7 @@ from __future__ import annotations
 import ctypes
 import itertools
 
+import numba
 import numpy as np
 import pytest
 
@@ -532,3 +533,50 @@ def test_sundials_warnings_go_to_stderr(capfd):
     out, err = capfd.readouterr()
     assert "t + h = t" in err
     assert "t + h = t" not in out and "WARNING" not in out
+
+
+@numba.cfunc(
+    numba.types.intc(numba.types.double, numba.types.voidptr, numba.types.voidptr,
+                     numba.types.voidptr), cache=True,
+)  # fmt: skip
+def _oscillator_rhs_c(t, y_nv, yp_nv, user):
+    """z'' = -w^2 z in the one-grain layout (dz/dt = -u, du/dt = w^2 z), w^2 read from
+    the word after the parameter block's (an extended block)."""
+    p = numba.carray(user, 12, dtype=np.float64)
+    y = numba.carray(sundials.nvector_data(y_nv), 3, dtype=np.float64)
+    yp = numba.carray(sundials.nvector_data(yp_nv), 3, dtype=np.float64)
+    yp[0] = 0.0
+    yp[1] = -y[2]
+    yp[2] = p[11] * y[1]
+    return 0
+
+
+def test_a_solver_takes_another_right_hand_side():
+    """``DirectCVODE(rhs=...)`` integrates the cfunc it is given, on a parameter block
+    extended after its words: a harmonic oscillator z'' = -w^2 z (w^2 in the extension)
+    against z0 cos(w t), u = z0 w sin(w t) over 1.6 periods.  Tolerance: CVODE at rtol
+    1e-12 (atol 1e-16 of a unit amplitude) keeps the global error of ~150 steps below
+    1e-9; the chain's own right-hand side on the same block would give du/dt = 0 (no
+    force on an open contact) and miss by ~1."""
+    w = 3.0
+    ones = np.ones(1)
+    params = np.concatenate([direct.pack_params(ones, ones, np.zeros(1), np.zeros(1), 0.0),
+                             [w * w]])  # fmt: skip
+    assert params.size == 12
+    cv = direct.DirectCVODE(
+        params, 3, method="Adams", rtol=1e-12, atol=np.full(3, 1e-16), t0=0.0,
+        y0=np.array([0.0, 1.0, 0.0]), nonlinear_solver="fixedpoint", rhs=_oscillator_rhs_c,
+    )  # fmt: skip
+    try:
+        tbuf, hq = np.zeros(2), np.zeros(2)
+        t_end = 1.6 * 2 * np.pi / w
+        q = 0
+        while tbuf[0] < t_end:
+            flag, q = handle.step(cv.handle, 10.0, tbuf, hq)
+            assert flag >= 0
+        y = np.zeros(3)
+        handle.interp(cv.handle, t_end, tbuf[0], hq[0], q, 0, 3, y)
+    finally:
+        cv.close()
+    assert abs(y[1] - np.cos(w * t_end)) < 1e-9
+    assert abs(y[2] - w * np.sin(w * t_end)) < 1e-9

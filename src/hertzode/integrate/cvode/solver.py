@@ -80,6 +80,14 @@ class DirectCVODE:
         Locate force maxima on the five rows of the interpolant they read
         (:func:`~hertzode.integrate.cvode.interpolant.interp_rows`); by default if
         :func:`local_interp_ok`.  Taken only where the Nordsieck array is found.
+    rhs : numba cfunc, optional
+        Another right-hand side (a ``CVRhsFn``: ``int(double t, void *y, void *ydot,
+        void *user_data)``, its ``.address`` handed to CVodeInit) on the same state
+        layout and parameter block, which it may extend after the words the solver
+        reads (:func:`~hertzode.integrate.cvode.callbacks.pack_params`): for example a
+        part of a chain coupled to another solver through a boundary force.  Default:
+        the chain's own (:func:`~hertzode.integrate.cvode.callbacks.rhs_c`, or
+        :func:`~hertzode.integrate.cvode.callbacks.rhs_damped_c` for a damped block).
     """
 
     #: Smallest capacity of the buffers of force maxima located in compiled code.
@@ -107,6 +115,7 @@ class DirectCVODE:
         fast_scale=False,
         fused_fixed_point=False,
         local_interp=None,
+        rhs=None,
     ) -> None:
         sun = self.lib = lib()
         self.params = params
@@ -184,7 +193,7 @@ class DirectCVODE:
                 f"`n_state` must be {'3' if self._law else '2'} N + 1 for this parameter block "
                 f"(N = {self.n_grains}), got {n_state}"
             )
-        f = callbacks.rhs_damped_c if self._law else callbacks.rhs_c
+        f = rhs if rhs is not None else callbacks.rhs_damped_c if self._law else callbacks.rhs_c
         self._check(sun["CVodeInit"](self.mem, f.address, t0, self.y), "CVodeInit")
         self._check(sun["CVodeSVtolerances"](self.mem, rtol, self.atol), "CVodeSVtolerances")
         #: the error weights are computed in one pass (CVodeWFtolerances)
