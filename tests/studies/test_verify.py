@@ -25,6 +25,7 @@ from hertzode.studies.verify import (
     check_verlet_steps,
     compare,
     compare_case,
+    contact_forces_at,
     convergence,
     error_estimate,
     error_estimate_to_archive,
@@ -55,6 +56,7 @@ def test_compare_reports_injected_errors(ref):
     dv, eps, shift = 3e-7, 2e-6, 1.5e-9
     other["final_velocity"].values[2] += dv
     other["wall_force"].values[:] *= 1.0 + eps
+    other["force"].values[:] *= 1.0 + eps
     kinds = other["event_kind"].values
     wall_max = (kinds == FORCE_MAXIMUM) & (other["event_contact"].values == 0)
     other["event_time"].values[wall_max] += shift
@@ -68,6 +70,10 @@ def test_compare_reports_injected_errors(ref):
     assert float(r["largest_final_velocity_error"]) == pytest.approx(dv / V0, rel=1e-8)
     assert r["final_velocity_error"].values[2] == pytest.approx(dv, rel=1e-8)
     assert float(r["largest_wall_force_error_relative"]) == pytest.approx(eps, rel=1e-8)
+    assert float(r["largest_contact_force_error_relative"]) == pytest.approx(eps, rel=1e-8)
+    np.testing.assert_allclose(
+        r["contact_force_error"].values, eps * ref["force"].values, rtol=1e-8, atol=0.0
+    )
     np.testing.assert_allclose(r["wall_maximum_time_error"].values, shift, rtol=1e-6)
     fmax = ref["event_force"].values[wall_max]
     np.testing.assert_allclose(r["wall_maximum_force_error"].values, eps * fmax, rtol=1e-8)
@@ -104,6 +110,49 @@ def test_wall_force_between_samples_is_a_hermite_of_the_overlap(case, ref):
     finer = solve_reference(case.replace(output=OutputOptions(samples=41)))
     ratio = hermite / float(compare(ref, finer)["largest_wall_force_error_relative"])
     assert 10 < ratio < 25, ratio
+
+
+def test_contact_forces_between_samples_are_hermites_of_the_overlaps(case, ref):
+    """Every contact's force on another grid: the contact law on a cubic Hermite of its
+    overlap (rates v_j - v_(j+1)), as the wall's.  The run is exact, so the error is the
+    interpolation's: with samples 20 times coarser than the reference's it must beat the
+    linear interpolant of the sampled forces by a wide margin (measured: 3.0e-3 of the
+    peak against 0.10, 34 times) and shrink at about fourth order when the spacing
+    halves (measured 13.5 times; linear: 3 times); at the run's own samples it is the
+    sampled force to round-off."""
+    coarse = solve_reference(case.replace(output=OutputOptions(samples=21)))
+    r = compare(ref, coarse)
+    assert "cubic Hermite" in r.attrs["contact_force_interpolation"]
+    hermite = float(r["largest_contact_force_error_relative"])
+    grid, f_ref = ref["time"].values, ref["force"].values
+    linear = np.stack(
+        [np.interp(grid, coarse["time"].values, f) for f in coarse["force"].values.T], axis=-1
+    )
+    assert np.abs(linear - f_ref).max() / np.abs(f_ref).max() > 20 * hermite
+    f = contact_forces_at(coarse, coarse["time"].values)
+    peak = np.abs(coarse["force"].values).max()
+    np.testing.assert_allclose(f, coarse["force"].values, rtol=0, atol=1e-12 * peak)
+    finer = solve_reference(case.replace(output=OutputOptions(samples=41)))
+    ratio = hermite / float(compare(ref, finer)["largest_contact_force_error_relative"])
+    assert 8 < ratio < 25, ratio
+
+
+def test_free_chain_comparisons_measure_the_contact_forces():
+    """Two glass spheres meeting at +-10 m/s without a wall (Chung & Ooi test 1): the
+    wall's errors are NaN (no wall force), the contact force's is measured and
+    converges at Verlet's second order (measured 2.001; 7.0e-8 of the peak force at
+    dt = 1e-8 s).  Bounds: order within 0.1 of 2, error below 1e-6 of the peak."""
+    case = load_case(Path(__file__).parents[2] / "cases" / "benchmarks" / "chung-ooi-1-glass.toml")
+    r = convergence(case, (2e-8, 1e-8))
+    assert np.isnan(r["largest_wall_force_error_relative"].values).all()
+    err = r["largest_contact_force_error_relative"].values
+    assert np.isfinite(err).all() and 0 < err[-1] < 1e-6
+    assert float(r["observed_order_contact_force"]) == pytest.approx(2.0, abs=0.1)
+    # the absent wall's column is no force in either run; the pair's contact has the peak
+    ref = solve_reference(case)
+    one = compare(ref, solve_verlet(case, dt=1e-8))
+    assert np.abs(one["contact_force_error"].values[:, 0]).max() == 0.0
+    assert one.attrs["peak_contact_force"] == np.abs(ref["force"].values[:, 1]).max() > 0
 
 
 def test_a_wall_force_that_does_not_follow_from_the_overlap_is_measured_as_recorded(case, ref):

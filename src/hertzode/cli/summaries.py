@@ -84,6 +84,9 @@ def report_table(report: xr.Dataset) -> str:
             f"{float(report['richardson_final_velocity_error']):.3e} v0; estimated error of "
             f"the smallest step {float(report['richardson_error_estimate']):.3e} v0"
         )
-        lines.append("errors: velocity / v0, force / peak wall force, time / T")
+        lines.append(
+            "errors: velocity / v0, wall force / peak wall force, time / T, contact force / "
+            "peak contact force"
+        )
         return "\n".join(lines)
     return "\n".join(f"{n:<34} {float(report[m]):.3e}" for n, m in zip(short, names, strict=True))

@@ -77,6 +77,7 @@ ATTRIBUTE_UNITS = {
     # comparison and convergence reports, the paper's tables
     "v0": "m s-1",
     "peak_wall_force": "N",
+    "peak_contact_force": "N",
     "other_dt": "s",
     "reference_rtol": "1",
     "richardson_order": "1",

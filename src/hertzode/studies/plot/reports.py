@@ -22,6 +22,7 @@ _METRIC_LABELS = {
     "largest_wall_maximum_time_error": "wall-maximum time / $T$",
     "largest_wall_maximum_force_error": "wall-maximum size / peak wall force",
     "largest_contact_event_time_error": "opening/closing time / $T$",
+    "largest_contact_force_error_relative": "contact force / peak contact force",
 }
 
 

@@ -14,7 +14,13 @@ The package: :mod:`.system` (are two results of one system?), :mod:`.compare`
 the runs and files of ``hertzode compare`` and ``hertzode run --error-estimate``).
 """
 
-from .compare import ERROR_METRICS, WALL_FORCE_CONSISTENCY, compare, wall_force_at
+from .compare import (
+    ERROR_METRICS,
+    WALL_FORCE_CONSISTENCY,
+    compare,
+    contact_forces_at,
+    wall_force_at,
+)
 from .estimates import (
     VerletStepError,
     check_verlet_steps,
@@ -36,6 +42,7 @@ __all__ = [
     "check_verlet_steps",
     "compare",
     "compare_case",
+    "contact_forces_at",
     "convergence",
     "error_estimate",
     "error_estimate_to_archive",

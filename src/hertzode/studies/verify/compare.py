@@ -17,6 +17,7 @@ ERROR_METRICS = {
     "largest_wall_maximum_time_error": "observed_order_wall_maximum_time",
     "largest_wall_maximum_force_error": "observed_order_wall_maximum_force",
     "largest_contact_event_time_error": "observed_order_contact_event_time",
+    "largest_contact_force_error_relative": "observed_order_contact_force",
 }
 
 
@@ -85,9 +86,44 @@ def wall_force_at(ds: xr.Dataset, t: np.ndarray) -> np.ndarray:
         If ``ds`` lacks a variable, has fewer than two sample times or decreasing ones,
         or a time of ``t`` lies outside its samples.
     """
+    return _hermite_forces(ds, t, 1, "the wall force")[:, 0]
+
+
+def contact_forces_at(ds: xr.Dataset, t: np.ndarray) -> np.ndarray:
+    """The force of every contact of a sampled run at times ``t`` inside its samples, N.
+
+    :func:`wall_force_at` for each contact j: its overlap z_j interpolated as a cubic
+    Hermite from its samples and its rate (dz_0/dt = -v_1 for the wall, dz_j/dt =
+    v_j - v_(j+1) between grains j and j + 1, velocities positive away from the wall),
+    then k_j max(z_j, 0)^(3/2).  A contact of stiffness 0 (the absent wall of a free
+    chain, whose overlap is NaN) carries 0.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        As for :func:`wall_force_at`.
+    t : ndarray, shape (m,)
+        Times within ``ds``'s first and last sample, s.
+
+    Returns
+    -------
+    ndarray, shape (m, N)
+        Contact 0 (the wall) first.
+
+    Raises
+    ------
+    ValueError
+        As :func:`wall_force_at`.
+    """
+    return _hermite_forces(ds, t, None, "the contact forces")
+
+
+def _hermite_forces(ds: xr.Dataset, t: np.ndarray, first: int | None, what: str) -> np.ndarray:
+    """The contact law on cubic Hermite overlaps of the first ``first`` contacts (all if
+    None) at ``t``, shape (m, contacts)."""
     for name in ("overlap", "velocity", "stiffness"):
         if name not in ds.variables:
-            raise ValueError(f"`{name}` is needed to interpolate the wall force; the run has none")
+            raise ValueError(f"`{name}` is needed to interpolate {what}; the run has none")
     times = np.asarray(ds["time"].values, dtype=np.float64)
     step = np.diff(times)
     if times.size < 2 or (step < 0).any():
@@ -106,28 +142,42 @@ def wall_force_at(ds: xr.Dataset, t: np.ndarray) -> np.ndarray:
     # every command of the command line imports this module
     from scipy.interpolate import CubicHermiteSpline
 
-    z0 = ds["overlap"].values[keep, 0]
-    z = CubicHermiteSpline(times[keep], z0, -ds["velocity"].values[keep, 0])(t)
-    k0 = np.ascontiguousarray(ds["stiffness"].values[:1], dtype=np.float64)
-    return contact_forces(k0, np.ascontiguousarray(z.reshape(-1, 1))).ravel()
+    n = ds["overlap"].shape[1] if first is None else first
+    z = ds["overlap"].values[keep, :n]
+    v = ds["velocity"].values[keep]
+    rate = np.empty_like(z)
+    rate[:, 0] = -v[:, 0]
+    rate[:, 1:] = v[:, : n - 1] - v[:, 1:n]
+    k = np.ascontiguousarray(ds["stiffness"].values[:n], dtype=np.float64)
+    loaded = k != 0.0  # (a free chain's absent wall: NaN overlap, no force)
+    z = np.where(loaded, z, 0.0)
+    rate = np.where(loaded, rate, 0.0)
+    zt = CubicHermiteSpline(times[keep], z, rate, axis=0)(t)
+    return contact_forces(k, np.ascontiguousarray(zt.reshape(-1, n)))
 
 
-def _other_wall_force(other_ds: xr.Dataset, grid: np.ndarray) -> tuple[np.ndarray, str]:
-    """The other run's wall force on ``grid`` and how it was obtained.
+def _other_forces(
+    other_ds: xr.Dataset, grid: np.ndarray, wall_only: bool
+) -> tuple[np.ndarray, str]:
+    """The other run's wall force (``wall_only``: shape (m,)) or contact forces (shape
+    (m, N)) on ``grid``, and how they were obtained.
 
-    From its overlap (:func:`wall_force_at`) if its recorded wall force follows from its
-    recorded overlap at its own samples (within :data:`WALL_FORCE_CONSISTENCY` of the
-    peak); otherwise, and when the overlap cannot be interpolated, the recorded force is
-    interpolated linearly, so that what is measured is always the recorded force.
+    From its overlaps (:func:`wall_force_at`, :func:`contact_forces_at`) if its recorded
+    forces follow from its recorded overlaps at its own samples (within
+    :data:`WALL_FORCE_CONSISTENCY` of the peak); otherwise, and when the overlaps cannot
+    be interpolated, the recorded forces are interpolated linearly, so that what is
+    measured is always the recorded force.
     """
-    recorded = other_ds["wall_force"].values
+    what = "wall force" if wall_only else "contact forces"
+    recorded = other_ds["wall_force" if wall_only else "force"].values
     t_oth = other_ds["time"].values
     peak = float(np.max(np.abs(recorded))) if recorded.size else 0.0
+    rebuild = wall_force_at if wall_only else contact_forces_at
     try:
         # one interpolant for both: at the run's own samples (the check) and on grid
-        both = wall_force_at(other_ds, np.concatenate([t_oth, grid]))
+        both = rebuild(other_ds, np.concatenate([t_oth, grid]))
     except ValueError as err:
-        why = f"linear in the recorded wall force ({err})"
+        why = f"linear in the recorded {what} ({err})"
     else:
         rebuilt, on_grid = both[: t_oth.size], both[t_oth.size :]
         off = float(np.max(np.abs(rebuilt - recorded))) / peak if peak > 0 else 0.0
@@ -135,12 +185,39 @@ def _other_wall_force(other_ds: xr.Dataset, grid: np.ndarray) -> tuple[np.ndarra
             return on_grid, (
                 "cubic Hermite of the other run's wall overlap from its samples of z0 and "
                 "dz0/dt = -v1, then k0 max(z0, 0)^(3/2)"
+                if wall_only
+                else "cubic Hermite of the other run's overlaps from their samples and "
+                "rates, then k max(z, 0)^(3/2)"
             )
         why = (
-            "linear in the recorded wall force (it differs from k0 max(z0, 0)^(3/2) of the "
+            f"linear in the recorded {what} (it differs from k max(z, 0)^(3/2) of the "
             f"recorded overlap by {off:.3g} of its peak)"
         )
-    return np.interp(grid, t_oth, recorded), why
+    if wall_only:
+        return np.interp(grid, t_oth, recorded), why
+    return np.stack([np.interp(grid, t_oth, f) for f in recorded.T], axis=-1), why
+
+
+def _contact_force_errors(
+    reference_ds: xr.Dataset, other_ds: xr.Dataset, grid: np.ndarray, interpolated: int
+) -> tuple[np.ndarray, float, str]:
+    """Contact forces, other - reference, on ``grid`` (the reference's sample times
+    inside both runs), shape (m, N); the peak |force| of the reference; how the other
+    run's forces were obtained (as the wall force's: :func:`_other_forces`)."""
+    n = reference_ds.sizes.get("contact", 0)
+    if "force" not in reference_ds.variables or "force" not in other_ds.variables:
+        return np.full((grid.size, n), np.nan), float("nan"), "none (a run has no `force`)"
+    f_ref_all = reference_ds["force"].values
+    peak = float(np.max(np.abs(f_ref_all))) if f_ref_all.size else float("nan")
+    if not peak > 0.0:  # no contact ever loaded
+        peak = float("nan")
+    if not interpolated:
+        return other_ds["force"].values - f_ref_all, peak, "none (the same sample times)"
+    f_ref = f_ref_all[np.isin(reference_ds["time"].values, grid)]
+    if not grid.size:
+        return np.empty((0, n)), peak, "none"
+    f_oth, how = _other_forces(other_ds, grid, False)
+    return f_oth - f_ref, peak, how
 
 
 def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
@@ -170,12 +247,19 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
         * ``contact_event_time_error`` (contact_event), s, with ``contact_event_contact``,
           ``contact_event_kind``, ``contact_event_order``: opening and closing times
           matched by contact and order;
+        * ``contact_force_error`` (time, contact), N: every contact's force (the wall's
+          first) on the same grid as the wall force, the other run's from
+          :func:`contact_forces_at` when its recorded forces follow from its overlaps
+          (attribute ``contact_force_interpolation``): for a chain without a wall the
+          forces to compare;
 
         and the scalar summaries of :data:`ERROR_METRICS` (0-d variables, dimensionless):
         largest final-velocity error / v0, largest wall-force error / peak reference wall
         force (also ``largest_wall_force_error``, N), largest maximum-time error / time
         scale T, largest maximum-force error / peak wall force, largest contact-event time
-        error / T.  Counts of unmatched items are attributes.
+        error / T, largest contact-force error / peak reference contact force (NaN where
+        the reference has no such force: the wall's of a free chain).  Counts of
+        unmatched items are attributes.
 
     Raises
     ------
@@ -221,9 +305,12 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
         inside = (t_ref >= lo) & (t_ref <= hi)
         grid = t_ref[inside]
         f_ref = f_ref_all[inside]
-        f_oth, how = _other_wall_force(other_ds, grid) if grid.size else (grid, "none")
+        f_oth, how = _other_forces(other_ds, grid, True) if grid.size else (grid, "none")
         interpolated = 1
     df = f_oth - f_ref
+
+    # every contact's force on the same grid (free chains: the only forces there are)
+    dfc, peak_c, how_c = _contact_force_errors(reference_ds, other_ds, grid, interpolated)
 
     # wall-force maxima, matched by order
     tr, fr = _wall_maxima(reference_ds)
@@ -308,6 +395,16 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
                 "1",
                 "largest |opening or closing time error| / T",
             ),
+            "contact_force_error": xr.Variable(
+                ("time", "contact"),
+                dfc,
+                {"units": "N", "long_name": "contact force, other - reference"},
+            ),
+            "largest_contact_force_error_relative": scalar(
+                max_or_nan(dfc) / peak_c,
+                "1",
+                "largest |contact force error| / peak contact force",
+            ),
         },
         coords={"time": ("time", grid, {"units": "s", "long_name": "common time grid"})},
     )
@@ -321,6 +418,8 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
             "peak_wall_force": peak,
             "wall_force_interpolated": interpolated,
             "wall_force_interpolation": how,
+            "peak_contact_force": peak_c,
+            "contact_force_interpolation": how_c,
             "reference_wall_maxima": int(tr.size),
             "other_wall_maxima": int(to.size),
             "unmatched_contact_events": int(unmatched),
