@@ -2,7 +2,11 @@
 it as accurate as one CVODE for the whole chain?
 
     python benchmarks/multirate_study.py [--n 300] [--t1 4e-3] [--bulk 150 200 240]
-        [--windows 3e-5 3e-4] [--json benchmarks/results/multirate.json]
+        [--front 16 32] [--start-backend direct] [--windows 3e-5 3e-4]
+        [--json benchmarks/results/multirate.json]
+
+(``--front F``: split F grains before the end of the wall's cluster, instead of at the
+contacts ``--bulk`` names.)
 
 Long barely touching chains spend nearly all their time in the cluster at the wall,
 whose CVODE takes the short steps its far end needs (where the compression front meets
@@ -203,6 +207,10 @@ def main() -> None:
     p.add_argument("--n", type=int, default=300)
     p.add_argument("--t1", type=float, default=4e-3)
     p.add_argument("--bulk", type=int, nargs="+", default=[150, 200, 240])
+    p.add_argument("--front", type=int, nargs="+", help="grains of the wall's cluster in the front")
+    p.add_argument(
+        "--start-backend", default="direct", help="the run to t1 (long chains: clusters)"
+    )
     p.add_argument("--windows", type=float, nargs="+", default=[3e-5, 3e-4])
     p.add_argument("--json", type=Path)
     a = p.parse_args()
@@ -211,8 +219,7 @@ def main() -> None:
     start.write_text(
         _case_text(
             a.n,
-            f"[time]\nend = {a.t1!r}\n[reference]\nrtol = 1e-12\n"
-            f'backend = "direct"\n[output]\ntimes = [{a.t1!r}]\n',
+            f"[time]\nend = {a.t1!r}\n[reference]\nrtol = 1e-12\n[output]\ntimes = [{a.t1!r}]\n",
         )
     )
     ds = api.solve_reference(load_case(start))
@@ -223,6 +230,7 @@ def main() -> None:
         f"{a.n} grains, state at t1 = {a.t1:g} s: the wall's cluster ends at contact "
         f"{first_open}; open contacts taken as touching (overlap 0)"
     )
+    splits = [first_open - f for f in a.front] if a.front else a.bulk
     rows = []
     for window in a.windows:
         runs = {}
@@ -244,7 +252,7 @@ def main() -> None:
         system = build_system(load_case(folder / "from-state-1e-12.toml"))
         mono_err = np.abs(mono["velocity"].values[-1] - ref) / V0
         opened = mono["event_contact"].values[mono["event_kind"].values == OPEN]
-        for b in a.bulk:
+        for b in splits:
             v_end, sb, sf, beyond = coupled(z, v, system.mass, system.stiffness, tol, b, window)
             err = np.abs(v_end - ref) / V0
             rows.append({

@@ -166,6 +166,11 @@ def test_a_wall_force_that_does_not_follow_from_the_overlap_is_measured_as_recor
     assert r.attrs["wall_force_interpolation"].startswith("linear in the recorded wall force")
     assert float(r["largest_wall_force_error_relative"]) == pytest.approx(0.01, rel=0.05)
     assert "cubic Hermite" in compare(ref, coarse).attrs["wall_force_interpolation"]
+    # and the contact forces the same way
+    wrong["force"] = coarse["force"] * 1.01
+    r = compare(ref, wrong)
+    assert r.attrs["contact_force_interpolation"].startswith("linear in the recorded contact")
+    assert float(r["largest_contact_force_error_relative"]) == pytest.approx(0.01, rel=0.05)
 
 
 def test_wall_force_at_refuses_what_it_cannot_interpolate(ref):
