@@ -142,9 +142,43 @@ def _solver(rhs_c, mass, stiffness, anchor, overlaps, extra, tol):
     return cv, params
 
 
-def coupled(z, v, mass, stiffness, tol, b, window):
+def _drive(words, t):
+    """The front's drive (the bulk's predictor polynomial, ``words`` = tn, h, q, zn...)
+    at the times ``t``: sum_j zn[j] s^j, s = (t - tn) / h."""
+    tn, h, q = words[0], words[1], int(words[2])
+    s = (np.asarray(t) - tn) / h
+    return sum(words[3 + j] * s**j for j in range(q + 1))
+
+
+#: Gauss-Legendre nodes and weights on [-1, 1] (exact for the polynomials of order <= 15)
+_NODES, _WEIGHTS = np.polynomial.legendre.leggauss(8)
+
+
+def _integral(f, a, b):
+    """The integral of ``f`` (vectorised) over [a, b] by Gauss-Legendre."""
+    if b <= a:
+        return 0.0
+    x = 0.5 * (b - a) * _NODES + 0.5 * (a + b)
+    return 0.5 * (b - a) * float(np.dot(_WEIGHTS, f(x)))
+
+
+def _missed(bulk_u, old, new, t_old, t_b, t_f):
+    """What the front's overlap at contact B missed, m: the bulk's step (``bulk_u``) less
+    the ``old`` prediction over [t_old, t_b], and the ``new`` prediction less the old
+    over [t_b, t_f]."""
+    dz = _integral(lambda t: bulk_u(t) - _drive(old, t), t_old, t_b)
+    return dz + _integral(lambda t: _drive(new, t) - _drive(old, t), t_b, t_f)
+
+
+def coupled(z, v, mass, stiffness, tol, b, window, correct=False):
     """Bulk and front from overlaps ``z`` and velocities ``v`` (+ away from the wall) to
-    ``window``; (velocities there, bulk steps, front steps, evaluations beyond the front)."""
+    ``window``; (velocities there, bulk steps, front steps, evaluations beyond the front).
+
+    With ``correct``, after each bulk step the front's overlap at contact B is shifted
+    (:meth:`DirectCVODE.shift_state`: CVODE's history kept) by the integral of what the
+    drive it was given missed: the bulk's step (its interpolant) less the prediction over
+    the step, and the new prediction less the old from the step's end to the front's
+    time; the ring's later entries move with it."""
     n = mass.size
     nf = n - b
     bulk, pb = _solver(bulk_rhs_c, mass[:b], stiffness[:b], v[:b], z[:b], 4 + RING * ENTRY, tol)
@@ -160,6 +194,20 @@ def coupled(z, v, mass, stiffness, tol, b, window):
     tb, hqb, tf, hqf = np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
     out_f = np.zeros(2 * nf + 1)
     steps_b = steps_f = 0
+    stop = lib()["libs"]["cvode"].CVodeSetStopTime  # the front ends at the window
+    stop.argtypes = [ctypes.c_void_p, ctypes.c_double]
+    stop(ctypes.c_void_p(int(front.handle[handle.H_MEM])), window)
+    row = 2 * b
+    ub = np.zeros(2 * b + 1)
+    shift = np.zeros(2 * nf + 1)
+
+    def bulk_u(t):  # grain B's velocity state on the bulk's last step
+        out = np.empty(np.size(t))
+        for i, ti in enumerate(np.atleast_1d(t)):
+            handle.interp(bulk.handle, ti, tb[0], hqb[0], qb, row, row + 1, ub)
+            out[i] = ub[row]
+        return out
+
     try:
         flag, qb = handle.step(bulk.handle, 1.0, tb, hqb)
         steps_b += 1
@@ -167,14 +215,22 @@ def coupled(z, v, mass, stiffness, tol, b, window):
             if flag < 0:
                 raise RuntimeError(f"the bulk's CVODE failed with flag {flag}")
             # the bulk's predictor polynomial of grain B's velocity, for the front
-            row = 2 * b
+            old_drive = pf[xf + 4 : xf + 4 + ENTRY].copy()
             pf[xf + 4 : xf + 7] = (tb[0], hqb[0], qb)
             for j in range(qb + 1):
                 pf[xf + 7 + j] = handle.nordsieck(bulk.handle, j, 2 * b + 1)[row]
+            if correct and steps_b > 1:
+                new_drive = pf[xf + 4 : xf + 4 + ENTRY]
+                dz = _missed(bulk_u, old_drive, new_drive, tb[0] - hqb[0], tb[0], tf[0])
+                shift[1] = -dz
+                front.shift_state(shift)
+                for r in range(min(int(pb[xb + 1]), RING)):
+                    e = xb + 4 + r * ENTRY
+                    if pb[e] > tb[0]:
+                        pb[e + 3] += dz
             current(ctypes.c_void_p(int(bulk.handle[handle.H_MEM])), ctypes.byref(h_next))
-            target = tb[0] + h_next.value
+            target = min(tb[0] + h_next.value, window)
             while tf[0] < target:
-                t_before = tf[0]
                 flag_f, qf = handle.step(front.handle, 1.0, tf, hqf)
                 if flag_f < 0:
                     raise RuntimeError(f"the front's CVODE failed with flag {flag_f}")
@@ -184,10 +240,13 @@ def coupled(z, v, mass, stiffness, tol, b, window):
                 for j in range(qf + 1):
                     pb[e + 3 + j] = handle.nordsieck(front.handle, j, 2 * nf + 1)[1]
                 pb[xb + 1] += 1.0
-                if t_before < window <= tf[0]:
-                    handle.interp(front.handle, window, tf[0], hqf[0], qf, 0, 2 * nf + 1, out_f)
             flag, qb = handle.step(bulk.handle, 1.0, tb, hqb)
             steps_b += 1
+        if correct:  # the last bulk step's share up to the window
+            last = pf[xf + 4 : xf + 4 + ENTRY]
+            shift[1] = -_missed(bulk_u, last, last, tb[0] - hqb[0], min(tb[0], window), 0.0)
+            front.shift_state(shift)
+        out_f[:] = front.y_view  # (the front stopped at the window)
         out_b = np.zeros(2 * b + 1)
         handle.interp(bulk.handle, window, tb[0], hqb[0], qb, 0, 2 * b + 1, out_b)
     finally:
@@ -211,6 +270,7 @@ def main() -> None:
     p.add_argument(
         "--start-backend", default="direct", help="the run to t1 (long chains: clusters)"
     )
+    p.add_argument("--correct", action="store_true", help="also with the drive corrected")
     p.add_argument("--windows", type=float, nargs="+", default=[3e-5, 3e-4])
     p.add_argument("--json", type=Path)
     a = p.parse_args()
@@ -219,7 +279,8 @@ def main() -> None:
     start.write_text(
         _case_text(
             a.n,
-            f"[time]\nend = {a.t1!r}\n[reference]\nrtol = 1e-12\n[output]\ntimes = [{a.t1!r}]\n",
+            f"[time]\nend = {a.t1!r}\n[reference]\nrtol = 1e-12\n"
+            f'backend = "{a.start_backend}"\n[output]\ntimes = [{a.t1!r}]\n',
         )
     )
     ds = api.solve_reference(load_case(start))
@@ -252,29 +313,38 @@ def main() -> None:
         system = build_system(load_case(folder / "from-state-1e-12.toml"))
         mono_err = np.abs(mono["velocity"].values[-1] - ref) / V0
         opened = mono["event_contact"].values[mono["event_kind"].values == OPEN]
-        for b in splits:
-            v_end, sb, sf, beyond = coupled(z, v, system.mass, system.stiffness, tol, b, window)
+        for b, corrected in [
+            (b, c) for b in splits for c in ((False, True) if a.correct else (False,))
+        ]:
+            try:
+                v_end, sb, sf, beyond = coupled(
+                    z, v, system.mass, system.stiffness, tol, b, window, correct=corrected
+                )
+            except RuntimeError:  # (a split holding an opening can make the bulk fail)
+                v_end, sb, sf, beyond = np.full(a.n, np.nan), 0, 0, 0
             err = np.abs(v_end - ref) / V0
             rows.append({
-                "window": window, "bulk": b, "front": a.n - b, "steps_bulk": sb,
-                "steps_front": sf, "steps_whole": int(attrs["count_steps"]),
+                "window": window, "bulk": b, "corrected": corrected, "front": a.n - b,
+                "steps_bulk": sb, "steps_front": sf, "steps_whole": int(attrs["count_steps"]),
                 "error": float(err.max()), "error_bulk": float(err[:b].max()),
                 "error_whole": float(mono_err.max()),
                 "error_whole_bulk": float(mono_err[:b].max()), "beyond": beyond,
                 "openings_in_bulk": int((opened <= b).sum()),
             })  # fmt: skip
-    print(f"{'window s':>9} {'B':>4} {'bulk steps':>10} {'front steps':>11} "
+    print(f"{'window s':>9} {'B':>4} {'corr':>4} {'bulk steps':>10} {'front steps':>11} "
           f"{'whole steps':>11} {'err':>8} {'err bulk':>8} {'whole err':>9} "
           f"{'whole bulk':>10} {'opened <= B':>11}")  # fmt: skip
     for r in rows:
-        print(f"{r['window']:9.1e} {r['bulk']:4d} {r['steps_bulk']:10d} {r['steps_front']:11d} "
+        print(f"{r['window']:9.1e} {r['bulk']:4d} {'yes' if r['corrected'] else 'no':>4} "
+              f"{r['steps_bulk']:10d} {r['steps_front']:11d} "
               f"{r['steps_whole']:11d} {r['error']:8.1e} {r['error_bulk']:8.1e} "
               f"{r['error_whole']:9.1e} {r['error_whole_bulk']:10.1e} "
               f"{r['openings_in_bulk']:11d}")  # fmt: skip
     print(
         "errors: max |v - v(rtol 1e-13)| / v0 over all grains (err) and grains 1..B (bulk), "
         "of the coupled pair and of one CVODE for the whole chain (whole); opened <= B: "
-        "openings of contacts 1..B in the whole chain's run (the split holds none)"
+        "openings of contacts 1..B in the whole chain's run (the split holds none); nan: "
+        "the bulk's CVODE failed; corr: the front's drive corrected after each bulk step"
     )
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
