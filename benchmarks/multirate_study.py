@@ -2,11 +2,13 @@
 it as accurate as one CVODE for the whole chain?
 
     python benchmarks/multirate_study.py [--n 300] [--t1 4e-3] [--bulk 150 200 240]
-        [--front 16 32] [--start-backend direct] [--windows 3e-5 3e-4]
+        [--front 16 32] [--start-backend direct] [--windows 3e-5 3e-4] [--correct]
         [--json benchmarks/results/multirate.json]
 
 (``--front F``: split F grains before the end of the wall's cluster, instead of at the
-contacts ``--bulk`` names.)
+contacts ``--bulk`` names; ``--start-backend``: the backend of the run to t1, for long
+chains ``clusters``; ``--correct``: each split also with the front's drive corrected
+after every bulk step, see :func:`coupled`.)
 
 Long barely touching chains spend nearly all their time in the cluster at the wall,
 whose CVODE takes the short steps its far end needs (where the compression front meets
@@ -19,14 +21,16 @@ force of contact B:
 - the front leads: its contact B closes at the velocity of grain B taken from the
   bulk's predictor polynomial (the Nordsieck array of the bulk's last step, evaluated
   beyond its end: CVODE's own prediction for the next step); it steps until it is past
-  the step the bulk will attempt next (``CVodeGetCurrentStep``);
+  the step the bulk will attempt next (``CVodeGetCurrentStep``), and stops at the end
+  of the window (``CVodeSetStopTime``);
 - the bulk follows: the force of contact B on grain B is k_B z_B^(3/2) with z_B read
   from the front's interpolant of the step holding t (a ring of the front's last steps).
 
 The front keeps every contact's force as k max(z, 0)^(3/2) and is never restarted (no
 event is acted on: the force is continuous there), so the study needs no event
 handling; the bulk must not hold an opening (the interface is chosen away from them).
-Both start from the state of the whole chain at ``--t1`` (hertzode's direct backend),
+Both start from the state of the whole chain at ``--t1`` (open contacts there taken as
+touching, the same for every run compared),
 and are compared at ``t1 + window`` with the direct backend run from that same state at
 rtol 1e-12 (CVODE's tolerances) and at rtol 1e-13 (the yardstick): the largest velocity
 difference in units of v0, over all grains and over the bulk's.  The table prints the
