@@ -149,9 +149,7 @@ def _solver(rhs_c, mass, stiffness, anchor, overlaps, extra, tol):
 def _drive(words, t):
     """The front's drive (the bulk's predictor polynomial, ``words`` = tn, h, q, zn...)
     at the times ``t``: sum_j zn[j] s^j, s = (t - tn) / h."""
-    tn, h, q = words[0], words[1], int(words[2])
-    s = (np.asarray(t) - tn) / h
-    return sum(words[3 + j] * s**j for j in range(q + 1))
+    return np.array([_nordsieck_sum(words, 0, ti) for ti in np.atleast_1d(t)])
 
 
 #: Gauss-Legendre nodes and weights on [-1, 1] (exact for the polynomials of order <= 15)
@@ -192,15 +190,12 @@ def coupled(z, v, mass, stiffness, tol, b, window, correct=False):
     # before the front's first step: z_B to first order (the bulk's first step is tiny)
     pb[xb + 4 : xb + 9] = (0.0, 1.0, 1.0, z[b], v[b - 1] - v[b])
     pb[xb + 1] = 1.0
-    current = lib()["libs"]["cvode"].CVodeGetCurrentStep  # (public; not in hertzode's table)
-    current.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)]
+    sun = lib()
     h_next = ctypes.c_double()
     tb, hqb, tf, hqf = np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
     out_f = np.zeros(2 * nf + 1)
     steps_b = steps_f = 0
-    stop = lib()["libs"]["cvode"].CVodeSetStopTime  # the front ends at the window
-    stop.argtypes = [ctypes.c_void_p, ctypes.c_double]
-    stop(ctypes.c_void_p(int(front.handle[handle.H_MEM])), window)
+    sun["CVodeSetStopTime"](front.mem, window)  # the front ends at the window
     row = 2 * b
     ub = np.zeros(2 * b + 1)
     shift = np.zeros(2 * nf + 1)
@@ -232,7 +227,7 @@ def coupled(z, v, mass, stiffness, tol, b, window, correct=False):
                     e = xb + 4 + r * ENTRY
                     if pb[e] > tb[0]:
                         pb[e + 3] += dz
-            current(ctypes.c_void_p(int(bulk.handle[handle.H_MEM])), ctypes.byref(h_next))
+            sun["CVodeGetCurrentStep"](bulk.mem, ctypes.byref(h_next))
             target = min(tb[0] + h_next.value, window)
             while tf[0] < target:
                 flag_f, qf = handle.step(front.handle, 1.0, tf, hqf)

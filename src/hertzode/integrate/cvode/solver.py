@@ -85,7 +85,9 @@ class DirectCVODE:
         void *user_data)``, its ``.address`` handed to CVodeInit) on the same state
         layout and parameter block, which it may extend after the words the solver
         reads (:func:`~hertzode.integrate.cvode.callbacks.pack_params`): for example a
-        part of a chain coupled to another solver through a boundary force.  Default:
+        part of a chain coupled to another solver through a boundary force (an extended
+        block leaves the error weights to SUNDIALS: ``fast_error_weights`` needs the
+        block's own size).  Default:
         the chain's own (:func:`~hertzode.integrate.cvode.callbacks.rhs_c`, or
         :func:`~hertzode.integrate.cvode.callbacks.rhs_damped_c` for a damped block).
     """

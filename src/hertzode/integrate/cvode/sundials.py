@@ -279,6 +279,8 @@ def _signatures(index) -> dict:
         ("cvode", "CVodeGetNumSteps"): (ctypes.c_int, [_ptr, _longp]),
         ("cvode", "CVodeGetNumNonlinSolvIters"): (ctypes.c_int, [_ptr, _longp]),
         ("cvode", "CVodeGetLastStep"): (ctypes.c_int, [_ptr, _realp]),
+        ("cvode", "CVodeGetCurrentStep"): (ctypes.c_int, [_ptr, _realp]),
+        ("cvode", "CVodeSetStopTime"): (ctypes.c_int, [_ptr, _real]),
         ("cvode", "CVodeGetLastOrder"): (ctypes.c_int, [_ptr, ctypes.POINTER(ctypes.c_int)]),
         ("cvode", "CVodeGetNumRhsEvals"): (ctypes.c_int, [_ptr, _longp]),
         ("cvode", "CVodeGetNumLinRhsEvals"): (ctypes.c_int, [_ptr, _longp]),

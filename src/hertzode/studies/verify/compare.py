@@ -199,11 +199,12 @@ def _other_forces(
 
 
 def _contact_force_errors(
-    reference_ds: xr.Dataset, other_ds: xr.Dataset, grid: np.ndarray, interpolated: int
+    reference_ds: xr.Dataset, other_ds: xr.Dataset, grid: np.ndarray, inside: np.ndarray | None
 ) -> tuple[np.ndarray, float, str]:
     """Contact forces, other - reference, on ``grid`` (the reference's sample times
-    inside both runs), shape (m, N); the peak |force| of the reference; how the other
-    run's forces were obtained (as the wall force's: :func:`_other_forces`)."""
+    ``inside`` both runs; None: both runs have the same sample times), shape (m, N); the
+    peak |force| of the reference; how the other run's forces were obtained (as the wall
+    force's: :func:`_other_forces`)."""
     n = reference_ds.sizes.get("contact", 0)
     if "force" not in reference_ds.variables or "force" not in other_ds.variables:
         return np.full((grid.size, n), np.nan), float("nan"), "none (a run has no `force`)"
@@ -211,13 +212,12 @@ def _contact_force_errors(
     peak = float(np.max(np.abs(f_ref_all))) if f_ref_all.size else float("nan")
     if not peak > 0.0:  # no contact ever loaded
         peak = float("nan")
-    if not interpolated:
+    if inside is None:
         return other_ds["force"].values - f_ref_all, peak, "none (the same sample times)"
-    f_ref = f_ref_all[np.isin(reference_ds["time"].values, grid)]
     if not grid.size:
         return np.empty((0, n)), peak, "none"
     f_oth, how = _other_forces(other_ds, grid, False)
-    return f_oth - f_ref, peak, how
+    return f_oth - f_ref_all[inside], peak, how
 
 
 def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
@@ -297,6 +297,7 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
         grid = t_ref
         f_oth = other_ds["wall_force"].values
         f_ref = f_ref_all
+        inside = None
         interpolated = 0
         how = "none (the same sample times)"
     else:
@@ -310,7 +311,7 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
     df = f_oth - f_ref
 
     # every contact's force on the same grid (free chains: the only forces there are)
-    dfc, peak_c, how_c = _contact_force_errors(reference_ds, other_ds, grid, interpolated)
+    dfc, peak_c, how_c = _contact_force_errors(reference_ds, other_ds, grid, inside)
 
     # wall-force maxima, matched by order
     tr, fr = _wall_maxima(reference_ds)
