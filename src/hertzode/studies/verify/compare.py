@@ -298,7 +298,6 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
         f_oth = other_ds["wall_force"].values
         f_ref = f_ref_all
         inside = None
-        interpolated = 0
         how = "none (the same sample times)"
     else:
         lo = max(t_ref[0], t_oth[0]) if t_ref.size and t_oth.size else 0.0
@@ -307,7 +306,6 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
         grid = t_ref[inside]
         f_ref = f_ref_all[inside]
         f_oth, how = _other_forces(other_ds, grid, True) if grid.size else (grid, "none")
-        interpolated = 1
     df = f_oth - f_ref
 
     # every contact's force on the same grid (free chains: the only forces there are)
@@ -417,7 +415,7 @@ def compare(reference_ds: xr.Dataset, other_ds: xr.Dataset) -> xr.Dataset:
             "v0": v0,
             "time_scale": t_scale,
             "peak_wall_force": peak,
-            "wall_force_interpolated": interpolated,
+            "wall_force_interpolated": int(inside is not None),
             "wall_force_interpolation": how,
             "peak_contact_force": peak_c,
             "contact_force_interpolation": how_c,
