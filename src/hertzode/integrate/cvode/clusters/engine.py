@@ -11,6 +11,7 @@ from ...event_files import EventSpill, EventTable
 from .. import direct, handle
 from .boundaries import check_boundary, set_key
 from .layout import (
+    CHK_T,
     CI_A,
     CI_ALIVE,
     CI_B,
@@ -22,6 +23,7 @@ from .layout import (
     F_EWT_PARAMS,
     F_GRAVITY,
     F_RTOL,
+    F_SKIP_GAP,
     F_T_END,
     F_T_NOW,
     F_T_OUT,
@@ -43,6 +45,7 @@ from .layout import (
     I_WALL_CLOSED,
     INF,
     NCF,
+    NCHK,
     NCI,
     NEED_MEMORY,
     NF,
@@ -97,6 +100,11 @@ class ClusterEngine:
     #: it hands them over when nearly full
     EVENT_ROWS = 1 << 16
 
+    #: A contact between clusters whose overlap the speed bounds keep below minus this
+    #: (m) is not searched for its closing after a step (:mod:`~.boundaries`); infinite:
+    #: searched after every step
+    SKIP_GAP = 1e-10
+
     #: Rows of the compiled scheduler's buffer of states at events, at most (it hands
     #: them over when full); fewer for long chains, to keep the buffer near 16 MiB
     STATE_ROWS = 4096
@@ -135,7 +143,8 @@ class ClusterEngine:
         self.hn = np.zeros(1, dtype=np.int64)
         self.free_slots = np.arange(slots, dtype=np.int64)[::-1].copy()
         self.owner = np.zeros(n, dtype=np.int64)
-        self.checked = np.zeros(n + 1)
+        self.checked = np.full((NCHK, n + 1), -1.0)  # (boundaries.check_boundary)
+        self.checked[CHK_T] = 0.0
         self.armed_max = np.zeros(n, dtype=np.int8)
         self.zprev = np.zeros((2, n))
         self.sprev = np.zeros((2, n))
@@ -164,6 +173,7 @@ class ClusterEngine:
         self.fl[F_RTOL] = rtol
         self.fl[F_ATOL_J] = atol_j
         self.fl[F_T_SAMPLE] = INF
+        self.fl[F_SKIP_GAP] = self.SKIP_GAP
         self.fl[F_GRAVITY] = system.gravity
         # under gravity velocity anchors follow the motion, as on the direct backend
         self.fl[F_DRIFT] = system.v_ref if system.gravity > 0.0 else INF

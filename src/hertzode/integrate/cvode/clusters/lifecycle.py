@@ -23,6 +23,8 @@ from .layout import (
     CF_U,
     CF_UP,
     CF_VEL,
+    CF_VMAX_B,
+    CF_VMIN_A,
     CF_Y10,
     CI_A,
     CI_ALIVE,
@@ -145,6 +147,51 @@ def pool_short(pm, pool_head, pool_next, n, want, freed, ints):
     return False
 
 
+#: Slack of :func:`speed_bounds`: the internal energy is raised by this fraction of the
+#: cluster's whole energy, the centre-of-mass speed widened by this fraction of itself
+#: (far above what CVODE's solution drifts from either between two events)
+BOUND_SLACK = 1e-9
+
+
+@numba.njit(cache=True)
+def speed_bounds(a, n, v, zint, M, K):
+    """Bounds on the velocities of a new cluster's end grains for as long as it lives,
+    m/s: (lowest of grain a's, highest of grain a + n - 1's).
+
+    Away from the wall and without gravity a cluster conserves its momentum and its
+    energy between its events (every force inside is k max(z, 0)^(3/2), a potential
+    (2/5) k max(z, 0)^(5/2)), so each grain's kinetic energy about the centre of mass,
+    m_i (v_i - V)^2 / 2, stays below the cluster's internal energy E (kinetic energy
+    about the centre of mass plus potential): |v_i - V| <= sqrt(2 E / m_i).
+    ``v`` (n,) velocities, ``zint`` (n - 1,) inner overlaps, m, at the cluster's start;
+    a single grain moves at its one velocity.
+    """
+    if n == 1:
+        return v[0], v[0]
+    mass = 0.0
+    momentum = 0.0
+    for i in range(n):
+        mass += M[a + i]
+        momentum += M[a + i] * v[i]
+    vc = momentum / mass
+    internal = 0.0
+    whole = 0.0
+    for i in range(n):
+        internal += 0.5 * M[a + i] * (v[i] - vc) ** 2
+        whole += 0.5 * M[a + i] * v[i] ** 2
+    for i in range(1, n):
+        z = zint[i - 1]
+        if z > 0.0:
+            pe = 0.4 * K[a + i] * z * z * math.sqrt(z)
+            internal += pe
+            whole += pe
+    internal += BOUND_SLACK * whole
+    slack = BOUND_SLACK * abs(vc)
+    w_first = math.sqrt(2.0 * internal / M[a])
+    w_last = math.sqrt(2.0 * internal / M[a + n - 1])
+    return vc - w_first - slack, vc + w_last + slack
+
+
 @numba.njit(cache=True)
 def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev, sprev, M, K,
           pool_head, pool_next, free_slots, ints, fl):  # fmt: skip
@@ -170,6 +217,10 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
     g = cf[s, CF_G] = fl[F_GRAVITY]
     for i in range(a, b + 1):
         owner[i] = s
+    if a == 0 or g != 0.0:  # the wall's cluster, or gravity: no bounds
+        cf[s, CF_VMIN_A], cf[s, CF_VMAX_B] = -INF, INF
+    else:
+        cf[s, CF_VMIN_A], cf[s, CF_VMAX_B] = speed_bounds(a, n, v, zint, M, K)
     if n == 1 and a > 0:
         ci[s, CI_MEM] = -1
         cf[s, CF_VEL] = v[0]

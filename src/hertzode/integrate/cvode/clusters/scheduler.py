@@ -19,6 +19,7 @@ from .layout import (
     CF_CLOSE_R,
     CF_OPEN_T,
     CF_T,
+    CHK_T,
     CI_A,
     CI_ALIVE,
     CI_B,
@@ -186,7 +187,7 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
             if closing and -vbuf[0] > eps_speed:
                 armed_max[0] = 1
             if b + 1 < N:
-                checked[b + 1] = max(checked[b + 1], te)
+                checked[CHK_T, b + 1] = max(checked[CHK_T, b + 1], te)
             set_key(cf, ci, key, heap, pos, hn, W, t_end)
             after_create(pm, ci, cf, key, heap, pos, hn, W, owner, checked, Z0, scratch, fl, ints)
         elif to == te:
@@ -219,13 +220,13 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
             R = make(pm, ci, cf, j, b, te, d_split, d_last, zbuf[kk : n - 1], vbuf[kk:n], 0.0,
                       0.0, owner, zprev, sprev, M, K, pool_head, pool_next, free_slots, ints,
                       fl)  # fmt: skip
-            checked[j] = te
+            checked[CHK_T, j] = te
             # a closing held at an outer contact lies after te; if it goes stale (its
             # partner is gone), the new pieces are looked at from te, where they begin
             if a > 0:
-                checked[a] = max(checked[a], te)
+                checked[CHK_T, a] = max(checked[CHK_T, a], te)
             if b + 1 < N:
-                checked[b + 1] = max(checked[b + 1], te)
+                checked[CHK_T, b + 1] = max(checked[CHK_T, b + 1], te)
             ev_contact, ev_kind = j, OPEN
             log_event(ev_t, ev_c, ev_k, ev_f, ints, te, j, OPEN, 0.0)
             set_key(cf, ci, key, heap, pos, hn, L, t_end)
@@ -276,9 +277,9 @@ def _scheduler(pm, pool_head, pool_next, ci, cf, key, heap, pos, hn, free_slots,
             # the outer contacts: the joined cluster's motion after te is new, so look again
             # from te (a closing held there before goes stale through the generations)
             if a_l > 0:
-                checked[a_l] = te
+                checked[CHK_T, a_l] = te
             if b_r + 1 < N:
-                checked[b_r + 1] = te
+                checked[CHK_T, b_r + 1] = te
             ev_contact, ev_kind = c, CLOSE
             log_event(ev_t, ev_c, ev_k, ev_f, ints, te, c, CLOSE, 0.0)
             set_key(cf, ci, key, heap, pos, hn, G, t_end)
