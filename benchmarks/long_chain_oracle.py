@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from work_precision import V0, chain_case  # noqa: E402
 
 from hertzode.api import solve_reference  # noqa: E402
+from hertzode.integrate.events import CLOSE, FORCE_MAXIMUM, OPEN  # noqa: E402
 from hertzode.model import build_system  # noqa: E402
 from oracle import Oracle  # noqa: E402
 
@@ -42,8 +43,10 @@ ORACLE_RTOL = 1e-14
 #: hertzode's runs: (label, backend, rtol)
 RUNS = (("direct 1e-12", "direct", 1e-12), ("direct 1e-13", "direct", 1e-13),
         ("clusters 1e-12", "clusters", 1e-12))  # fmt: skip
-#: windows of the wall-force maxima's times, s
-WINDOWS = ((0.0, 5e-3), (5e-3, 20e-3), (20e-3, 50e-3), (50e-3, np.inf))
+#: windows of the wall-force maxima's times: (label, from, to), s
+WINDOWS = (("<5 ms", 0.0, 5e-3), ("5-20 ms", 5e-3, 20e-3), ("20-50 ms", 20e-3, 50e-3),
+           (">50 ms", 50e-3, np.inf))  # fmt: skip
+KINDS = (CLOSE, OPEN, FORCE_MAXIMUM)
 
 
 def oracle_run(n: int, t_end: float, cache: Path | None) -> dict:
@@ -54,8 +57,10 @@ def oracle_run(n: int, t_end: float, cache: Path | None) -> dict:
         if int(got["n"]) == n and float(got["t_end"]) >= t_end:
             return got
     t0 = time.perf_counter()
-    warnings.filterwarnings("ignore", "At least one element of `rtol` is too small")
-    res = Oracle.from_system(build_system(chain_case(n))).solve(rtol=ORACLE_RTOL, t_end=t_end)
+    with warnings.catch_warnings():  # (scipy raising rtol to 2.2e-14)
+        warnings.filterwarnings("ignore", "At least one element of `rtol` is too small")
+        oracle = Oracle.from_system(build_system(chain_case(n)))
+        res = oracle.solve(rtol=ORACLE_RTOL, t_end=t_end)
     ev = np.array(res["events"], dtype=float).reshape(-1, 3)
     got = {"n": n, "t_end": t_end, "v_end": res["v_end"], "ev_t": ev[:, 0],
            "ev_c": ev[:, 1].astype(int), "ev_k": ev[:, 2].astype(int),
@@ -69,25 +74,30 @@ def oracle_run(n: int, t_end: float, cache: Path | None) -> dict:
 
 
 def wall_maxima(t, c, k) -> np.ndarray:
-    return np.sort(np.asarray(t)[(np.asarray(c) == 0) & (np.asarray(k) == 3)])
+    """The times of the wall-force maxima of an event table, sorted, s."""
+    return np.sort(np.asarray(t)[(np.asarray(c) == 0) & (np.asarray(k) == FORCE_MAXIMUM)])
 
 
-def compare(label: str, ds, oracle: dict) -> dict:
-    ow = wall_maxima(oracle["ev_t"], oracle["ev_c"], oracle["ev_k"])
+def counts(kinds) -> list[int]:
+    """Closings, openings and force maxima of an event table."""
+    return [int((np.asarray(kinds) == k).sum()) for k in KINDS]
+
+
+def compare(label: str, ds, oracle: dict, oracle_wall: np.ndarray) -> dict:
+    ow = oracle_wall
     hw = wall_maxima(ds.event_time.values, ds.event_contact.values, ds.event_kind.values)
     m = min(ow.size, hw.size)
     d = np.abs(hw[:m] - ow[:m])
     windows = []
-    for lo, hi in WINDOWS:
+    for _, lo, hi in WINDOWS:
         sel = (ow[:m] >= lo) & (ow[:m] < hi)
         windows.append(float(d[sel].max()) if sel.any() else None)
-    kinds = ds.event_kind.values
     return {
         "run": label,
         "final_dv_v0": float(np.abs(ds.final_velocity.values - oracle["v_end"]).max() / V0),
         "wall_maxima": int(hw.size),
         "wall_maxima_dt_s": windows,
-        "counts": [int((kinds == k).sum()) for k in (1, 2, 3)],
+        "counts": counts(ds.event_kind.values),
         "energy_error": float(ds.attrs["energy_error"]),
         "solve_seconds": float(ds.attrs["solve_seconds"]),
         "end_time": float(ds.attrs["end_time"]),
@@ -106,19 +116,17 @@ def main(argv=None) -> int:
     t_end = 1.001 * max(ds.attrs["end_time"] for ds in results.values())
     oracle = oracle_run(args.n, t_end, args.cache)
     ow = wall_maxima(oracle["ev_t"], oracle["ev_c"], oracle["ev_k"])
-    ok = oracle["ev_k"]
     print(f"{args.n} grains, barely touching, 0.1 m/s; oracle DOP853 rtol 2.2e-14 to "
           f"t = {float(oracle['t_end']):.6g} s: {int(oracle['steps'])} steps, "
           f"{float(oracle['seconds']):.0f} s; {ow.size} wall-force maxima; closings, "
-          f"openings, maxima {[int((ok == k).sum()) for k in (1, 2, 3)]}")  # fmt: skip
-    heads = " / ".join(f"<{hi * 1e3:g} ms" if lo == 0 else (f">{lo * 1e3:g} ms" if hi == np.inf
-                       else f"{lo * 1e3:g}-{hi * 1e3:g} ms") for lo, hi in WINDOWS)  # fmt: skip
+          f"openings, maxima {counts(oracle['ev_k'])}")  # fmt: skip
+    heads = " / ".join(name for name, _, _ in WINDOWS)
     print(
         f"{'run':16s} {'final dv/v0':>12s}  wall maxima |dt|, s ({heads})   "
         "closings, openings, maxima   energy error   solve s"
     )
     for label, ds in results.items():
-        r = compare(label, ds, oracle)
+        r = compare(label, ds, oracle, ow)
         rows.append(r)
         dts = " / ".join("-" if x is None else f"{x:.1e}" for x in r["wall_maxima_dt_s"])
         print(
