@@ -20,6 +20,7 @@ from case_factory import V0, steel_chain
 from hertzode.api import solve_reference
 from hertzode.integrate.backends import choose_backend
 from hertzode.model import Damping, InitialState, build_system
+from hertzode.model.params import OutputOptions
 from hertzode.model.damping import tsuji_alpha
 from hertzode.model.params import ReferenceOptions
 from hertzode.studies.analysis import com_restitution
@@ -282,6 +283,26 @@ def same_events(ds, ref, tolerance: float) -> None:
         assert all(abs(a - b) <= tolerance for (_, a), (_, b) in zip(mine, theirs, strict=True))
 
 
+def test_strongly_damped_pair_creeps_together_without_the_limit():
+    """Without the limit the paper's chain with ``mass_velocity`` at c = 2e4 keeps grains
+    16 and 17 together: separating, the attractive a w outweighs k z^(3/2), and the
+    overlap creeps to 0 as z = 4 a^2 / (k^2 t^2) (the balance a dz/dt = -k z^(3/2); the
+    inertia term is 1.5e-4 / t of it, t in s).  Measured 0.12 % from the law at t = 0.1 s
+    and 0.78 % at 0.05 s (the law's t has no offset: an offset of 1 ms would be 2-4 %);
+    asserted within 1.5 %.  Later the overlap nears its absolute accuracy (2.4e-17 m at
+    0.4 s, 6 % below the law)."""
+    case = damped(20, "mass_velocity", STRONG["mass_velocity"], end_time=0.1,
+                  output=OutputOptions(times=(0.05, 0.1)))  # fmt: skip
+    ds = solve_reference(case)
+    s = build_system(case)
+    assert ds["overlap"].values[:, 16].min() > 0.0  # closed at both samples
+    assert list(ds["overlap"].values[:, 15] > 0) == list(ds["overlap"].values[:, 17] > 0) == [
+        False, False]  # fmt: skip
+    a, k = s.damping[16], s.stiffness[16]
+    law = 4 * a**2 / (k**2 * ds["time"].values ** 2)
+    np.testing.assert_allclose(ds["overlap"].values[:, 16], law, rtol=1.5e-2)
+
+
 @pytest.mark.parametrize("model", sorted(STRONG))
 @pytest.mark.parametrize("n", [1, 20])
 def test_limit_against_the_oracle(model, n):
@@ -293,7 +314,8 @@ def test_limit_against_the_oracle(model, n):
     (measured 2e-12 at worst), every opening preceded by an unloading, dissipated
     energies within 1e-10 E(0), the energy
     balance to 1e-11 (measured 1.3e-12), and no sampled force is attractive while the
-    same chain without the limit has attractive forces."""
+    same chain without the limit, run as long, has attractive forces (without the limit
+    two grains of the 20 stay together: docs, "Damping"; its run is given an end)."""
     case = damped(n, model, STRONG[model]).replace(
         damping=Damping(model, STRONG[model], limit=True)
     )
@@ -307,7 +329,8 @@ def test_limit_against_the_oracle(model, n):
     assert np.abs(ds["final_energy_dissipated"].values - ref["dissipated"]).max() <= 1e-10 * e0
     assert ds.attrs["energy_error"] <= 1e-11
     assert ds["force"].values.min() >= 0.0
-    assert solve_reference(damped(n, model, STRONG[model]))["force"].values.min() < 0.0
+    unlimited = damped(n, model, STRONG[model], end_time=float(ds.attrs["end_time"]))
+    assert solve_reference(unlimited)["force"].values.min() < 0.0
 
 
 def test_reload():

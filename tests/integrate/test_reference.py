@@ -574,7 +574,8 @@ def _record_solvers(monkeypatch, after_init=None) -> list:
 
     for check in (direct.fused_prediction_ok, direct.local_interp_ok,
                   direct.fast_error_weights_ok, direct.fused_scale_add_ok,
-                  direct.fast_scale_ok, direct.fused_fixed_point_ok):  # fmt: skip
+                  direct.fast_scale_ok, direct.fused_fixed_point_ok,
+                  direct.fast_norm_ok):  # fmt: skip
         check()
     solvers = []
     original = direct.DirectCVODE.__init__
@@ -669,10 +670,13 @@ def test_fused_fixed_point_takes_the_very_same_steps(monkeypatch, max_iterations
     two on the direct backend, with the same operations per component in the same order
     and CVODE's own convergence test: a run must be bit for bit the run without it (its
     counters too), every solve of every solver must have run in the fused iteration;
-    with two iterations allowed, through convergence failures."""
+    with two iterations allowed, through convergence failures (which this case takes
+    with SUNDIALS' fixed-step bounds, (0, 1.5), and not with hertzode's)."""
     from hertzode.integrate.cvode import nonlinear
 
     assert direct.fused_fixed_point_ok()
+    if max_iterations == 2:
+        monkeypatch.setattr(direct.DirectCVODE, "FIXED_STEP_BOUNDS", (0.0, 1.5))
 
     def fewer_iterations(cv):
         if cv.NLS is not None:

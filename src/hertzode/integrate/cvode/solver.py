@@ -80,6 +80,12 @@ class DirectCVODE:
         Locate force maxima on the five rows of the interpolant they read
         (:func:`~hertzode.integrate.cvode.interpolant.interp_rows`); by default if
         :func:`local_interp_ok`.  Taken only where the Nordsieck array is found.
+    fixed_step_bounds : tuple of float, optional
+        ``(eta_min_fx, eta_max_fx)`` of ``CVodeSetEtaFixedStepBounds``: after a
+        successful step CVODE keeps its step size while the ratio of the step it could
+        take to the current one lies in this interval.  Default
+        :attr:`FIXED_STEP_BOUNDS` for Adams with fixed-point iteration, SUNDIALS' own
+        (0, 1.5) otherwise (Newton's Jacobian is kept while the step does not change).
     rhs : numba cfunc, optional
         Another right-hand side (a ``CVRhsFn``: ``int(double t, void *y, void *ydot,
         void *user_data)``, its ``.address`` handed to CVodeInit) on the same state
@@ -92,6 +98,15 @@ class DirectCVODE:
         :func:`~hertzode.integrate.cvode.callbacks.rhs_damped_c` for a damped block).
     """
 
+    #: The fixed-step bounds of Adams with fixed-point iteration: the step grows as soon
+    #: as it may grow by 10 % (SUNDIALS keeps it until it may grow 1.5 times).  Nothing
+    #: is set up again when the step changes (no Jacobian), and after each opening or
+    #: closing the step climbs back sooner: barely touching chains of 20 to 2000 grains
+    #: take 0.82 to 0.87 of the steps and 0.91 to 0.96 of the right-hand sides, at the
+    #: same distance from the independent integrator (benchmarks/long_chain_oracle.py;
+    #: docs, "Performance").  1.0 saves 1-2 % more steps for 4-13 % more right-hand
+    #: sides.
+    FIXED_STEP_BOUNDS = (0.0, 1.1)
     #: Smallest capacity of the buffers of force maxima located in compiled code.
     MAXIMA_BUFFER = 4096
     #: How many vectors made from the template are recorded (CVODE, its nonlinear and
@@ -117,6 +132,7 @@ class DirectCVODE:
         fast_scale=False,
         fused_fixed_point=False,
         local_interp=None,
+        fixed_step_bounds=None,
         rhs=None,
     ) -> None:
         sun = self.lib = lib()
@@ -224,6 +240,15 @@ class DirectCVODE:
             )
         self._check(sun["CVodeSetMaxNumSteps"](self.mem, 100_000), "CVodeSetMaxNumSteps")
         self._check(sun["CVodeSetMaxOrd"](self.mem, int(max_order)), "CVodeSetMaxOrd")
+        if fixed_step_bounds is None and method == "Adams" and nonlinear_solver == "fixedpoint":
+            fixed_step_bounds = self.FIXED_STEP_BOUNDS
+        if fixed_step_bounds is not None:
+            lo, hi = (float(b) for b in fixed_step_bounds)
+            self._check(
+                sun["CVodeSetEtaFixedStepBounds"](self.mem, lo, hi), "CVodeSetEtaFixedStepBounds"
+            )
+        #: (eta_min_fx, eta_max_fx) set, or None for SUNDIALS' own
+        self.fixed_step_bounds = fixed_step_bounds
         self._tret = ctypes.c_double()
         self.failed_in = "CVode"  #: the SUNDIALS call behind a negative flag of advance()
         self._calls_before = 0

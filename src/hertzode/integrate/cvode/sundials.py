@@ -258,6 +258,7 @@ def _signatures(index) -> dict:
         ("cvode", "CVodeSetLinearSolver"): (ctypes.c_int, [_ptr, _ptr, _ptr]),
         ("cvode", "CVodeSetMaxNumSteps"): (ctypes.c_int, [_ptr, ctypes.c_long]),
         ("cvode", "CVodeSetMaxOrd"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+        ("cvode", "CVodeSetEtaFixedStepBounds"): (ctypes.c_int, [_ptr, _real, _real]),
         ("cvode", "CVodeSetMaxNonlinIters"): (ctypes.c_int, [_ptr, ctypes.c_int]),
         ("cvode", "CVodeGetNumNonlinSolvConvFails"): (ctypes.c_int, [_ptr, _longp]),
         ("core", "N_VClone"): (_ptr, [_ptr]),
