@@ -20,9 +20,8 @@ from case_factory import V0, steel_chain
 from hertzode.api import solve_reference
 from hertzode.integrate.backends import choose_backend
 from hertzode.model import Damping, InitialState, build_system
-from hertzode.model.params import OutputOptions
 from hertzode.model.damping import tsuji_alpha
-from hertzode.model.params import ReferenceOptions
+from hertzode.model.params import OutputOptions, ReferenceOptions
 from hertzode.studies.analysis import com_restitution
 from oracle import Oracle
 
