@@ -10,8 +10,9 @@ the collision, with no backend option.  Prints, per N: the whole process's wall 
 peak memory (the child's maximum resident set), the backend "auto" chose, the steps,
 the events, the openings and the wall-force maxima, the energy error, and what the
 paper's velocity Verlet at dt = 1e-8 s would take for the same chain to the same end:
-its time per step, measured in the same process after the run (``VERLET_STEPS`` steps
-of hertzode's Verlet kernel on that chain), times the steps to the end; then the ratio
+its time per step, measured in the same process after the run (the fastest of three
+runs of ``VERLET_STEPS`` steps of hertzode's Verlet kernel on that chain), times the
+steps to the end; then the ratio
 of the two, and the exponents p of time ~ N^p and memory ~ N^p fitted (least squares in
 log-log) over the sizes run.
 """
@@ -50,9 +51,11 @@ from hertzode.model import build_system
 system = build_system(load_case(sys.argv[1]))
 dt, steps = float(sys.argv[4]), int(sys.argv[3])
 integrate_verlet(system, dt, end_time=10 * dt)  # numba's cache loaded
-t = time.perf_counter()
-raw = integrate_verlet(system, dt, end_time=steps * dt)
-per_step = (time.perf_counter() - t) / raw.counters["steps"]
+per_step = float("inf")
+for _ in range(3):  # the fastest of three: the kernel's own cost, not the machine's noise
+    t = time.perf_counter()
+    raw = integrate_verlet(system, dt, end_time=steps * dt)
+    per_step = min(per_step, (time.perf_counter() - t) / raw.counters["steps"])
 print(json.dumps({"code": code, "peak_kib": peak, "verlet_step": per_step,
                   "verlet_timing": time.perf_counter() - t_verlet}))
 """

@@ -41,7 +41,7 @@ PUBLIC_MODULES = [
     ("hertzode.integrate.verlet", "The paper's fixed-step velocity Verlet"),
     ("hertzode.integrate.run", "Raw runs, sampling, interruption"),
     ("hertzode.integrate.event_files", "Long event tables kept in files"),
-    ("hertzode.integrate.backends", "The backends and what \"auto\" chooses"),
+    ("hertzode.integrate.backends", 'The backends and what "auto" chooses'),
     ("hertzode.io.cases", "TOML case files"),
     ("hertzode.io.dataset", "The result Dataset layout"),
     ("hertzode.io.archive", "netCDF archives"),
