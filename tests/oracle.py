@@ -16,6 +16,10 @@ returns its end on the new side, so the restart state is on the right side of z 
 construction: a contact that has just opened starts from z < 0 and its next closing is a
 sign change strictly later, whatever the step that follows (a step from z = 0 across a
 short dip below 0 and back would otherwise log a closing at the instant of the opening).
+A force maximum is where the closing speed s of a closed contact falls through 0: a
+sign change between two step ends, or, inside one step, a top of s above 0 where s is
+<= 0 at both ends but its rate falls through 0 (a minimum and a maximum of the force
+within one step: the rate's root and then s's are located on the dense output).
 The event list is checked before it is returned: each contact's openings and closings
 alternate, never two at one instant (``tests/event_checks.py``).
 
@@ -231,7 +235,7 @@ class Oracle:
             solver = method(self.rhs_factory(closed), t, y, t_bound, rtol=rtol, atol=atol)
             restart = False
             while solver.status == "running":
-                t_old, y_old = solver.t, solver.y.copy()
+                t_old, y_old, f_old = solver.t, solver.y.copy(), solver.f.copy()
                 msg = solver.step()
                 if solver.status == "failed":
                     raise RuntimeError(msg)
@@ -244,6 +248,12 @@ class Oracle:
                 closing = (~closed) & (z0 < 0) & (z1 >= 0)
                 maxc = closed & (s0 > 0) & (s1 <= 0) & (np.maximum(z0, z1) > max_track * L)
                 maxc &= ~unloaded
+                # a minimum and a maximum of the force inside one step: the closing speed
+                # is <= 0 at both ends but its rate goes from + to - (it may have risen
+                # above 0 and fallen back: looked for on the dense output below)
+                a0, a1 = f_old[n + 1 : 2 * n + 1], solver.f[n + 1 : 2 * n + 1]
+                inner = closed & ~unloaded & (s0 <= 0) & (s1 <= 0) & (a0 > 0) & (a1 < 0)
+                inner &= np.maximum(z0, z1) > max_track * L
                 sol = None
                 t_term = math.inf
                 term = []
@@ -288,6 +298,24 @@ class Oracle:
                         if tr <= t_term:
                             yy = sol(tr)
                             zz = max(yy[1 + j], 0.0)
+                            fmax.append((tr, j, self.k[j] * zz**1.5))
+                            events.append((tr, j, 3))
+                if inner.any():
+                    sol = solver.dense_output() if sol is None else sol
+                    for j in np.flatnonzero(inner):
+
+                        def fa(tt, j=j, sol=sol, fun=solver.fun):  # (the step's own rhs)
+                            return fun(tt, sol(tt))[n + 1 + j]
+
+                        def fs(tt, j=j, sol=sol):
+                            return sol(tt)[n + 1 + j]
+
+                        t_top = brentq(fa, t_old, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
+                        if fs(t_top) <= 0.0:
+                            continue  # the speed's top stayed below 0: no extremum
+                        tr = brentq(fs, t_top, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
+                        if tr <= t_term:
+                            zz = max(sol(tr)[1 + j], 0.0)
                             fmax.append((tr, j, self.k[j] * zz**1.5))
                             events.append((tr, j, 3))
                 t_lim = min(t_term, t_new)
