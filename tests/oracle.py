@@ -246,14 +246,13 @@ class Oracle:
                 # z >= 0 is the closed side, z < 0 the open one (module docstring)
                 opening = closed & armed & (z0 >= 0) & (z1 < 0)
                 closing = (~closed) & (z0 < 0) & (z1 >= 0)
-                maxc = closed & (s0 > 0) & (s1 <= 0) & (np.maximum(z0, z1) > max_track * L)
-                maxc &= ~unloaded
+                tracked = closed & ~unloaded & (np.maximum(z0, z1) > max_track * L)
+                maxc = tracked & (s0 > 0) & (s1 <= 0)
                 # a minimum and a maximum of the force inside one step: the closing speed
                 # is <= 0 at both ends but its rate goes from + to - (it may have risen
                 # above 0 and fallen back: looked for on the dense output below)
                 a0, a1 = f_old[n + 1 : 2 * n + 1], solver.f[n + 1 : 2 * n + 1]
-                inner = closed & ~unloaded & (s0 <= 0) & (s1 <= 0) & (a0 > 0) & (a1 < 0)
-                inner &= np.maximum(z0, z1) > max_track * L
+                inner = tracked & (s0 <= 0) & (s1 <= 0) & (a0 > 0) & (a1 < 0)
                 sol = None
                 t_term = math.inf
                 term = []
@@ -286,34 +285,25 @@ class Oracle:
                 if term:
                     term.sort()
                     t_term = term[0][0]
-                if maxc.any():
-                    if sol is None:
-                        sol = solver.dense_output()
-                    for j in np.flatnonzero(maxc):
-
-                        def fs(tt, j=j, sol=sol):
-                            return sol(tt)[n + 1 + j]
-
-                        tr = brentq(fs, t_old, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
-                        if tr <= t_term:
-                            yy = sol(tr)
-                            zz = max(yy[1 + j], 0.0)
-                            fmax.append((tr, j, self.k[j] * zz**1.5))
-                            events.append((tr, j, 3))
-                if inner.any():
+                if maxc.any() or inner.any():
                     sol = solver.dense_output() if sol is None else sol
+                    # each maximum's bracket: from the step's start where s > 0 there,
+                    # from the top of s inside the step where it is <= 0 at both ends
+                    brackets = [(j, t_old) for j in np.flatnonzero(maxc)]
                     for j in np.flatnonzero(inner):
 
                         def fa(tt, j=j, sol=sol, fun=solver.fun):  # (the step's own rhs)
                             return fun(tt, sol(tt))[n + 1 + j]
 
+                        t_top = brentq(fa, t_old, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
+                        if sol(t_top)[n + 1 + j] > 0.0:  # (else no extremum of the force)
+                            brackets.append((j, t_top))
+                    for j, lo in brackets:
+
                         def fs(tt, j=j, sol=sol):
                             return sol(tt)[n + 1 + j]
 
-                        t_top = brentq(fa, t_old, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
-                        if fs(t_top) <= 0.0:
-                            continue  # the speed's top stayed below 0: no extremum
-                        tr = brentq(fs, t_top, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
+                        tr = brentq(fs, lo, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
                         if tr <= t_term:
                             zz = max(sol(tr)[1 + j], 0.0)
                             fmax.append((tr, j, self.k[j] * zz**1.5))

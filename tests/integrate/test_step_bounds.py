@@ -10,6 +10,7 @@ import pytest
 
 from case_factory import steel_chain
 from hertzode.api import solve_reference
+from hertzode.integrate.cvode.callbacks import pack_params
 from hertzode.integrate.cvode.solver import DirectCVODE
 from hertzode.model import build_system
 from hertzode.model.params import OutputOptions, ReferenceOptions
@@ -53,8 +54,6 @@ def test_the_bounds_save_steps_at_the_oracles_distance(monkeypatch, chain60, bac
 def test_the_bounds_are_hertzodes_for_fixed_point_adams_only():
     """Newton keeps SUNDIALS' bounds (its Jacobian is set up again when the step changes);
     an explicit choice wins."""
-    from hertzode.integrate.cvode.callbacks import pack_params
-
     n = 2
     params = pack_params(np.ones(n), np.ones(n), np.zeros(n), np.zeros(n), 0.0)
     common = dict(rtol=1e-10, atol=np.full(2 * n + 1, 1e-12), t0=0.0, y0=np.zeros(2 * n + 1),
