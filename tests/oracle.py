@@ -19,7 +19,9 @@ short dip below 0 and back would otherwise log a closing at the instant of the o
 A force maximum is where the closing speed s of a closed contact falls through 0: a
 sign change between two step ends, or, inside one step, a top of s above 0 where s is
 <= 0 at both ends but its rate falls through 0 (a minimum and a maximum of the force
-within one step: the rate's root and then s's are located on the dense output).
+within one step), or a bottom of s at or below 0 where s is > 0 at both ends but its
+rate rises through 0 (a maximum and a minimum): the rate's root and then s's are
+located on the dense output.
 The event list is checked before it is returned: each contact's openings and closings
 alternate, never two at one instant (``tests/event_checks.py``).
 
@@ -253,6 +255,9 @@ class Oracle:
                 # above 0 and fallen back: looked for on the dense output below)
                 a0, a1 = f_old[n + 1 : 2 * n + 1], solver.f[n + 1 : 2 * n + 1]
                 inner = tracked & (s0 <= 0) & (s1 <= 0) & (a0 > 0) & (a1 < 0)
+                # and a maximum and a minimum inside one step: > 0 at both ends, its rate
+                # from - to + (it may have fallen to <= 0 and risen again)
+                bottom = tracked & (s0 > 0) & (s1 > 0) & (a0 < 0) & (a1 > 0)
                 sol = None
                 t_term = math.inf
                 term = []
@@ -285,25 +290,29 @@ class Oracle:
                 if term:
                     term.sort()
                     t_term = term[0][0]
-                if maxc.any() or inner.any():
+                if maxc.any() or inner.any() or bottom.any():
                     sol = solver.dense_output() if sol is None else sol
-                    # each maximum's bracket: from the step's start where s > 0 there,
-                    # from the top of s inside the step where it is <= 0 at both ends
-                    brackets = [(j, t_old) for j in np.flatnonzero(maxc)]
-                    for j in np.flatnonzero(inner):
+                    # each maximum's bracket: the step where s > 0 at its start, from the
+                    # top of s inside the step where it is <= 0 at both ends, up to the
+                    # bottom of s inside the step where it is > 0 at both ends
+                    brackets = [(j, t_old, t_new) for j in np.flatnonzero(maxc)]
+                    for j in np.flatnonzero(inner | bottom):
 
                         def fa(tt, j=j, sol=sol, fun=solver.fun):  # (the step's own rhs)
                             return fun(tt, sol(tt))[n + 1 + j]
 
-                        t_top = brentq(fa, t_old, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
-                        if sol(t_top)[n + 1 + j] > 0.0:  # (else no extremum of the force)
-                            brackets.append((j, t_top))
-                    for j, lo in brackets:
+                        t_turn = brentq(fa, t_old, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
+                        s_turn = sol(t_turn)[n + 1 + j]
+                        if inner[j] and s_turn > 0.0:  # (else no extremum of the force)
+                            brackets.append((j, t_turn, t_new))
+                        elif bottom[j] and s_turn <= 0.0:
+                            brackets.append((j, t_old, t_turn))
+                    for j, lo, hi in brackets:
 
                         def fs(tt, j=j, sol=sol):
                             return sol(tt)[n + 1 + j]
 
-                        tr = brentq(fs, lo, t_new, xtol=1e-300, rtol=8.9e-16, maxiter=200)
+                        tr = brentq(fs, lo, hi, xtol=1e-300, rtol=8.9e-16, maxiter=200)
                         if tr <= t_term:
                             zz = max(sol(tr)[1 + j], 0.0)
                             fmax.append((tr, j, self.k[j] * zz**1.5))

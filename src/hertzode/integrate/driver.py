@@ -15,7 +15,13 @@ import numpy as np
 
 from ..model.contact import hertz_force, net_force_and_slope
 from ..model.params import ReferenceOptions
-from ..model.system import System, contact_rates, initial_state, overlaps_and_speeds
+from ..model.system import (
+    System,
+    closing_rates,
+    contact_rates,
+    initial_state,
+    overlaps_and_speeds,
+)
 from . import events as ev
 from .backends import make_stepper
 from .records import EventLog, ReferenceRun, raw_run
@@ -80,6 +86,7 @@ class SteppedRun(ReferenceRun):
         self.scan = ev.Scan(
             z=np.empty((2, n)),
             s=np.empty((2, n)),
+            r=np.empty((2, n)),
             closed=self.closed,
             armed=np.zeros(n, dtype=np.int8),
             velocity0=self.v0,
@@ -166,8 +173,12 @@ class SteppedRun(ReferenceRun):
         return out
 
     def set_scan_start(self, t: float, yy: np.ndarray) -> None:
-        """The overlaps and closing speeds of the start of the next step."""
+        """The overlaps, closing speeds and their rates at the start of the next step."""
         overlaps_and_speeds(t, yy, self.v0, self.g, self.scan.z[0], self.scan.s[0])
+        closing_rates(
+            t, yy, self.mass, self.stiffness, self.closed, self.v0, self.g,
+            self.system.damping, self.system.damping_law, self.scan.r[0],
+        )  # fmt: skip
 
     def collision_over(self, yy: np.ndarray) -> bool:
         """Whether the collision is over at state ``yy`` (measured from the anchor)."""
@@ -190,20 +201,33 @@ class SteppedRun(ReferenceRun):
 
     def locate(self, nc: int, t_start: float, y_start: np.ndarray, t_end: float, y_end: np.ndarray):
         """The ``nc`` candidates of the scan located in the step [t_start, t_end]: a list
-        of (time, kind, contact, state) in time order, none after the end time."""
+        of (time, kind, contact, state, root function) in time order, none after the end
+        time (a turn of a closing speed that makes no force maximum gives none)."""
         scan = self.scan
         roots = []
         for c in range(nc):
             j, kind, which = int(scan.contact[c]), int(scan.kind[c]), int(scan.root[c])
-            fa, da = self.value_and_slope(t_start, y_start, j, which)
-            fb, db = self.value_and_slope(t_end, y_end, j, which)
+            inside = which in (ev.ROOT_SPEED_AFTER_TOP, ev.ROOT_SPEED_BEFORE_BOTTOM)
+            f_which = ev.ROOT_SPEED if inside else which
 
-            def f(t, j=j, which=which):
+            def f(t, j=j, which=f_which):
                 yy = self.interp(t)
                 return (*self.value_and_slope(t, yy, j, which), yy)
 
-            tr, ye = ev.locate_root_newton(f, t_start, fa, da, t_end, fb, db)
-            roots.append((tr, kind, j, ye))
+            a, b = t_start, t_end
+            fa, da = self.value_and_slope(t_start, y_start, j, f_which)
+            fb, db = self.value_and_slope(t_end, y_end, j, f_which)
+            if inside:
+                top = which == ev.ROOT_SPEED_AFTER_TOP
+                turn = ev.locate_turn(f, a, b, top, bool(scan.armed[j]), self.scan.eps_speed)
+                if turn is None:
+                    continue
+                if top:  # the root after the top
+                    a, fa, da = turn[:3]
+                else:  # the root before the bottom
+                    b, fb, db = turn[:3]
+            tr, ye = ev.locate_root_newton(f, a, fa, da, b, fb, db)
+            roots.append((tr, kind, j, ye, which))
         roots.sort(key=lambda rt: rt[0])
         if self.end_time is not None:
             # the run stops at the end time: what lies beyond it did not happen
@@ -269,16 +293,20 @@ class SteppedRun(ReferenceRun):
                 terminal = [rt for rt in roots if rt[1] != ev.FORCE_MAXIMUM]
                 t_switch = terminal[0][0] if terminal else math.inf
                 tol = 8.0 * np.spacing(max(t_switch, 1e-300)) if terminal else 0.0
-                for tr, kind, j, ye in roots:
+                for tr, kind, j, ye, which in roots:
                     if kind == ev.FORCE_MAXIMUM and tr <= t_switch:
                         force = hertz_force(self.stiffness[j], ye[1 + 2 * j])
                         log.add(tr, j, kind, force, self.to_user(ye))
-                        scan.armed[j] = 0
+                        # the next maximum needs the speed to rise again (it did by the
+                        # step's end after a bottom inside the step, if above eps_speed)
+                        scan.armed[j] = (
+                            which == ev.ROOT_SPEED_BEFORE_BOTTOM and scan.s[1][j] > scan.eps_speed
+                        )
                 if terminal:
                     samples.take_until(t_switch, self.interp_user)
                     y_sw = self.interp(t_switch)
                     y_sw_user = self.to_user(y_sw)
-                    for tr, kind, j, _ in terminal:
+                    for tr, kind, j, _, _ in terminal:
                         if tr <= t_switch + tol:
                             closed[j] = ev.MODE_AFTER[kind]
                             log.add(tr, j, kind, 0.0, y_sw_user)
@@ -305,7 +333,7 @@ class SteppedRun(ReferenceRun):
                     f"the collision did not end by t = {float(self.t_cap):.9g} s (no end time "
                     "was given); give `[time] end`. " + self.status_text(t_now)
                 )
-            scan.z[0], scan.s[0] = scan.z[1], scan.s[1]
+            scan.z[0], scan.s[0], scan.r[0] = scan.z[1], scan.s[1], scan.r[1]
             t_step_start = t_now
             self.t_last_good, self.y_last_good = t_now, self.to_user(y_new)
             if self.drift_limit < math.inf and np.abs(y_new[2::2]).max() > self.drift_limit:

@@ -20,6 +20,17 @@ Thresholds
   has risen above ``eps_speed`` (the velocity tolerance) since the contact's last
   maximum (hysteresis: the contact is *armed*), so that round-off flickering of a speed
   that is zero in exact arithmetic (a precompressed chain at rest) yields none either.
+* A force maximum can also lie inside one step whose ends do not show it: a shallow dip
+  of the force (the closing speed is <= 0 at both ends but rose above 0 between them)
+  or a shallow bump (> 0 at both ends, fell to <= 0 between them).  The scan sees them
+  by the closing speed's *rate* d^2 z/dt^2 at the step's ends (from CVODE's Nordsieck
+  array: its interpolant's slope there): a rate going from + to - with the speed <= 0
+  at both ends is a top of the speed inside the step (:data:`ROOT_SPEED_AFTER_TOP`), a
+  rate going from - to + with the speed > 0 at both ends a bottom
+  (:data:`ROOT_SPEED_BEFORE_BOTTOM`).  The turning point is located on the interpolant
+  (:func:`turn_update`); a top counts if the speed there exceeds ``eps_speed`` (it arms
+  the contact), a bottom if the speed there is <= 0 on an armed contact; the maximum is
+  then the speed's root after the top or before the bottom.
 
 Damped contacts with ``limit`` (:mod:`hertzode.model.damping`) have a third mode,
 *unloaded* (2): the overlap is positive but the force k z^(3/2) + a z^p dz/dt would be
@@ -50,11 +61,17 @@ __all__ = [
     "RELOAD",
     "UNLOAD",
     "Scan",
+    "arm",
     "hermite_root",
     "locate_root_newton",
+    "locate_turn",
+    "maximum_candidate",
+    "maximum_root",
     "newton_update",
     "scan_limits",
     "scan_step",
+    "turn_counts",
+    "turn_update",
 ]
 
 #: Event kinds, stored as integer flags (CF ``flag_values``/``flag_meanings``).
@@ -84,25 +101,68 @@ ROOT_OVERLAP = 0
 ROOT_OVERLAP_SHIFTED = 1
 ROOT_SPEED = 2
 ROOT_FORCE = 3
+#: the closing speed's root after its top inside the step (<= 0 at both ends)
+ROOT_SPEED_AFTER_TOP = 4
+#: the closing speed's root before its bottom inside the step (> 0 at both ends)
+ROOT_SPEED_BEFORE_BOTTOM = 5
+#: :func:`scan_step`'s mark of a contact armed by the end of the step it scans (it was not
+#: armed at its start); 1 is armed before, 0 not armed
+ARMED_NOW = 2
+
+
+@numba.njit(cache=True, inline="always")
+def arm(armed, s1, eps_speed):
+    """A contact's arming after a step whose closing speed ends at ``s1``: 1 if it was
+    armed, :data:`ARMED_NOW` if it is by the step's end only (``s1 > eps_speed``), else 0."""
+    return 1 if armed != 0 else (ARMED_NOW if s1 > eps_speed else 0)
+
+
+@numba.njit(cache=True, inline="always")
+def maximum_candidate(armed, s0, s1, r0, r1):
+    """Whether a step may hold a force maximum of a tracked contact (branch-free): the
+    closing speed goes from > 0 to <= 0 on an armed contact, or turns inside the step
+    (module docstring); ``s`` closing speeds (m/s), ``r`` their rates (m/s^2) at the
+    step's ends, ``armed`` after :func:`arm`."""
+    peak = (armed != 0) & (s0 > 0.0) & (s1 <= 0.0)
+    top = (s0 <= 0.0) & (s1 <= 0.0) & (r0 > 0.0) & (r1 < 0.0)
+    bottom = (armed == 1) & (s0 > 0.0) & (s1 > 0.0) & (r0 < 0.0) & (r1 > 0.0)
+    return peak | top | bottom
+
+
+@numba.njit(cache=True, inline="always")
+def maximum_root(armed, s0, s1, r0, r1):
+    """The root function of a step's force maximum candidate (:func:`maximum_candidate`):
+    :data:`ROOT_SPEED`, :data:`ROOT_SPEED_AFTER_TOP`, :data:`ROOT_SPEED_BEFORE_BOTTOM`,
+    or -1 for none."""
+    if armed != 0 and s0 > 0.0 and s1 <= 0.0:
+        return ROOT_SPEED
+    if s0 <= 0.0 and s1 <= 0.0 and r0 > 0.0 and r1 < 0.0:
+        return ROOT_SPEED_AFTER_TOP
+    if armed == 1 and s0 > 0.0 and s1 > 0.0 and r0 < 0.0 and r1 > 0.0:
+        return ROOT_SPEED_BEFORE_BOTTOM
+    return -1
 
 
 @numba.njit(cache=True)
 def scan_step(
-    z0, s0, z1, s1, closed, armed, eps_open, eps_track, eps_speed, out_contact, out_kind, out_root
-):
+    z0, s0, r0, z1, s1, r1, closed, armed, eps_open, eps_track, eps_speed, out_contact,
+    out_kind, out_root,
+):  # fmt: skip
     """Find the contacts that changed during one step; arm the maxima of the next.
 
     Parameters
     ----------
-    z0, s0 : ndarray, shape (N,)
-        Overlaps (m) and closing speeds (m/s) at the start of the step.
-    z1, s1 : ndarray, shape (N,)
+    z0, s0, r0 : ndarray, shape (N,)
+        Overlaps (m), closing speeds (m/s) and their rates (m/s^2) at the start of the
+        step.
+    z1, s1, r1 : ndarray, shape (N,)
         The same at the end of the step.
     closed : ndarray of int8, shape (N,)
         Contact modes during the step.
     armed : ndarray of int8, shape (N,)
         Whether each contact's closing speed rose above ``eps_speed`` since its last
-        maximum; set here, cleared by whoever logs a maximum.
+        maximum; set here (:data:`ARMED_NOW` if by this step's end only), cleared by
+        whoever logs a maximum.
     eps_open, eps_track : float
         Thresholds, m (module docstring).
     eps_speed : float
@@ -118,18 +178,19 @@ def scan_step(
     n = z0.size
     # A branch-free pass first, which the compiler vectorises: in most steps no contact
     # changes and the loop below, with its branches, is not needed.  This pass also
-    # arms; arming before the loop changes no candidate, since a contact armed by this
-    # step (s1 > eps_speed >= 0) cannot have a maximum in it (s1 <= 0).
+    # arms, first: that changes no candidate at a step's end (a contact armed by this
+    # step, s1 > eps_speed >= 0, has no maximum there: s1 <= 0), and a bottom inside the
+    # step asks for the contact armed before it (armed == 1, not ARMED_NOW).
     hits = 0
     for j in range(n):
         a, b, c0, c1 = z0[j], z1[j], s0[j], s1[j]
         is_closed = closed[j] != 0
         opening = is_closed & (b <= -eps_open) & (a > -eps_open)
-        loaded = closed[j] == 1
-        peak = loaded & (armed[j] != 0) & (c0 > 0.0) & (c1 <= 0.0) & (max(a, b) > eps_track)
+        tracked = (closed[j] == 1) & (max(a, b) > eps_track)
+        armed[j] = arm(armed[j], c1, eps_speed)
+        peak = tracked & maximum_candidate(armed[j], c0, c1, r0[j], r1[j])
         closing = (not is_closed) & (a < 0.0) & (b >= 0.0)
         hits += opening | peak | closing
-        armed[j] = (armed[j] != 0) | (c1 > eps_speed)
     if hits == 0:
         return 0
     c = 0
@@ -140,16 +201,13 @@ def scan_step(
                 out_kind[c] = OPEN
                 out_root[c] = ROOT_OVERLAP if z0[j] > 0.0 else ROOT_OVERLAP_SHIFTED
                 c += 1
-            if (
-                closed[j] == 1
-                and armed[j]
-                and s0[j] > 0.0
-                and s1[j] <= 0.0
-                and max(z0[j], z1[j]) > eps_track
-            ):
+            if closed[j] != 1 or max(z0[j], z1[j]) <= eps_track:
+                continue
+            root = maximum_root(armed[j], s0[j], s1[j], r0[j], r1[j])
+            if root >= 0:
                 out_contact[c] = j
                 out_kind[c] = FORCE_MAXIMUM
-                out_root[c] = ROOT_SPEED
+                out_root[c] = root
                 c += 1
         elif z0[j] < 0.0 and z1[j] >= 0.0:
             out_contact[c] = j
@@ -157,6 +215,27 @@ def scan_step(
             out_root[c] = ROOT_OVERLAP
             c += 1
     return c
+
+
+@numba.njit(cache=True)
+def turn_update(a, b, rate, top):
+    """One bisection step towards the turning point of a closing speed in (a, b): the
+    rate d^2 z/dt^2 at the midpoint was ``rate``; ``top`` for a top (the rate + then -),
+    else a bottom.  Returns the halved bracket ``(a, b)``."""
+    m = 0.5 * (a + b)
+    if (rate > 0.0) == top:
+        return m, b
+    return a, m
+
+
+@numba.njit(cache=True)
+def turn_counts(top, speed, armed, eps_speed):
+    """Whether a turning point of the closing speed inside a step, where it is ``speed``,
+    makes a force maximum: a top above ``eps_speed`` (or above 0 on an ``armed``
+    contact), a bottom at or below 0 (the module docstring)."""
+    if top:
+        return speed > eps_speed or (armed and speed > 0.0)
+    return speed <= 0.0
 
 
 @numba.njit(cache=True)
@@ -201,6 +280,7 @@ class Scan(NamedTuple):
 
     z: np.ndarray  #: (2, N) overlaps at the start and end of the step, m
     s: np.ndarray  #: (2, N) closing speeds at the start and end of the step, m/s
+    r: np.ndarray  #: (2, N) the closing speeds' rates there, m/s^2
     closed: np.ndarray  #: (N,) contact modes
     armed: np.ndarray  #: (N,) int8: maxima armed (see :func:`scan_step`)
     velocity0: np.ndarray  #: (N,) initial velocities, m/s
@@ -220,8 +300,10 @@ class Scan(NamedTuple):
         nc = scan_step(
             self.z[0],
             self.s[0],
+            self.r[0],
             self.z[1],
             self.s[1],
+            self.r[1],
             self.closed,
             self.armed,
             self.eps_open,
@@ -344,3 +426,49 @@ def locate_root_newton(
         if done:
             return t, payload
     return t, payload
+
+
+def locate_turn(
+    f: Callable[[float], tuple[float, float, object]],
+    a: float,
+    b: float,
+    top: bool,
+    armed: bool,
+    eps_speed: float,
+):
+    """The turning point of a closing speed inside the step (a, b), if it makes a force
+    maximum (:func:`turn_counts`), by bisection on the sign of its rate.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t) -> (speed, rate, payload)``: the closing speed (m/s) and its rate
+        (m/s^2) on the step's interpolant.
+    a, b : float
+        The step, s.
+    top : bool
+        A top of the speed (its rate + at ``a``, - at ``b``), else a bottom.
+    armed : bool
+        Whether the contact is armed.
+    eps_speed : float
+        Arming threshold, m/s.
+
+    Returns
+    -------
+    (t, speed, rate, payload) or None
+        A point on the maximum's side of the turn (the speed there > 0 for a top, <= 0
+        for a bottom), where the bisection stopped, or None if the turn makes no maximum.
+        The bisection stops as soon as a midpoint makes one; otherwise it halves the
+        bracket to a few ulps (the same steps as the compiled loops, which call
+        :func:`turn_update` and :func:`turn_counts` likewise).
+    """
+    got = None
+    while True:
+        m = 0.5 * (a + b)
+        if m <= a or m >= b:
+            break
+        got = (m, *f(m))
+        if turn_counts(top, got[1], armed, eps_speed):
+            return got
+        a, b = turn_update(a, b, got[2], top)
+    return None

@@ -764,3 +764,22 @@ def contact_rates(t, y, j, mass, stiffness, closed, velocity0, gravity, damping,
         acc_prev = (f_prev - f_j) / mass[j - 1]
         ds = acc_prev - acc_j
     return z, s, ds
+
+
+@numba.njit(cache=True)
+def closing_rates(t, y, mass, stiffness, closed, velocity0, gravity, damping, law, out):
+    """d^2 z_j/dt^2 of every contact, m/s^2, into ``out`` (shape (N,)), in one pass.
+
+    The rates :func:`contact_rates` gives contact by contact (the same forces and
+    accelerations), each force computed once: O(N).  ``mass``, ``stiffness``, ``closed``,
+    ``velocity0``, ``damping`` (shape (N,)), ``gravity`` and ``law`` as in :func:`rhs`.
+    """
+    n = stiffness.size
+    f_j = _force(0, t, y, stiffness, closed, velocity0, gravity, damping, law)
+    acc_prev = 0.0
+    for j in range(n):
+        f_next = _force(j + 1, t, y, stiffness, closed, velocity0, gravity, damping, law)
+        acc_j = (f_j - f_next) / mass[j]
+        out[j] = gravity - acc_j if j == 0 else acc_prev - acc_j
+        acc_prev = acc_j
+        f_j = f_next

@@ -9,69 +9,47 @@ import numpy as np
 
 from ...model.contact import hertz_force
 from ...model.damping import LAW_LIMIT
-from ...model.system import contact_rates, overlaps_and_speeds
-from ..events import (
-    FORCE_MAXIMUM,
-    MAX_NEWTON_ITERATIONS,
-    hermite_root,
-    newton_update,
-    scan_limits,
-    scan_step,
-)
-from .interpolant import interp_rows
+from ...model.system import overlaps_and_speeds
+from ..events import FORCE_MAXIMUM, ROOT_SPEED_BEFORE_BOTTOM, scan_limits, scan_step
+from .speed_roots import locate_speed_root
 from .sundials import CV_ONE_STEP, CVode, CVodeGetDky, as_voidptr, last_step
 
-__all__ = ["advance", "locate_maxima"]
+__all__ = ["advance", "end_rates", "locate_maxima"]
 
 
 @numba.njit(cache=True)
 def locate_maxima(
-    mem, zn, hq, dky_p, dky, t0, y0, t1, y1, nc, cand_contact, mass, stiffness, closed,
-    armed, v0, g, t_limit, m_t, m_j, m_f, m_n, damping, law,
+    mem, zn, hq, dky_p, dky, t0, y0, t1, y1, nc, cand_contact, cand_root, mass, stiffness,
+    closed, armed, v0, g, t_limit, m_t, m_j, m_f, m_n, damping, law, eps_speed, s1,
 ):  # fmt: skip
     """Locate the force maxima of one step on CVODE's interpolant, in time order.
 
-    The same iteration as the Python driver (:func:`hertzode.integrate.events.hermite_root`,
-    then :func:`hertzode.integrate.events.newton_update` on ``CVodeGetDky``), so the times
-    and forces are bit-identical to the scikit-sundae backend's.  Appends the maxima at or
+    The same iteration as the Python driver
+    (:func:`~hertzode.integrate.cvode.speed_roots.locate_speed_root`), so the times and
+    forces are bit-identical to the scikit-sundae backend's.  Appends the maxima at or
     before ``t_limit`` to the buffers ``m_t`` (s), ``m_j`` (contact) and ``m_f`` (N),
     counted in ``m_n[0]`` (``m_n[1]`` counts the interpolations); returns the CVodeGetDky
-    flag (< 0 on failure).  A maximum logged disarms its contact (``armed``).
+    flag (< 0 on failure).  A maximum logged disarms its contact (``armed``), unless it
+    came before a bottom of the speed inside the step and the speed ends above
+    ``eps_speed`` (``s1``, the step end's closing speeds).
 
-    With ``zn`` (the data addresses of the Nordsieck vectors) not empty, only the five
-    state components that contact j's rates read are interpolated (five, or eight for
-    a damped chain, ``law`` not 0, whose neighbouring forces read their closing speeds)
+    With ``zn`` (the data addresses of the Nordsieck vectors) not empty, only the
+    state components that contact j's rates read are interpolated
     (:func:`~hertzode.integrate.cvode.interpolant.interp_rows`, bit-identical to
-    CVodeGetDky): the cost of a maximum no longer grows with N.
+    CVodeGetDky): the cost of a maximum does not grow with N.
     """
     mem_p = as_voidptr(np.uint64(mem))
     first = m_n[0]
-    n_state = dky.size
-    local = zn.size > 0
-    q = last_step(mem, hq) if local else 0
+    q = last_step(mem, hq) if zn.size > 0 else 0
     for c in range(nc):
         j = cand_contact[c]
-        if law == 0:
-            lo, hi = max(0, 2 * j - 1), min(n_state, 2 * j + 4)
-        else:
-            lo, hi = max(0, 2 * j - 2), min(n_state, 2 * j + 5)
-        _, fa, da = contact_rates(t0, y0, j, mass, stiffness, closed, v0, g, damping, law)
-        _, fb, db = contact_rates(t1, y1, j, mass, stiffness, closed, v0, g, damping, law)
-        a, b = t0, t1
-        t = hermite_root(a, fa, da, b, fb, db)
-        for _ in range(MAX_NEWTON_ITERATIONS):
-            m_n[1] += 1
-            if local:
-                interp_rows(zn, t, t1, hq[0], q, lo, hi, dky)
-            else:
-                flag = CVodeGetDky(mem_p, t, 0, dky_p)
-                if flag < 0:
-                    return flag
-            _, ft, dt = contact_rates(t, dky, j, mass, stiffness, closed, v0, g, damping, law)
-            t, a, fa, b, fb, done = newton_update(t, ft, dt, a, fa, b, fb)
-            if done:
-                break
-        if t > t_limit:
+        flag, t = locate_speed_root(
+            zn, mem_p, dky_p, dky, hq[0], q, cand_root[c], j, t0, y0, t1, y1, mass,
+            stiffness, closed, v0, g, damping, law, armed[j] != 0, eps_speed, m_n[1:2],
+        )  # fmt: skip
+        if flag < 0:
+            return flag
+        if not t <= t_limit:  # (NaN: a turn that makes no maximum)
             continue
         # insert in time order (stable: equal times keep the candidates' order)
         k = m_n[0]
@@ -80,7 +58,32 @@ def locate_maxima(
             k -= 1
         m_t[k], m_j[k], m_f[k] = t, j, hertz_force(stiffness[j], dky[1 + 2 * j])
         m_n[0] += 1
-        armed[j] = 0  # logged: the next maximum needs the speed to rise again
+        # logged: the next maximum needs the speed to rise again
+        armed[j] = 1 if cand_root[c] == ROOT_SPEED_BEFORE_BOTTOM and s1[j] > eps_speed else 0
+    return 0
+
+
+@numba.njit(cache=True)
+def end_rates(zn, mem_p, dky_p, dky, t, h, n, gravity, r_out):
+    """The closing speeds' rates d^2 z_j/dt^2 at the end ``t`` of the last step, m/s^2,
+    into ``r_out`` (shape (N,)): the slope of CVODE's interpolant there, zn[1] / h from
+    the Nordsieck vectors' data ``zn`` (CVodeGetDky with k = 1 into ``dky`` if ``zn``
+    is empty).  Returns CVodeGetDky's flag (0 from zn)."""
+    if zn.size > 1:
+        d = numba.carray(as_voidptr(zn[1]), 2 * n + 1, dtype=np.float64)
+        inv = 1.0 / h
+    else:
+        flag = CVodeGetDky(mem_p, t, 1, dky_p)
+        if flag < 0:
+            return flag
+        d = dky
+        inv = 1.0
+    u_prev = d[2] * inv
+    r_out[0] = gravity - u_prev
+    for j in range(1, n):
+        u = d[2 + 2 * j] * inv
+        r_out[j] = u_prev - u
+        u_prev = u
     return 0
 
 
@@ -93,8 +96,8 @@ def _swap_rows(a):
 
 @numba.njit(cache=True)
 def advance(
-    mem, y_nv, tbuf, y, y_start, t_out, t_stop, max_steps, drift_limit, zbuf, sbuf, closed,
-    armed, velocity0, gravity, eps_open, eps_track, eps_speed, cand_contact, cand_kind,
+    mem, y_nv, tbuf, y, y_start, t_out, t_stop, max_steps, drift_limit, zbuf, sbuf, rbuf,
+    closed, armed, velocity0, gravity, eps_open, eps_track, eps_speed, cand_contact, cand_kind,
     cand_root, scan_stiffness, damping, law, out, dky_nv, dky, mass, stiffness, t_limit, m_t,
     m_j, m_f, m_n, zn, hq,
 ):  # fmt: skip
@@ -110,8 +113,9 @@ def advance(
     overflow them.
 
     On return ``y`` (CVODE's own vector) is the state at ``tbuf[1]``, ``y_start``
-    the state at ``tbuf[0]`` (the start of the last step), and ``zbuf``/``sbuf`` hold
-    the overlaps and closing speeds at both ends, as the Python driver keeps them.
+    the state at ``tbuf[0]`` (the start of the last step), and ``zbuf``/``sbuf``/``rbuf``
+    hold the overlaps, closing speeds and their rates at both ends (:func:`end_rates`),
+    as the Python driver keeps them.
     ``out`` = (steps taken, candidates, flag, 1 if the flag is CVodeGetDky's else 0).
     ``scan_stiffness``, ``damping`` (shape (N,)) and ``law`` are the contact law's
     (:class:`hertzode.integrate.events.Scan`): the maxima's Newton slopes read the
@@ -146,11 +150,20 @@ def advance(
         t = tbuf[1]
         start = 1 - end
         overlaps_and_speeds(t, y, velocity0, gravity, zbuf[end], sbuf[end])
+        if zn.size > 0:
+            last_step(mem, hq)
+        flag = end_rates(zn, mem_p, dky_p, dky, t, hq[0], n, gravity, rbuf[end])
+        if flag < 0:
+            out[2] = flag
+            out[3] = 1
+            break
         nc = scan_step(
             zbuf[start],
             sbuf[start],
+            rbuf[start],
             zbuf[end],
             sbuf[end],
+            rbuf[end],
             closed,
             armed,
             eps_open,
@@ -174,9 +187,9 @@ def advance(
                 out[1] = nc
                 break
             flag = locate_maxima(
-                mem, zn, hq, dky_p, dky, tbuf[0], y_start, t, y, nc, cand_contact,
+                mem, zn, hq, dky_p, dky, tbuf[0], y_start, t, y, nc, cand_contact, cand_root,
                 mass, stiffness, closed, armed, velocity0, gravity, t_limit, m_t, m_j, m_f, m_n,
-                damping, law,
+                damping, law, eps_speed, sbuf[end],
             )  # fmt: skip
             if flag < 0:
                 out[2] = flag
@@ -199,7 +212,9 @@ def advance(
         # the last end, as the driver expects of a step moved on
         zbuf[end, :] = zbuf[1 - end]
         sbuf[end, :] = sbuf[1 - end]
+        rbuf[end, :] = rbuf[1 - end]
     elif end == 0:
         _swap_rows(zbuf)
         _swap_rows(sbuf)
+        _swap_rows(rbuf)
     out[0] = steps

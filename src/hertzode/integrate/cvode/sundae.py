@@ -8,7 +8,7 @@ import numpy as np
 from sksundae.cvode import CVODE
 
 from ...model.params import ReferenceOptions
-from ...model.system import System, initial_closed, overlaps_and_speeds, rhs
+from ...model.system import System, closing_rates, initial_closed, overlaps_and_speeds, rhs
 from .. import events as ev
 
 __all__ = ["SundaeStepper"]
@@ -34,6 +34,11 @@ class SundaeStepper:
             self._calls += 1
             rhs(t, y, yp, mass, stiffness, closed, v0, g, damping, law)
 
+        def rates(t, y, out):
+            closing_rates(t, y, mass, stiffness, closed, v0, g, damping, law, out)
+
+        #: the closing speeds' rates of a state into an array (the scan's)
+        self.rates = rates
         self.solver = CVODE(
             rhsfn,
             method=options.method,
@@ -73,6 +78,8 @@ class SundaeStepper:
             steps += 1
             self._t, self._y = float(r.t), r.y
             overlaps_and_speeds(self._t, r.y, scan.velocity0, scan.gravity, scan.z[1], scan.s[1])
+            # (scikit-sundae gives no interpolant slope: the rates of the state itself)
+            self.rates(self._t, r.y, scan.r[1])
             nc = scan.run()
             if nc or self._t >= t_stop:
                 break
@@ -80,6 +87,7 @@ class SundaeStepper:
                 break
             scan.z[0] = scan.z[1]
             scan.s[0] = scan.s[1]
+            scan.r[0] = scan.r[1]
         return steps, nc, 0, t0, self._t, y_start, self._y
 
     def interp(self, t: float) -> np.ndarray:

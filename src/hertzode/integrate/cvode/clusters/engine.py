@@ -147,7 +147,9 @@ class ClusterEngine:
         self.checked[CHK_T] = 0.0
         self.armed_max = np.zeros(n, dtype=np.int8)
         self.zprev = np.zeros((2, n))
-        self.sprev = np.zeros((2, n))
+        #: closing speeds (rows 0, 1) and their rates (rows 2, 3) at the ends of each
+        #: cluster's last two steps, by the parity of its steps (``CI_PAR``)
+        self.sprev = np.zeros((4, n))
         self.hitf = np.zeros(n, dtype=np.int8)
         self.tent_t = np.full(n, INF)
         self.tent_f = np.zeros(n)

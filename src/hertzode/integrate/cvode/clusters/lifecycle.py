@@ -8,6 +8,7 @@ import math
 
 import numba
 
+from ....model.system import closing_rates
 from ...events import FORCE_MAXIMUM
 from .. import handle
 from .heap import heap_set
@@ -277,6 +278,10 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
         ints[I_FLAG] = flag
     ints[I_REINITS] += 1
     eps_open = fl[F_EPS_OPEN]
+    # the closing speeds' rates at t (row 2 of sprev: the start's, parity 0)
+    mass, stiff = p[1 : 1 + n], p[1 + nc : 1 + nc + n]
+    closed, anchor = p[1 + 2 * nc : 1 + 2 * nc + n], p[1 + 3 * nc : 1 + 3 * nc + n]
+    closing_rates(t, y, mass, stiff, closed, anchor, g, mass, 0, sprev[2, a : a + n])
     for i in range(n):
         if i == 0 and a > 0:
             continue

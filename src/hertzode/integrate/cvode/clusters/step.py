@@ -6,10 +6,12 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
-from ....model.system import contact_rates
-from ...events import MAX_NEWTON_ITERATIONS, hermite_root, newton_update
+from ...events import ROOT_SPEED_BEFORE_BOTTOM, arm, maximum_candidate, maximum_root
 from .. import handle
+from ..speed_roots import locate_speed_root
+from ..sundials import as_voidptr
 from .layout import (
     CF_H,
     CF_OPEN_T,
@@ -41,26 +43,34 @@ from .state import last_disp, slot_params
 
 
 @numba.njit(cache=True)
-def _step_ends(y, v0, zq, sq, n):
-    """Overlaps and closing speeds of a cluster's contacts 1..n-1 at the end of a step."""
+def _step_ends(y, zn1, h, v0, g, zq, sq, rq, n):
+    """Overlaps, closing speeds and their rates of a cluster's contacts 0..n-1 at the end
+    of a step (contact 0 only matters for the wall's cluster); the rates from the
+    interpolant's slope there, zn[1] / h (:func:`hertzode.integrate.cvode.stepping.end_rates`)."""
+    inv = 1.0 / h
+    u_prev = zn1[2] * inv
+    rq[0] = g - u_prev
     for i in range(1, n):
         zq[i] = y[1 + 2 * i]
         sq[i] = (v0[i - 1] - v0[i]) + (y[2 * i] - y[2 + 2 * i])
+        u = zn1[2 + 2 * i] * inv
+        rq[i] = u_prev - u
+        u_prev = u
 
 
 @numba.njit(cache=True)
-def _scan_hits(zp, sp, zq, sq, armed, hitf, eps_open, eps_track, eps_speed):
+def _scan_hits(zp, sp, rp, zq, sq, rq, armed, hitf, eps_open, eps_track, eps_speed):
     """Branch-free (vectorised) candidate flags of one step's inner contacts, and their
     arming (as :func:`hertzode.integrate.events.scan_step`, every contact closed); their number."""
     hits = 0
     for j in range(zq.size):
         a, b, c0, c1 = zp[j], zq[j], sp[j], sq[j]
-        peak = (armed[j] != 0) & (c0 > 0.0) & (c1 <= 0.0) & (max(a, b) > eps_track)
+        armed[j] = arm(armed[j], c1, eps_speed)
+        peak = maximum_candidate(armed[j], c0, c1, rp[j], rq[j]) & (max(a, b) > eps_track)
         opening = (b <= -eps_open) & (a > -eps_open)
         h = peak | opening
         hitf[j] = h
         hits += h
-        armed[j] = (armed[j] != 0) | (c1 > eps_speed)  # (changes no candidate: c1 <= 0 there)
     return hits
 
 
@@ -140,16 +150,19 @@ def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent
     v0 = p[1 + 3 * nc : 1 + 3 * nc + n]
     eps_open, eps_track, eps_speed = fl[F_EPS_OPEN], fl[F_EPS_TRACK], fl[F_EPS_SPEED]
     par = ci[s, CI_PAR]
-    zp, sp = zprev[par], sprev[par]  # the end of the previous step
-    zq, sq = zprev[1 - par], sprev[1 - par]  # this step's end
+    # the end of the previous step: overlaps, speeds and (rows 2, 3 of sprev) their rates
+    zp, sp, rp = zprev[par], sprev[par], sprev[2 + par]
+    zq, sq, rq = zprev[1 - par], sprev[1 - par], sprev[3 - par]  # this step's end
     ci[s, CI_PAR] = 1 - par
-    _step_ends(y, v0, zq[a : a + n], sq[a : a + n], n)
+    g = p[1 + 4 * nc]
+    _step_ends(y, handle.nordsieck(hd, 1, 2 * n + 1), h, v0, g, zq[a : a + n], sq[a : a + n],
+               rq[a : a + n], n)  # fmt: skip
     hits = _scan_hits(
-        zp[a + 1 : a + n], sp[a + 1 : a + n], zq[a + 1 : a + n], sq[a + 1 : a + n],
-        armed_max[a + 1 : a + n], hitf[a + 1 : a + n], eps_open, eps_track, eps_speed,
+        zp[a + 1 : a + n], sp[a + 1 : a + n], rp[a + 1 : a + n], zq[a + 1 : a + n],
+        sq[a + 1 : a + n], rq[a + 1 : a + n], armed_max[a + 1 : a + n], hitf[a + 1 : a + n],
+        eps_open, eps_track, eps_speed,
     )  # fmt: skip
     wall_closed = ints[I_WALL_CLOSED] != 0
-    g = p[1 + 4 * nc]
     if a == 0:  # the wall contact, checked in every step
         zq[0] = y[1]
         sq[0] = -((v0[0] - g * t) + y[2]) if g != 0.0 else -(v0[0] + y[2])
@@ -178,35 +191,32 @@ def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent
     if open_j >= 0:
         cf[s, CF_OPEN_T] = first_open
         ci[s, CI_OPEN_J] = open_j
+    zn = hd[handle.H_ZN :]
+    no_ptr = as_voidptr(np.uint64(0))  # (the interpolant from zn: no CVodeGetDky)
     for i in range(0 if a == 0 else 1, top):
         c = a + i
         if i > 0 and hitf[c] == 0:
             continue
         if i == 0 and not wall_closed:
             continue
-        if armed_max[c] != 0 and sp[c] > 0.0 and sq[c] <= 0.0 and max(zp[c], zq[c]) > eps_track:
-            # hermite start, then Newton with bisection, as the direct backend
-            lo, hi = max(0, 2 * i - 1), min(2 * n + 1, 2 * i + 4)
-            handle.interp(hd, t_old, t, h, q, lo, hi, scratch)
-            _, fa, da = contact_rates(t_old, scratch, i, mass, stiff, closed, v0, g, mass, 0)
-            _, fb, db = contact_rates(t, y, i, mass, stiff, closed, v0, g, mass, 0)
-            ta, tb = t_old, t
-            tr = hermite_root(ta, fa, da, tb, fb, db)
-            for _ in range(MAX_NEWTON_ITERATIONS):
-                ints[I_INTERP] += 1
-                handle.interp(hd, tr, t, h, q, lo, hi, scratch)
-                _, ft, dt = contact_rates(tr, scratch, i, mass, stiff, closed, v0, g, mass, 0)
-                tr, ta, fa, tb, fb, done = newton_update(tr, ft, dt, ta, fa, tb, fb)
-                if done:
-                    break
-            if tr <= first_open:
-                zr = scratch[1 + 2 * i]
-                tent_t[c] = tr
-                tent_f[c] = stiff[i] * zr * math.sqrt(zr) if zr > 0.0 else 0.0
-                k = tent_n[s, 0]
-                if k < TENT_LIST:
-                    tent_n[s, 1 + k] = c
-                tent_n[s, 0] = k + 1
-                armed_max[c] = 0
+        if max(zp[c], zq[c]) <= eps_track:
+            continue
+        root = maximum_root(armed_max[c], sp[c], sq[c], rp[c], rq[c])
+        if root < 0:
+            continue
+        # as the direct backend, the step's start from the interpolant
+        _, tr = locate_speed_root(
+            zn, no_ptr, no_ptr, scratch, h, q, root, i, t_old, y[:0], t, y, mass, stiff,
+            closed, v0, g, mass, 0, armed_max[c] != 0, eps_speed, ints[I_INTERP : I_INTERP + 1],
+        )  # fmt: skip
+        if tr <= first_open:  # (NaN: a turn that makes no maximum)
+            zr = scratch[1 + 2 * i]
+            tent_t[c] = tr
+            tent_f[c] = stiff[i] * zr * math.sqrt(zr) if zr > 0.0 else 0.0
+            k = tent_n[s, 0]
+            if k < TENT_LIST:
+                tent_n[s, 1 + k] = c
+            tent_n[s, 0] = k + 1
+            armed_max[c] = 1 if root == ROOT_SPEED_BEFORE_BOTTOM and sq[c] > eps_speed else 0
     if a == 0 and sq[0] > eps_speed:
         armed_max[0] = 1  # (changes no candidate of this step: a maximum needs sq <= 0)
