@@ -297,11 +297,7 @@ class SteppedRun(ReferenceRun):
                     if kind == ev.FORCE_MAXIMUM and tr <= t_switch:
                         force = hertz_force(self.stiffness[j], ye[1 + 2 * j])
                         log.add(tr, j, kind, force, self.to_user(ye))
-                        # the next maximum needs the speed to rise again (it did by the
-                        # step's end after a bottom inside the step, if above eps_speed)
-                        scan.armed[j] = (
-                            which == ev.ROOT_SPEED_BEFORE_BOTTOM and scan.s[1][j] > scan.eps_speed
-                        )
+                        scan.armed[j] = ev.rearm(which, scan.s[1][j], scan.eps_speed)
                 if terminal:
                     samples.take_until(t_switch, self.interp_user)
                     y_sw = self.interp(t_switch)

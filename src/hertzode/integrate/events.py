@@ -68,6 +68,7 @@ __all__ = [
     "maximum_candidate",
     "maximum_root",
     "newton_update",
+    "rearm",
     "scan_limits",
     "scan_step",
     "turn_counts",
@@ -115,6 +116,15 @@ def arm(armed, s1, eps_speed):
     """A contact's arming after a step whose closing speed ends at ``s1``: 1 if it was
     armed, :data:`ARMED_NOW` if it is by the step's end only (``s1 > eps_speed``), else 0."""
     return 1 if armed != 0 else (ARMED_NOW if s1 > eps_speed else 0)
+
+
+@numba.njit(cache=True, inline="always")
+def rearm(root, s1, eps_speed):
+    """A contact's arming once a maximum of root function ``root`` is logged in a step
+    ending at closing speed ``s1``: disarmed (the next maximum needs the speed to rise
+    again), unless the maximum came before a bottom inside the step and the speed has
+    risen above ``eps_speed`` by the step's end."""
+    return 1 if root == ROOT_SPEED_BEFORE_BOTTOM and s1 > eps_speed else 0
 
 
 @numba.njit(cache=True, inline="always")

@@ -10,7 +10,7 @@ import numpy as np
 from ...model.contact import hertz_force
 from ...model.damping import LAW_LIMIT
 from ...model.system import overlaps_and_speeds
-from ..events import FORCE_MAXIMUM, ROOT_SPEED_BEFORE_BOTTOM, scan_limits, scan_step
+from ..events import FORCE_MAXIMUM, rearm, scan_limits, scan_step
 from .speed_roots import locate_speed_root
 from .sundials import CV_ONE_STEP, CVode, CVodeGetDky, as_voidptr, last_step
 
@@ -58,8 +58,7 @@ def locate_maxima(
             k -= 1
         m_t[k], m_j[k], m_f[k] = t, j, hertz_force(stiffness[j], dky[1 + 2 * j])
         m_n[0] += 1
-        # logged: the next maximum needs the speed to rise again
-        armed[j] = 1 if cand_root[c] == ROOT_SPEED_BEFORE_BOTTOM and s1[j] > eps_speed else 0
+        armed[j] = rearm(cand_root[c], s1[j], eps_speed)
     return 0
 
 

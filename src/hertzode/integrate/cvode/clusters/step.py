@@ -8,7 +8,7 @@ import math
 import numba
 import numpy as np
 
-from ...events import ROOT_SPEED_BEFORE_BOTTOM, arm, maximum_candidate, maximum_root
+from ...events import arm, maximum_candidate, maximum_root, rearm
 from .. import handle
 from ..speed_roots import locate_speed_root
 from ..sundials import as_voidptr
@@ -217,6 +217,6 @@ def step_slot(pm, ci, cf, s, armed_max, zprev, sprev, hitf, tent_t, tent_f, tent
             if k < TENT_LIST:
                 tent_n[s, 1 + k] = c
             tent_n[s, 0] = k + 1
-            armed_max[c] = 1 if root == ROOT_SPEED_BEFORE_BOTTOM and sq[c] > eps_speed else 0
+            armed_max[c] = rearm(root, sq[c], eps_speed)
     if a == 0 and sq[0] > eps_speed:
         armed_max[0] = 1  # (changes no candidate of this step: a maximum needs sq <= 0)
