@@ -7,7 +7,8 @@ its pool) use these functions and nothing else of the solver: one CVODE step, th
 step's size and order, the interpolant on a few rows and the integral of one row over
 the last step, the state, parameter and tolerance vectors, a restart and the right-hand
 side count.  Every SUNDIALS call below is public (``CVode``, ``CVodeGetLastStep``,
-``CVodeGetLastOrder``, ``CVodeReInit``, ``CVodeSVtolerances``, ``CVodeGetNumRhsEvals``);
+``CVodeGetLastOrder``, ``CVodeReInit``, ``CVodeSetInitStep``, ``CVodeSVtolerances``,
+``CVodeGetNumRhsEvals``);
 the interpolant reads the Nordsieck vectors' data, which hertzode's own N_Vector
 allocated (:mod:`~hertzode.integrate.cvode.nvector`), bit for bit as CVodeGetDky sums
 it (:mod:`~hertzode.integrate.cvode.interpolant`).
@@ -38,6 +39,7 @@ from .sundials import (
     CVode,
     CVodeGetNumRhsEvals,
     CVodeReInit,
+    CVodeSetInitStep,
     CVodeSVtolerances,
     as_voidptr,
     last_step,
@@ -61,6 +63,7 @@ __all__ = [
     "reinit",
     "rhs_evals",
     "row_integral",
+    "set_init_step",
     "set_tolerances",
     "state",
     "step",
@@ -145,6 +148,13 @@ def row_integral(hd, row, t, tn, h, q):
 def reinit(hd, t):
     """Restart CVODE at ``t`` from the state vector (:func:`state`): CVodeReInit's flag."""
     return CVodeReInit(as_voidptr(hd[H_MEM]), t, as_voidptr(hd[H_Y]))
+
+
+@numba.njit(cache=True)
+def set_init_step(hd, h):
+    """The first step CVODE takes after its next restart, s (CVodeSetInitStep; 0: its
+    own estimate, :mod:`~hertzode.integrate.cvode.first_step`): its flag."""
+    return CVodeSetInitStep(as_voidptr(hd[H_MEM]), h)
 
 
 @numba.njit(cache=True)

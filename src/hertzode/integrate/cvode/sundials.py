@@ -258,6 +258,8 @@ def _signatures(index) -> dict:
         ("cvode", "CVodeSetLinearSolver"): (ctypes.c_int, [_ptr, _ptr, _ptr]),
         ("cvode", "CVodeSetMaxNumSteps"): (ctypes.c_int, [_ptr, ctypes.c_long]),
         ("cvode", "CVodeSetMaxOrd"): (ctypes.c_int, [_ptr, ctypes.c_int]),
+        ("cvode", "CVodeSetInitStep"): (ctypes.c_int, [_ptr, _real]),
+        ("cvode", "CVodeGetActualInitStep"): (ctypes.c_int, [_ptr, _realp]),
         ("cvode", "CVodeSetEtaFixedStepBounds"): (ctypes.c_int, [_ptr, _real, _real]),
         ("cvode", "CVodeSetMaxNonlinIters"): (ctypes.c_int, [_ptr, ctypes.c_int]),
         ("cvode", "CVodeGetNumNonlinSolvConvFails"): (ctypes.c_int, [_ptr, _longp]),
@@ -379,6 +381,7 @@ CVodeGetDky = types.ExternalFunction("CVodeGetDky", types.intc(_vp, types.double
 CVodeGetLastStep = types.ExternalFunction("CVodeGetLastStep", types.intc(_vp, _vp))
 CVodeGetLastOrder = types.ExternalFunction("CVodeGetLastOrder", types.intc(_vp, _vp))
 CVodeGetNumRhsEvals = types.ExternalFunction("CVodeGetNumRhsEvals", types.intc(_vp, _vp))
+CVodeSetInitStep = types.ExternalFunction("CVodeSetInitStep", types.intc(_vp, types.double))
 N_VScale_Serial = types.ExternalFunction("N_VScale_Serial", types.void(types.double, _vp, _vp))
 N_VLinearSum_Serial = types.ExternalFunction(
     "N_VLinearSum_Serial", types.void(types.double, _vp, types.double, _vp, _vp)

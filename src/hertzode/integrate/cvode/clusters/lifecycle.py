@@ -7,10 +7,12 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
-from ....model.system import closing_rates
+from ....model.system import closing_rates, rhs
 from ...events import FORCE_MAXIMUM
 from .. import handle
+from ..first_step import restart_step
 from .heap import heap_set
 from .layout import (
     CF_CLOSE_L,
@@ -41,6 +43,7 @@ from .layout import (
     F_EWT_PARAMS,
     F_GRAVITY,
     F_RTOL,
+    F_T_OUT,
     I_FLAG,
     I_FREE_SLOT,
     I_NEED,
@@ -278,9 +281,20 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
         ints[I_FLAG] = flag
     ints[I_REINITS] += 1
     eps_open = fl[F_EPS_OPEN]
-    # the closing speeds' rates at t (row 2 of sprev: the start's, parity 0)
     mass, stiff = p[1 : 1 + n], p[1 + nc : 1 + nc + n]
     closed, anchor = p[1 + 2 * nc : 1 + 2 * nc + n], p[1 + 3 * nc : 1 + 3 * nc + n]
+    # CVODE's first step, kept above the resolution of t (first_step; rows from 2 n + 1
+    # on are out of the norm)
+    scale = math.sqrt((2 * n + 1) / (2 * nc + 1)) if nc > PAD else 1.0
+    ydot = np.empty(2 * n + 1)
+    rhs(t, y[: 2 * n + 1], ydot, mass, stiff, closed, anchor, g, mass, 0)
+    h0 = restart_step(t, fl[F_T_OUT], y[: 2 * n + 1], ydot, fl[F_RTOL] * scale,
+                      fl[F_ATOL_J] * scale, fl[F_EPS_OPEN] * scale,
+                      fl[F_EPS_SPEED] * scale)  # fmt: skip
+    flag = handle.set_init_step(hd, h0)
+    if flag < 0:
+        ints[I_FLAG] = flag
+    # the closing speeds' rates at t (row 2 of sprev: the start's, parity 0)
     closing_rates(t, y, mass, stiff, closed, anchor, g, mass, 0, sprev[2, a : a + n])
     for i in range(n):
         if i == 0 and a > 0:
