@@ -253,9 +253,10 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
     for i in range(1, n):
         y[1 + 2 * i] = zint[i - 1]
     cf[s, CF_Y10] = y[1]
+    # above PAD grains n..nc-1 are out of the norm, the others' tolerances scaled
+    # (module docstring)
+    scale = math.sqrt((2 * n + 1) / (2 * nc + 1)) if nc > PAD else 1.0
     if nc > PAD:
-        # grains n..nc-1 out of the norm, the others' tolerances scaled (module docstring)
-        scale = math.sqrt((2 * n + 1) / (2 * nc + 1))
         if fl[F_EWT_PARAMS] != 0.0:
             full = handle.params(hd, 4 + 4 * nc + 2 * nc + 1)
             full[2 + 4 * nc] = fl[F_RTOL] * scale
@@ -283,9 +284,8 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
     eps_open = fl[F_EPS_OPEN]
     mass, stiff = p[1 : 1 + n], p[1 + nc : 1 + nc + n]
     closed, anchor = p[1 + 2 * nc : 1 + 2 * nc + n], p[1 + 3 * nc : 1 + 3 * nc + n]
-    # CVODE's first step, kept above the resolution of t (first_step; rows from 2 n + 1
-    # on are out of the norm)
-    scale = math.sqrt((2 * n + 1) / (2 * nc + 1)) if nc > PAD else 1.0
+    # CVODE's first step, kept above the resolution of t (first_step; the rows of the
+    # grains n..nc-1 are out of the norm)
     ydot = np.empty(2 * n + 1)
     rhs(t, y[: 2 * n + 1], ydot, mass, stiff, closed, anchor, g, mass, 0)
     h0 = restart_step(t, fl[F_T_OUT], y[: 2 * n + 1], ydot, fl[F_RTOL] * scale,
