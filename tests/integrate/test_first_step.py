@@ -40,7 +40,10 @@ from hertzode.model.params import (
 from hertzode.model.system import build_system, rhs
 
 ALUMINIUM = Material(density=2.7e3, youngs_modulus=70e9, poisson_ratio=0.33, name="aluminium")
-RTOL, ATOL_J, ATOL_Z, ATOL_V = 2.5e-16, 1.3e-20, 2.4e-22, 2.5e-17
+RTOL = 2.5e-16
+#: the absolute tolerances of the pair's rows: impulse (N s), then overlap (m) and
+#: velocity (m/s) of each grain
+ATOL = np.array([1.3e-20, 2.4e-22, 2.5e-17, 2.4e-22, 2.5e-17])
 WARNING = "t + h = t"
 
 
@@ -58,8 +61,7 @@ def pair_solver(t0, overlap, speed):
     params = direct.pack_params(system.mass, system.stiffness, closed, anchor, 0.0)
     y0 = np.zeros(5)
     y0[3] = overlap
-    atol = np.array([ATOL_J, ATOL_Z, ATOL_V, ATOL_Z, ATOL_V])
-    cv = direct.DirectCVODE(params, 5, method="Adams", rtol=RTOL, atol=atol, t0=t0, y0=y0,
+    cv = direct.DirectCVODE(params, 5, method="Adams", rtol=RTOL, atol=ATOL, t0=t0, y0=y0,
                             nonlinear_solver="fixedpoint")  # fmt: skip
     ydot = np.empty(5)
     rhs(t0, y0, ydot, system.mass, system.stiffness, closed, anchor, 0.0, system.mass, 0)
@@ -82,7 +84,7 @@ def test_cvodes_own_first_step_is_computed_as_cvode_computes_it(t0, capfd):
     the state's rows, each to one rounding)."""
     cv, y0, ydot = pair_solver(t0, 1e-7, 1e-3)
     t_out = t0 + 1.0
-    predicted = cvode_first_step(t0, t_out, y0, ydot, RTOL, ATOL_J, ATOL_Z, ATOL_V)
+    predicted = cvode_first_step(t0, t_out, y0, ydot, RTOL, ATOL)
     taken = first_step_taken(cv, t_out)
     cv.close()
     assert predicted > 0.0
@@ -100,8 +102,8 @@ def test_no_restart_step_where_cvodes_own_moves_t():
     for t0 in (1e-3, 0.2, 2.719):
         cv, y0, ydot = pair_solver(t0, 1e-7, 1e-3)
         cv.close()
-        own = cvode_first_step(t0, t0 + 1.0, y0, ydot, RTOL, ATOL_J, ATOL_Z, ATOL_V)
-        given = restart_step(t0, t0 + 1.0, y0, ydot, RTOL, ATOL_J, ATOL_Z, ATOL_V)
+        own = cvode_first_step(t0, t0 + 1.0, y0, ydot, RTOL, ATOL)
+        given = restart_step(t0, t0 + 1.0, y0, ydot, RTOL, ATOL)
         if own == 0.0 or own >= 2.0 * ulp(t0):
             assert given == 0.0
         else:
@@ -109,7 +111,7 @@ def test_no_restart_step_where_cvodes_own_moves_t():
     # nothing moves (no overlap, no approach): the bounds do not cross
     cv, y0, ydot = pair_solver(1e-3, 0.0, 0.0)
     cv.close()
-    assert cvode_first_step(1e-3, 1.001, y0, ydot, RTOL, ATOL_J, ATOL_Z, ATOL_V) == 0.0
+    assert cvode_first_step(1e-3, 1.001, y0, ydot, RTOL, ATOL) == 0.0
 
 
 def test_the_restart_step_is_taken_and_t_moves(capfd):
@@ -118,7 +120,7 @@ def test_the_restart_step_is_taken_and_t_moves(capfd):
     t0 = 2.719
     for give in (False, True):
         cv, y0, ydot = pair_solver(t0, 1e-7, 1e-3)
-        h = restart_step(t0, t0 + 1.0, y0, ydot, RTOL, ATOL_J, ATOL_Z, ATOL_V)
+        h = restart_step(t0, t0 + 1.0, y0, ydot, RTOL, ATOL)
         assert h == RESOLVED_ULPS * ulp(t0)
         if give:
             assert cv.lib["CVodeSetInitStep"](cv.mem, h) == 0

@@ -52,14 +52,13 @@ def ulp(t):
 
 
 @numba.njit(cache=True)
-def cvode_first_step(t, t_out, y, ydot, rtol, atol_j, atol_z, atol_v):
+def cvode_first_step(t, t_out, y, ydot, rtol, atol):
     """CVODE's first step after a restart at ``t`` towards ``t_out`` where its two bounds
     cross (s), else 0 (it then iterates on the second derivative, and its step is at
     least ``hlb``, a hundred units in the last place of t and more).
 
-    ``y``, ``ydot`` (2 n + 1,): the state and its right-hand side in hertzode's layout
-    (row 0 the wall impulse, odd rows overlaps, even rows velocities), ``rtol`` and
-    the absolute tolerances of those rows (N s, m, m/s) as CVODE was given them.
+    ``y``, ``ydot``, ``atol`` (2 n + 1,): the state, its right-hand side and the absolute
+    tolerances of its rows as CVODE was given them, with ``rtol``.
     """
     tdist = abs(t_out - t)
     tround = UNIT_ROUNDOFF * max(abs(t), abs(t_out))
@@ -67,9 +66,8 @@ def cvode_first_step(t, t_out, y, ydot, rtol, atol_j, atol_z, atol_v):
         return 0.0
     hub_inv = 0.0
     for r in range(y.size):
-        atol = atol_j if r == 0 else (atol_z if r % 2 == 1 else atol_v)
         a = abs(y[r])
-        hub_inv = max(hub_inv, abs(ydot[r]) / (HUB_FACTOR * a + (rtol * a + atol)))
+        hub_inv = max(hub_inv, abs(ydot[r]) / (HUB_FACTOR * a + (rtol * a + atol[r])))
     hub = HUB_FACTOR * tdist
     if hub * hub_inv > 1.0:
         hub = 1.0 / hub_inv
@@ -80,11 +78,11 @@ def cvode_first_step(t, t_out, y, ydot, rtol, atol_j, atol_z, atol_v):
 
 
 @numba.njit(cache=True)
-def restart_step(t, t_out, y, ydot, rtol, atol_j, atol_z, atol_v):
+def restart_step(t, t_out, y, ydot, rtol, atol):
     """The first step to give CVODE at a restart (CVodeSetInitStep), s: 0 (CVODE's own
     choice) unless that (:func:`cvode_first_step`) is below two units in the last place
     of t, then :data:`RESOLVED_ULPS` of them."""
-    h = cvode_first_step(t, t_out, y, ydot, rtol, atol_j, atol_z, atol_v)
+    h = cvode_first_step(t, t_out, y, ydot, rtol, atol)
     resolution = ulp(t)
     if h == 0.0 or h >= 2.0 * resolution:
         return 0.0

@@ -256,14 +256,13 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
     # above PAD grains n..nc-1 are out of the norm, the others' tolerances scaled
     # (module docstring)
     scale = math.sqrt((2 * n + 1) / (2 * nc + 1)) if nc > PAD else 1.0
+    # the absolute tolerances CVODE reads (the error weight words, or its atol vector)
+    full = handle.params(hd, 4 + 4 * nc + 2 * nc + 1)
+    atol = full[4 + 4 * nc :] if fl[F_EWT_PARAMS] != 0.0 else handle.atol_data(hd, 2 * nc + 1)
     if nc > PAD:
         if fl[F_EWT_PARAMS] != 0.0:
-            full = handle.params(hd, 4 + 4 * nc + 2 * nc + 1)
             full[2 + 4 * nc] = fl[F_RTOL] * scale
             full[3 + 4 * nc] = 0.0  # no atol is 0
-            atol = full[4 + 4 * nc :]
-        else:
-            atol = handle.atol_data(hd, 2 * nc + 1)
         for r in range(2 * nc + 1):
             if r > 2 * n:
                 atol[r] = 1e300
@@ -289,8 +288,7 @@ def make(pm, ci, cf, a, b, t, d_first, d_last, zint, v, wall_z, j0, owner, zprev
     ydot = np.empty(2 * n + 1)
     rhs(t, y[: 2 * n + 1], ydot, mass, stiff, closed, anchor, g, mass, 0)
     h0 = restart_step(t, fl[F_T_OUT], y[: 2 * n + 1], ydot, fl[F_RTOL] * scale,
-                      fl[F_ATOL_J] * scale, fl[F_EPS_OPEN] * scale,
-                      fl[F_EPS_SPEED] * scale)  # fmt: skip
+                      atol[: 2 * n + 1])  # fmt: skip
     flag = handle.set_init_step(hd, h0)
     if flag < 0:
         ints[I_FLAG] = flag
