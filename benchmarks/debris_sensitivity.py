@@ -33,9 +33,9 @@ import tempfile
 import time
 from pathlib import Path
 
-import netCDF4
 import numpy as np
 
+from hertzode.io.archive import open_archive
 from hertzode.io.cases import load_case
 from hertzode.model import build_system
 
@@ -80,14 +80,14 @@ def run_case(text: str, path: Path) -> float:
 def openings_and_closings(path: Path) -> dict:
     """The archive's openings and closings sorted by contact then time, its end and its
     final velocities."""
-    with netCDF4.Dataset(path) as ds:
-        kind = np.asarray(ds["event_kind"][:])
+    with open_archive(path, load=False, indexes=False) as ds:
+        kind = ds["event_kind"].values
         keep = (kind == CLOSE) | (kind == OPEN)
-        t = np.asarray(ds["event_time"][:])[keep]
-        c = np.asarray(ds["event_contact"][:])[keep].astype(np.int64)
-        v = np.asarray(ds["final_velocity"][:], dtype=np.float64)
-        v0 = float(np.max(np.abs(np.asarray(ds["initial_velocity"][:]))))
-        end = float(ds.getncattr("end_time"))
+        t = ds["event_time"].values[keep]
+        c = ds["event_contact"].values[keep].astype(np.int64)
+        v = ds["final_velocity"].values.astype(np.float64)
+        v0 = float(np.max(np.abs(ds["initial_velocity"].values)))
+        end = float(ds.attrs["end_time"])
     order = np.lexsort((t, c))
     return {"t": t[order], "c": c[order], "k": kind[keep][order], "v": v, "v0": v0, "end": end}
 
